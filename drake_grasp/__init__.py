@@ -1,0 +1,70 @@
+"""drake-grasp: human-like pinch grasp postures for a robot arm from the object's shape.
+
+The stages, in the order data flows: :mod:`~drake_grasp.shape` (mesh, voxels, COM),
+:mod:`~drake_grasp.contacts` (rays), :mod:`~drake_grasp.couples` (perpendicular couples),
+:mod:`~drake_grasp.hand` and :mod:`~drake_grasp.ik` (postures), :mod:`~drake_grasp.elbow` and
+:mod:`~drake_grasp.human` (elevations), :mod:`~drake_grasp.ranking`, and
+:mod:`~drake_grasp.planner`, which runs them all.
+"""
+
+from .contacts import ContactSet, sample_contacts
+from .couples import Couple, CoupleSearch, find_couples
+from .elbow import ElbowElevation, elbow_elevation
+from .errors import (
+    DegenerateArmError,
+    GraspPlanningError,
+    InputError,
+    InvalidPoseError,
+    MeshLoadError,
+    ModelError,
+    ObjectOutOfReachError,
+    ObjectTooWideError,
+    OptionsError,
+    UnknownFrameError,
+)
+from .human import ElbowDown, HumanReference, ResponseSurface, SoechtingFlanders
+from .ik import IKOptions
+from .planner import Candidate, GraspPlan, PlanOptions, load_plan, object_pose, plan_grasp
+from .ranking import RankingOptions
+from .robot import RobotSpec, get_robot, humanoid_arm
+from .shape import ObjectShape, analyze_object, load_mesh
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Candidate",
+    "ContactSet",
+    "Couple",
+    "CoupleSearch",
+    "DegenerateArmError",
+    "ElbowDown",
+    "ElbowElevation",
+    "GraspPlan",
+    "GraspPlanningError",
+    "HumanReference",
+    "IKOptions",
+    "InputError",
+    "InvalidPoseError",
+    "MeshLoadError",
+    "ModelError",
+    "ObjectOutOfReachError",
+    "ObjectShape",
+    "ObjectTooWideError",
+    "OptionsError",
+    "PlanOptions",
+    "RankingOptions",
+    "ResponseSurface",
+    "RobotSpec",
+    "SoechtingFlanders",
+    "UnknownFrameError",
+    "analyze_object",
+    "elbow_elevation",
+    "find_couples",
+    "get_robot",
+    "humanoid_arm",
+    "load_mesh",
+    "load_plan",
+    "object_pose",
+    "plan_grasp",
+    "sample_contacts",
+]

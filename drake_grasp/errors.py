@@ -1,0 +1,43 @@
+"""The exceptions drake-grasp raises. Every one derives from :class:`GraspPlanningError`."""
+
+from __future__ import annotations
+
+
+class GraspPlanningError(Exception):
+    """Root of every error drake-grasp raises on purpose."""
+
+
+class InputError(GraspPlanningError, ValueError):
+    """Something the caller gave is malformed (a path, a pose, an option)."""
+
+
+class MeshLoadError(InputError):
+    """The object file is missing, unreadable, not a mesh, or empty."""
+
+
+class InvalidPoseError(InputError):
+    """A pose or point has the wrong shape, is not finite, or is not a rigid transform."""
+
+
+class OptionsError(InputError):
+    """A planning option is out of its allowed range."""
+
+
+class ModelError(InputError):
+    """The robot model cannot be loaded, or names a frame or joint it does not have."""
+
+
+class UnknownFrameError(ModelError):
+    """A frame name the model does not have."""
+
+
+class ObjectTooWideError(GraspPlanningError):
+    """No couple of contacts fits between the fingers of the (fixed) hand."""
+
+
+class ObjectOutOfReachError(GraspPlanningError):
+    """Every grasp candidate lies beyond the arm's reach."""
+
+
+class DegenerateArmError(GraspPlanningError, ArithmeticError):
+    """The elbow elevation is undefined (shoulder-wrist line vertical, or elbow on it)."""

@@ -1,0 +1,161 @@
+"""The hand alone at a grasp: which rotations about the closing axis are collision-free.
+
+A couple fixes the pinch point g and the closing axis +-y_G and leaves the rotation psi
+about y_G free (METHOD.md section 4). Before any IK, the hand's own geometry (palm, fingers,
+pads) is placed, free-floating, at every sampled (sign, psi) and checked against the object
+and the table with the same margin as the IK. The collision-free arcs bound the approach
+direction in the IK program, which is far cheaper for the solver than a distance constraint,
+and a candidate with no free arc is rejected with the reason, without any IK.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, ProximityProperties, Role
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import SpatialInertia
+from pydrake.systems.framework import DiagramBuilder
+
+from .robot import Station
+
+
+def perpendicular_basis(y: np.ndarray) -> tuple:
+    """Two unit vectors e1, e2 with (e1, e2, y) right-handed; psi = 0 along e1."""
+    a = np.array([0.0, 0.0, 1.0]) if abs(y[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    e1 = np.cross(a, y)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(y, e1)
+
+
+@dataclass(frozen=True)
+class ApproachArc:
+    """A contiguous range of collision-free hand rotations for one sign of the closing axis."""
+
+    sign: int  # +1: the hand's closing axis along +y_G; -1: along -y_G
+    psi_center: float  # [rad]
+    half_width: float  # [rad]
+    approach_W: np.ndarray  # unit approach direction at psi_center
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    arcs: tuple  # of ApproachArc: widest first, the two signs alternating
+    blocked_by: tuple  # geometry names that blocked some sampled rotation
+    samples: int
+
+
+class HandSweep:
+    """A floating copy of the hand's collision geometry among the table and the object."""
+
+    def __init__(self, station: Station, *, margin: float, psi_step_deg: float = 20.0):
+        r = station.robot
+        self.margin = float(margin)
+        self.psi = np.radians(np.arange(0.0, 360.0, psi_step_deg))
+        self.step = np.radians(psi_step_deg)
+        hand_frame = station.frame(r.hand_frame)
+        self.X_HB = hand_frame.GetFixedPoseInBodyFrame().inverse()  # body pose in H
+        a = np.asarray(r.closing_axis_H, float)
+        c = np.asarray(r.approach_axis_H, float)
+        self.B_H = np.column_stack([a, c, np.cross(a, c)]) / np.linalg.norm(a)
+        self.p_HP = np.asarray(r.p_HP, float)
+
+        sp = station.plant
+        inspector = station.scene_graph.model_inspector()
+        hand_body = hand_frame.body()
+        bodies = sp.GetBodiesWeldedTo(hand_body)
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        self.body = plant.AddRigidBody("floating_hand", SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
+        pads, objects = [], []
+        ctx = sp.CreateDefaultContext()
+        for b in bodies:
+            # Pose of body b relative to the hand body (fixed: they are welded).
+            X_hb = hand_body.EvalPoseInWorld(ctx).inverse().multiply(b.EvalPoseInWorld(ctx))
+            fid = sp.GetBodyFrameIdOrThrow(b.index())
+            for gid in inspector.GetGeometries(fid, Role.kProximity):
+                name = inspector.GetName(gid).split("::")[-1]
+                new = plant.RegisterCollisionGeometry(
+                    self.body,
+                    X_hb.multiply(inspector.GetPoseInFrame(gid)),
+                    inspector.GetShape(gid),
+                    f"{b.name()}/{name}",
+                    ProximityProperties(),
+                )
+                if gid in station.pad_geometry_ids:
+                    pads.append(new)
+        for name, X_WG, shape, is_obj in station.environment:
+            gid = plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, ProximityProperties())
+            if is_obj:
+                objects.append(gid)
+        plant.Finalize()
+        if pads and objects:
+            scene_graph.collision_filter_manager().Apply(
+                CollisionFilterDeclaration().ExcludeBetween(GeometrySet(pads), GeometrySet(objects))
+            )
+        self.plant, self.scene_graph = plant, scene_graph
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self.sg_context = scene_graph.GetMyContextFromRoot(self.context)
+
+    def X_WH(self, g: np.ndarray, y: np.ndarray, sign: int, psi: float) -> RigidTransform:
+        """Hand pose with the pinch point at g, closing axis along sign * y, rotation psi."""
+        e1, e2 = perpendicular_basis(y)
+        approach = np.cos(psi) * e1 + np.sin(psi) * e2
+        close = sign * y
+        B_W = np.column_stack([close, approach, np.cross(close, approach)])
+        R = RotationMatrix(B_W @ self.B_H.T)
+        return RigidTransform(R, g - R.multiply(self.p_HP))
+
+    def blocking(self, X_WH: RigidTransform) -> list:
+        """Names of the environment geometries closer than the margin to the hand."""
+        self.plant.SetFreeBodyPose(self.plant_context, self.body, X_WH.multiply(self.X_HB))
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        inspector = query.inspector()
+        out = []
+        for d in query.ComputeSignedDistancePairwiseClosestPoints(self.margin):
+            if d.distance < self.margin:
+                for gid in (d.id_A, d.id_B):
+                    if inspector.GetFrameId(gid) == inspector.world_frame_id():
+                        out.append(inspector.GetName(gid).split("::")[-1])
+        return out
+
+    def sweep(self, g: np.ndarray, y: np.ndarray) -> SweepResult:
+        """Collision-free arcs of psi for both signs of the closing axis."""
+        e1, e2 = perpendicular_basis(y)
+        arcs, blockers = [], set()
+        for sign in (1, -1):
+            free = np.zeros(len(self.psi), bool)
+            for k, psi in enumerate(self.psi):
+                names = self.blocking(self.X_WH(g, y, sign, psi))
+                free[k] = not names
+                blockers.update(names)
+            arcs.extend(self._arcs(free, sign, e1, e2))
+        # Widest first, alternating the two signs: the two signs need wrist rotations half
+        # a turn apart, and often only one of them is within the joint limits.
+        by_sign = [sorted((a for a in arcs if a.sign == s), key=lambda a: -a.half_width) for s in (1, -1)]
+        arcs = [a for pair in zip(*by_sign) for a in pair]
+        arcs += by_sign[0][len(by_sign[1]) :] + by_sign[1][len(by_sign[0]) :]
+        return SweepResult(tuple(arcs), tuple(sorted(blockers)), 2 * len(self.psi))
+
+    def _arcs(self, free: np.ndarray, sign: int, e1, e2) -> list:
+        n = len(free)
+        if free.all():
+            return [ApproachArc(sign, 0.0, np.pi, e1.copy())]
+        start = int(np.argmin(free))  # a blocked sample: arcs start after it
+        out, run = [], []
+        for k in range(1, n + 1):
+            i = (start + k) % n
+            if free[i]:
+                run.append(i)
+            if (not free[i] or k == n) and run:
+                centre = self.psi[run[0]] + self.step * (len(run) - 1) / 2
+                half = max(self.step * (len(run) - 1) / 2, self.step / 4)
+                out.append(
+                    ApproachArc(sign, float(centre), float(half), np.cos(centre) * e1 + np.sin(centre) * e2)
+                )
+                run = []
+        return out

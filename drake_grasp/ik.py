@@ -1,0 +1,290 @@
+"""One Drake InverseKinematics program per grasp candidate (METHOD.md sections 4 and 5).
+
+The pinch point is constrained to the couple centre g and the hand's closing axis to the
+couple axis y_G (either sign, since the hand is symmetric); the rotation psi about y_G is
+left to the optimizer. Costs: the elbow toward the human-predicted elbow (a native position
+cost, re-targeted for a few rounds as the wrist moves) and theta_6 toward zero. Every answer
+is verified by forward kinematics, joint limits and a distance query before it is accepted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import SnoptSolver, SolverOptions
+
+from .elbow import elbow_elevation, elbow_on_circle
+from .errors import DegenerateArmError, OptionsError
+from .hand import ApproachArc, HandSweep, perpendicular_basis
+from .human import HumanReference
+from .robot import Station
+
+
+@dataclass(frozen=True)
+class IKOptions:
+    """Settings of the per-candidate IK programs."""
+
+    position_bound: float = 0.0005  # pinch point box half-size in the program [m]
+    angle_bound_deg: float = 0.5  # closing axis tolerance in the program [deg]
+    collision_margin: float = 0.01  # distance kept from the object, table and self [m]
+    restarts: int = 4  # seeds tried per approach arc (home posture, then seeded random)
+    max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
+    psi_step_deg: float = 30.0  # sampling of the hand's rotation about the closing axis
+    elbow_rounds: int = 2  # re-targeting rounds of the elbow cost
+    elbow_scale_deg: float = 10.0  # elevation error that costs 1
+    wrist_scale_deg: float = 30.0  # theta_6 that costs 1
+    seed: int = 0
+    # Verification (looser than the program's bounds: solvers land on the bound).
+    verify_position_tol: float = 0.001  # [m]
+    verify_angle_tol_deg: float = 1.0
+    verify_distance_slack: float = 0.001  # [m] below the margin still accepted
+    major_iterations_limit: int = 40
+
+    def __post_init__(self):
+        checks = {
+            "position_bound": 0 < self.position_bound < self.verify_position_tol,
+            "angle_bound_deg": 0 < self.angle_bound_deg < self.verify_angle_tol_deg,
+            "collision_margin": 0 <= self.collision_margin < 0.2,
+            "restarts": self.restarts >= 1,
+            "max_arcs": self.max_arcs >= 1,
+            "psi_step_deg": 1.0 <= self.psi_step_deg <= 90.0,
+            "elbow_rounds": self.elbow_rounds >= 0,
+            "elbow_scale_deg": self.elbow_scale_deg > 0,
+            "wrist_scale_deg": self.wrist_scale_deg > 0,
+        }
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise OptionsError(
+                "IK options out of range: "
+                + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad)
+                + " (bounds must be tighter than the verification tolerances)"
+            )
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Independent check of a posture against a grasp target."""
+
+    position_error: float  # [m]
+    angle_error_deg: float
+    within_limits: bool
+    min_distance: float  # smallest checked distance [m] (inf when nothing is near)
+    closest_pair: tuple | None
+    ok: bool
+    reason: str  # empty when ok
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """The result of one candidate's IK: a verified posture or the reason there is none."""
+
+    feasible: bool
+    q: np.ndarray | None  # in the order of the robot's joint names [rad]
+    reason: str
+    verification: Verification | None
+    attempts: int
+    solves: int
+    sign: int = 0  # which way the hand's closing axis points along the couple axis
+
+
+class GraspIK:
+    """Builds and solves the IK program of each candidate on one station."""
+
+    def __init__(self, station: Station, human: HumanReference, options: IKOptions | None = None):
+        self.station = station
+        self.human = human
+        self.options = options or IKOptions()
+        r = station.robot
+        plant = station.plant
+        self.hand = station.frame(r.hand_frame)
+        self.elbow = station.frame(r.elbow_frame)
+        self.world = plant.world_frame()
+        self.p_HP = np.asarray(r.p_HP, float)
+        a = np.asarray(r.closing_axis_H, float)
+        self.a_H = a / np.linalg.norm(a)
+        c = np.asarray(r.approach_axis_H, float)
+        self.c_H = c / np.linalg.norm(c)
+        self._sweep = None
+        self.l_upper, self.l_fore = station.arm_length()
+        self.solver = SnoptSolver()
+        self.solver_options = SolverOptions()
+        self.solver_options.SetOption(
+            self.solver.solver_id(), "Major iterations limit", self.options.major_iterations_limit
+        )
+        X_WT = station.pose(r.body_frame)
+        self.R_TW = X_WT.rotation().inverse()
+        self.p_WT = X_WT.translation().copy()
+
+    # -- human prediction ------------------------------------------------------------------
+    def human_elevation(self, p_WW: np.ndarray) -> float:
+        """Signed human elevation [rad] for the robot's wrist at p_WW (world)."""
+        return self.human.elevation(self.R_TW.multiply(p_WW - self.p_WT))
+
+    # -- program ---------------------------------------------------------------------------
+    def _program(self, g, y, arc: ApproachArc | None, elbow_target, *, collisions: bool):
+        o = self.options
+        st = self.station
+        ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
+        q = ik.q()
+        b = o.position_bound
+        ik.AddPositionConstraint(self.hand, self.p_HP, self.world, g - b, g + b)
+        if arc is None:
+            d = np.radians(o.angle_bound_deg) / np.sqrt(2)  # two bounds -> at most angle_bound
+            for e in perpendicular_basis(y):
+                ik.AddAngleBetweenVectorsConstraint(
+                    self.world, e, self.hand, self.a_H, np.pi / 2 - d, np.pi / 2 + d
+                )
+        else:
+            ik.AddAngleBetweenVectorsConstraint(
+                self.world, arc.sign * y, self.hand, self.a_H, 0.0, np.radians(o.angle_bound_deg)
+            )
+        if arc is not None and arc.half_width < np.pi:
+            ik.AddAngleBetweenVectorsConstraint(
+                self.world, arc.approach_W, self.hand, self.c_H, 0.0, arc.half_width
+            )
+        if collisions:
+            ik.AddMinimumDistanceLowerBoundConstraint(o.collision_margin, 0.01)
+        prog = ik.get_mutable_prog()
+        w6 = 1.0 / np.radians(o.wrist_scale_deg) ** 2
+        prog.AddQuadraticCost(np.array([[2 * w6]]), np.zeros(1), [q[st.wrist_index]])
+        if elbow_target is not None:
+            # Elbow displacement r * dphi on its circle of radius r ~ elevation error dphi.
+            r = self.l_upper * 0.8
+            c = 1.0 / (r * np.radians(o.elbow_scale_deg)) ** 2
+            ik.AddPositionCost(self.elbow, np.zeros(3), self.world, elbow_target, c * np.eye(3))
+        return ik, prog
+
+    def _solve(self, g, y, arc, elbow_target, q0, *, collisions=False):
+        ik, prog = self._program(g, y, arc, elbow_target, collisions=collisions)
+        result = self.solver.Solve(prog, q0, self.solver_options)
+        return result.is_success(), result.GetSolution(ik.q()), result.get_optimal_cost()
+
+    def elbow_target(self, q_full: np.ndarray) -> np.ndarray | None:
+        p_S, _, p_W = self.station.arm_points(q_full)
+        try:
+            gamma = self.human_elevation(p_W)
+            return elbow_on_circle(p_S, p_W, gamma, self.l_upper, self.l_fore)
+        except DegenerateArmError:
+            return None
+
+    # -- verification ----------------------------------------------------------------------
+    def verify(self, q_full: np.ndarray, g: np.ndarray, y: np.ndarray) -> Verification:
+        o = self.options
+        st = self.station
+        st.set_q(q_full)
+        X_WH = self.hand.CalcPoseInWorld(st.plant_context)
+        perr = float(np.linalg.norm(X_WH.multiply(self.p_HP) - g))
+        a_W = X_WH.rotation().multiply(self.a_H)
+        aerr = float(np.degrees(np.arccos(min(1.0, abs(float(a_W @ y))))))
+        within = bool(np.all(q_full >= st.q_lower - 1e-9) and np.all(q_full <= st.q_upper + 1e-9))
+        dist, pair = st.min_distance(q_full, max_distance=o.collision_margin + 0.01)
+        reasons = []
+        if not within:
+            reasons.append("joint limits exceeded")
+        if perr > o.verify_position_tol:
+            reasons.append(f"pinch point {perr * 1000:.2f} mm from the grasp centre")
+        if aerr > o.verify_angle_tol_deg:
+            reasons.append(f"closing axis {aerr:.2f} deg off the couple")
+        if dist < o.collision_margin - o.verify_distance_slack:
+            kind = "collision" if dist < 0 else "too close"
+            reasons.append(f"{kind}: {pair[0]} and {pair[1]} at {dist * 1000:.1f} mm")
+        return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons))
+
+    # -- one candidate ---------------------------------------------------------------------
+    def seeds(self, index: int, warm=None):
+        """Deterministic seeds for candidate ``index``: a warm start if given (a neighbouring
+        candidate's answer), the home posture, then seeded random postures."""
+        st = self.station
+        if warm is not None:
+            yield np.asarray(warm, float)
+        yield st.q_full(st.home_q)
+        rng = np.random.default_rng([self.options.seed, index])
+        lo, hi = st.q_lower, st.q_upper
+        for _ in range(self.options.restarts - 1):
+            yield rng.uniform(lo, hi)
+
+    def _verified(self, g, y, arc, target, q0, collisions):
+        """Solve, verify, and on a collision re-solve with the distance constraint."""
+        ok, q, cost = self._solve(g, y, arc, target, q0, collisions=collisions)
+        solves = 1
+        if not ok:
+            return None, None, cost, solves, collisions
+        check = self.verify(q, g, y)
+        if not check.ok and not collisions and check.min_distance < self.options.collision_margin:
+            ok, q2, cost = self._solve(g, y, arc, target, q, collisions=True)
+            solves += 1
+            collisions = True
+            if ok:
+                q, check = q2, self.verify(q2, g, y)
+        return q, check, cost, solves, collisions
+
+    def solve(self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None) -> IKSolution:
+        """Solve the candidate with grasp centre g and closing axis y (world).
+
+        ``arcs`` are the collision-free approach arcs of the hand (default: swept here).
+        Each of the ``max_arcs`` widest arcs is tried from up to ``restarts`` seeds until a
+        verified posture is found; the elbow cost is then re-targeted ``elbow_rounds``
+        times; the arc whose final posture has the least cost is kept.
+        """
+        o = self.options
+        g = np.asarray(g, float)
+        y = np.asarray(y, float) / np.linalg.norm(y)
+        if arcs is None:
+            arcs = self.sweep(g, y).arcs
+        if arcs != [None]:
+            arcs = self.order_arcs(g, arcs)
+        solves = attempts = 0
+        last = None
+        best = None
+        for arc in arcs[: o.max_arcs]:
+            for q0 in self.seeds(index, warm):
+                attempts += 1
+                q, check, cost, n, coll = self._verified(g, y, arc, None, q0, False)
+                solves += n
+                if check is None or not check.ok:
+                    last = check or last
+                    continue
+                for _ in range(o.elbow_rounds):
+                    target = self.elbow_target(q)
+                    if target is None:
+                        break
+                    q2, check2, cost2, n, coll = self._verified(g, y, arc, target, q, coll)
+                    solves += n
+                    if check2 is None or not check2.ok:
+                        break
+                    q, check, cost = q2, check2, cost2
+                if best is None or cost < best[0]:
+                    best = (cost, q, check, arc.sign if arc is not None else 0)
+                break
+        if best is not None:
+            _, q, check, sign = best
+            return IKSolution(True, self.station.q_named(q), "", check, attempts, solves, sign or 0)
+        if last is not None:
+            reason = f"no verified posture from {attempts} seeds; last answer: {last.reason}"
+        else:
+            reason = f"IK found no posture from {attempts} seeds (out of reach or joint limits)"
+        return IKSolution(False, None, reason, last, attempts, solves)
+
+    def order_arcs(self, g, arcs) -> list:
+        """Arcs whose approach points along the reach (shoulder to grasp) first, then wider.
+
+        A hand that comes from the shoulder's side needs the least contortion; the two signs
+        of the same approach stay next to each other, so ``max_arcs=2`` tries both.
+        """
+        p_S = self.station.pose(self.station.robot.shoulder_frame).translation()
+        u = (g - p_S) / np.linalg.norm(g - p_S)
+        return sorted(arcs, key=lambda a: (-round(float(a.approach_W @ u), 3), -a.half_width, -a.sign))
+
+    def sweep(self, g, y):
+        if self._sweep is None:
+            self._sweep = HandSweep(
+                self.station, margin=self.options.collision_margin, psi_step_deg=self.options.psi_step_deg
+            )
+        return self._sweep.sweep(g, y)
+
+
+def elevation_of(station: Station, q_full: np.ndarray):
+    """Elbow elevation of posture q (plant order)."""
+    return elbow_elevation(*station.arm_points(q_full))

@@ -1,0 +1,543 @@
+"""The pipeline, object mesh to chosen posture, and the GraspPlan result (JSON in and out)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from . import couples as couples_mod
+from .contacts import sample_contacts
+from .couples import find_couples
+from .elbow import elbow_elevation
+from .errors import (
+    DegenerateArmError,
+    InvalidPoseError,
+    ObjectOutOfReachError,
+    ObjectTooWideError,
+    OptionsError,
+)
+from .human import ElbowDown, HumanReference, SoechtingFlanders
+from .ik import GraspIK, IKOptions
+from .ranking import RankingOptions, pareto_front, rank
+from .robot import ObjectPlacement, RobotSpec, Station, convex_pieces, get_robot, relative_to_repo
+from .shape import ObjectShape, analyze_object
+
+SCHEMA_VERSION = 1
+HUMAN_MODELS = ("soechting_flanders", "elbow_down")
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Every setting of a plan, with the METHOD.md defaults."""
+
+    voxel_pitch: float | None = None  # [m]; None: 1/40 of the largest extent in [1, 5] mm
+    alpha_step_deg: float = 10.0
+    beta_step_deg: float = 5.0
+    perpendicular_tol_deg: float = 5.0
+    refine_contacts: bool = True  # mesh-refined contacts; False: the paper's voxel exits
+    hand_clearance: float = 0.005  # [m] kept free in the finger gap
+    merge_angle_deg: float = 5.0
+    human_model: str = "soechting_flanders"
+    human_coefficients: str = "dark"
+    human_upper_arm: float = 0.30  # [m]
+    human_forearm: float = 0.30  # [m]
+    ik: IKOptions = field(default_factory=IKOptions)
+    ranking: RankingOptions = field(default_factory=RankingOptions)
+    max_candidates: int | None = None  # plan only the first N fitting couples
+    progress: bool = False  # tqdm bar over candidates
+
+    def __post_init__(self):
+        if self.human_model not in HUMAN_MODELS:
+            raise OptionsError(
+                f"unknown human model {self.human_model!r}; choose from {', '.join(HUMAN_MODELS)}"
+            )
+        if self.max_candidates is not None and self.max_candidates < 1:
+            raise OptionsError(f"max_candidates must be at least 1, got {self.max_candidates}")
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("progress")
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> PlanOptions:
+        d = dict(d)
+        ik = IKOptions(**d.pop("ik", {}))
+        ranking = RankingOptions(**d.pop("ranking", {}))
+        return cls(ik=ik, ranking=ranking, **d)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One couple of contacts and what became of it (world frame, SI units; _deg in deg)."""
+
+    index: int
+    section: int
+    ray: int
+    alpha_deg: float
+    beta_deg: float
+    contacts: np.ndarray  # (2, 3) p1, p2 [m]
+    grasp_center: np.ndarray  # (3,) [m]
+    closing_axis: np.ndarray  # (3,) unit, p1 -> p2
+    width: float  # [m]
+    friction_cone_deg: tuple  # angle of the couple axis from each inward normal
+    feasible: bool
+    reason: str  # why not feasible ("" when feasible)
+    q: np.ndarray | None = None  # [rad], in the order of the robot's joint names
+    wrist_joint_angle_deg: float | None = None
+    elbow_elevation_deg: float | None = None  # |phi|, the paper's theta_elbow
+    elbow_elevation_signed_deg: float | None = None
+    human_elbow_elevation_deg: float | None = None  # |gamma|
+    human_elbow_elevation_signed_deg: float | None = None
+    elevation_difference_deg: float | None = None  # human - robot (unsigned, paper eq. 2)
+    score: float | None = None
+    pareto: bool = False
+    min_distance: float | None = None  # [m] smallest checked clearance at q
+    pinch_error: float | None = None  # [m]
+    axis_error_deg: float | None = None
+
+    def to_dict(self) -> dict:
+        d = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            d[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        d["friction_cone_deg"] = list(self.friction_cone_deg)
+        if d["min_distance"] is not None and not np.isfinite(d["min_distance"]):
+            d["min_distance"] = None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Candidate:
+        d = dict(d)
+        for k in ("contacts", "grasp_center", "closing_axis"):
+            d[k] = np.asarray(d[k], float)
+        d["q"] = None if d.get("q") is None else np.asarray(d["q"], float)
+        d["friction_cone_deg"] = tuple(d["friction_cone_deg"])
+        return cls(**d)
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """The result of :func:`plan_grasp`: every candidate with its numbers, and the best."""
+
+    object: dict  # path, scale, X_WO (4x4), voxel pitch, COM, watertight, voxel count
+    robot: dict  # model file, joint names, frames, pinch point, axes, opening
+    options: dict
+    candidates: tuple  # of Candidate
+    best_index: int | None
+    counts: dict  # rays, perpendicular rays, couples by status, feasible
+    timings_s: dict  # seconds per stage
+    schema_version: int = SCHEMA_VERSION
+    notes: tuple = ()
+
+    @property
+    def best(self) -> Candidate | None:
+        return None if self.best_index is None else self.candidates[self.best_index]
+
+    @property
+    def feasible(self) -> tuple:
+        return tuple(c for c in self.candidates if c.feasible)
+
+    @property
+    def pareto(self) -> tuple:
+        return tuple(c for c in self.candidates if c.pareto)
+
+    @property
+    def X_WO(self) -> RigidTransform:
+        return RigidTransform(np.asarray(self.object["X_WO"], float))
+
+    def to_dict(self) -> dict:
+        return {
+            "schema_version": self.schema_version,
+            "generator": "drake-grasp",
+            "options": self.options,
+            "object": self.object,
+            "robot": self.robot,
+            "counts": self.counts,
+            "timings_s": self.timings_s,
+            "notes": list(self.notes),
+            "best_index": self.best_index,
+            "candidates": [c.to_dict() for c in self.candidates],
+        }
+
+    def to_json(self, path: str | os.PathLike) -> Path:
+        """Write the plan as JSON (poses as 4x4 lists, angles in deg where named _deg)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(), indent=1))
+        return path
+
+    @classmethod
+    def from_dict(cls, d: dict) -> GraspPlan:
+        if d.get("schema_version") != SCHEMA_VERSION:
+            raise OptionsError(
+                f"plan schema version {d.get('schema_version')!r} is not {SCHEMA_VERSION}; "
+                "re-plan with this version of drake-grasp"
+            )
+        return cls(
+            object=d["object"],
+            robot=d["robot"],
+            options=d["options"],
+            candidates=tuple(Candidate.from_dict(c) for c in d["candidates"]),
+            best_index=d["best_index"],
+            counts=d["counts"],
+            timings_s=d["timings_s"],
+            schema_version=d["schema_version"],
+            notes=tuple(d.get("notes", ())),
+        )
+
+
+def load_plan(path: str | os.PathLike) -> GraspPlan:
+    """Read a plan written by :meth:`GraspPlan.to_json`."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise OptionsError(f"plan file not found: {path}") from exc
+    except json.JSONDecodeError as exc:
+        raise OptionsError(f"{path} is not JSON: {exc}") from exc
+    if not isinstance(data, dict) or data.get("generator") != "drake-grasp":
+        raise OptionsError(f"{path} is not a drake-grasp plan")
+    return GraspPlan.from_dict(data)
+
+
+# -- poses ----------------------------------------------------------------------------------
+def as_pose(X, *, name: str = "X_WO") -> RigidTransform:
+    """A RigidTransform from a RigidTransform or a 4x4 matrix, checked finite and rigid."""
+    if isinstance(X, RigidTransform):
+        m = X.GetAsMatrix4()
+    else:
+        try:
+            m = np.asarray(X, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidPoseError(f"{name} must be a 4x4 matrix or a RigidTransform") from exc
+    if m.shape != (4, 4):
+        raise InvalidPoseError(f"{name} must be 4x4, got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise InvalidPoseError(f"{name} has NaN or infinite entries")
+    R = m[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0 or not np.allclose(
+        m[3], [0, 0, 0, 1]
+    ):
+        raise InvalidPoseError(f"{name} is not a rigid transform (rotation not orthonormal)")
+    return RigidTransform(RotationMatrix(R), m[:3, 3])
+
+
+def object_pose(
+    shape_mesh, *, xyz=None, rpy_deg=(0.0, 0.0, 0.0), spot_xy=(0.36, 0.0)
+) -> RigidTransform:
+    """X_WO from a position and roll-pitch-yaw [deg]; without ``xyz`` the object rests on
+    the table (its lowest point on z = 0) with its bounding-box centre over ``spot_xy``."""
+    for name, v in (("rpy", rpy_deg), ("xyz", xyz)):
+        if v is None:
+            continue
+        a = np.asarray(v, dtype=float)
+        if a.shape != (3,):
+            raise InvalidPoseError(f"{name} must have 3 values, got {a.size}")
+        if not np.all(np.isfinite(a)):
+            raise InvalidPoseError(f"{name} has NaN or infinite values: {a.tolist()}")
+    R = RotationMatrix(RollPitchYaw(np.radians(np.asarray(rpy_deg, float))))
+    if xyz is not None:
+        return RigidTransform(R, np.asarray(xyz, float))
+    v = shape_mesh.vertices @ R.matrix().T
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    return RigidTransform(R, [spot_xy[0] - centre[0], spot_xy[1] - centre[1], -lo[2]])
+
+
+# -- the pipeline ----------------------------------------------------------------------------
+def _human(options: PlanOptions, robot: RobotSpec, arm_length: float) -> HumanReference:
+    if options.human_model == "elbow_down":
+        model = ElbowDown()
+    else:
+        model = SoechtingFlanders(
+            coefficients=options.human_coefficients,
+            upper_arm=options.human_upper_arm,
+            forearm=options.human_forearm,
+            side=robot.side,
+        )
+    return HumanReference(model, arm_length, options.human_upper_arm + options.human_forearm)
+
+
+def _robot_block(robot: RobotSpec) -> dict:
+    return {
+        "name": robot.name,
+        "model_file": relative_to_repo(robot.model_file),
+        "joint_names": list(robot.joint_names),
+        "frames": {
+            "shoulder": robot.shoulder_frame,
+            "elbow": robot.elbow_frame,
+            "wrist": robot.wrist_frame,
+            "hand": robot.hand_frame,
+            "pinch": robot.pinch_frame,
+            "body": robot.body_frame,
+        },
+        "pinch_point": list(robot.p_HP),
+        "closing_axis_in_hand": list(robot.closing_axis_H),
+        "approach_axis_in_hand": list(robot.approach_axis_H),
+        "opening_min": robot.opening_min,
+        "opening_max": robot.opening_max,
+        "wrist_joint": robot.wrist_joint,
+        "side": robot.side,
+        "base_pose": np.eye(4).tolist(),
+    }
+
+
+def plan_grasp(
+    object_path: str | os.PathLike | None = None,
+    *,
+    X_WO=None,
+    scale: float = 1.0,
+    rpy_deg=None,
+    robot: str | RobotSpec | None = None,
+    options: PlanOptions | None = None,
+    shape: ObjectShape | None = None,
+) -> GraspPlan:
+    """Plan the most human-like pinch grasp of an object by the arm.
+
+    Args:
+        object_path: any mesh trimesh reads; its frame O is the mesh's own.
+        X_WO: pose of O in the world (RigidTransform or 4x4) [m]; default: resting on the
+            table at the robot's workspace spot, rotated by ``rpy_deg``.
+        scale: multiplies the mesh coordinates.
+        rpy_deg: roll, pitch, yaw [deg] for the default pose (ignored when X_WO is given).
+        robot: a shipped robot's name or a RobotSpec (default: the right humanoid arm).
+        options: every other setting.
+        shape: an already analysed object (skips loading and voxelizing).
+
+    Raises:
+        MeshLoadError, InvalidPoseError, OptionsError, ModelError: bad input.
+        ObjectTooWideError: no couple fits between the fingers.
+        ObjectOutOfReachError: every candidate is beyond the arm's reach.
+
+    A plan in which no candidate is feasible is returned, not raised: every candidate
+    carries its reason.
+    """
+    o = options or PlanOptions()
+    spec = get_robot(robot)
+    timings = {}
+    t0 = time.perf_counter()
+    if shape is None:
+        shape = analyze_object(object_path, scale=scale, pitch=o.voxel_pitch)
+    timings["shape"] = time.perf_counter() - t0
+    if X_WO is None:
+        X_WO = object_pose(shape.mesh_O, rpy_deg=rpy_deg or (0, 0, 0), spot_xy=spot_of(spec))
+    X_WO = as_pose(X_WO)
+    lowest = (shape.mesh_O.vertices @ X_WO.rotation().matrix().T + X_WO.translation())[:, 2].min()
+    if lowest < -0.002:
+        raise InvalidPoseError(
+            f"the object reaches {-lowest * 1000:.1f} mm below the table top (z = 0); raise it"
+        )
+
+    t = time.perf_counter()
+    contacts = sample_contacts(
+        shape, alpha_step_deg=o.alpha_step_deg, beta_step_deg=o.beta_step_deg, refine=o.refine_contacts
+    )
+    timings["contacts"] = time.perf_counter() - t
+    t = time.perf_counter()
+    search = find_couples(
+        contacts,
+        eps_deg=o.perpendicular_tol_deg,
+        opening_min=spec.opening_min,
+        opening_max=spec.opening_max,
+        clearance=o.hand_clearance,
+        merge_angle_deg=o.merge_angle_deg,
+    )
+    timings["couples"] = time.perf_counter() - t
+    kept = [c for c in search.couples if c.status != couples_mod.DUPLICATE]
+    fitting = [c for c in kept if c.fits]
+    if kept and not fitting and all(c.status == couples_mod.TOO_WIDE for c in kept):
+        narrowest = min(c.width for c in kept)
+        raise ObjectTooWideError(
+            f"the object is too wide for the hand: its narrowest grasp couple is "
+            f"{narrowest * 1000:.1f} mm, the fingers open {spec.opening_max * 1000:.0f} mm "
+            f"({(spec.opening_max - o.hand_clearance) * 1000:.0f} mm with clearance)"
+        )
+    if o.max_candidates is not None:
+        fitting = fitting[: o.max_candidates]
+
+    t = time.perf_counter()
+    placement = ObjectPlacement(
+        name=Path(object_path).stem if object_path else "object",
+        pieces_O=tuple(convex_pieces(shape.mesh_O)),
+        X_WO=X_WO,
+    )
+    station = Station(spec, obj=placement)
+    l1, l2 = station.arm_length()
+    human = _human(o, spec, l1 + l2)
+    solver = GraspIK(station, human, o.ik)
+    timings["setup"] = time.perf_counter() - t
+
+    p_S = station.pose(spec.shoulder_frame).translation()
+    station.set_q(station.q_full(station.home_q))
+    p_Wr = station.pose(spec.wrist_frame).translation()
+    p_P = station.pose(spec.hand_frame).multiply(np.asarray(spec.p_HP, float))
+    reach = l1 + l2 + float(np.linalg.norm(p_P - p_Wr))
+
+    t = time.perf_counter()
+    records = []
+    iterator = list(enumerate(kept))
+    fit_ids = {id(c) for c in fitting}
+    if o.progress:
+        from tqdm.auto import tqdm  # noqa: PLC0415
+
+        iterator = tqdm(iterator, desc="candidates", unit="cand")
+    warm = None
+    any_in_reach = False
+    for idx, c in iterator:
+        p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
+        g = 0.5 * (p1 + p2)
+        y = X_WO.rotation().multiply(c.axis_O)
+        base = dict(
+            index=idx,
+            section=c.section,
+            ray=c.ray,
+            alpha_deg=c.alpha_deg,
+            beta_deg=c.beta_deg,
+            contacts=np.vstack([p1, p2]),
+            grasp_center=g,
+            closing_axis=y,
+            width=c.width,
+            friction_cone_deg=c.cone_angles_deg,
+        )
+        if id(c) not in fit_ids:
+            if c.status == couples_mod.TOO_WIDE:
+                why = f"too wide: {c.width * 1000:.1f} mm > {(spec.opening_max - o.hand_clearance) * 1000:.1f} mm"
+            elif c.status == couples_mod.TOO_NARROW:
+                why = f"too narrow: {c.width * 1000:.1f} mm < {spec.opening_min * 1000:.1f} mm"
+            else:
+                why = "not planned (max_candidates)"
+            records.append(Candidate(feasible=False, reason=why, **base))
+            continue
+        if np.linalg.norm(g - p_S) > reach:
+            records.append(
+                Candidate(
+                    feasible=False,
+                    reason=f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, reach {reach:.3f} m",
+                    **base,
+                )
+            )
+            continue
+        any_in_reach = True
+        sweep = solver.sweep(g, y)
+        if not sweep.arcs:
+            records.append(
+                Candidate(
+                    feasible=False,
+                    reason="the hand meets " + " and ".join(sweep.blocked_by)
+                    + " at every rotation about the closing axis",
+                    **base,
+                )
+            )
+            continue
+        sol = solver.solve(g, y, index=idx, arcs=sweep.arcs, warm=warm)
+        if not sol.feasible:
+            records.append(Candidate(feasible=False, reason=sol.reason, **base))
+            continue
+        q_full = station.q_full(sol.q)
+        warm = q_full
+        p_S_, p_E, p_W = station.arm_points(q_full)
+        try:
+            phi = elbow_elevation(p_S_, p_E, p_W)
+            gamma = solver.human_elevation(p_W)
+        except DegenerateArmError as exc:
+            records.append(Candidate(feasible=False, reason=f"elbow elevation undefined: {exc}", **base))
+            continue
+        v = sol.verification
+        records.append(
+            Candidate(
+                feasible=True,
+                reason="",
+                q=sol.q,
+                wrist_joint_angle_deg=float(np.degrees(q_full[station.wrist_index])),
+                elbow_elevation_deg=phi.unsigned_deg,
+                elbow_elevation_signed_deg=phi.signed_deg,
+                human_elbow_elevation_deg=abs(float(np.degrees(gamma))),
+                human_elbow_elevation_signed_deg=float(np.degrees(gamma)),
+                elevation_difference_deg=abs(float(np.degrees(gamma))) - phi.unsigned_deg,
+                min_distance=v.min_distance,
+                pinch_error=v.position_error,
+                axis_error_deg=v.angle_error_deg,
+                **base,
+            )
+        )
+    timings["ik"] = time.perf_counter() - t
+    if fitting and not any_in_reach:
+        d = min(np.linalg.norm(X_WO.multiply(c.center_O) - p_S) for c in fitting)
+        raise ObjectOutOfReachError(
+            f"the object is out of reach: its nearest grasp is {d:.3f} m from the shoulder, "
+            f"the arm reaches {reach:.3f} m"
+        )
+
+    t = time.perf_counter()
+    records, best = _rank(records, o.ranking)
+    timings["ranking"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+
+    notes = []
+    if not shape.watertight:
+        notes.append("the mesh is not watertight: voxels may be a shell and the COM approximate")
+    if isinstance(human.model, SoechtingFlanders):
+        X_WT = station.pose(spec.body_frame)
+        if best is not None:
+            p_W = station.arm_points(station.q_full(records[best].q))[2]
+            if human.model.extrapolating(human.scale * X_WT.inverse().multiply(p_W)):
+                notes.append("the best wrist position lies outside the human model's fitted range")
+    counts = {
+        "rays": int(contacts.hit.size),
+        "rays_hit": int(contacts.hit.sum()),
+        "perpendicular_rays": int(search.perpendicular.sum()),
+        "couples": len(search.couples),
+        "duplicates": search.count(couples_mod.DUPLICATE),
+        "too_wide": search.count(couples_mod.TOO_WIDE),
+        "too_narrow": search.count(couples_mod.TOO_NARROW),
+        "fitting": len(fitting),
+        "feasible": sum(c.feasible for c in records),
+    }
+    obj_path = relative_to_repo(object_path) if object_path else None
+    object_block = {
+        "path": obj_path,
+        "scale": shape.scale,
+        "X_WO": X_WO.GetAsMatrix4().tolist(),
+        "voxel_pitch": shape.pitch,
+        "com_W": X_WO.multiply(shape.p_OC).tolist(),
+        "watertight": shape.watertight,
+        "voxels": shape.voxels.count,
+        "collision_pieces": len(placement.pieces_O),
+    }
+    opts = o.to_dict()
+    opts["voxel_pitch"] = shape.pitch
+    return GraspPlan(
+        object=object_block,
+        robot=_robot_block(spec),
+        options=opts,
+        candidates=tuple(records),
+        best_index=best,
+        counts=counts,
+        timings_s={k: round(v, 4) for k, v in timings.items()},
+        notes=tuple(notes),
+    )
+
+
+def spot_of(robot: RobotSpec) -> tuple:
+    return tuple(robot.workspace_xy)
+
+
+def _rank(records: list, options: RankingOptions) -> tuple:
+    feas = [i for i, c in enumerate(records) if c.feasible]
+    wrist = [records[i].wrist_joint_angle_deg for i in feas]
+    diff = [records[i].elevation_difference_deg for i in feas]
+    scores, best_k = rank(wrist, diff, options)
+    front = set(pareto_front(wrist, diff).tolist()) if feas else set()
+    out = list(records)
+    for k, i in enumerate(feas):
+        out[i] = dataclasses.replace(records[i], score=float(scores[k]), pareto=k in front)
+    return out, (feas[best_k] if best_k is not None else None)
+

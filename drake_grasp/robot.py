@@ -1,0 +1,333 @@
+"""The arm: its description, and the Drake plant and scene graph the planner works on."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from pydrake.geometry import (
+    Box,
+    CollisionFilterDeclaration,
+    Convex,
+    GeometrySet,
+    InMemoryMesh,
+    ProximityProperties,
+    Role,
+)
+from pydrake.common import MemoryFile
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import JointIndex
+from pydrake.systems.framework import DiagramBuilder
+
+from .errors import ModelError, UnknownFrameError
+
+PACKAGE_ROOT = Path(__file__).resolve().parent
+REPO_ROOT = PACKAGE_ROOT.parent
+MODELS_DIR = REPO_ROOT / "models"
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """The table: a box whose top face is the plane z = 0 of the world."""
+
+    size: tuple = (1.2, 1.4, 0.04)  # [m]
+    center_xy: tuple = (0.35, 0.0)  # [m]
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What the planner needs to know about an arm and its fixed two-finger hand.
+
+    Frames are named as in the model file. The hand frame H declares the pinch point
+    ``p_HP`` (midway between the fingertip pads), the closing axis (pad to pad) and the
+    approach axis (along the fingers, into the object).
+    """
+
+    name: str
+    model_file: Path
+    joint_names: tuple
+    shoulder_frame: str
+    elbow_frame: str
+    wrist_frame: str
+    hand_frame: str
+    pinch_frame: str
+    body_frame: str  # x lateral (to the right), y forward, z up, at the shoulder
+    p_HP: tuple  # pinch point in H [m]
+    closing_axis_H: tuple
+    approach_axis_H: tuple
+    opening_min: float  # [m]
+    opening_max: float  # [m] gap between the pads
+    pad_bodies: tuple  # bodies whose collision geometries named in pad_geometries may touch
+    pad_geometries: tuple  # collision geometry names (substring match) allowed on the object
+    wrist_joint: str  # theta_6
+    home_q: tuple  # [rad]
+    side: str = "right"
+    workspace_xy: tuple = (0.36, 0.0)  # default spot of an object on the table [m]
+    package_xml: Path | None = None
+    table: TableSpec = field(default_factory=TableSpec)
+
+    def __post_init__(self):
+        if self.side not in ("right", "left"):
+            raise ModelError(f"side must be 'right' or 'left', got {self.side!r}")
+
+
+def humanoid_arm(side: str = "right") -> RobotSpec:
+    """The shipped anthropomorphic 6-DOF arm (``models/humanoid_arm``)."""
+    if side not in ("right", "left"):
+        raise ModelError(f"side must be 'right' or 'left', got {side!r}")
+    home = (0.35, 0.25, 0.15, 1.6, 0.0, 0.0)
+    return RobotSpec(
+        name=f"humanoid_{side}",
+        model_file=MODELS_DIR / "humanoid_arm" / f"humanoid_arm_{side}.urdf",
+        joint_names=(
+            "shoulder_flexion",
+            "shoulder_abduction",
+            "shoulder_rotation",
+            "elbow_flexion",
+            "forearm_rotation",
+            "wrist_flexion",
+        ),
+        shoulder_frame="shoulder_center",
+        elbow_frame="elbow_center",
+        wrist_frame="wrist_center",
+        hand_frame="hand_frame",
+        pinch_frame="pinch_frame",
+        body_frame="torso_frame",
+        p_HP=(0.0, 0.0, 0.125),
+        closing_axis_H=(0.0, 1.0, 0.0),
+        approach_axis_H=(0.0, 0.0, 1.0),
+        opening_min=0.005,
+        opening_max=0.080,
+        pad_bodies=("hand",),
+        pad_geometries=("pad_a", "pad_b"),
+        wrist_joint="wrist_flexion",
+        home_q=home,
+        side=side,
+        workspace_xy=(0.36, 0.0),
+        package_xml=MODELS_DIR / "package.xml",
+    )
+
+
+ROBOTS = {"humanoid": humanoid_arm, "humanoid_right": humanoid_arm}
+
+
+def get_robot(name_or_spec: str | RobotSpec | None) -> RobotSpec:
+    """A RobotSpec from a shipped robot's name (or a spec, returned as is)."""
+    if name_or_spec is None:
+        return humanoid_arm("right")
+    if isinstance(name_or_spec, RobotSpec):
+        return name_or_spec
+    if name_or_spec == "humanoid_left":
+        return humanoid_arm("left")
+    if name_or_spec in ROBOTS:
+        return ROBOTS[name_or_spec]()
+    raise ModelError(
+        f"unknown robot {name_or_spec!r}; shipped robots are: "
+        + ", ".join(sorted([*ROBOTS, "humanoid_left"]))
+    )
+
+
+def _obj_text(mesh: trimesh.Trimesh) -> str:
+    v = "\n".join(f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in mesh.vertices)
+    f = "\n".join(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces)
+    return v + "\n" + f + "\n"
+
+
+def convex_pieces(mesh_O: trimesh.Trimesh) -> list:
+    """Convex pieces that cover a mesh: its convex hull if it is (nearly) convex, else an
+    approximate convex decomposition (CoACD) when available, else the hull.
+
+    Drake measures distance to a ``Mesh`` on its convex hull, which for a mug or a bracket
+    would fill the handle's hole or the bracket's inside corner.
+    """
+    hull = mesh_O.convex_hull
+    if not mesh_O.is_watertight or mesh_O.volume >= 0.97 * hull.volume:
+        return [hull]
+    try:
+        import coacd  # noqa: PLC0415
+
+        coacd.set_log_level("error")
+        parts = coacd.run_coacd(
+            coacd.Mesh(mesh_O.vertices, mesh_O.faces), threshold=0.04, seed=1, max_convex_hull=24
+        )
+        return [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
+    except ImportError:
+        return [hull]
+
+
+def environment_shapes(table: TableSpec, obj) -> list:
+    """(name, X_WG, shape, is_object) of the fixed collision geometry: table and object."""
+    X_WT = RigidTransform([table.center_xy[0], table.center_xy[1], -table.size[2] / 2])
+    out = [("table", X_WT, Box(*table.size), False)]
+    if obj is not None:
+        for k, piece in enumerate(obj.pieces_O):
+            name = f"{obj.name}_piece{k}"
+            shape = Convex(InMemoryMesh(mesh_file=MemoryFile(_obj_text(piece), ".obj", name)))
+            out.append((name, obj.X_WO, shape, True))
+    return out
+
+
+@dataclass(frozen=True)
+class ObjectPlacement:
+    """The target object in the world: convex pieces of its mesh at X_WO."""
+
+    name: str
+    pieces_O: tuple  # of trimesh.Trimesh
+    X_WO: RigidTransform
+
+
+class Station:
+    """A MultibodyPlant/SceneGraph diagram with the arm, the table and the object.
+
+    The finger pads are filtered against the object (they may touch it); every other pair
+    of the hand and arm against the object and the table is checked.
+    """
+
+    def __init__(self, robot: RobotSpec, *, obj: ObjectPlacement | None = None):
+        self.robot = robot
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        parser = Parser(plant)
+        if robot.package_xml is not None:
+            parser.package_map().AddPackageXml(str(robot.package_xml))
+        model_file = Path(robot.model_file)
+        if not model_file.is_file():
+            raise ModelError(f"robot model file not found: {model_file}")
+        try:
+            (self.model_instance,) = parser.AddModels(str(model_file))
+        except (RuntimeError, ValueError) as exc:
+            raise ModelError(f"Drake cannot parse {model_file}: {exc}") from exc
+        self.environment = environment_shapes(robot.table, obj)
+        self.object_geometry_names = [n for n, _, _, is_obj in self.environment if is_obj]
+        for name, X_WG, shape, _ in self.environment:
+            plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, ProximityProperties())
+        plant.Finalize()
+        self.plant = plant
+        self.scene_graph = scene_graph
+        self._filter_pads()
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self._check_names()
+        self.q_lower = plant.GetPositionLowerLimits()
+        self.q_upper = plant.GetPositionUpperLimits()
+        home = np.asarray(robot.home_q, float)
+        if home.shape != (plant.num_positions(),):
+            raise ModelError(
+                f"home posture has {home.size} values; the model has {plant.num_positions()} positions"
+            )
+        self.home_q = home
+
+    # -- names -----------------------------------------------------------------------------
+    def frame(self, name: str):
+        if not self.plant.HasFrameNamed(name):
+            frames = sorted(
+                {self.plant.get_frame(i).name() for i in self.plant.GetFrameIndices(self.model_instance)}
+            )
+            raise UnknownFrameError(f"unknown frame {name!r}; frames are: {', '.join(frames)}")
+        return self.plant.GetFrameByName(name)
+
+    def _check_names(self):
+        r = self.robot
+        for n in (r.shoulder_frame, r.elbow_frame, r.wrist_frame, r.hand_frame, r.pinch_frame, r.body_frame):
+            self.frame(n)
+        joints = [self.plant.get_joint(JointIndex(i)) for i in range(self.plant.num_joints())]
+        movable = {j.name(): j for j in joints if j.num_positions() == 1}
+        if self.plant.num_positions() != len(r.joint_names):
+            raise ModelError(
+                f"the model has {self.plant.num_positions()} positions but the robot lists "
+                f"{len(r.joint_names)} joints ({', '.join(r.joint_names)})"
+            )
+        for n in (*r.joint_names, r.wrist_joint):
+            if n not in movable:
+                raise ModelError(f"unknown joint {n!r}; joints are: {', '.join(sorted(movable))}")
+        self.q_index = np.array([movable[n].position_start() for n in r.joint_names])
+        self.wrist_index = movable[r.wrist_joint].position_start()
+
+    def _filter_pads(self):
+        inspector = self.scene_graph.model_inspector()
+        pads, objects = [], []
+        for gid in inspector.GetAllGeometryIds(Role.kProximity):
+            name = inspector.GetName(gid)
+            if any(p in name for p in self.robot.pad_geometries):
+                pads.append(gid)
+            elif name.split("::")[-1] in self.object_geometry_names:
+                objects.append(gid)
+        if not pads:
+            raise ModelError(
+                f"no collision geometry named like {', '.join(self.robot.pad_geometries)} "
+                "(the finger pads) in the model"
+            )
+        self.pad_geometry_ids = tuple(pads)
+        self.object_geometry_ids = tuple(objects)
+        if objects:
+            self.scene_graph.collision_filter_manager().Apply(
+                CollisionFilterDeclaration().ExcludeBetween(GeometrySet(pads), GeometrySet(objects))
+            )
+
+    # -- kinematics ------------------------------------------------------------------------
+    def q_full(self, q: np.ndarray) -> np.ndarray:
+        """Plant positions from q in the order of ``robot.joint_names``."""
+        full = np.zeros(self.plant.num_positions())
+        full[self.q_index] = q
+        return full
+
+    def q_named(self, q_full: np.ndarray) -> np.ndarray:
+        return np.asarray(q_full)[self.q_index].copy()
+
+    def set_q(self, q_full: np.ndarray) -> None:
+        self.plant.SetPositions(self.plant_context, q_full)
+
+    def pose(self, frame_name: str) -> RigidTransform:
+        return self.frame(frame_name).CalcPoseInWorld(self.plant_context)
+
+    def arm_points(self, q_full: np.ndarray) -> tuple:
+        """Shoulder, elbow and wrist centres in the world at posture q (plant order)."""
+        self.set_q(q_full)
+        r = self.robot
+        return tuple(self.pose(n).translation().copy() for n in (r.shoulder_frame, r.elbow_frame, r.wrist_frame))
+
+    def min_distance(self, q_full: np.ndarray, *, max_distance: float = 0.05) -> tuple:
+        """Smallest signed distance among the checked geometry pairs at q, and that pair.
+
+        Returns ``(distance [m], (name_a, name_b))``; ``(inf, None)`` if no pair is within
+        ``max_distance``.
+        """
+        self.set_q(q_full)
+        query = self.scene_graph.get_query_output_port().Eval(
+            self.scene_graph.GetMyContextFromRoot(self.context)
+        )
+        inspector = query.inspector()
+        best, pair = np.inf, None
+        for d in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
+            if d.distance < best:
+                best = d.distance
+                pair = (self._geometry_label(inspector, d.id_A), self._geometry_label(inspector, d.id_B))
+        return best, pair
+
+    def _geometry_label(self, inspector, gid) -> str:
+        frame = inspector.GetFrameId(gid)
+        body = self.plant.GetBodyFromFrameId(frame)
+        name = inspector.GetName(gid).split("::")[-1]
+        if body is None or body.index() == self.plant.world_body().index():
+            return name
+        return f"{body.name()}/{name}"
+
+    def arm_length(self) -> tuple:
+        """Upper-arm and forearm lengths |SE| and |EW| [m] (constant for a rigid arm)."""
+        p_S, p_E, p_W = self.arm_points(self.q_full(self.home_q))
+        return float(np.linalg.norm(p_E - p_S)), float(np.linalg.norm(p_W - p_E))
+
+
+def relative_to_repo(path: str | os.PathLike) -> str:
+    """The path relative to the repository root when it lies inside it, else absolute."""
+    p = Path(path).resolve()
+    try:
+        return p.relative_to(REPO_ROOT).as_posix()
+    except ValueError:
+        return str(p)

@@ -1,0 +1,169 @@
+"""Object meshes, their voxel grid and centre of mass (METHOD.md section 1, paper 3.1)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy import ndimage
+
+from .errors import MeshLoadError, OptionsError
+
+MIN_PITCH = 0.001  # [m]
+MAX_PITCH = 0.005  # [m]
+
+
+@dataclass(frozen=True)
+class VoxelGrid:
+    """Filled occupancy grid in the object frame O.
+
+    Voxel (i, j, k) is the cube with centre ``origin_O + (ijk + 0.5) * pitch``.
+    """
+
+    origin_O: np.ndarray  # (3,) corner of voxel (0, 0, 0) [m]
+    pitch: float  # [m]
+    occupied: np.ndarray  # (nx, ny, nz) bool
+
+    def centers_O(self) -> np.ndarray:
+        """(n, 3) centres of the occupied voxels [m]."""
+        return self.origin_O + (np.argwhere(self.occupied) + 0.5) * self.pitch
+
+    def contains(self, p_O: np.ndarray) -> np.ndarray:
+        """Whether each point (..., 3) lies in an occupied voxel."""
+        ijk = np.floor((np.asarray(p_O) - self.origin_O) / self.pitch).astype(np.int64)
+        shape = np.array(self.occupied.shape)
+        inside = np.all((ijk >= 0) & (ijk < shape), axis=-1)
+        out = np.zeros(inside.shape, bool)
+        idx = ijk[inside]
+        out[inside] = self.occupied[idx[:, 0], idx[:, 1], idx[:, 2]]
+        return out
+
+    @property
+    def count(self) -> int:
+        return int(self.occupied.sum())
+
+
+@dataclass(frozen=True)
+class ObjectShape:
+    """An object's mesh (scaled, in its own frame O), voxels and centre of mass."""
+
+    path: Path | None
+    scale: float
+    mesh_O: trimesh.Trimesh
+    voxels: VoxelGrid
+    p_OC: np.ndarray  # centre of mass of the filled voxels, in O [m]
+    watertight: bool
+
+    @property
+    def pitch(self) -> float:
+        return self.voxels.pitch
+
+
+def load_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimesh.Trimesh:
+    """Load any mesh trimesh reads (OBJ, STL, PLY, OFF, GLB) as one triangle mesh, scaled.
+
+    Raises:
+        MeshLoadError: the file is missing, not a mesh, or has no triangles.
+        OptionsError: the scale is not a positive finite number.
+    """
+    path = Path(path)
+    if not (np.isfinite(scale) and scale > 0):
+        raise OptionsError(f"scale must be a positive finite number, got {scale!r}")
+    if not path.is_file():
+        raise MeshLoadError(f"object file not found: {path}")
+    try:
+        loaded = trimesh.load(path, force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise MeshLoadError(f"cannot read {path} as a mesh: {exc}") from exc
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise MeshLoadError(f"{path} holds no triangles (an empty or non-mesh file)")
+    mesh = loaded.copy()
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise MeshLoadError(f"{path} has non-finite vertex coordinates")
+    mesh.apply_scale(scale)
+    if mesh.extents.max() <= 0 or mesh.area <= 0:
+        raise MeshLoadError(f"{path} is degenerate: its triangles enclose no area")
+    return mesh
+
+
+def default_pitch(mesh: trimesh.Trimesh) -> float:
+    """About 1/40 of the largest extent, clamped to [1 mm, 5 mm]."""
+    return float(np.clip(mesh.extents.max() / 40.0, MIN_PITCH, MAX_PITCH))
+
+
+def voxelize(mesh_O: trimesh.Trimesh, pitch: float, *, seed: int = 0) -> VoxelGrid:
+    """Mark the voxels of dense surface samples, then fill the interior.
+
+    The surface is sampled at about a third of the pitch (seeded, so repeatable), plus the
+    vertices, and each sample marks the voxel it falls in; ``binary_fill_holes`` fills the
+    enclosed interior. On a watertight mesh the surface voxels are then kept only where
+    their centre is inside the mesh, so that occupied voxels are those whose centre is
+    inside. A mesh with holes larger than a voxel stays a shell (all marked voxels kept).
+    """
+    if not (np.isfinite(pitch) and pitch > 0):
+        raise OptionsError(f"voxel pitch must be positive, got {pitch!r}")
+    lo = mesh_O.bounds[0] - pitch
+    n = np.ceil((mesh_O.bounds[1] + pitch - lo) / pitch).astype(int) + 1
+    if np.prod(n) > 400**3:
+        raise OptionsError(
+            f"voxel pitch {pitch * 1000:.2f} mm gives a {n[0]}x{n[1]}x{n[2]} grid; "
+            "use a coarser pitch or a smaller object"
+        )
+    count = int(np.clip(mesh_O.area / (pitch / 3.0) ** 2, 2_000, 2_000_000))
+    samples, _ = trimesh.sample.sample_surface(mesh_O, count, seed=seed)
+    points = np.vstack([samples, mesh_O.vertices, mesh_O.triangles_center])
+    ijk = np.floor((points - lo) / pitch).astype(np.int64)
+    ijk = np.clip(ijk, 0, n - 1)
+    shell = np.zeros(n, bool)
+    shell[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
+    occupied = ndimage.binary_fill_holes(shell)
+    if mesh_O.is_watertight:
+        # A shell voxel is cut by the surface; keep it when its centre is inside, so the
+        # grid is not biased outward by half a pitch.
+        cut = np.argwhere(shell)
+        keep = mesh_O.contains(lo + (cut + 0.5) * pitch)
+        occupied[tuple(cut[~keep].T)] = False
+    return VoxelGrid(origin_O=lo, pitch=float(pitch), occupied=occupied)
+
+
+def analyze_object(
+    path: str | os.PathLike | None = None,
+    *,
+    mesh: trimesh.Trimesh | None = None,
+    scale: float = 1.0,
+    pitch: float | None = None,
+) -> ObjectShape:
+    """Load (or take) a mesh, voxelize it and find its centre of mass (uniform density).
+
+    Args:
+        path: mesh file; or give ``mesh`` directly (already in O and scaled).
+        scale: multiplies the mesh coordinates.
+        pitch: voxel size [m]; default :func:`default_pitch`.
+    """
+    if mesh is None:
+        if path is None:
+            raise MeshLoadError("give an object file or a mesh")
+        mesh_O = load_mesh(path, scale=scale)
+    else:
+        if len(mesh.faces) == 0:
+            raise MeshLoadError("the mesh holds no triangles")
+        mesh_O = mesh.copy()
+        mesh_O.apply_scale(scale)
+    h = default_pitch(mesh_O) if pitch is None else float(pitch)
+    if not (MIN_PITCH / 4 <= h <= 0.05):
+        raise OptionsError(f"voxel pitch must be within [0.25 mm, 50 mm], got {h * 1000:.3g} mm")
+    grid = voxelize(mesh_O, h)
+    if grid.count == 0:
+        raise MeshLoadError("the mesh produced no voxels")
+    p_OC = grid.centers_O().mean(axis=0)
+    return ObjectShape(
+        path=Path(path) if path is not None else None,
+        scale=float(scale),
+        mesh_O=mesh_O,
+        voxels=grid,
+        p_OC=p_OC,
+        watertight=bool(mesh_O.is_watertight),
+    )

@@ -1,0 +1,252 @@
+"""Regenerate the shipped models: the humanoid arm URDF and the example object meshes.
+
+Run from the repository root with the project's environment:
+
+    .venv/bin/python models/generate_models.py
+
+The outputs are committed; this script documents how they were made and keeps the
+numbers (link lengths, hand opening, object sizes) in one readable place.
+
+Conventions (see README, "Models"):
+- World W: origin on the table top, x forward (away from the robot), y to the robot's left,
+  z up. The arm's base is welded to W at the identity.
+- Right shoulder centre S at (0, 0, 0.40) m: 40 cm above the table, like a seated person.
+- Zero posture: the arm hangs straight down, palm facing medially (+y), fingers down.
+- Object frame O: the mesh's own origin, at the centre of its base, z up.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+HERE = Path(__file__).resolve().parent
+
+# Arm dimensions [m].
+SHOULDER_HEIGHT = 0.40
+UPPER_ARM = 0.30
+FOREARM = 0.28
+# Hand, in the hand link (origin at the wrist centre, fingers along -z at zero posture).
+PALM_Z = (-0.020, -0.080)
+FINGER_Z = (-0.080, -0.135)
+PAD_Z = (-0.115, -0.135)
+OPENING = 0.080  # gap between the pad faces [m]
+PAD_THICKNESS = 0.008
+FINGER_THICKNESS = 0.012
+PINCH_Z = -0.125  # midway between the fingertip pads
+
+
+def _origin(xyz=(0, 0, 0), rpy=(0, 0, 0)):
+    return '<origin xyz="{} {} {}" rpy="{} {} {}"/>'.format(*xyz, *rpy)
+
+
+def _inertial(mass, com, ixx, iyy, izz):
+    return (
+        f"<inertial>{_origin(com)}<mass value=\"{mass}\"/>"
+        f'<inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/>'
+        "</inertial>"
+    )
+
+
+def _cylinder_inertial(mass, radius, length, com):
+    ixx = mass * (3 * radius**2 + length**2) / 12
+    return _inertial(mass, com, ixx, ixx, mass * radius**2 / 2)
+
+
+def _box_inertial(mass, size, com):
+    x, y, z = size
+    return _inertial(
+        mass, com, mass * (y * y + z * z) / 12, mass * (x * x + z * z) / 12, mass * (x * x + y * y) / 12
+    )
+
+
+def _geom(kind, shape, xyz, name, material=None):
+    mat = f'<material name="{material}"/>' if material and kind == "visual" else ""
+    return f'<{kind} name="{name}">{_origin(xyz)}<geometry>{shape}</geometry>{mat}</{kind}>'
+
+
+def _box(size):
+    return '<box size="{} {} {}"/>'.format(*size)
+
+
+def _cyl(radius, length):
+    return f'<cylinder radius="{radius}" length="{length}"/>'
+
+
+def _both(shape, xyz, name, material):
+    return _geom("visual", shape, xyz, name + "_visual", material) + _geom(
+        "collision", shape, xyz, name, material
+    )
+
+
+def _link(name, body=""):
+    return f'  <link name="{name}">{body}</link>\n'
+
+
+def _joint(name, parent, child, xyz, axis, lower, upper, *, effort=40.0, velocity=2.0):
+    return (
+        f'  <joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+        f'{_origin(xyz)}<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>'
+        f'<limit lower="{lower}" upper="{upper}" effort="{effort}" velocity="{velocity}"/></joint>\n'
+    )
+
+
+def humanoid_arm_urdf(side: str = "right") -> str:
+    """The anthropomorphic 6-DOF arm (paper Fig. 1) with a fixed two-finger pinch hand.
+
+    Joints (positive direction, right arm): shoulder flexion (forward), abduction (outward),
+    humeral rotation (internal), elbow flexion, forearm pronation, wrist flexion (theta_6).
+    The left arm is the mirror image through the x-z plane.
+    """
+    m = 1.0 if side == "right" else -1.0  # mirror y for the left arm
+    dummy = _inertial(0.1, (0, 0, 0), 1e-4, 1e-4, 1e-4)
+    ua_len, fa_len = UPPER_ARM - 0.08, FOREARM - 0.06
+    parts = [
+        '<?xml version="1.0"?>\n',
+        f'<robot name="humanoid_arm_{side}">\n',
+        '  <material name="torso"><color rgba="0.55 0.57 0.62 1"/></material>\n',
+        '  <material name="arm"><color rgba="0.90 0.62 0.25 1"/></material>\n',
+        '  <material name="hand"><color rgba="0.25 0.28 0.32 1"/></material>\n',
+        '  <material name="pad"><color rgba="0.15 0.55 0.85 1"/></material>\n',
+    ]
+    torso_size = (0.20, 0.28, 0.45)
+    torso_xyz = (-0.03, m * 0.20, 0.325)
+    stand_size = (0.14, 0.14, 0.10)
+    stand_xyz = (-0.03, m * 0.20, 0.05)
+    parts.append(
+        _link(
+            "torso",
+            _box_inertial(20.0, torso_size, torso_xyz)
+            + _both(_box(torso_size), torso_xyz, "torso", "torso")
+            + _both(_box(stand_size), stand_xyz, "stand", "torso")
+            + _geom("visual", '<sphere radius="0.05"/>', (0, 0, SHOULDER_HEIGHT), "shoulder_visual", "arm"),
+        )
+    )
+    parts.append('  <joint name="base_weld" type="fixed"><parent link="world"/><child link="torso"/></joint>\n')
+    parts.append(_link("shoulder_link1", dummy))
+    parts.append(_link("shoulder_link2", dummy))
+    parts.append(
+        _link(
+            "upper_arm",
+            _cylinder_inertial(2.0, 0.045, UPPER_ARM, (0, 0, -UPPER_ARM / 2))
+            + _both(_cyl(0.045, ua_len), (0, 0, -0.04 - ua_len / 2), "upper_arm", "arm"),
+        )
+    )
+    parts.append(
+        _link(
+            "forearm",
+            _cylinder_inertial(1.5, 0.035, FOREARM, (0, 0, -FOREARM / 2))
+            + _geom("visual", '<sphere radius="0.042"/>', (0, 0, 0), "elbow_visual", "arm")
+            + _both(_cyl(0.035, fa_len), (0, 0, -0.03 - fa_len / 2), "forearm", "arm"),
+        )
+    )
+    parts.append(_link("wrist_link", dummy))
+    palm_size = (0.035, 0.11, PALM_Z[0] - PALM_Z[1])
+    hand = _box_inertial(0.5, palm_size, (0, 0, sum(PALM_Z) / 2))
+    hand += _geom("visual", '<sphere radius="0.03"/>', (0, 0, 0), "wrist_visual", "hand")
+    hand += _both(_box(palm_size), (0, 0, sum(PALM_Z) / 2), "palm", "hand")
+    for tag, s in (("a", 1.0), ("b", -1.0)):
+        y_pad = s * (OPENING / 2 + PAD_THICKNESS / 2)
+        y_finger = s * (OPENING / 2 + PAD_THICKNESS + FINGER_THICKNESS / 2)
+        finger = (0.020, FINGER_THICKNESS, FINGER_Z[0] - FINGER_Z[1])
+        pad = (0.016, PAD_THICKNESS, PAD_Z[0] - PAD_Z[1])
+        hand += _both(_box(finger), (0, y_finger, sum(FINGER_Z) / 2), f"finger_{tag}", "hand")
+        hand += _both(_box(pad), (0, y_pad, sum(PAD_Z) / 2), f"pad_{tag}", "pad")
+    parts.append(_link("hand", hand))
+
+    # Joint axes at the zero posture (arm down). Mirroring through x-z flips the sign of
+    # axes that lie in that plane (x and z components) for revolute joints.
+    def ax(v):
+        return v if side == "right" else (-v[0], v[1], -v[2])
+
+    parts.append(
+        _joint("shoulder_flexion", "torso", "shoulder_link1", (0, 0, SHOULDER_HEIGHT), ax((0, -1, 0)), -0.8, 3.0)
+    )
+    parts.append(_joint("shoulder_abduction", "shoulder_link1", "shoulder_link2", (0, 0, 0), ax((-1, 0, 0)), -0.6, 2.6))
+    parts.append(_joint("shoulder_rotation", "shoulder_link2", "upper_arm", (0, 0, 0), ax((0, 0, 1)), -1.3, 1.4))
+    parts.append(
+        _joint("elbow_flexion", "upper_arm", "forearm", (0, 0, -UPPER_ARM), ax((0, -1, 0)), 0.0873, 2.5, velocity=2.5)
+    )
+    parts.append(_joint("forearm_rotation", "forearm", "wrist_link", (0, 0, -FOREARM), ax((0, 0, 1)), -1.4, 1.4))
+    parts.append(_joint("wrist_flexion", "wrist_link", "hand", (0, 0, 0), ax((1, 0, 0)), -1.2, 1.2, velocity=3.0))
+
+    # Named frames. The torso frame has x to the robot's right, y forward, z up for either
+    # arm (the human model mirrors a left arm itself). The hand frame H: z_H along the fingers (approach), y_H the closing axis,
+    # origin at the wrist centre; it is the hand link rotated by pi about y.
+    pi = math.pi
+    parts.append(
+        f'  <frame name="torso_frame" link="torso" xyz="0 0 {SHOULDER_HEIGHT}" rpy="0 0 {-pi / 2}"/>\n'
+    )
+    parts.append(f'  <frame name="shoulder_center" link="shoulder_link2" xyz="0 0 0" rpy="0 0 0"/>\n')
+    parts.append('  <frame name="elbow_center" link="forearm" xyz="0 0 0" rpy="0 0 0"/>\n')
+    parts.append('  <frame name="wrist_center" link="hand" xyz="0 0 0" rpy="0 0 0"/>\n')
+    parts.append(f'  <frame name="hand_frame" link="hand" xyz="0 0 0" rpy="0 {pi} 0"/>\n')
+    parts.append(f'  <frame name="pinch_frame" link="hand" xyz="0 0 {PINCH_Z}" rpy="0 {pi} 0"/>\n')
+    # Neighbouring arm segments overlap near the elbow and wrist at the joint limits.
+    parts.append(
+        '  <drake:collision_filter_group name="elbow"><drake:member link="upper_arm"/>'
+        '<drake:member link="forearm"/><drake:ignored_collision_filter_group name="elbow"/>'
+        "</drake:collision_filter_group>\n"
+    )
+    parts.append(
+        '  <drake:collision_filter_group name="wrist"><drake:member link="forearm"/>'
+        '<drake:member link="wrist_link"/><drake:member link="hand"/>'
+        '<drake:ignored_collision_filter_group name="wrist"/></drake:collision_filter_group>\n'
+    )
+    parts.append("</robot>\n")
+    return "".join(parts)
+
+
+def _save(mesh: trimesh.Trimesh, name: str) -> None:
+    if not mesh.is_watertight:
+        raise RuntimeError(f"{name} is not watertight")
+    path = HERE / "objects" / name
+    mesh.export(path, file_type="obj", include_normals=False, include_color=False, include_texture=False)
+    print(f"wrote {path.relative_to(HERE.parent)}: {len(mesh.faces)} faces, extents {np.round(mesh.extents, 4)}")
+
+
+def objects() -> None:
+    """Example objects, each frame at the centre of its base, z up, sized for the 80 mm hand."""
+    # Bottle: 64 mm body, 17 cm tall with shoulder and neck (a surface of revolution).
+    profile = np.array(
+        [[0, 0], [0.032, 0], [0.032, 0.110], [0.028, 0.125], [0.016, 0.140], [0.013, 0.150],
+         [0.013, 0.170], [0, 0.170]]
+    )  # fmt: skip
+    bottle = trimesh.creation.revolve(profile, sections=64)
+    _save(bottle, "bottle.obj")
+    box = trimesh.creation.box((0.05, 0.04, 0.10))
+    box.apply_translation((0, 0, 0.05))
+    _save(box, "box.obj")
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=0.03)
+    ball.apply_translation((0, 0, 0.03))
+    _save(ball, "ball.obj")
+    # Mug: 66 mm cylinder with a handle (non-convex: the handle leaves a hole).
+    body = trimesh.creation.cylinder(radius=0.033, height=0.09, sections=64)
+    body.apply_translation((0, 0, 0.045))
+    handle = trimesh.creation.annulus(r_min=0.018, r_max=0.026, height=0.012, sections=48)
+    handle.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, (1, 0, 0)))
+    handle.apply_translation((0.038, 0, 0.045))
+    _save(trimesh.boolean.union([body, handle], engine="manifold"), "mug.obj")
+    # L-bracket: two 60 x 40 x 10 mm plates at a right angle (non-convex).
+    leg_a = trimesh.creation.box((0.06, 0.04, 0.01))
+    leg_a.apply_translation((0.03, 0, 0.005))
+    leg_b = trimesh.creation.box((0.01, 0.04, 0.06))
+    leg_b.apply_translation((0.005, 0, 0.03))
+    bracket = trimesh.boolean.union([leg_a, leg_b], engine="manifold")
+    bracket.apply_translation((-0.03, 0, 0))
+    _save(bracket, "l_bracket.obj")
+
+
+def main() -> None:
+    for side in ("right", "left"):
+        path = HERE / "humanoid_arm" / f"humanoid_arm_{side}.urdf"
+        path.write_text(humanoid_arm_urdf(side))
+        print(f"wrote {path.relative_to(HERE.parent)}")
+    objects()
+
+
+if __name__ == "__main__":
+    main()
