@@ -14,6 +14,7 @@ OK = "ok"
 TOO_WIDE = "too_wide"
 TOO_NARROW = "too_narrow"
 DUPLICATE = "duplicate"
+OBLIQUE = "oblique"
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,7 @@ class Couple:
     p2_O: np.ndarray
     width: float  # |p2 - p1| [m]
     cone_angles_deg: tuple  # angle between the couple axis and each inward surface normal
-    status: str  # OK, TOO_WIDE, TOO_NARROW or DUPLICATE
+    status: str  # OK, TOO_WIDE, TOO_NARROW, OBLIQUE or DUPLICATE
     duplicate_of: int | None = None  # index of the kept couple this one repeats
 
     @property
@@ -98,14 +99,14 @@ def _cone_angles(axis: np.ndarray, outward: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def _first_of_duplicates(axes: np.ndarray, centres: np.ndarray, cos_merge: float, tol: float):
-    """For each couple, the index of the earlier kept couple it repeats, or -1."""
+def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible):
+    """For each eligible couple, the index of the earlier kept couple it repeats, or -1."""
     same = (np.abs(axes @ axes.T) >= cos_merge) & (
         np.linalg.norm(centres[:, None] - centres[None], axis=-1) <= tol
     )
     dup = np.full(len(axes), -1)
     kept = np.zeros(len(axes), bool)
-    for k in range(len(axes)):
+    for k in np.flatnonzero(eligible):
         earlier = np.flatnonzero(same[k, :k] & kept[:k])
         if len(earlier):
             dup[k] = earlier[0]
@@ -122,6 +123,7 @@ def find_couples(
     opening_max: float = 0.080,
     clearance: float = 0.005,
     merge_angle_deg: float = 5.0,
+    max_cone_deg: float | None = None,
 ) -> CoupleSearch:
     """Pair opposite perpendicular rays and sort the couples by whether the hand fits.
 
@@ -133,6 +135,10 @@ def find_couples(
             ``opening_max - clearance`` wide [m].
         merge_angle_deg: couples on the same line within this angle whose centres are
             within one pitch are duplicates; the first (lowest section, ray) is kept.
+        max_cone_deg: beyond the paper, reject couples whose axis is more than this from
+            either contact's inward mesh normal (status OBLIQUE). The in-section test sees
+            only the neighbours within the section, so a ray tilted across sections passes it
+            on a flat face; the normal check makes "perpendicular" hold in 3D. None: off.
     """
     if not (0 <= opening_min < opening_max - clearance):
         raise OptionsError(
@@ -150,13 +156,16 @@ def find_couples(
     axes = (p2 - p1) / width[:, None]
     cone1 = _cone_angles(axes, contacts.normals_O[sec, ray])
     cone2 = _cone_angles(-axes, contacts.normals_O[sec, ray + half])
+    oblique = np.zeros(len(width), bool)
+    if max_cone_deg is not None:
+        oblique = np.fmax(cone1, cone2) > max_cone_deg  # a NaN (unknown normal) is not oblique
     dup = _first_of_duplicates(
-        axes, 0.5 * (p1 + p2), np.cos(np.radians(merge_angle_deg)), contacts.pitch
+        axes, 0.5 * (p1 + p2), np.cos(np.radians(merge_angle_deg)), contacts.pitch, ~oblique
     )
-    status = np.where(
-        dup >= 0,
-        DUPLICATE,
-        np.where(width > opening_max - clearance, TOO_WIDE, np.where(width < opening_min, TOO_NARROW, OK)),
+    status = np.select(
+        [oblique, dup >= 0, width > opening_max - clearance, width < opening_min],
+        [OBLIQUE, DUPLICATE, TOO_WIDE, TOO_NARROW],
+        OK,
     )
     alpha_deg = np.degrees(contacts.alpha_rad)
     beta_deg = np.degrees(contacts.beta_rad)

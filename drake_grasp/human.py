@@ -155,7 +155,7 @@ class ResponseSurface:
             if orientation is None:
                 raise OptionsError("this response surface was fitted with orientation features")
             u = np.concatenate([u, np.asarray(orientation, float)])
-        return float(_quadratic_features(u) @ self.coef)
+        return float((_quadratic_features(u) @ self.coef)[0])
 
 
 @dataclass(frozen=True)

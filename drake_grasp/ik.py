@@ -29,7 +29,7 @@ class IKOptions:
     position_bound: float = 0.0005  # pinch point box half-size in the program [m]
     angle_bound_deg: float = 0.5  # closing axis tolerance in the program [deg]
     collision_margin: float = 0.01  # distance kept from the object, table and self [m]
-    restarts: int = 4  # seeds tried per approach arc (home posture, then seeded random)
+    restarts: int = 2  # seeds per approach arc: warm start or home, then seeded random
     max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
     psi_step_deg: float = 30.0  # sampling of the hand's rotation about the closing axis
     elbow_rounds: int = 2  # re-targeting rounds of the elbow cost

@@ -44,6 +44,7 @@ class PlanOptions:
     refine_contacts: bool = True  # mesh-refined contacts; False: the paper's voxel exits
     hand_clearance: float = 0.005  # [m] kept free in the finger gap
     merge_angle_deg: float = 5.0
+    max_cone_deg: float | None = 5.0  # reject couples this far off the mesh normals; None: off
     human_model: str = "soechting_flanders"
     human_coefficients: str = "dark"
     human_upper_arm: float = 0.30  # [m]
@@ -349,6 +350,7 @@ def plan_grasp(
         opening_max=spec.opening_max,
         clearance=o.hand_clearance,
         merge_angle_deg=o.merge_angle_deg,
+        max_cone_deg=o.max_cone_deg,
     )
     timings["couples"] = time.perf_counter() - t
     kept = [c for c in search.couples if c.status != couples_mod.DUPLICATE]
@@ -410,6 +412,11 @@ def plan_grasp(
         if id(c) not in fit_ids:
             if c.status == couples_mod.TOO_WIDE:
                 why = f"too wide: {c.width * 1000:.1f} mm > {(spec.opening_max - o.hand_clearance) * 1000:.1f} mm"
+            elif c.status == couples_mod.OBLIQUE:
+                why = (
+                    f"oblique: the surface normal is {max(c.cone_angles_deg):.1f} deg off the couple axis "
+                    f"(at most {o.max_cone_deg:g})"
+                )
             elif c.status == couples_mod.TOO_NARROW:
                 why = f"too narrow: {c.width * 1000:.1f} mm < {spec.opening_min * 1000:.1f} mm"
             else:
@@ -498,6 +505,7 @@ def plan_grasp(
         "duplicates": search.count(couples_mod.DUPLICATE),
         "too_wide": search.count(couples_mod.TOO_WIDE),
         "too_narrow": search.count(couples_mod.TOO_NARROW),
+        "oblique": search.count(couples_mod.OBLIQUE),
         "fitting": len(fitting),
         "feasible": sum(c.feasible for c in records),
     }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -142,6 +143,8 @@ def convex_pieces(mesh_O: trimesh.Trimesh) -> list:
     """Convex pieces that cover a mesh: its convex hull if it is (nearly) convex, else an
     approximate convex decomposition (CoACD) when available, else the hull.
 
+    Decompositions are cached on disk by the mesh's content (see :func:`_cache_dir`).
+
     Drake measures distance to a ``Mesh`` on its convex hull, which for a mug or a bracket
     would fill the handle's hole or the bracket's inside corner.
     """
@@ -150,14 +153,43 @@ def convex_pieces(mesh_O: trimesh.Trimesh) -> list:
         return [hull]
     try:
         import coacd  # noqa: PLC0415
-
-        coacd.set_log_level("error")
-        parts = coacd.run_coacd(
-            coacd.Mesh(mesh_O.vertices, mesh_O.faces), threshold=0.04, seed=1, max_convex_hull=24
-        )
-        return [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
     except ImportError:
         return [hull]
+    key = hashlib.sha256(
+        np.ascontiguousarray(mesh_O.vertices, float).tobytes()
+        + np.ascontiguousarray(mesh_O.faces, np.int64).tobytes()
+        + COACD_SETTINGS.encode()
+    ).hexdigest()[:32]
+    cache = _cache_dir() / f"coacd-{key}.npz"
+    if cache.is_file():
+        with np.load(cache) as data:
+            return [trimesh.Trimesh(data[f"v{k}"], data[f"f{k}"]) for k in range(int(data["n"]))]
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(
+        coacd.Mesh(mesh_O.vertices, mesh_O.faces), threshold=0.04, seed=1, max_convex_hull=24
+    )
+    pieces = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
+    arrays = {f"v{k}": p.vertices for k, p in enumerate(pieces)}
+    arrays.update({f"f{k}": p.faces for k, p in enumerate(pieces)})
+    try:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        tmp = cache.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, n=len(pieces), **arrays)
+        tmp.replace(cache)
+    except OSError:
+        pass  # a read-only home: decompose again next time
+    return pieces
+
+
+COACD_SETTINGS = "threshold=0.04 seed=1 max_convex_hull=24"
+
+
+def _cache_dir() -> Path:
+    """Where convex decompositions are kept between runs ($DRAKE_GRASP_CACHE or XDG)."""
+    if os.environ.get("DRAKE_GRASP_CACHE"):
+        return Path(os.environ["DRAKE_GRASP_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "drake-grasp"
 
 
 def environment_shapes(table: TableSpec, obj) -> list:

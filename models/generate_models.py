@@ -230,14 +230,6 @@ def objects() -> None:
     handle.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, (1, 0, 0)))
     handle.apply_translation((0.038, 0, 0.045))
     _save(trimesh.boolean.union([body, handle], engine="manifold"), "mug.obj")
-    # L-bracket: two 60 x 40 x 10 mm plates at a right angle (non-convex).
-    leg_a = trimesh.creation.box((0.06, 0.04, 0.01))
-    leg_a.apply_translation((0.03, 0, 0.005))
-    leg_b = trimesh.creation.box((0.01, 0.04, 0.06))
-    leg_b.apply_translation((0.005, 0, 0.03))
-    bracket = trimesh.boolean.union([leg_a, leg_b], engine="manifold")
-    bracket.apply_translation((-0.03, 0, 0))
-    _save(bracket, "l_bracket.obj")
 
 
 def main() -> None:

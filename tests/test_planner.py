@@ -1,0 +1,128 @@
+import json
+
+import numpy as np
+import pytest
+from conftest import OBJECTS, REPO
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+import drake_grasp as dg
+from drake_grasp.elbow import elbow_elevation
+
+
+def _fk(plan):
+    """An independent plant from the model file named in the plan."""
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
+    parser.AddModels(str(REPO / plan.robot["model_file"]))
+    plant.Finalize()
+    return plant, plant.CreateDefaultContext()
+
+
+def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
+    plan = bottle_plan
+    assert plan.best is not None and len(plan.feasible) >= 5
+    plant, ctx = _fk(plan)
+    frames = plan.robot["frames"]
+    p_HP = np.array(plan.robot["pinch_point"])
+    a_H = np.array(plan.robot["closing_axis_in_hand"])
+    lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    for c in plan.feasible:
+        q = np.zeros(plant.num_positions())
+        for name, v in zip(plan.robot["joint_names"], c.q):
+            q[plant.GetJointByName(name).position_start()] = v
+        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+        plant.SetPositions(ctx, q)
+        X_WH = plant.GetFrameByName(frames["hand"]).CalcPoseInWorld(ctx)
+        assert np.linalg.norm(X_WH.multiply(p_HP) - c.grasp_center) < 0.001
+        axis = X_WH.rotation().multiply(a_H)
+        assert np.degrees(np.arccos(min(1.0, abs(axis @ c.closing_axis)))) < 1.0
+        S, E, W = (plant.GetFrameByName(frames[k]).CalcPoseInWorld(ctx).translation() for k in ("shoulder", "elbow", "wrist"))
+        phi = elbow_elevation(S, E, W)
+        assert phi.unsigned_deg == pytest.approx(c.elbow_elevation_deg, abs=1e-6)
+        assert c.elevation_difference_deg == pytest.approx(c.human_elbow_elevation_deg - c.elbow_elevation_deg)
+        assert np.degrees(q[plant.GetJointByName("wrist_flexion").position_start()]) == pytest.approx(
+            c.wrist_joint_angle_deg
+        )
+        assert c.min_distance >= 0.009  # the 1 cm margin, less the verification slack
+
+
+def test_best_is_the_minimum_score_and_pareto_contains_it(bottle_plan):
+    scores = [c.score for c in bottle_plan.feasible]
+    assert bottle_plan.best.score == min(scores)
+    assert bottle_plan.best.pareto
+    for c in bottle_plan.candidates:
+        assert c.feasible or c.reason
+
+
+def test_contacts_lie_on_the_object(bottle_plan):
+    mesh = dg.load_mesh(OBJECTS / "bottle.obj")
+    mesh.apply_transform(np.array(bottle_plan.object["X_WO"]))
+    for c in bottle_plan.feasible:
+        _, dist, _ = mesh.nearest.on_surface(c.contacts)
+        assert dist.max() < 1e-4
+
+
+def test_json_round_trip(bottle_plan, tmp_path):
+    path = bottle_plan.to_json(tmp_path / "p.json")
+    data = json.loads(path.read_text())
+    assert data["object"]["path"] == "models/objects/bottle.obj"
+    assert np.array(data["object"]["X_WO"]).shape == (4, 4)
+    assert data["options"]["voxel_pitch"] == pytest.approx(bottle_plan.object["voxel_pitch"])
+    back = dg.load_plan(path)
+    assert back.best_index == bottle_plan.best_index
+    assert back.to_dict() == bottle_plan.to_dict()
+    np.testing.assert_array_equal(back.best.q, bottle_plan.best.q)
+
+
+def test_load_plan_rejects_other_files(tmp_path):
+    p = tmp_path / "x.json"
+    p.write_text('{"a": 1}')
+    with pytest.raises(dg.OptionsError, match="not a drake-grasp plan"):
+        dg.load_plan(p)
+
+
+def test_default_pose_rests_on_the_table(bottle_plan):
+    X = np.array(bottle_plan.object["X_WO"])
+    np.testing.assert_allclose(X[:3, 3], [0.36, 0.0, 0.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [np.full((4, 4), np.nan), np.eye(3), np.diag([2.0, 1, 1, 1])])
+def test_bad_pose(bad):
+    with pytest.raises(dg.InvalidPoseError):
+        dg.plan_grasp(OBJECTS / "box.obj", X_WO=bad)
+
+
+def test_object_below_the_table():
+    with pytest.raises(dg.InvalidPoseError, match="below the table"):
+        dg.plan_grasp(OBJECTS / "box.obj", X_WO=RigidTransform([0.36, 0, -0.05]))
+
+
+def test_too_wide():
+    with pytest.raises(dg.ObjectTooWideError, match="too wide for the hand"):
+        dg.plan_grasp(OBJECTS / "ball.obj", scale=2.0)
+
+
+def test_out_of_reach():
+    with pytest.raises(dg.ObjectOutOfReachError, match="out of reach"):
+        dg.plan_grasp(OBJECTS / "box.obj", X_WO=RigidTransform([1.5, 0, 0]))
+
+
+def test_infeasible_is_a_result_with_reasons():
+    # A box lying flat: its only fitting couples pass 20 mm above the table, too low for
+    # the fingers with the 1 cm margin.
+    plan = dg.plan_grasp(OBJECTS / "box.obj", rpy_deg=(90, 0, 0), options=dg.PlanOptions(max_candidates=4))
+    if plan.best is None:
+        assert all(c.reason for c in plan.candidates)
+    else:  # if a grasp exists it must still be verified
+        assert plan.best.feasible
+
+
+def test_stage_api_alone():
+    shape = dg.analyze_object(OBJECTS / "ball.obj")
+    contacts = dg.sample_contacts(shape, alpha_step_deg=30, beta_step_deg=10)
+    assert contacts.points_O.shape == (6, 36, 3)
+    search = dg.find_couples(contacts)
+    assert all(c.fits for c in search.fitting)

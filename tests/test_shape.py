@@ -1,0 +1,68 @@
+import numpy as np
+import pytest
+import trimesh
+from conftest import OBJECTS, SHIPPED
+
+import drake_grasp as dg
+
+
+def test_ball_com_at_centre_and_volume():
+    shape = dg.analyze_object(OBJECTS / "ball.obj")
+    assert np.linalg.norm(shape.p_OC - [0, 0, 0.03]) < shape.pitch / 10
+    voxel_volume = shape.voxels.count * shape.pitch**3
+    assert voxel_volume == pytest.approx(4 / 3 * np.pi * 0.03**3, rel=0.03)
+    assert shape.watertight
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_com_agrees_with_trimesh_within_a_pitch(name):
+    shape = dg.analyze_object(OBJECTS / f"{name}.obj")
+    assert np.linalg.norm(shape.p_OC - shape.mesh_O.center_mass) < shape.pitch
+
+
+def test_box_voxels_are_not_biased_by_half_a_pitch():
+    box = trimesh.creation.box((0.05, 0.04, 0.10))
+    shape = dg.analyze_object(mesh=box, pitch=0.0025)
+    # Faces lie on voxel boundaries: the occupied count must be exact.
+    assert shape.voxels.count == 20 * 16 * 40
+    np.testing.assert_allclose(shape.p_OC, 0, atol=1e-12)
+
+
+def test_default_pitch_is_clamped():
+    big = trimesh.creation.box((1.0, 1.0, 1.0))
+    small = trimesh.creation.box((0.01, 0.01, 0.01))
+    assert dg.analyze_object(mesh=big, pitch=None).pitch == pytest.approx(0.005)
+    assert dg.analyze_object(mesh=small).pitch == pytest.approx(0.001)
+
+
+def test_open_mesh_still_voxelizes_and_says_so():
+    box = trimesh.creation.box((0.04, 0.04, 0.04))
+    box.update_faces(np.arange(len(box.faces)) != 0)
+    shape = dg.analyze_object(mesh=box)
+    assert not shape.watertight
+    assert shape.voxels.count > 0
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(dg.MeshLoadError, match="object file not found"):
+        dg.analyze_object(tmp_path / "nope.obj")
+
+
+def test_not_a_mesh(tmp_path):
+    p = tmp_path / "notes.stl"
+    p.write_text("this is not a mesh\n")
+    with pytest.raises(dg.MeshLoadError, match=r"notes\.stl"):
+        dg.analyze_object(p)
+
+
+def test_empty_mesh(tmp_path):
+    p = tmp_path / "empty.obj"
+    p.write_text("# nothing\nv 0 0 0\nv 1 0 0\n")
+    with pytest.raises(dg.MeshLoadError, match="no triangles"):
+        dg.analyze_object(p)
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0, float("nan"), float("inf")])
+def test_bad_scale(scale):
+    with pytest.raises(dg.OptionsError, match="scale must be a positive finite number"):
+        dg.load_mesh(OBJECTS / "box.obj", scale=scale)
