@@ -48,7 +48,7 @@ def _plan_options(p, default_out=None):
 
 def _check_out(out: Path, inputs: list, force: bool) -> None:
     """Refuse to overwrite an input, or a file that is not one of our plans."""
-    from .errors import InputError  # noqa: PLC0415
+    from .errors import InputError
 
     if any(out.resolve() == Path(i).resolve() for i in inputs):
         raise InputError(f"--out {out} is one of the input files; choose another path")
@@ -69,7 +69,8 @@ def _summary(plan, out) -> str:
         f"{plan.object['voxel_pitch'] * 1000:.2f} mm, {plan.object['voxels']} voxels)",
         f"rays     {c['rays_hit']}/{c['rays']} hit, {c['perpendicular_rays']} perpendicular",
         f"couples  {c['couples']} found, {c['duplicates']} duplicates, {c['too_wide']} too wide, "
-        f"{c['too_narrow']} too narrow, {c['oblique']} oblique, {c['fitting']} fit the hand, {c['feasible']} feasible",
+        f"{c['too_narrow']} too narrow, {c['oblique']} oblique, {c['fitting']} fit the hand, "
+        f"{c['feasible']} feasible",
     ]
     b = plan.best
     if b is None:
@@ -77,7 +78,9 @@ def _summary(plan, out) -> str:
         for cand in plan.candidates:
             key = cand.reason.split(":")[0]
             reasons[key] = reasons.get(key, 0) + 1
-        lines.append("best     none feasible; reasons: " + "; ".join(f"{k} ({n})" for k, n in reasons.items()))
+        lines.append(
+            "best     none feasible; reasons: " + "; ".join(f"{k} ({n})" for k, n in reasons.items())
+        )
     else:
         lines.append(
             f"best     #{plan.best_index}: theta_6 {b.wrist_joint_angle_deg:.1f} deg, elbow elevation "
@@ -99,7 +102,7 @@ def _summary(plan, out) -> str:
 
 
 def _run_plan(args, object_path: Path) -> int:
-    from . import IKOptions, PlanOptions, RankingOptions, plan_grasp  # noqa: PLC0415
+    from . import IKOptions, PlanOptions, RankingOptions, plan_grasp
 
     ik = IKOptions() if args.margin is None else IKOptions(collision_margin=args.margin)
     options = PlanOptions(
@@ -126,14 +129,14 @@ def _run_plan(args, object_path: Path) -> int:
 
 
 def _pose(xyz, rpy):
-    from .planner import object_pose  # noqa: PLC0415
+    from .planner import object_pose
 
     return object_pose(None, xyz=xyz, rpy_deg=rpy)
 
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    from .errors import GraspPlanningError  # noqa: PLC0415
+    from .errors import GraspPlanningError
 
     try:
         if args.command == "demo":

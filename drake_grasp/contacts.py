@@ -58,9 +58,7 @@ def ray_directions(alpha_step_deg: float = 10.0, beta_step_deg: float = 5.0) -> 
             raise OptionsError(f"{name} step must be in (0, {span / 2:g}] deg, got {step!r}")
     n = 360.0 / beta_step_deg
     if abs(n - round(n)) > 1e-9 or round(n) % 2:
-        raise OptionsError(
-            f"beta step {beta_step_deg:g} deg must divide 360 deg into an even number of rays"
-        )
+        raise OptionsError(f"beta step {beta_step_deg:g} deg must divide 360 deg into an even number of rays")
     s = int(np.ceil(180.0 / alpha_step_deg - 1e-9))
     alpha = np.radians(np.arange(s) * alpha_step_deg)
     beta = np.radians(np.arange(round(n)) * beta_step_deg)

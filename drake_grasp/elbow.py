@@ -57,9 +57,7 @@ def elbow_elevation(p_S, p_E, p_W, *, down=DOWN_W) -> ElbowElevation:
     n = sw / length
     u = g - g.dot(n) * n
     if np.linalg.norm(u) < VERTICAL_TOL:
-        raise DegenerateArmError(
-            "the shoulder-wrist line is vertical: the elbow elevation is undefined"
-        )
+        raise DegenerateArmError("the shoulder-wrist line is vertical: the elbow elevation is undefined")
     u /= np.linalg.norm(u)
     se = p_E - p_S
     v = se - se.dot(n) * n

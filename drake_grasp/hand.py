@@ -87,7 +87,9 @@ class HandSweep:
                 if gid in station.pad_geometry_ids:
                     pads.append(new)
         for name, X_WG, shape, is_obj in station.environment:
-            gid = plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, ProximityProperties())
+            gid = plant.RegisterCollisionGeometry(
+                plant.world_body(), X_WG, shape, name, ProximityProperties()
+            )
             if is_obj:
                 objects.append(gid)
         plant.Finalize()
@@ -137,7 +139,7 @@ class HandSweep:
         # Widest first, alternating the two signs: the two signs need wrist rotations half
         # a turn apart, and often only one of them is within the joint limits.
         by_sign = [sorted((a for a in arcs if a.sign == s), key=lambda a: -a.half_width) for s in (1, -1)]
-        arcs = [a for pair in zip(*by_sign) for a in pair]
+        arcs = [a for pair in zip(*by_sign, strict=False) for a in pair]
         arcs += by_sign[0][len(by_sign[1]) :] + by_sign[1][len(by_sign[0]) :]
         return SweepResult(tuple(arcs), tuple(sorted(blockers)), 2 * len(self.psi))
 

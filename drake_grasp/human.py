@@ -70,8 +70,7 @@ class SoechtingFlanders:
     def __post_init__(self):
         if self.coefficients not in SOECHTING_FLANDERS:
             raise OptionsError(
-                f"unknown coefficient set {self.coefficients!r}; choose from "
-                + ", ".join(SOECHTING_FLANDERS)
+                f"unknown coefficient set {self.coefficients!r}; choose from " + ", ".join(SOECHTING_FLANDERS)
             )
         if self.side not in ("right", "left"):
             raise OptionsError(f"side must be 'right' or 'left', got {self.side!r}")
@@ -103,7 +102,9 @@ class SoechtingFlanders:
         """True outside the fitted range: beyond reach, very near, or behind the shoulder."""
         p = np.asarray(p_TW, float)
         r = np.linalg.norm(p)
-        return bool(r > self.upper_arm + self.forearm or r < 0.25 * (self.upper_arm + self.forearm) or p[1] < 0)
+        return bool(
+            r > self.upper_arm + self.forearm or r < 0.25 * (self.upper_arm + self.forearm) or p[1] < 0
+        )
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,7 @@ class ResponseSurface:
         """Fit from samples (n, 3) of shoulder, elbow and wrist; ``orientation`` (n, k)."""
         p_TS, p_TE, p_TW = (np.atleast_2d(np.asarray(a, float)) for a in (p_TS, p_TE, p_TW))
         gamma = np.array(
-            [elbow_elevation(s, e, w, down=DOWN_T).signed for s, e, w in zip(p_TS, p_TE, p_TW)]
+            [elbow_elevation(s, e, w, down=DOWN_T).signed for s, e, w in zip(p_TS, p_TE, p_TW, strict=True)]
         )
         u = p_TW - p_TS
         if orientation is not None:

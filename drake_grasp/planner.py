@@ -224,16 +224,16 @@ def as_pose(X, *, name: str = "X_WO") -> RigidTransform:
     if not np.all(np.isfinite(m)):
         raise InvalidPoseError(f"{name} has NaN or infinite entries")
     R = m[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0 or not np.allclose(
-        m[3], [0, 0, 0, 1]
+    if (
+        not np.allclose(R @ R.T, np.eye(3), atol=1e-6)
+        or np.linalg.det(R) < 0
+        or not np.allclose(m[3], [0, 0, 0, 1])
     ):
         raise InvalidPoseError(f"{name} is not a rigid transform (rotation not orthonormal)")
     return RigidTransform(RotationMatrix(R), m[:3, 3])
 
 
-def object_pose(
-    shape_mesh, *, xyz=None, rpy_deg=(0.0, 0.0, 0.0), spot_xy=(0.36, 0.0)
-) -> RigidTransform:
+def object_pose(shape_mesh, *, xyz=None, rpy_deg=(0.0, 0.0, 0.0), spot_xy=(0.36, 0.0)) -> RigidTransform:
     """X_WO from a position and roll-pitch-yaw [deg]; without ``xyz`` the object rests on
     the table (its lowest point on z = 0) with its bounding-box centre over ``spot_xy``."""
     for name, v in (("rpy", rpy_deg), ("xyz", xyz)):
@@ -388,7 +388,7 @@ def plan_grasp(
     iterator = list(enumerate(kept))
     fit_ids = {id(c) for c in fitting}
     if o.progress:
-        from tqdm.auto import tqdm  # noqa: PLC0415
+        from tqdm.auto import tqdm
 
         iterator = tqdm(iterator, desc="candidates", unit="cand")
     warm = None
@@ -411,7 +411,8 @@ def plan_grasp(
         )
         if id(c) not in fit_ids:
             if c.status == couples_mod.TOO_WIDE:
-                why = f"too wide: {c.width * 1000:.1f} mm > {(spec.opening_max - o.hand_clearance) * 1000:.1f} mm"
+                limit = (spec.opening_max - o.hand_clearance) * 1000
+                why = f"too wide: {c.width * 1000:.1f} mm > {limit:.1f} mm"
             elif c.status == couples_mod.OBLIQUE:
                 why = (
                     f"oblique: the surface normal is {max(c.cone_angles_deg):.1f} deg off the couple axis "
@@ -427,7 +428,8 @@ def plan_grasp(
             records.append(
                 Candidate(
                     feasible=False,
-                    reason=f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, reach {reach:.3f} m",
+                    reason=f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, "
+                    f"reach {reach:.3f} m",
                     **base,
                 )
             )
@@ -438,7 +440,8 @@ def plan_grasp(
             records.append(
                 Candidate(
                     feasible=False,
-                    reason="the hand meets " + " and ".join(sweep.blocked_by)
+                    reason="the hand meets "
+                    + " and ".join(sweep.blocked_by)
                     + " at every rotation about the closing axis",
                     **base,
                 )
@@ -548,4 +551,3 @@ def _rank(records: list, options: RankingOptions) -> tuple:
     for k, i in enumerate(feas):
         out[i] = dataclasses.replace(records[i], score=float(scores[k]), pareto=k in front)
     return out, (feas[best_k] if best_k is not None else None)
-

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from pydrake.common import MemoryFile
 from pydrake.geometry import (
     Box,
     CollisionFilterDeclaration,
@@ -18,7 +19,6 @@ from pydrake.geometry import (
     ProximityProperties,
     Role,
 )
-from pydrake.common import MemoryFile
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -152,7 +152,7 @@ def convex_pieces(mesh_O: trimesh.Trimesh) -> list:
     if not mesh_O.is_watertight or mesh_O.volume >= 0.97 * hull.volume:
         return [hull]
     try:
-        import coacd  # noqa: PLC0415
+        import coacd
     except ImportError:
         return [hull]
     key = hashlib.sha256(
@@ -322,7 +322,9 @@ class Station:
         """Shoulder, elbow and wrist centres in the world at posture q (plant order)."""
         self.set_q(q_full)
         r = self.robot
-        return tuple(self.pose(n).translation().copy() for n in (r.shoulder_frame, r.elbow_frame, r.wrist_frame))
+        return tuple(
+            self.pose(n).translation().copy() for n in (r.shoulder_frame, r.elbow_frame, r.wrist_frame)
+        )
 
     def min_distance(self, q_full: np.ndarray, *, max_distance: float = 0.05) -> tuple:
         """Smallest signed distance among the checked geometry pairs at q, and that pair.

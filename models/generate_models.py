@@ -45,7 +45,7 @@ def _origin(xyz=(0, 0, 0), rpy=(0, 0, 0)):
 
 def _inertial(mass, com, ixx, iyy, izz):
     return (
-        f"<inertial>{_origin(com)}<mass value=\"{mass}\"/>"
+        f'<inertial>{_origin(com)}<mass value="{mass}"/>'
         f'<inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/>'
         "</inertial>"
     )
@@ -125,7 +125,9 @@ def humanoid_arm_urdf(side: str = "right") -> str:
             + _geom("visual", '<sphere radius="0.05"/>', (0, 0, SHOULDER_HEIGHT), "shoulder_visual", "arm"),
         )
     )
-    parts.append('  <joint name="base_weld" type="fixed"><parent link="world"/><child link="torso"/></joint>\n')
+    parts.append(
+        '  <joint name="base_weld" type="fixed"><parent link="world"/><child link="torso"/></joint>\n'
+    )
     parts.append(_link("shoulder_link1", dummy))
     parts.append(_link("shoulder_link2", dummy))
     parts.append(
@@ -163,24 +165,44 @@ def humanoid_arm_urdf(side: str = "right") -> str:
         return v if side == "right" else (-v[0], v[1], -v[2])
 
     parts.append(
-        _joint("shoulder_flexion", "torso", "shoulder_link1", (0, 0, SHOULDER_HEIGHT), ax((0, -1, 0)), -0.8, 3.0)
+        _joint(
+            "shoulder_flexion", "torso", "shoulder_link1", (0, 0, SHOULDER_HEIGHT), ax((0, -1, 0)), -0.8, 3.0
+        )
     )
-    parts.append(_joint("shoulder_abduction", "shoulder_link1", "shoulder_link2", (0, 0, 0), ax((-1, 0, 0)), -0.6, 2.6))
-    parts.append(_joint("shoulder_rotation", "shoulder_link2", "upper_arm", (0, 0, 0), ax((0, 0, 1)), -1.3, 1.4))
     parts.append(
-        _joint("elbow_flexion", "upper_arm", "forearm", (0, 0, -UPPER_ARM), ax((0, -1, 0)), 0.0873, 2.5, velocity=2.5)
+        _joint("shoulder_abduction", "shoulder_link1", "shoulder_link2", (0, 0, 0), ax((-1, 0, 0)), -0.6, 2.6)
     )
-    parts.append(_joint("forearm_rotation", "forearm", "wrist_link", (0, 0, -FOREARM), ax((0, 0, 1)), -1.4, 1.4))
-    parts.append(_joint("wrist_flexion", "wrist_link", "hand", (0, 0, 0), ax((1, 0, 0)), -1.2, 1.2, velocity=3.0))
+    parts.append(
+        _joint("shoulder_rotation", "shoulder_link2", "upper_arm", (0, 0, 0), ax((0, 0, 1)), -1.3, 1.4)
+    )
+    parts.append(
+        _joint(
+            "elbow_flexion",
+            "upper_arm",
+            "forearm",
+            (0, 0, -UPPER_ARM),
+            ax((0, -1, 0)),
+            0.0873,
+            2.5,
+            velocity=2.5,
+        )
+    )
+    parts.append(
+        _joint("forearm_rotation", "forearm", "wrist_link", (0, 0, -FOREARM), ax((0, 0, 1)), -1.4, 1.4)
+    )
+    parts.append(
+        _joint("wrist_flexion", "wrist_link", "hand", (0, 0, 0), ax((0, -1, 0)), -1.2, 1.2, velocity=3.0)
+    )
 
     # Named frames. The torso frame has x to the robot's right, y forward, z up for either
-    # arm (the human model mirrors a left arm itself). The hand frame H: z_H along the fingers (approach), y_H the closing axis,
-    # origin at the wrist centre; it is the hand link rotated by pi about y.
+    # arm (the human model mirrors a left arm itself). The hand frame H: z_H along the
+    # fingers (approach), y_H the closing axis, origin at the wrist centre; it is the hand
+    # link rotated by pi about y.
     pi = math.pi
     parts.append(
         f'  <frame name="torso_frame" link="torso" xyz="0 0 {SHOULDER_HEIGHT}" rpy="0 0 {-pi / 2}"/>\n'
     )
-    parts.append(f'  <frame name="shoulder_center" link="shoulder_link2" xyz="0 0 0" rpy="0 0 0"/>\n')
+    parts.append('  <frame name="shoulder_center" link="shoulder_link2" xyz="0 0 0" rpy="0 0 0"/>\n')
     parts.append('  <frame name="elbow_center" link="forearm" xyz="0 0 0" rpy="0 0 0"/>\n')
     parts.append('  <frame name="wrist_center" link="hand" xyz="0 0 0" rpy="0 0 0"/>\n')
     parts.append(f'  <frame name="hand_frame" link="hand" xyz="0 0 0" rpy="0 {pi} 0"/>\n')
@@ -205,7 +227,9 @@ def _save(mesh: trimesh.Trimesh, name: str) -> None:
         raise RuntimeError(f"{name} is not watertight")
     path = HERE / "objects" / name
     mesh.export(path, file_type="obj", include_normals=False, include_color=False, include_texture=False)
-    print(f"wrote {path.relative_to(HERE.parent)}: {len(mesh.faces)} faces, extents {np.round(mesh.extents, 4)}")
+    print(
+        f"wrote {path.relative_to(HERE.parent)}: {len(mesh.faces)} faces, extents {np.round(mesh.extents, 4)}"
+    )
 
 
 def objects() -> None:

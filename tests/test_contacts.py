@@ -7,7 +7,7 @@ from drake_grasp.contacts import ray_directions
 
 
 def test_ray_directions_follow_the_sections():
-    alpha, beta, d = ray_directions(10, 5)
+    alpha, _, d = ray_directions(10, 5)
     assert d.shape == (18, 72, 3)
     np.testing.assert_allclose(np.linalg.norm(d, axis=-1), 1.0)
     # Every section is a great circle through the +-y poles, normal to N1 = (-cos a, 0, sin a).

@@ -54,7 +54,7 @@ def test_unknown_frame_lists_the_frames():
     spec = dataclasses.replace(dg.humanoid_arm(), hand_frame="palm_frame")
     from drake_grasp.robot import Station
 
-    with pytest.raises(dg.UnknownFrameError, match="unknown frame 'palm_frame'; frames are: .*hand_frame"):
+    with pytest.raises(dg.UnknownFrameError, match=r"unknown frame 'palm_frame'; frames are: .*hand_frame"):
         Station(spec)
 
 

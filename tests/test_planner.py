@@ -31,7 +31,7 @@ def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
     lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     for c in plan.feasible:
         q = np.zeros(plant.num_positions())
-        for name, v in zip(plan.robot["joint_names"], c.q):
+        for name, v in zip(plan.robot["joint_names"], c.q, strict=True):
             q[plant.GetJointByName(name).position_start()] = v
         assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
         plant.SetPositions(ctx, q)
@@ -39,10 +39,15 @@ def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
         assert np.linalg.norm(X_WH.multiply(p_HP) - c.grasp_center) < 0.001
         axis = X_WH.rotation().multiply(a_H)
         assert np.degrees(np.arccos(min(1.0, abs(axis @ c.closing_axis)))) < 1.0
-        S, E, W = (plant.GetFrameByName(frames[k]).CalcPoseInWorld(ctx).translation() for k in ("shoulder", "elbow", "wrist"))
+        S, E, W = (
+            plant.GetFrameByName(frames[k]).CalcPoseInWorld(ctx).translation()
+            for k in ("shoulder", "elbow", "wrist")
+        )
         phi = elbow_elevation(S, E, W)
         assert phi.unsigned_deg == pytest.approx(c.elbow_elevation_deg, abs=1e-6)
-        assert c.elevation_difference_deg == pytest.approx(c.human_elbow_elevation_deg - c.elbow_elevation_deg)
+        assert c.elevation_difference_deg == pytest.approx(
+            c.human_elbow_elevation_deg - c.elbow_elevation_deg
+        )
         assert np.degrees(q[plant.GetJointByName("wrist_flexion").position_start()]) == pytest.approx(
             c.wrist_joint_angle_deg
         )

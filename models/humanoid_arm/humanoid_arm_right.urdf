@@ -17,7 +17,7 @@
   <joint name="shoulder_rotation" type="revolute"><parent link="shoulder_link2"/><child link="upper_arm"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-1.3" upper="1.4" effort="40.0" velocity="2.0"/></joint>
   <joint name="elbow_flexion" type="revolute"><parent link="upper_arm"/><child link="forearm"/><origin xyz="0 0 -0.3" rpy="0 0 0"/><axis xyz="0 -1 0"/><limit lower="0.0873" upper="2.5" effort="40.0" velocity="2.5"/></joint>
   <joint name="forearm_rotation" type="revolute"><parent link="forearm"/><child link="wrist_link"/><origin xyz="0 0 -0.28" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-1.4" upper="1.4" effort="40.0" velocity="2.0"/></joint>
-  <joint name="wrist_flexion" type="revolute"><parent link="wrist_link"/><child link="hand"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="1 0 0"/><limit lower="-1.2" upper="1.2" effort="40.0" velocity="3.0"/></joint>
+  <joint name="wrist_flexion" type="revolute"><parent link="wrist_link"/><child link="hand"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 -1 0"/><limit lower="-1.2" upper="1.2" effort="40.0" velocity="3.0"/></joint>
   <frame name="torso_frame" link="torso" xyz="0 0 0.4" rpy="0 0 -1.5707963267948966"/>
   <frame name="shoulder_center" link="shoulder_link2" xyz="0 0 0" rpy="0 0 0"/>
   <frame name="elbow_center" link="forearm" xyz="0 0 0" rpy="0 0 0"/>
