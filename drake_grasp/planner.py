@@ -368,7 +368,8 @@ def plan_grasp(
     t = time.perf_counter()
     placement = ObjectPlacement(
         name=Path(object_path).stem if object_path else "object",
-        pieces_O=tuple(convex_pieces(shape.mesh_O)),
+        # Decomposing is the slowest set-up step: only when some couple will reach the IK.
+        pieces_O=tuple(convex_pieces(shape.mesh_O) if fitting else [shape.mesh_O.convex_hull]),
         X_WO=X_WO,
     )
     station = Station(spec, obj=placement)

@@ -14,6 +14,7 @@ from .errors import MeshLoadError, OptionsError
 
 MIN_PITCH = 0.001  # [m]
 MAX_PITCH = 0.005  # [m]
+MAX_OBJECT_SIZE = 2.0  # [m] anything larger is taken for a unit mistake
 
 
 @dataclass(frozen=True)
@@ -152,6 +153,12 @@ def analyze_object(
             raise MeshLoadError("the mesh holds no triangles")
         mesh_O = mesh.copy()
         mesh_O.apply_scale(scale)
+    size = float(mesh_O.extents.max())
+    if size > MAX_OBJECT_SIZE:
+        hint = " (a mesh in millimetres wants scale 0.001)" if size > 20 else ""
+        raise OptionsError(
+            f"the object is {size:.3g} m across, larger than {MAX_OBJECT_SIZE:g} m: check its units{hint}"
+        )
     h = default_pitch(mesh_O) if pitch is None else float(pitch)
     if not (MIN_PITCH / 4 <= h <= 0.05):
         raise OptionsError(f"voxel pitch must be within [0.25 mm, 50 mm], got {h * 1000:.3g} mm")

@@ -66,3 +66,9 @@ def test_empty_mesh(tmp_path):
 def test_bad_scale(scale):
     with pytest.raises(dg.OptionsError, match="scale must be a positive finite number"):
         dg.load_mesh(OBJECTS / "box.obj", scale=scale)
+
+
+def test_a_mesh_in_millimetres_gets_a_units_hint():
+    box = trimesh.creation.box((40.0, 30.0, 60.0))
+    with pytest.raises(dg.OptionsError, match=r"60 m across.*scale 0\.001"):
+        dg.analyze_object(mesh=box)
