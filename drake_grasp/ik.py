@@ -15,9 +15,9 @@ import numpy as np
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver, SolverOptions
 
-from .elbow import elbow_elevation, elbow_on_circle
+from .elbow import elbow_on_circle
 from .errors import DegenerateArmError, OptionsError
-from .hand import ApproachArc, HandSweep, perpendicular_basis
+from .hand import ApproachArc, HandSweep
 from .human import HumanReference
 from .robot import Station
 
@@ -123,24 +123,17 @@ class GraspIK:
         return self.human.elevation(self.R_TW.multiply(p_WW - self.p_WT))
 
     # -- program ---------------------------------------------------------------------------
-    def _program(self, g, y, arc: ApproachArc | None, elbow_target, *, collisions: bool):
+    def _program(self, g, y, arc: ApproachArc, elbow_target, *, collisions: bool):
         o = self.options
         st = self.station
         ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
         q = ik.q()
         b = o.position_bound
         ik.AddPositionConstraint(self.hand, self.p_HP, self.world, g - b, g + b)
-        if arc is None:
-            d = np.radians(o.angle_bound_deg) / np.sqrt(2)  # two bounds -> at most angle_bound
-            for e in perpendicular_basis(y):
-                ik.AddAngleBetweenVectorsConstraint(
-                    self.world, e, self.hand, self.a_H, np.pi / 2 - d, np.pi / 2 + d
-                )
-        else:
-            ik.AddAngleBetweenVectorsConstraint(
-                self.world, arc.sign * y, self.hand, self.a_H, 0.0, np.radians(o.angle_bound_deg)
-            )
-        if arc is not None and arc.half_width < np.pi:
+        ik.AddAngleBetweenVectorsConstraint(
+            self.world, arc.sign * y, self.hand, self.a_H, 0.0, np.radians(o.angle_bound_deg)
+        )
+        if arc.half_width < np.pi:
             ik.AddAngleBetweenVectorsConstraint(
                 self.world, arc.approach_W, self.hand, self.c_H, 0.0, arc.half_width
             )
@@ -233,8 +226,7 @@ class GraspIK:
         y = np.asarray(y, float) / np.linalg.norm(y)
         if arcs is None:
             arcs = self.sweep(g, y).arcs
-        if arcs != [None]:
-            arcs = self.order_arcs(g, arcs)
+        arcs = self.order_arcs(g, arcs)
         solves = attempts = 0
         last = None
         best = None
@@ -256,11 +248,11 @@ class GraspIK:
                         break
                     q, check, cost = q2, check2, cost2
                 if best is None or cost < best[0]:
-                    best = (cost, q, check, arc.sign if arc is not None else 0)
+                    best = (cost, q, check, arc.sign)
                 break
         if best is not None:
             _, q, check, sign = best
-            return IKSolution(True, self.station.q_named(q), "", check, attempts, solves, sign or 0)
+            return IKSolution(True, self.station.q_named(q), "", check, attempts, solves, sign)
         if last is not None:
             reason = f"no verified posture from {attempts} seeds; last answer: {last.reason}"
         else:
@@ -283,8 +275,3 @@ class GraspIK:
                 self.station, margin=self.options.collision_margin, psi_step_deg=self.options.psi_step_deg
             )
         return self._sweep.sweep(g, y)
-
-
-def elevation_of(station: Station, q_full: np.ndarray):
-    """Elbow elevation of posture q (plant order)."""
-    return elbow_elevation(*station.arm_points(q_full))

@@ -329,7 +329,7 @@ def plan_grasp(
         shape = analyze_object(object_path, scale=scale, pitch=o.voxel_pitch)
     timings["shape"] = time.perf_counter() - t0
     if X_WO is None:
-        X_WO = object_pose(shape.mesh_O, rpy_deg=rpy_deg or (0, 0, 0), spot_xy=spot_of(spec))
+        X_WO = object_pose(shape.mesh_O, rpy_deg=rpy_deg or (0, 0, 0), spot_xy=spec.workspace_xy)
     X_WO = as_pose(X_WO)
     lowest = (shape.mesh_O.vertices @ X_WO.rotation().matrix().T + X_WO.translation())[:, 2].min()
     if lowest < -0.002:
@@ -536,10 +536,6 @@ def plan_grasp(
         timings_s={k: round(v, 4) for k, v in timings.items()},
         notes=tuple(notes),
     )
-
-
-def spot_of(robot: RobotSpec) -> tuple:
-    return tuple(robot.workspace_xy)
 
 
 def _rank(records: list, options: RankingOptions) -> tuple:

@@ -114,23 +114,22 @@ def humanoid_arm(side: str = "right") -> RobotSpec:
     )
 
 
-ROBOTS = {"humanoid": humanoid_arm, "humanoid_right": humanoid_arm}
+ROBOTS = {
+    "humanoid_right": lambda: humanoid_arm("right"),
+    "humanoid_left": lambda: humanoid_arm("left"),
+}
+ALIASES = {"humanoid": "humanoid_right"}
 
 
 def get_robot(name_or_spec: str | RobotSpec | None) -> RobotSpec:
-    """A RobotSpec from a shipped robot's name (or a spec, returned as is)."""
-    if name_or_spec is None:
-        return humanoid_arm("right")
+    """A RobotSpec from a shipped robot's name (or a spec, returned as is); None: the right
+    humanoid arm."""
     if isinstance(name_or_spec, RobotSpec):
         return name_or_spec
-    if name_or_spec == "humanoid_left":
-        return humanoid_arm("left")
-    if name_or_spec in ROBOTS:
-        return ROBOTS[name_or_spec]()
-    raise ModelError(
-        f"unknown robot {name_or_spec!r}; shipped robots are: "
-        + ", ".join(sorted([*ROBOTS, "humanoid_left"]))
-    )
+    name = ALIASES.get(name_or_spec or "humanoid", name_or_spec)
+    if name not in ROBOTS:
+        raise ModelError(f"unknown robot {name_or_spec!r}; shipped robots are: {', '.join(ROBOTS)}")
+    return ROBOTS[name]()
 
 
 def _obj_text(mesh: trimesh.Trimesh) -> str:

@@ -44,7 +44,8 @@ def test_humanoid_frames_and_proportions(side):
 
 
 def test_unknown_robot_lists_the_shipped_ones():
-    with pytest.raises(dg.ModelError, match="unknown robot 'r2d2'; shipped robots are: humanoid"):
+    expected = "unknown robot 'r2d2'; shipped robots are: humanoid_right, humanoid_left"
+    with pytest.raises(dg.ModelError, match=expected):
         dg.get_robot("r2d2")
 
 
