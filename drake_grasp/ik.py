@@ -31,7 +31,7 @@ class IKOptions:
     collision_margin: float = 0.01  # distance kept from the object, table and self [m]
     restarts: int = 2  # seeds per approach arc: warm start or home, then seeded random
     max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
-    psi_step_deg: float = 30.0  # sampling of the hand's rotation about the closing axis
+    psi_step_deg: float = 15.0  # sampling of the hand's rotation about the closing axis
     elbow_rounds: int = 2  # re-targeting rounds of the elbow cost
     elbow_scale_deg: float = 10.0  # elevation error that costs 1
     wrist_scale_deg: float = 30.0  # theta_6 that costs 1

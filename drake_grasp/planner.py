@@ -26,8 +26,9 @@ from .errors import (
 from .human import ElbowDown, HumanReference, SoechtingFlanders
 from .ik import GraspIK, IKOptions
 from .ranking import RankingOptions, pareto_front, rank
-from .robot import ObjectPlacement, RobotSpec, Station, convex_pieces, get_robot, relative_to_repo
+from .robot import ObjectPlacement, TableSpec, RobotSpec, Station, convex_pieces, get_robot, relative_to_repo
 from .shape import ObjectShape, analyze_object
+from .trajectory import Motion, MotionOptions, MotionPlanner, MotionPlanningError
 
 SCHEMA_VERSION = 1
 HUMAN_MODELS = ("soechting_flanders", "elbow_down")
@@ -52,6 +53,9 @@ class PlanOptions:
     ik: IKOptions = field(default_factory=IKOptions)
     ranking: RankingOptions = field(default_factory=RankingOptions)
     max_candidates: int | None = None  # plan only the first N fitting couples
+    plan_motion: bool = True  # also plan the reaching motion to the best grasp
+    motion: MotionOptions = field(default_factory=MotionOptions)
+    motion_attempts: int = 3  # candidates tried, best first, before giving up on a motion
     progress: bool = False  # tqdm bar over candidates
 
     def __post_init__(self):
@@ -72,7 +76,8 @@ class PlanOptions:
         d = dict(d)
         ik = IKOptions(**d.pop("ik", {}))
         ranking = RankingOptions(**d.pop("ranking", {}))
-        return cls(ik=ik, ranking=ranking, **d)
+        motion = MotionOptions(**d.pop("motion", {}))
+        return cls(ik=ik, ranking=ranking, motion=motion, **d)
 
 
 @dataclass(frozen=True)
@@ -137,6 +142,9 @@ class GraspPlan:
     timings_s: dict  # seconds per stage
     schema_version: int = SCHEMA_VERSION
     notes: tuple = ()
+    scene: dict = field(default_factory=dict)  # table, obstacles, home posture, source file
+    motion: Motion | None = None  # the reaching motion to the best grasp
+    motion_error: str | None = None  # why there is none, when the best had to be given up
 
     @property
     def best(self) -> Candidate | None:
@@ -166,6 +174,9 @@ class GraspPlan:
             "notes": list(self.notes),
             "best_index": self.best_index,
             "candidates": [c.to_dict() for c in self.candidates],
+            "scene": self.scene,
+            "trajectory": None if self.motion is None else self.motion.to_dict(),
+            "motion_error": self.motion_error,
         }
 
     def to_json(self, path: str | os.PathLike) -> Path:
@@ -192,6 +203,9 @@ class GraspPlan:
             timings_s=d["timings_s"],
             schema_version=d["schema_version"],
             notes=tuple(d.get("notes", ())),
+            scene=d.get("scene", {}),
+            motion=None if d.get("trajectory") is None else Motion.from_dict(d["trajectory"]),
+            motion_error=d.get("motion_error"),
         )
 
 
@@ -300,6 +314,10 @@ def plan_grasp(
     robot: str | RobotSpec | None = None,
     options: PlanOptions | None = None,
     shape: ObjectShape | None = None,
+    obstacles: tuple = (),
+    table: TableSpec | None = None,
+    home_q=None,
+    scene_block: dict | None = None,
 ) -> GraspPlan:
     """Plan the most human-like pinch grasp of an object by the arm.
 
@@ -312,6 +330,10 @@ def plan_grasp(
         robot: a shipped robot's name or a RobotSpec (default: the right humanoid arm).
         options: every other setting.
         shape: an already analysed object (skips loading and voxelizing).
+        obstacles: scene obstacles (:class:`drake_grasp.scene.Obstacle`), kept clear by the
+            collision margin like the table.
+        table: the table (default: the robot's).
+        home_q: the home posture [rad] the motion starts from (default: the robot's).
 
     Raises:
         MeshLoadError, InvalidPoseError, OptionsError, ModelError: bad input.
@@ -323,6 +345,15 @@ def plan_grasp(
     """
     o = options or PlanOptions()
     spec = get_robot(robot)
+    if table is not None:
+        spec = dataclasses.replace(spec, table=table)
+    if home_q is not None:
+        home = np.asarray(home_q, dtype=float)
+        if home.shape != (len(spec.joint_names),) or not np.all(np.isfinite(home)):
+            raise InvalidPoseError(
+                f"home posture must be {len(spec.joint_names)} finite joint angles [rad], got {list(home_q)}"
+            )
+        spec = dataclasses.replace(spec, home_q=tuple(home))
     timings = {}
     t0 = time.perf_counter()
     if shape is None:
@@ -372,7 +403,14 @@ def plan_grasp(
         pieces_O=tuple(convex_pieces(shape.mesh_O) if fitting else [shape.mesh_O.convex_hull]),
         X_WO=X_WO,
     )
-    station = Station(spec, obj=placement)
+    station = Station(spec, obj=placement, obstacles=obstacles)
+    home_d, home_pair = station.min_distance(station.q_full(station.home_q))
+    if not np.all((station.home_q >= station.q_lower - 1e-9) & (station.home_q <= station.q_upper + 1e-9)):
+        raise InvalidPoseError("the home posture is outside the joint limits")
+    if home_d < 0:
+        raise InvalidPoseError(
+            f"the home posture is in collision: {home_pair[0]} and {home_pair[1]} at {home_d * 1000:.1f} mm"
+        )
     l1, l2 = station.arm_length()
     human = _human(o, spec, l1 + l2)
     solver = GraspIK(station, human, o.ik)
@@ -490,6 +528,11 @@ def plan_grasp(
     t = time.perf_counter()
     records, best = _rank(records, o.ranking)
     timings["ranking"] = time.perf_counter() - t
+    motion, motion_error = None, None
+    if o.plan_motion and best is not None:
+        t = time.perf_counter()
+        records, best, motion, motion_error = _plan_motion(station, solver, records, best, o)
+        timings["motion"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
 
     notes = []
@@ -535,7 +578,31 @@ def plan_grasp(
         counts=counts,
         timings_s={k: round(v, 4) for k, v in timings.items()},
         notes=tuple(notes),
+        scene=scene_block or {"table": dataclasses.asdict(spec.table), "obstacles": []},
+        motion=motion,
+        motion_error=motion_error,
     )
+
+
+def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:
+    """The reaching motion to the best grasp. A best grasp with no collision-free motion is
+    marked infeasible with the reason and the ranking redone, up to ``motion_attempts``."""
+    planner = MotionPlanner(station, solver.human_elevation, o.motion)
+    q_home = station.q_full(station.home_q)
+    error = None
+    for _ in range(o.motion_attempts):
+        if best is None:
+            break
+        try:
+            motion = planner.plan(q_home, station.q_full(records[best].q))
+            return records, best, motion, error
+        except MotionPlanningError as exc:
+            error = f"candidate {best}: {exc}"
+            records[best] = dataclasses.replace(
+                records[best], feasible=False, reason=f"no reaching motion: {exc}", score=None, pareto=False
+            )
+            records, best = _rank(records, o.ranking)
+    return records, best, None, error
 
 
 def _rank(records: list, options: RankingOptions) -> tuple:
@@ -548,3 +615,35 @@ def _rank(records: list, options: RankingOptions) -> tuple:
     for k, i in enumerate(feas):
         out[i] = dataclasses.replace(records[i], score=float(scores[k]), pareto=k in front)
     return out, (feas[best_k] if best_k is not None else None)
+
+
+def plan_scene(scene, *, options: PlanOptions | None = None) -> GraspPlan:
+    """Plan the grasp and the reaching motion in a scene (a Scene or a scene file path)."""
+    from .scene import Scene, check_overlaps, load_scene  # noqa: PLC0415
+
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    spec = get_robot(scene.robot)
+    spec = dataclasses.replace(spec, table=scene.table)
+    t = scene.target
+    shape = analyze_object(t.mesh, scale=t.scale, pitch=(options or PlanOptions()).voxel_pitch)
+    X_WO = object_pose(shape.mesh_O, xyz=t.xyz, rpy_deg=t.rpy_deg, spot_xy=spec.workspace_xy)
+    placed = shape.mesh_O.copy()
+    placed.apply_transform(X_WO.GetAsMatrix4())
+    check_overlaps(scene, placed)
+    block = {
+        "source": relative_to_repo(scene.source) if scene.source else None,
+        "table": dataclasses.asdict(scene.table),
+        "obstacles": [ob.to_dict() for ob in scene.obstacles],
+    }
+    return plan_grasp(
+        t.mesh,
+        X_WO=X_WO,
+        scale=t.scale,
+        robot=spec,
+        options=options,
+        shape=shape,
+        obstacles=scene.obstacles,
+        home_q=scene.home_q,
+        scene_block=block,
+    )

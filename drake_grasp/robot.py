@@ -14,10 +14,12 @@ from pydrake.geometry import (
     Box,
     CollisionFilterDeclaration,
     Convex,
+    Cylinder,
     GeometrySet,
     InMemoryMesh,
     ProximityProperties,
     Role,
+    Sphere,
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
@@ -34,10 +36,11 @@ MODELS_DIR = REPO_ROOT / "models"
 
 @dataclass(frozen=True)
 class TableSpec:
-    """The table: a box whose top face is the plane z = 0 of the world."""
+    """The table: a box whose top face is the plane z = 0 of the world. By default its near
+    edge is at x = 0.05 m, just in front of the shoulder, as for a seated person."""
 
     size: tuple = (1.2, 1.4, 0.04)  # [m]
-    center_xy: tuple = (0.35, 0.0)  # [m]
+    center_xy: tuple = (0.65, 0.0)  # [m]
 
 
 @dataclass(frozen=True)
@@ -81,7 +84,9 @@ def humanoid_arm(side: str = "right") -> RobotSpec:
     """The shipped anthropomorphic 6-DOF arm (``models/humanoid_arm``)."""
     if side not in ("right", "left"):
         raise ModelError(f"side must be 'right' or 'left', got {side!r}")
-    home = (0.35, 0.25, 0.15, 1.6, 0.0, 0.0)
+    # Upper arm down, forearm raised forward and up: the hand is above the table and clear
+    # of anything standing on it.
+    home = (0.0, 0.2, 0.0, 2.3, 0.0, 0.0)
     return RobotSpec(
         name=f"humanoid_{side}",
         model_file=MODELS_DIR / "humanoid_arm" / f"humanoid_arm_{side}.urdf",
@@ -99,7 +104,7 @@ def humanoid_arm(side: str = "right") -> RobotSpec:
         hand_frame="hand_frame",
         pinch_frame="pinch_frame",
         body_frame="torso_frame",
-        p_HP=(0.0, 0.0, 0.125),
+        p_HP=(0.0, 0.0, 0.130),
         closing_axis_H=(0.0, 1.0, 0.0),
         approach_axis_H=(0.0, 0.0, 1.0),
         opening_min=0.005,
@@ -191,15 +196,39 @@ def _cache_dir() -> Path:
     return Path(base) / "drake-grasp"
 
 
-def environment_shapes(table: TableSpec, obj) -> list:
-    """(name, X_WG, shape, is_object) of the fixed collision geometry: table and object."""
+def _convex(piece: trimesh.Trimesh, name: str) -> Convex:
+    return Convex(InMemoryMesh(mesh_file=MemoryFile(_obj_text(piece), ".obj", name)))
+
+
+def obstacle_shapes(obstacle) -> list:
+    """(name, X_WG, shape) of one scene obstacle; a mesh becomes its convex pieces."""
+    p = obstacle.params
+    if obstacle.shape == "box":
+        return [(obstacle.name, obstacle.X_WG, Box(*p["size"]))]
+    if obstacle.shape == "cylinder":
+        return [(obstacle.name, obstacle.X_WG, Cylinder(p["radius"], p["length"]))]
+    if obstacle.shape == "sphere":
+        return [(obstacle.name, obstacle.X_WG, Sphere(p["radius"]))]
+    from .shape import load_mesh  # noqa: PLC0415
+
+    pieces = convex_pieces(load_mesh(p["path"], scale=p["scale"]))
+    return [
+        (f"{obstacle.name}_piece{k}", obstacle.X_WG, _convex(piece, f"{obstacle.name}_piece{k}"))
+        for k, piece in enumerate(pieces)
+    ]
+
+
+def environment_shapes(table: TableSpec, obj, obstacles=()) -> list:
+    """(name, X_WG, shape, is_object) of the fixed collision geometry: table, object and
+    obstacles."""
     X_WT = RigidTransform([table.center_xy[0], table.center_xy[1], -table.size[2] / 2])
     out = [("table", X_WT, Box(*table.size), False)]
     if obj is not None:
         for k, piece in enumerate(obj.pieces_O):
             name = f"{obj.name}_piece{k}"
-            shape = Convex(InMemoryMesh(mesh_file=MemoryFile(_obj_text(piece), ".obj", name)))
-            out.append((name, obj.X_WO, shape, True))
+            out.append((name, obj.X_WO, _convex(piece, name), True))
+    for ob in obstacles:
+        out.extend((name, X, shape, False) for name, X, shape in obstacle_shapes(ob))
     return out
 
 
@@ -219,7 +248,7 @@ class Station:
     of the hand and arm against the object and the table is checked.
     """
 
-    def __init__(self, robot: RobotSpec, *, obj: ObjectPlacement | None = None):
+    def __init__(self, robot: RobotSpec, *, obj: ObjectPlacement | None = None, obstacles=()):
         self.robot = robot
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
@@ -233,7 +262,7 @@ class Station:
             (self.model_instance,) = parser.AddModels(str(model_file))
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"Drake cannot parse {model_file}: {exc}") from exc
-        self.environment = environment_shapes(robot.table, obj)
+        self.environment = environment_shapes(robot.table, obj, obstacles)
         self.object_geometry_names = [n for n, _, _, is_obj in self.environment if is_obj]
         for name, X_WG, shape, _ in self.environment:
             plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, ProximityProperties())

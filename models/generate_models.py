@@ -12,6 +12,7 @@ Conventions (see README, "Models"):
   z up. The arm's base is welded to W at the identity.
 - Right shoulder centre S at (0, 0, 0.40) m: 40 cm above the table, like a seated person.
 - Zero posture: the arm hangs straight down, palm facing medially (+y), fingers down.
+- The table's near edge is at x = 0.05 m, in front of the shoulder, as for a seated person.
 - Object frame O: the mesh's own origin, at the centre of its base, z up.
 """
 
@@ -31,12 +32,12 @@ UPPER_ARM = 0.30
 FOREARM = 0.28
 # Hand, in the hand link (origin at the wrist centre, fingers along -z at zero posture).
 PALM_Z = (-0.020, -0.080)
-FINGER_Z = (-0.080, -0.135)
-PAD_Z = (-0.115, -0.135)
+FINGER_Z = (-0.080, -0.140)
+PAD_Z = (-0.120, -0.140)
 OPENING = 0.080  # gap between the pad faces [m]
 PAD_THICKNESS = 0.008
 FINGER_THICKNESS = 0.012
-PINCH_Z = -0.125  # midway between the fingertip pads
+PINCH_Z = -0.130  # midway between the fingertip pads, 50 mm from the palm
 
 
 def _origin(xyz=(0, 0, 0), rpy=(0, 0, 0)):
@@ -114,8 +115,10 @@ def humanoid_arm_urdf(side: str = "right") -> str:
     ]
     torso_size = (0.20, 0.28, 0.45)
     torso_xyz = (-0.03, m * 0.20, 0.325)
-    stand_size = (0.14, 0.14, 0.10)
-    stand_xyz = (-0.03, m * 0.20, 0.05)
+    # The stand is a column from the floor (75 cm below the table top) to the torso, just
+    # behind the table's near edge (x = 0.05 m), so the arm can hang down at the side.
+    stand_size = (0.14, 0.14, 0.85)
+    stand_xyz = (-0.03, m * 0.20, -0.325)
     parts.append(
         _link(
             "torso",

@@ -78,7 +78,7 @@ def test_json_round_trip(bottle_plan, tmp_path):
     assert data["options"]["voxel_pitch"] == pytest.approx(bottle_plan.object["voxel_pitch"])
     back = dg.load_plan(path)
     assert back.best_index == bottle_plan.best_index
-    assert back.to_dict() == bottle_plan.to_dict()
+    assert json.loads(json.dumps(back.to_dict())) == json.loads(json.dumps(bottle_plan.to_dict()))
     np.testing.assert_array_equal(back.best.q, bottle_plan.best.q)
 
 
