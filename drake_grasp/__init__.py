@@ -24,10 +24,12 @@ from .errors import (
 )
 from .human import ElbowDown, HumanReference, ResponseSurface, SoechtingFlanders
 from .ik import IKOptions
-from .planner import Candidate, GraspPlan, PlanOptions, load_plan, object_pose, plan_grasp
+from .planner import Candidate, GraspPlan, PlanOptions, load_plan, object_pose, plan_grasp, plan_scene
 from .ranking import RankingOptions
 from .robot import RobotSpec, get_robot, humanoid_arm
+from .scene import Obstacle, Scene, SceneError, Target, load_scene
 from .shape import ObjectShape, analyze_object, load_mesh
+from .trajectory import Motion, MotionOptions, MotionPlanningError
 
 __version__ = "0.1.0"
 
@@ -47,15 +49,22 @@ __all__ = [
     "InvalidPoseError",
     "MeshLoadError",
     "ModelError",
+    "Motion",
+    "MotionOptions",
+    "MotionPlanningError",
     "ObjectOutOfReachError",
     "ObjectShape",
     "ObjectTooWideError",
+    "Obstacle",
     "OptionsError",
     "PlanOptions",
     "RankingOptions",
     "ResponseSurface",
     "RobotSpec",
+    "Scene",
+    "SceneError",
     "SoechtingFlanders",
+    "Target",
     "UnknownFrameError",
     "analyze_object",
     "elbow_elevation",
@@ -64,7 +73,9 @@ __all__ = [
     "humanoid_arm",
     "load_mesh",
     "load_plan",
+    "load_scene",
     "object_pose",
     "plan_grasp",
+    "plan_scene",
     "sample_contacts",
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``drake-grasp plan OBJECT`` and ``drake-grasp demo``.
+"""Command line: ``drake-grasp plan OBJECT``, ``drake-grasp plan --scene SCENE.yaml``, ``drake-grasp demo``.
 
 Exit codes: 0 a grasp was found; 3 no candidate is feasible (the plan is still written, with
 a reason for every candidate); 2 bad input, with a one-line message naming the problem.
@@ -12,7 +12,8 @@ import sys
 from pathlib import Path
 
 EXIT_OK, EXIT_INPUT, EXIT_NONE = 0, 2, 3
-DEMO_OBJECT = Path(__file__).resolve().parent.parent / "models" / "objects" / "bottle.obj"
+MODELS = Path(__file__).resolve().parent.parent / "models"
+DEMO_SCENE = MODELS / "scenes" / "post_blocks_front.yaml"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -24,21 +25,24 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="drake-grasp", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    plan = sub.add_parser("plan", help="plan a pinch grasp of a mesh")
-    plan.add_argument("object", help="mesh file (OBJ, STL, PLY, OFF, GLB)")
+    plan = sub.add_parser("plan", help="plan a pinch grasp of a mesh, or of the target of a scene")
+    plan.add_argument("object", nargs="?", help="mesh file (OBJ, STL, PLY, OFF, GLB)")
+    plan.add_argument("--scene", help="scene file (YAML): target, obstacles, table, robot")
     _plan_options(plan)
-    demo = sub.add_parser("demo", help="plan a grasp of the shipped bottle")
-    _plan_options(demo, default_out="out/demo_bottle.plan.json")
+    demo = sub.add_parser("demo", help="plan the grasp and motion of a shipped scene with an obstacle")
+    _plan_options(demo, default_out="out/demo.plan.json", default_plot="out/demo_elbow.png")
     return p
 
 
-def _plan_options(p, default_out=None):
+def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--xyz", nargs=3, type=float, metavar=("X", "Y", "Z"), help="object position [m]")
     p.add_argument("--rpy", nargs=3, type=float, metavar=("R", "P", "Y"), default=(0.0, 0.0, 0.0),
                    help="object roll, pitch, yaw [deg]")  # fmt: skip
     p.add_argument("--scale", type=float, default=1.0, help="multiplies the mesh coordinates")
     p.add_argument("--out", default=default_out, help="plan JSON to write")
-    p.add_argument("--force", action="store_true", help="overwrite --out even if it is not a plan")
+    p.add_argument("--plot", default=default_plot, help="PNG of the elbow elevation over the motion")
+    p.add_argument("--no-motion", action="store_true", help="plan the grasp only, not the reaching motion")
+    p.add_argument("--force", action="store_true", help="replace --out/--plot even if not ours")
     p.add_argument("--robot", default=None, help="shipped robot name (default: humanoid_right)")
     p.add_argument("--pitch", type=float, default=None, help="voxel pitch [m]")
     p.add_argument("--margin", type=float, default=None, help="collision margin [m] (default 0.01)")
@@ -61,7 +65,18 @@ def _check_out(out: Path, inputs: list, force: bool) -> None:
             raise InputError(f"--out {out} exists and is not a drake-grasp plan; use --force to replace it")
 
 
-def _summary(plan, out) -> str:
+def _check_png(path: Path, inputs: list, force: bool) -> None:
+    from .errors import InputError
+
+    if any(path.resolve() == Path(i).resolve() for i in inputs):
+        raise InputError(f"--plot {path} is one of the input files; choose another path")
+    if path.suffix.lower() != ".png":
+        raise InputError(f"--plot {path} must end in .png")
+    if path.exists() and not force and path.read_bytes()[:8] != b"\x89PNG\r\n\x1a\n":
+        raise InputError(f"--plot {path} exists and is not a PNG; use --force to replace it")
+
+
+def _summary(plan, out, plot=None) -> str:
     c = plan.counts
     t = plan.timings_s
     lines = [
@@ -72,6 +87,9 @@ def _summary(plan, out) -> str:
         f"{c['too_narrow']} too narrow, {c['oblique']} oblique, {c['fitting']} fit the hand, "
         f"{c['feasible']} feasible",
     ]
+    if plan.scene.get("obstacles"):
+        names = ", ".join(o["name"] for o in plan.scene["obstacles"])
+        lines.insert(1, f"scene    {plan.scene.get('source') or ''}  obstacles: {names}")
     b = plan.best
     if b is None:
         reasons = {}
@@ -89,42 +107,77 @@ def _summary(plan, out) -> str:
             f"score {b.score:.4f}"
         )
         centre = ", ".join(f"{v:.3f}" for v in b.grasp_center)
-        lines.append(f"         width {b.width * 1000:.1f} mm, centre ({centre}) m, "
-                     f"Pareto set {len(plan.pareto)}")  # fmt: skip
-    stages = ("shape", "contacts", "couples", "setup", "ik", "ranking")
-    lines.append("time     " + ", ".join(f"{s} {t[s] * 1000:.0f} ms" for s in stages if s in t)
-                 + f"; total {t['total']:.2f} s")  # fmt: skip
+        lines.append(
+            f"         width {b.width * 1000:.1f} mm, centre ({centre}) m, Pareto set {len(plan.pareto)}"
+        )
+    m = plan.motion
+    if m is not None:
+        k = m.to_dict()["checks"]
+        lines.append(
+            f"motion   {m.duration:.2f} s, {len(m.t)} samples (max joint step "
+            f"{k['max_joint_step_deg']:.2f} deg, max point step {k['max_point_step'] * 1000:.1f} mm), "
+            f"min clearance {k['min_clearance'] * 1000:.1f} mm"
+        )
+    if plan.motion_error:
+        lines.append(f"motion   gave up on {plan.motion_error}")
+    stages = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion")
+    lines.append(
+        "time     "
+        + ", ".join(f"{s} {t[s] * 1000:.0f} ms" for s in stages if s in t)
+        + f"; total {t['total']:.2f} s"
+    )
     for n in plan.notes:
         lines.append(f"note     {n}")
-    if out is not None:
-        lines.append(f"wrote    {out}")
+    for written in (out, plot):
+        if written is not None:
+            lines.append(f"wrote    {written}")
     return "\n".join(lines)
 
 
-def _run_plan(args, object_path: Path) -> int:
-    from . import IKOptions, PlanOptions, RankingOptions, plan_grasp
+def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
+    from . import IKOptions, InputError, MotionOptions, PlanOptions, RankingOptions
+    from .planner import plan_grasp, plan_scene
 
-    ik = IKOptions() if args.margin is None else IKOptions(collision_margin=args.margin)
+    if (object_path is None) == (scene_path is None):
+        raise InputError("give either an OBJECT mesh or --scene SCENE.yaml")
     options = PlanOptions(
         voxel_pitch=args.pitch,
-        ik=ik,
+        ik=IKOptions() if args.margin is None else IKOptions(collision_margin=args.margin),
+        motion=MotionOptions() if args.margin is None else MotionOptions(margin=args.margin),
         ranking=RankingOptions(rule=args.rule),
+        plan_motion=not args.no_motion,
         progress=not args.quiet and sys.stderr.isatty(),
     )
     out = Path(args.out) if args.out else None
+    plot = Path(args.plot) if args.plot else None
+    inputs = [p for p in (object_path, scene_path) if p is not None]
     if out is not None:
-        _check_out(out, [object_path], args.force)
-    plan = plan_grasp(
-        object_path,
-        X_WO=None if args.xyz is None else _pose(args.xyz, args.rpy),
-        rpy_deg=args.rpy,
-        scale=args.scale,
-        robot=args.robot,
-        options=options,
-    )
+        _check_out(out, inputs, args.force)
+    if plot is not None:
+        _check_png(plot, inputs, args.force)
+    if scene_path is not None:
+        for flag in ("xyz", "robot"):
+            if getattr(args, flag) is not None:
+                raise InputError(f"--{flag} does not apply with --scene; set it in the scene file")
+        plan = plan_scene(scene_path, options=options)
+    else:
+        plan = plan_grasp(
+            object_path,
+            X_WO=None if args.xyz is None else _pose(args.xyz, args.rpy),
+            rpy_deg=args.rpy,
+            scale=args.scale,
+            robot=args.robot,
+            options=options,
+        )
     if out is not None:
         plan.to_json(out)
-    print(_summary(plan, out))
+    if plot is not None and plan.motion is not None:
+        from .plots import plot_elbow_response
+
+        plot_elbow_response(plan, plot)
+    else:
+        plot = None
+    print(_summary(plan, out, plot))
     return EXIT_OK if plan.best is not None else EXIT_NONE
 
 
@@ -140,8 +193,9 @@ def main(argv=None) -> int:
 
     try:
         if args.command == "demo":
-            return _run_plan(args, DEMO_OBJECT)
-        return _run_plan(args, Path(args.object))
+            return _run_plan(args, None, DEMO_SCENE)
+        obj = Path(args.object) if args.object else None
+        return _run_plan(args, obj, Path(args.scene) if args.scene else None)
     except GraspPlanningError as exc:
         print(f"drake-grasp: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

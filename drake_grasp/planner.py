@@ -26,7 +26,7 @@ from .errors import (
 from .human import ElbowDown, HumanReference, SoechtingFlanders
 from .ik import GraspIK, IKOptions
 from .ranking import RankingOptions, pareto_front, rank
-from .robot import ObjectPlacement, TableSpec, RobotSpec, Station, convex_pieces, get_robot, relative_to_repo
+from .robot import ObjectPlacement, RobotSpec, Station, TableSpec, convex_pieces, get_robot, relative_to_repo
 from .shape import ObjectShape, analyze_object
 from .trajectory import Motion, MotionOptions, MotionPlanner, MotionPlanningError
 
@@ -55,7 +55,7 @@ class PlanOptions:
     max_candidates: int | None = None  # plan only the first N fitting couples
     plan_motion: bool = True  # also plan the reaching motion to the best grasp
     motion: MotionOptions = field(default_factory=MotionOptions)
-    motion_attempts: int = 3  # candidates tried, best first, before giving up on a motion
+    motion_attempts: int = 8  # candidates tried, best first, before giving up on a motion
     progress: bool = False  # tqdm bar over candidates
 
     def __post_init__(self):
@@ -589,20 +589,18 @@ def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:
     marked infeasible with the reason and the ranking redone, up to ``motion_attempts``."""
     planner = MotionPlanner(station, solver.human_elevation, o.motion)
     q_home = station.q_full(station.home_q)
-    error = None
     for _ in range(o.motion_attempts):
         if best is None:
-            break
+            return records, best, None, "no feasible candidate has a collision-free reaching motion"
         try:
             motion = planner.plan(q_home, station.q_full(records[best].q))
-            return records, best, motion, error
+            return records, best, motion, None
         except MotionPlanningError as exc:
-            error = f"candidate {best}: {exc}"
             records[best] = dataclasses.replace(
                 records[best], feasible=False, reason=f"no reaching motion: {exc}", score=None, pareto=False
             )
             records, best = _rank(records, o.ranking)
-    return records, best, None, error
+    return records, best, None, f"no reaching motion found for the {o.motion_attempts} best candidates"
 
 
 def _rank(records: list, options: RankingOptions) -> tuple:
@@ -619,14 +617,16 @@ def _rank(records: list, options: RankingOptions) -> tuple:
 
 def plan_scene(scene, *, options: PlanOptions | None = None) -> GraspPlan:
     """Plan the grasp and the reaching motion in a scene (a Scene or a scene file path)."""
-    from .scene import Scene, check_overlaps, load_scene  # noqa: PLC0415
+    from .scene import Scene, check_overlaps, load_scene
 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     spec = get_robot(scene.robot)
     spec = dataclasses.replace(spec, table=scene.table)
     t = scene.target
+    t0 = time.perf_counter()
     shape = analyze_object(t.mesh, scale=t.scale, pitch=(options or PlanOptions()).voxel_pitch)
+    t_shape = time.perf_counter() - t0
     X_WO = object_pose(shape.mesh_O, xyz=t.xyz, rpy_deg=t.rpy_deg, spot_xy=spec.workspace_xy)
     placed = shape.mesh_O.copy()
     placed.apply_transform(X_WO.GetAsMatrix4())
@@ -636,7 +636,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None) -> GraspPlan:
         "table": dataclasses.asdict(scene.table),
         "obstacles": [ob.to_dict() for ob in scene.obstacles],
     }
-    return plan_grasp(
+    plan = plan_grasp(
         t.mesh,
         X_WO=X_WO,
         scale=t.scale,
@@ -647,3 +647,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None) -> GraspPlan:
         home_q=scene.home_q,
         scene_block=block,
     )
+    timings = dict(plan.timings_s)
+    timings["shape"] = round(t_shape, 4)
+    timings["total"] = round(timings["total"] + t_shape, 4)
+    return dataclasses.replace(plan, timings_s=timings)

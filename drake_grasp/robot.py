@@ -209,7 +209,7 @@ def obstacle_shapes(obstacle) -> list:
         return [(obstacle.name, obstacle.X_WG, Cylinder(p["radius"], p["length"]))]
     if obstacle.shape == "sphere":
         return [(obstacle.name, obstacle.X_WG, Sphere(p["radius"]))]
-    from .shape import load_mesh  # noqa: PLC0415
+    from .shape import load_mesh
 
     pieces = convex_pieces(load_mesh(p["path"], scale=p["scale"]))
     return [

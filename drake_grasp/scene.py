@@ -59,7 +59,7 @@ class Obstacle:
         elif self.shape == "sphere":
             m = trimesh.creation.icosphere(subdivisions=3, radius=p["radius"])
         else:
-            from .shape import load_mesh  # noqa: PLC0415
+            from .shape import load_mesh
 
             m = load_mesh(p["path"], scale=p["scale"])
         m.apply_transform(self.X_WG.GetAsMatrix4())
@@ -68,7 +68,7 @@ class Obstacle:
     def to_dict(self) -> dict:
         params = {k: (str(v) if isinstance(v, Path) else v) for k, v in self.params.items()}
         if "path" in params:
-            from .robot import relative_to_repo  # noqa: PLC0415
+            from .robot import relative_to_repo
 
             params["path"] = relative_to_repo(self.params["path"])
         return {"name": self.name, "shape": self.shape, **params, "X_WG": self.X_WG.GetAsMatrix4().tolist()}
@@ -131,7 +131,9 @@ class _Reader:
         except (TypeError, ValueError):
             self.fail(node, f"{where} must be a number, got '{node.value}'")
         if not np.isfinite(v) or (positive and v <= 0):
-            self.fail(node, f"{where} must be a {'positive ' if positive else ''}finite number, got {node.value}")
+            self.fail(
+                node, f"{where} must be a {'positive ' if positive else ''}finite number, got {node.value}"
+            )
         return v
 
     def vector(self, node, where, n, *, positive=False):
@@ -186,7 +188,9 @@ def _obstacle(r: _Reader, node, i: int) -> Obstacle:
         }
     if kind != "mesh" and "scale" in m:
         r.fail(m["scale"], f"{where}.scale applies to a mesh obstacle only")
-    return Obstacle(name=name, shape=kind, params=params, X_WG=_pose(r, m, where), line=node.start_mark.line + 1)
+    return Obstacle(
+        name=name, shape=kind, params=params, X_WG=_pose(r, m, where), line=node.start_mark.line + 1
+    )
 
 
 def load_scene(path: str | os.PathLike) -> Scene:

@@ -68,7 +68,9 @@ class MotionOptions:
             if not ok
         ]
         if bad:
-            raise OptionsError("motion options out of range: " + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad))
+            raise OptionsError(
+                "motion options out of range: " + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad)
+            )
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,11 @@ class MotionPlanner:
             ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
             ik.AddPositionConstraint(self.hand, self.p_HP, st.plant.world_frame(), p - 2e-4, p + 2e-4)
             ik.AddOrientationConstraint(
-                st.plant.world_frame(), X_WH.rotation(), self.hand, RigidTransform().rotation(), np.radians(0.2)
+                st.plant.world_frame(),
+                X_WH.rotation(),
+                self.hand,
+                RigidTransform().rotation(),
+                np.radians(0.2),
             )
             ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(path[-1])), path[-1], ik.q())
             result = Solve(ik.prog(), path[-1])
@@ -248,7 +254,9 @@ class MotionPlanner:
         toppra.AddJointAccelerationLimit(-self.a_max, self.a_max)
         s_of_t = toppra.SolvePathParameterization()
         if s_of_t is None:
-            raise MotionPlanningError("TOPPRA found no timing within the joint velocity and acceleration limits")
+            raise MotionPlanningError(
+                "TOPPRA found no timing within the joint velocity and acceleration limits"
+            )
         return path, s_of_t, float(s_of_t.end_time())
 
     # -- dense sampling and checks ----------------------------------------------------------
@@ -256,7 +264,7 @@ class MotionPlanner:
         """Per moving body, a radius bounding its collision geometry about its origin."""
         st = self.station
         inspector = st.scene_graph.model_inspector()
-        from pydrake.geometry import Role  # noqa: PLC0415
+        from pydrake.geometry import Role
 
         out = {}
         for b in st.plant.GetBodyIndices(st.model_instance):
@@ -317,7 +325,9 @@ class MotionPlanner:
         st = self.station
         d, pair = st.min_distance(q_home, max_distance=0.05)
         if d < self.options.check_clearance:
-            raise MotionPlanningError(f"the home posture is in collision: {pair[0]} and {pair[1]} at {d * 1000:.1f} mm")
+            raise MotionPlanningError(
+                f"the home posture is in collision: {pair[0]} and {pair[1]} at {d * 1000:.1f} mm"
+            )
         approach = self.approach_path(q_grasp)
         q_pre = approach[0]
         path2, s2, T2 = self.time_scale(approach)
@@ -396,7 +406,7 @@ class MotionPlanner:
 
 def _shape_radius(shape) -> float:
     """Radius of a ball about the shape's frame origin that contains the shape."""
-    from pydrake.geometry import Box, Capsule, Convex, Cylinder, Ellipsoid, Mesh, Sphere  # noqa: PLC0415
+    from pydrake.geometry import Box, Capsule, Convex, Cylinder, Ellipsoid, Mesh, Sphere
 
     if isinstance(shape, Box):
         return 0.5 * float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]))
