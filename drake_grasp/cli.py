@@ -11,6 +11,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 EXIT_OK, EXIT_INPUT, EXIT_NONE = 0, 2, 3
 MODELS = Path(__file__).resolve().parent.parent / "models"
 DEMO_SCENE = MODELS / "scenes" / "post_blocks_front.yaml"
@@ -116,7 +118,11 @@ def _summary(plan, out, plot=None) -> str:
         lines.append(
             f"motion   {m.duration:.2f} s, {len(m.t)} samples (max joint step "
             f"{k['max_joint_step_deg']:.2f} deg, max point step {k['max_point_step'] * 1000:.1f} mm), "
-            f"min clearance {k['min_clearance'] * 1000:.1f} mm"
+            + (
+                f"min clearance {k['min_clearance'] * 1000:.1f} mm"
+                if np.isfinite(m.min_clearance)
+                else "clearance > 50 mm"
+            )
         )
     if plan.motion_error:
         lines.append(f"motion   gave up on {plan.motion_error}")

@@ -126,16 +126,22 @@ class HandSweep:
         return out
 
     def sweep(self, g: np.ndarray, y: np.ndarray) -> SweepResult:
-        """Collision-free arcs of psi for both signs of the closing axis."""
+        """Collision-free arcs of psi for both signs of the closing axis.
+
+        The rotations are sampled every ``psi_step_deg``; the edges of each free run are
+        then found to an eighth of a step by bisection, so an arc is as wide as it really is.
+        """
         e1, e2 = perpendicular_basis(y)
         arcs, blockers = [], set()
         for sign in (1, -1):
-            free = np.zeros(len(self.psi), bool)
-            for k, psi in enumerate(self.psi):
+
+            def free_at(psi, sign=sign):
                 names = self.blocking(self.X_WH(g, y, sign, psi))
-                free[k] = not names
                 blockers.update(names)
-            arcs.extend(self._arcs(free, sign, e1, e2))
+                return not names
+
+            free = np.array([free_at(psi) for psi in self.psi])
+            arcs.extend(self._arcs(free, sign, e1, e2, free_at))
         # Widest first, alternating the two signs: the two signs need wrist rotations half
         # a turn apart, and often only one of them is within the joint limits.
         by_sign = [sorted((a for a in arcs if a.sign == s), key=lambda a: -a.half_width) for s in (1, -1)]
@@ -143,7 +149,17 @@ class HandSweep:
         arcs += by_sign[0][len(by_sign[1]) :] + by_sign[1][len(by_sign[0]) :]
         return SweepResult(tuple(arcs), tuple(sorted(blockers)), 2 * len(self.psi))
 
-    def _arcs(self, free: np.ndarray, sign: int, e1, e2) -> list:
+    def _edge(self, inside: float, outside: float, free_at, iterations: int = 3) -> float:
+        """The last free rotation between a free one (inside) and a blocked one (outside)."""
+        for _ in range(iterations):
+            mid = 0.5 * (inside + outside)
+            if free_at(mid):
+                inside = mid
+            else:
+                outside = mid
+        return inside
+
+    def _arcs(self, free: np.ndarray, sign: int, e1, e2, free_at) -> list:
         n = len(free)
         if free.all():
             return [ApproachArc(sign, 0.0, np.pi, e1.copy())]
@@ -154,10 +170,18 @@ class HandSweep:
             if free[i]:
                 run.append(i)
             if (not free[i] or k == n) and run:
-                centre = self.psi[run[0]] + self.step * (len(run) - 1) / 2
-                half = max(self.step * (len(run) - 1) / 2, self.step / 4)
+                first = self.psi[run[0]]
+                last = first + self.step * (len(run) - 1)
+                lo = self._edge(first, first - self.step, free_at)
+                hi = self._edge(last, last + self.step, free_at)
+                centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
                 out.append(
-                    ApproachArc(sign, float(centre), float(half), np.cos(centre) * e1 + np.sin(centre) * e2)
+                    ApproachArc(
+                        sign,
+                        float(centre),
+                        float(max(half, self.step / 8)),
+                        np.cos(centre) * e1 + np.sin(centre) * e2,
+                    )
                 )
                 run = []
         return out

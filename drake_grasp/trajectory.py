@@ -24,7 +24,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics, MinimumDistanceLowerBoundConstraint
 from pydrake.multibody.optimization import CalcGridPointsOptions, Toppra
 from pydrake.planning import KinematicTrajectoryOptimization
-from pydrake.solvers import Solve
+from pydrake.solvers import SnoptSolver, Solve, SolverOptions
 from pydrake.trajectories import BsplineTrajectory, PiecewisePolynomial
 
 from .elbow import elbow_elevation
@@ -46,6 +46,7 @@ class MotionOptions:
     max_acceleration: float = 3.0  # [rad/s^2] per joint
     num_control_points: int = 10
     collision_samples: int = 30  # path points where the optimizer enforces the margin
+    major_iterations_limit: int = 150  # of the collision-constrained solve (a failure stops there)
     margin: float = 0.01  # [m] kept by the optimizer
     check_clearance: float = 0.0  # [m] the dense check requires at least this distance
     max_joint_step_deg: float = 1.0
@@ -216,13 +217,14 @@ class MotionPlanner:
         guess = np.linspace(q_home, q_pre, o.num_control_points).T
         trajopt.SetInitialGuess(BsplineTrajectory(trajopt.basis(), guess))
         result = Solve(prog)
-        if not result.is_success():
-            raise MotionPlanningError("the trajectory optimizer found no path from home to the pre-grasp")
-        trajopt.SetInitialGuess(trajopt.ReconstructTrajectory(result))
+        if result.is_success():  # else start the collision-constrained solve from the line
+            trajopt.SetInitialGuess(trajopt.ReconstructTrajectory(result))
         collision = MinimumDistanceLowerBoundConstraint(plant, o.margin, st.plant_context, None, 0.01)
         for s in np.linspace(0, 1, samples or o.collision_samples):
             trajopt.AddPathPositionConstraint(collision, s)
-        result = Solve(prog)
+        options = SolverOptions()
+        options.SetOption(SnoptSolver.id(), "Major iterations limit", o.major_iterations_limit)
+        result = Solve(prog, solver_options=options)
         if not result.is_success():
             raise MotionPlanningError(
                 "the trajectory optimizer found no collision-free path from home to the pre-grasp"
@@ -330,6 +332,16 @@ class MotionPlanner:
             )
         approach = self.approach_path(q_grasp)
         q_pre = approach[0]
+        # The optimizer can only end where it keeps its margin: check the straight stretch and
+        # the pre-grasp first, which is cheap, rather than let it fail slowly.
+        for k, qk in enumerate(approach):
+            dist, pair = st.min_distance(qk, max_distance=0.05)
+            need = self.options.margin - 0.001 if k == 0 else self.options.check_clearance
+            if dist < need:
+                where = "the pre-grasp" if k == 0 else "the straight stretch"
+                raise MotionPlanningError(
+                    f"{where} collides: {pair[0]} and {pair[1]} at {dist * 1000:.1f} mm"
+                )
         path2, s2, T2 = self.time_scale(approach)
         error = None
         # The optimizer enforces the margin only at sampled path points: if the dense check
@@ -355,7 +367,7 @@ class MotionPlanner:
         steps = [self._step(q[i], q[i + 1]) for i in range(len(q) - 1)]
         clearance, closest, worst = np.inf, None, 0
         for i, qi in enumerate(q):
-            dist, pair = st.min_distance(qi, max_distance=max(o.margin, 0.02))
+            dist, pair = st.min_distance(qi, max_distance=0.05)
             if dist < clearance:
                 clearance, closest, worst = dist, pair, i
         if clearance < o.check_clearance:

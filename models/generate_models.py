@@ -32,12 +32,12 @@ UPPER_ARM = 0.30
 FOREARM = 0.28
 # Hand, in the hand link (origin at the wrist centre, fingers along -z at zero posture).
 PALM_Z = (-0.020, -0.080)
-FINGER_Z = (-0.080, -0.140)
-PAD_Z = (-0.120, -0.140)
+FINGER_Z = (-0.080, -0.145)
+PAD_Z = (-0.125, -0.145)
 OPENING = 0.080  # gap between the pad faces [m]
 PAD_THICKNESS = 0.008
 FINGER_THICKNESS = 0.012
-PINCH_Z = -0.130  # midway between the fingertip pads, 50 mm from the palm
+PINCH_Z = -0.135  # midway between the fingertip pads, 55 mm from the palm
 
 
 def _origin(xyz=(0, 0, 0), rpy=(0, 0, 0)):
@@ -149,7 +149,7 @@ def humanoid_arm_urdf(side: str = "right") -> str:
         )
     )
     parts.append(_link("wrist_link", dummy))
-    palm_size = (0.035, 0.11, PALM_Z[0] - PALM_Z[1])
+    palm_size = (0.025, 0.11, PALM_Z[0] - PALM_Z[1])
     hand = _box_inertial(0.5, palm_size, (0, 0, sum(PALM_Z) / 2))
     hand += _geom("visual", '<sphere radius="0.03"/>', (0, 0, 0), "wrist_visual", "hand")
     hand += _both(_box(palm_size), (0, 0, sum(PALM_Z) / 2), "palm", "hand")
