@@ -17,6 +17,7 @@ demo: $(STAMP)
 	$(BIN)/drake-grasp demo --force
 
 test: $(STAMP)
+	tools/ensure-chromium
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest

@@ -33,7 +33,22 @@ def _parser() -> argparse.ArgumentParser:
     _plan_options(plan)
     demo = sub.add_parser("demo", help="plan the grasp and motion of a shipped scene with an obstacle")
     _plan_options(demo, default_out="out/demo.plan.json", default_plot="out/demo_elbow.png")
+    view = sub.add_parser("view", help="show a plan in meshcat (live), or write it as a static HTML page")
+    view.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
+    _view_options(view)
+    view.add_argument("--wait", action="store_true", help="keep serving after writing --html")
+    plot = sub.add_parser("plot", help="write the plan's figures (PNG) to a folder")
+    plot.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
+    plot.add_argument("--out", required=True, help="folder for the PNGs")
     return p
+
+
+def _view_options(p):
+    p.add_argument("--html", help="write a self-contained HTML replay (no server, no network)")
+    p.add_argument(
+        "--section", type=int, default=None, help="section whose rays to draw (default: the best's)"
+    )
+    p.add_argument("--voxels", action="store_true", help="show the voxels at first (toggle in meshcat)")
 
 
 def _plan_options(p, default_out=None, default_plot=None):
@@ -50,6 +65,8 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--margin", type=float, default=None, help="collision margin [m] (default 0.01)")
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
+    _view_options(p)
 
 
 def _check_out(out: Path, inputs: list, force: bool) -> None:
@@ -184,7 +201,40 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
     else:
         plot = None
     print(_summary(plan, out, plot))
+    if args.meshcat or args.html:
+        _run_view(plan, args, inputs, wait=args.meshcat)
     return EXIT_OK if plan.best is not None else EXIT_NONE
+
+
+def _run_view(plan, args, inputs, *, wait: bool) -> None:
+    from .errors import InputError
+    from .viz import show_plan
+
+    html = Path(args.html) if args.html else None
+    if html is not None:
+        if any(html.resolve() == Path(i).resolve() for i in inputs):
+            raise InputError(f"--html {html} is one of the input files; choose another path")
+        if html.exists() and not args.force and b"meshcat" not in html.read_bytes()[:200000]:
+            raise InputError(f"--html {html} exists and is not a meshcat page; use --force to replace it")
+    view = show_plan(plan, section=args.section, voxels=args.voxels)
+    if html is not None:
+        view.static_html(html)
+        print(f"wrote    {html}")
+    if wait:
+        print(f"meshcat  {view.url}  (Ctrl-C to stop)", flush=True)
+        import time
+
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+
+
+def _load(path: str):
+    from .planner import load_plan
+
+    return load_plan(path)
 
 
 def _pose(xyz, rpy):
@@ -200,6 +250,16 @@ def main(argv=None) -> int:
     try:
         if args.command == "demo":
             return _run_plan(args, None, DEMO_SCENE)
+        if args.command == "view":
+            plan = _load(args.plan)
+            _run_view(plan, args, [args.plan], wait=args.wait or not args.html)
+            return EXIT_OK
+        if args.command == "plot":
+            from .plots import plot_all
+
+            for made in plot_all(_load(args.plan), args.out):
+                print(f"wrote    {made}")
+            return EXIT_OK
         obj = Path(args.object) if args.object else None
         return _run_plan(args, obj, Path(args.scene) if args.scene else None)
     except GraspPlanningError as exc:

@@ -578,7 +578,10 @@ def plan_grasp(
         counts=counts,
         timings_s={k: round(v, 4) for k, v in timings.items()},
         notes=tuple(notes),
-        scene=scene_block or {"table": dataclasses.asdict(spec.table), "obstacles": []},
+        scene={
+            **(scene_block or {"table": dataclasses.asdict(spec.table), "obstacles": []}),
+            "home_q": list(spec.home_q),
+        },
         motion=motion,
         motion_error=motion_error,
     )

@@ -1,4 +1,5 @@
-"""Matplotlib figures of a plan (PNG): the elbow elevation response (paper Fig. 6)."""
+"""Matplotlib figures of a plan (PNG): the elbow elevation response (paper Fig. 6), the
+candidates' theta_6 against the elevation difference, and the contacts section by section."""
 
 from __future__ import annotations
 
@@ -77,6 +78,119 @@ def plot_elbow_response(plan, path: str | os.PathLike) -> Path:
         ax.set_ylim(min(0.0, finite.min() - 2), finite.max() + 5)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
+    return _save(fig, plt, path)
+
+
+def plot_candidates(plan, path: str | os.PathLike) -> Path:
+    """Every feasible candidate as a point of theta_6 against the elevation difference, with
+    the Pareto set joined and the chosen one marked."""
+    feas = plan.feasible
+    if not feas:
+        raise OptionsError("the plan has no feasible candidate to plot")
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.5), dpi=120)
+    w = np.array([c.wrist_joint_angle_deg for c in feas])
+    d = np.array([c.elevation_difference_deg for c in feas])
+    s = np.array([c.score for c in feas])
+    sc = ax.scatter(w, d, c=s, cmap="viridis_r", s=28, edgecolor="k", linewidth=0.3, label="feasible")
+    fig.colorbar(sc, ax=ax, label="score")
+    front = sorted((c for c in feas if c.pareto), key=lambda c: abs(c.wrist_joint_angle_deg))
+    if front:
+        ax.plot(
+            [c.wrist_joint_angle_deg for c in front],
+            [c.elevation_difference_deg for c in front],
+            "o--",
+            mfc="none",
+            ms=11,
+            color="tab:red",
+            label="Pareto set",
+        )
+    b = plan.best
+    ax.plot(
+        b.wrist_joint_angle_deg,
+        b.elevation_difference_deg,
+        "*",
+        ms=18,
+        color="tab:blue",
+        mec="k",
+        label="chosen",
+    )
+    ax.axhline(0, color="0.6", lw=0.8)
+    ax.axvline(0, color="0.6", lw=0.8)
+    ax.set_xlabel("wrist joint angle theta_6 [deg]")
+    ax.set_ylabel("elevation difference, human - robot [deg]")
+    ax.set_title(f"{len(feas)} feasible of {len(plan.candidates)} candidates", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return _save(fig, plt, path)
+
+
+def plot_sections(plan, path: str | os.PathLike) -> Path:
+    """Per-section map of the contacts: distance from the COM for every (section, ray), with
+    perpendicular rays and the rays of fitting couples marked."""
+    from .contacts import sample_contacts
+    from .couples import perpendicular_rays
+    from .shape import analyze_object
+    from .viz import _resolve
+
+    o, obj = plan.options, plan.object
+    shape = analyze_object(_resolve(obj["path"]), scale=obj["scale"], pitch=o["voxel_pitch"])
+    contacts = sample_contacts(
+        shape,
+        alpha_step_deg=o["alpha_step_deg"],
+        beta_step_deg=o["beta_step_deg"],
+        refine=o["refine_contacts"],
+    )
+    perp, _ = perpendicular_rays(contacts, eps_deg=o["perpendicular_tol_deg"])
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8.0, 4.2), dpi=120)
+    alpha = np.degrees(contacts.alpha_rad)
+    beta = np.degrees(contacts.beta_rad)
+    dist = contacts.distances * 1000.0
+    im = ax.imshow(
+        dist,
+        aspect="auto",
+        origin="lower",
+        cmap="Greys",
+        extent=(beta[0], beta[-1] + (beta[1] - beta[0]), alpha[0], alpha[-1] + (alpha[1] - alpha[0])),
+    )
+    fig.colorbar(im, ax=ax, label="contact distance from the COM [mm]")
+    db, da = beta[1] - beta[0], (alpha[1] - alpha[0]) if len(alpha) > 1 else 180.0
+    si, ri = np.nonzero(perp)
+    ax.plot(beta[ri] + db / 2, alpha[si] + da / 2, "s", ms=3, color="tab:green", label="perpendicular")
+    n = contacts.rays_per_section
+    for feasible, color, label in (
+        (False, "tab:red", "rejected couple"),
+        (True, "tab:blue", "feasible couple"),
+    ):
+        group = [c for c in plan.candidates if c.feasible == feasible]
+        if group:
+            rays = np.array([[c.ray, c.ray + n // 2] for c in group]).ravel()
+            secs = np.repeat([c.section for c in group], 2)
+            ax.plot(
+                beta[rays] + db / 2, alpha[secs] + da / 2, "o", mfc="none", ms=6, color=color, label=label
+            )
+    ax.set_xlabel("ray angle beta [deg]")
+    ax.set_ylabel("section angle alpha [deg]")
+    ax.set_title("Contacts by section: perpendicular rays and couples", fontsize=10)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return _save(fig, plt, path)
+
+
+def plot_all(plan, out_dir: str | os.PathLike) -> list:
+    """Every figure that the plan supports, as PNGs in ``out_dir``; returns their paths."""
+    out = Path(out_dir)
+    made = [plot_sections(plan, out / "sections.png")]
+    if plan.feasible:
+        made.append(plot_candidates(plan, out / "candidates.png"))
+    if plan.motion is not None:
+        made.append(plot_elbow_response(plan, out / "elbow_response.png"))
+    return made
+
+
+def _save(fig, plt, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
