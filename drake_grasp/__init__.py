@@ -26,7 +26,8 @@ from .human import ElbowDown, HumanReference, ResponseSurface, SoechtingFlanders
 from .ik import IKOptions
 from .planner import Candidate, GraspPlan, PlanOptions, load_plan, object_pose, plan_grasp, plan_scene
 from .ranking import RankingOptions
-from .robot import RobotSpec, get_robot, humanoid_arm
+from .robot import RobotSpec
+from .robots import RobotFileError, check_robot, get_robot, humanoid_arm, load_robot_file, shipped_robots
 from .scene import Obstacle, Scene, SceneError, Target, load_scene
 from .shape import ObjectShape, analyze_object, load_mesh
 from .trajectory import Motion, MotionOptions, MotionPlanningError
@@ -60,6 +61,7 @@ __all__ = [
     "PlanOptions",
     "RankingOptions",
     "ResponseSurface",
+    "RobotFileError",
     "RobotSpec",
     "Scene",
     "SceneError",
@@ -67,15 +69,18 @@ __all__ = [
     "Target",
     "UnknownFrameError",
     "analyze_object",
+    "check_robot",
     "elbow_elevation",
     "find_couples",
     "get_robot",
     "humanoid_arm",
     "load_mesh",
     "load_plan",
+    "load_robot_file",
     "load_scene",
     "object_pose",
     "plan_grasp",
     "plan_scene",
     "sample_contacts",
+    "shipped_robots",
 ]

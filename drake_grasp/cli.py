@@ -37,6 +37,9 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     _view_options(view)
     view.add_argument("--wait", action="store_true", help="keep serving after writing --html")
+    sub.add_parser("robots", help="list the shipped robots, one per line, name first")
+    check = sub.add_parser("check-robot", help="validate a robot file and print its chain, frames and limits")
+    check.add_argument("robot", help="robot file (YAML) or a shipped robot's name")
     plot = sub.add_parser("plot", help="write the plan's figures (PNG) to a folder")
     plot.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     plot.add_argument("--out", required=True, help="folder for the PNGs")
@@ -60,7 +63,7 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--plot", default=default_plot, help="PNG of the elbow elevation over the motion")
     p.add_argument("--no-motion", action="store_true", help="plan the grasp only, not the reaching motion")
     p.add_argument("--force", action="store_true", help="replace --out/--plot even if not ours")
-    p.add_argument("--robot", default=None, help="shipped robot name (default: humanoid_right)")
+    p.add_argument("--robot", default=None, help="shipped robot name or ROBOT.yaml (default: humanoid_right)")
     p.add_argument("--pitch", type=float, default=None, help="voxel pitch [m]")
     p.add_argument("--margin", type=float, default=None, help="collision margin [m] (default 0.01)")
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
@@ -179,10 +182,16 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
     if plot is not None:
         _check_png(plot, inputs, args.force)
     if scene_path is not None:
-        for flag in ("xyz", "robot"):
-            if getattr(args, flag) is not None:
-                raise InputError(f"--{flag} does not apply with --scene; set it in the scene file")
-        plan = plan_scene(scene_path, options=options)
+        if args.xyz is not None:
+            raise InputError("--xyz does not apply with --scene; set target.xyz in the scene file")
+        from dataclasses import replace
+
+        from .scene import load_scene
+
+        scene = load_scene(scene_path)
+        if args.robot is not None:
+            scene = replace(scene, robot=args.robot, home_q=None)
+        plan = plan_scene(scene, options=options)
     else:
         plan = plan_grasp(
             object_path,
@@ -253,6 +262,19 @@ def main(argv=None) -> int:
         if args.command == "view":
             plan = _load(args.plan)
             _run_view(plan, args, [args.plan], wait=args.wait or not args.html)
+            return EXIT_OK
+        if args.command == "robots":
+            from .robots import get_robot, shipped_robots
+
+            for name in shipped_robots():
+                spec = get_robot(name)
+                print(f"{name}\t{len(spec.joint_names)}-DOF {spec.side} arm\t{spec.model_file.name}")
+            return EXIT_OK
+        if args.command == "check-robot":
+            from .robots import check_robot
+
+            print("\n".join(check_robot(args.robot).lines()))
+            print("ok       the robot file is valid")
             return EXIT_OK
         if args.command == "plot":
             from .plots import plot_all

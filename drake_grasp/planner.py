@@ -26,7 +26,8 @@ from .errors import (
 from .human import ElbowDown, HumanReference, SoechtingFlanders
 from .ik import GraspIK, IKOptions
 from .ranking import RankingOptions, pareto_front, rank
-from .robot import ObjectPlacement, RobotSpec, Station, TableSpec, convex_pieces, get_robot, relative_to_repo
+from .robot import ObjectPlacement, RobotSpec, Station, TableSpec, convex_pieces, relative_to_repo
+from .robots import get_robot
 from .shape import ObjectShape, analyze_object
 from .trajectory import Motion, MotionOptions, MotionPlanner, MotionPlanningError
 
@@ -301,7 +302,8 @@ def _robot_block(robot: RobotSpec) -> dict:
         "opening_max": robot.opening_max,
         "wrist_joint": robot.wrist_joint,
         "side": robot.side,
-        "base_pose": np.eye(4).tolist(),
+        "base_pose": (np.array(robot.base_pose) if robot.base_pose is not None else np.eye(4)).tolist(),
+        "robot_file": relative_to_repo(robot.source) if robot.source else None,
     }
 
 

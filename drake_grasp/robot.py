@@ -66,7 +66,6 @@ class RobotSpec:
     approach_axis_H: tuple
     opening_min: float  # [m]
     opening_max: float  # [m] gap between the pads
-    pad_bodies: tuple  # bodies whose collision geometries named in pad_geometries may touch
     pad_geometries: tuple  # collision geometry names (substring match) allowed on the object
     wrist_joint: str  # theta_6
     home_q: tuple  # [rad]
@@ -74,67 +73,13 @@ class RobotSpec:
     workspace_xy: tuple = (0.36, 0.0)  # default spot of an object on the table [m]
     package_xml: Path | None = None
     table: TableSpec = field(default_factory=TableSpec)
+    base_link: str | None = None  # welded at base_pose when the model does not weld itself
+    base_pose: tuple | None = None  # 4x4 X_WB, rows
+    source: Path | None = None  # the robot file it came from
 
     def __post_init__(self):
         if self.side not in ("right", "left"):
             raise ModelError(f"side must be 'right' or 'left', got {self.side!r}")
-
-
-def humanoid_arm(side: str = "right") -> RobotSpec:
-    """The shipped anthropomorphic 6-DOF arm (``models/humanoid_arm``)."""
-    if side not in ("right", "left"):
-        raise ModelError(f"side must be 'right' or 'left', got {side!r}")
-    # Upper arm down, forearm raised forward and up: the hand is above the table and clear
-    # of anything standing on it.
-    home = (0.0, 0.2, 0.0, 2.3, 0.0, 0.0)
-    return RobotSpec(
-        name=f"humanoid_{side}",
-        model_file=MODELS_DIR / "humanoid_arm" / f"humanoid_arm_{side}.urdf",
-        joint_names=(
-            "shoulder_flexion",
-            "shoulder_abduction",
-            "shoulder_rotation",
-            "elbow_flexion",
-            "forearm_rotation",
-            "wrist_flexion",
-        ),
-        shoulder_frame="shoulder_center",
-        elbow_frame="elbow_center",
-        wrist_frame="wrist_center",
-        hand_frame="hand_frame",
-        pinch_frame="pinch_frame",
-        body_frame="torso_frame",
-        p_HP=(0.0, 0.0, 0.135),
-        closing_axis_H=(0.0, 1.0, 0.0),
-        approach_axis_H=(0.0, 0.0, 1.0),
-        opening_min=0.005,
-        opening_max=0.080,
-        pad_bodies=("hand",),
-        pad_geometries=("pad_a", "pad_b"),
-        wrist_joint="wrist_flexion",
-        home_q=home,
-        side=side,
-        workspace_xy=(0.36, 0.0),
-        package_xml=MODELS_DIR / "package.xml",
-    )
-
-
-ROBOTS = {
-    "humanoid_right": lambda: humanoid_arm("right"),
-    "humanoid_left": lambda: humanoid_arm("left"),
-}
-ALIASES = {"humanoid": "humanoid_right"}
-
-
-def get_robot(name_or_spec: str | RobotSpec | None) -> RobotSpec:
-    """A RobotSpec from a shipped robot's name (or a spec, returned as is); None: the right
-    humanoid arm."""
-    if isinstance(name_or_spec, RobotSpec):
-        return name_or_spec
-    name = ALIASES.get(name_or_spec or "humanoid", name_or_spec)
-    if name not in ROBOTS:
-        raise ModelError(f"unknown robot {name_or_spec!r}; shipped robots are: {', '.join(ROBOTS)}")
-    return ROBOTS[name]()
 
 
 def _obj_text(mesh: trimesh.Trimesh) -> str:
@@ -259,9 +204,26 @@ class Station:
         if not model_file.is_file():
             raise ModelError(f"robot model file not found: {model_file}")
         try:
-            (self.model_instance,) = parser.AddModels(str(model_file))
+            instances = parser.AddModels(str(model_file))
         except (RuntimeError, ValueError) as exc:
             raise ModelError(f"Drake cannot parse {model_file}: {exc}") from exc
+        if len(instances) != 1:
+            raise ModelError(f"{model_file} holds {len(instances)} models; a robot file needs exactly one")
+        (self.model_instance,) = instances
+        if robot.base_link is not None:
+            if not plant.HasBodyNamed(robot.base_link, self.model_instance):
+                bodies = sorted(plant.get_body(b).name() for b in plant.GetBodyIndices(self.model_instance))
+                raise ModelError(f"unknown base_link {robot.base_link!r}; links are: {', '.join(bodies)}")
+            base = plant.GetBodyByName(robot.base_link, self.model_instance)
+            try:
+                plant.WeldFrames(
+                    plant.world_frame(), base.body_frame(), RigidTransform(np.array(robot.base_pose))
+                )
+            except RuntimeError as exc:
+                raise ModelError(
+                    f"cannot weld {robot.base_link!r} at base_pose: {exc}; a model that welds its base "
+                    "to the world in its own file takes no base_link/base_pose"
+                ) from exc
         self.environment = environment_shapes(robot.table, obj, obstacles)
         self.object_geometry_names = [n for n, _, _, is_obj in self.environment if is_obj]
         for name, X_WG, shape, _ in self.environment:
@@ -274,6 +236,7 @@ class Station:
         self.context = self.diagram.CreateDefaultContext()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self._check_names()
+        self._check_chain()
         self.q_lower = plant.GetPositionLowerLimits()
         self.q_upper = plant.GetPositionUpperLimits()
         home = np.asarray(robot.home_q, float)
@@ -282,6 +245,7 @@ class Station:
                 f"home posture has {home.size} values; the model has {plant.num_positions()} positions"
             )
         self.home_q = home
+        self.pad_gap = self._check_pads()
 
     # -- names -----------------------------------------------------------------------------
     def frame(self, name: str):
@@ -308,6 +272,69 @@ class Station:
                 raise ModelError(f"unknown joint {n!r}; joints are: {', '.join(sorted(movable))}")
         self.q_index = np.array([movable[n].position_start() for n in r.joint_names])
         self.wrist_index = movable[r.wrist_joint].position_start()
+
+    def _check_chain(self):
+        """Every listed joint must move the hand, and none the body frame (the chain runs from
+        a fixed base to the hand)."""
+        plant, r = self.plant, self.robot
+        plant_bodies = plant.GetBodiesKinematicallyAffectedBy
+        hand_body = self.frame(r.hand_frame).body().index()
+        body_body = self.frame(r.body_frame).body().index()
+        for n in r.joint_names:
+            moved = plant_bodies([plant.GetJointByName(n).index()])
+            if hand_body not in moved:
+                raise ModelError(
+                    f"joint {n!r} does not move the hand frame {r.hand_frame!r}: the joints must form the "
+                    "chain from the base to the hand"
+                )
+            if body_body in moved:
+                raise ModelError(
+                    f"joint {n!r} moves the body frame {r.body_frame!r}; "
+                    "the body frame must be fixed to the base"
+                )
+        if plant.GetBodyByName(self.frame(r.hand_frame).body().name()).index() not in plant_bodies(
+            [plant.GetJointByName(n).index() for n in r.joint_names]
+        ):
+            raise ModelError("the hand is not connected to the base through the listed joints")
+
+    def _check_pads(self) -> float:
+        """The measured gap between the two pads; the declared opening must fit in it."""
+        r = self.robot
+        self.set_q(self.q_full(self.home_q))
+        query = self.scene_graph.get_query_output_port().Eval(
+            self.scene_graph.GetMyContextFromRoot(self.context)
+        )
+        ids = list(self.pad_geometry_ids)
+        if len(ids) < 2:
+            raise ModelError(
+                f"need two finger pads, found {len(ids)} geometry named like {', '.join(r.pad_geometries)}"
+            )
+        gap = self._pad_gap(query, ids[0], ids[1])
+        if r.opening_max > gap + 1e-3:
+            raise ModelError(
+                f"hand opening max {r.opening_max * 1000:.1f} mm does not fit the fingers: "
+                "the pads in the model "
+                f"are {gap * 1000:.1f} mm apart"
+            )
+        return float(gap)
+
+    def _pad_gap(self, query, id_a, id_b) -> float:
+        """Gap between two pads along the closing axis. Boxes are measured from their poses
+        and sizes: Drake's GJK distance between parallel box faces can come out a few
+        millimetres long (80 mm pads read 84 mm in some orientations)."""
+        inspector = query.inspector()
+        shapes = [inspector.GetShape(g) for g in (id_a, id_b)]
+        if not all(isinstance(sh, Box) for sh in shapes):
+            return float(query.ComputeSignedDistancePairClosestPoints(id_a, id_b).distance)
+        X_HW = self.frame(self.robot.hand_frame).CalcPoseInWorld(self.plant_context)
+        axis = X_HW.rotation().multiply(np.asarray(self.robot.closing_axis_H, float))
+        poses = [query.GetPoseInWorld(g) for g in (id_a, id_b)]
+        half = [
+            0.5 * np.abs(X.rotation().matrix().T @ axis) @ np.array([sh.width(), sh.depth(), sh.height()])
+            for X, sh in zip(poses, shapes, strict=True)
+        ]
+        centre_gap = abs(float((poses[1].translation() - poses[0].translation()) @ axis))
+        return centre_gap - half[0] - half[1]
 
     def _filter_pads(self):
         inspector = self.scene_graph.model_inspector()

@@ -29,6 +29,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from .errors import InputError
 from .robot import TableSpec
+from .yamlio import Reader as _BaseReader
 
 SHAPES = ("box", "cylinder", "sphere", "mesh")
 
@@ -98,61 +99,8 @@ class Scene:
         return load_scene(path)
 
 
-# -- validation with line numbers ------------------------------------------------------------
-class _Reader:
-    def __init__(self, path: Path):
-        self.path = path
-
-    def fail(self, node, msg):
-        line = f":{node.start_mark.line + 1}" if node is not None else ""
-        raise SceneError(f"{self.path}{line}: {msg}")
-
-    def mapping(self, node, where, allowed, required=()):
-        if not isinstance(node, yaml.MappingNode):
-            self.fail(node, f"{where} must be a mapping of keys to values")
-        out = {}
-        for k, v in node.value:
-            key = k.value
-            if key not in allowed:
-                self.fail(k, f"unknown key '{key}' in {where}; allowed: {', '.join(allowed)}")
-            if key in out:
-                self.fail(k, f"key '{key}' given twice in {where}")
-            out[key] = v
-        for r in required:
-            if r not in out:
-                self.fail(node, f"{where} needs the key '{r}'")
-        return out
-
-    def number(self, node, where, *, positive=False):
-        if not isinstance(node, yaml.ScalarNode):
-            self.fail(node, f"{where} must be a number")
-        try:
-            v = float(yaml.safe_load(yaml.serialize(node)))
-        except (TypeError, ValueError):
-            self.fail(node, f"{where} must be a number, got '{node.value}'")
-        if not np.isfinite(v) or (positive and v <= 0):
-            self.fail(
-                node, f"{where} must be a {'positive ' if positive else ''}finite number, got {node.value}"
-            )
-        return v
-
-    def vector(self, node, where, n, *, positive=False):
-        if not isinstance(node, yaml.SequenceNode) or len(node.value) != n:
-            self.fail(node, f"{where} must be a list of {n} numbers")
-        return tuple(self.number(v, f"{where}[{i}]", positive=positive) for i, v in enumerate(node.value))
-
-    def text(self, node, where):
-        if not isinstance(node, yaml.ScalarNode) or not node.value:
-            self.fail(node, f"{where} must be a non-empty string")
-        return node.value
-
-    def file(self, node, where):
-        p = Path(self.text(node, where))
-        if not p.is_absolute():
-            p = self.path.parent / p
-        if not p.is_file():
-            self.fail(node, f"{where}: file not found: {p}")
-        return p.resolve()
+class _Reader(_BaseReader):
+    error = None  # set below: SceneError
 
 
 def _pose(r: _Reader, m: dict, where: str) -> RigidTransform:
@@ -193,6 +141,9 @@ def _obstacle(r: _Reader, node, i: int) -> Obstacle:
     )
 
 
+_Reader.error = SceneError
+
+
 def load_scene(path: str | os.PathLike) -> Scene:
     """Read and check a scene file.
 
@@ -205,14 +156,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
     if not path.is_file():
         raise SceneError(f"scene file not found: {path}")
     r = _Reader(path)
-    try:
-        root = yaml.compose(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise SceneError(f"{path}{line}: not valid YAML: {getattr(exc, 'problem', exc)}") from exc
-    if root is None:
-        raise SceneError(f"{path}: the scene file is empty")
+    root = r.compose("the scene file")
     top = r.mapping(root, "the scene", ("robot", "table", "target", "obstacles"), ("target",))
     t = r.mapping(top["target"], "target", ("mesh", "scale", "xyz", "rpy_deg"), ("mesh",))
     target = Target(
@@ -226,6 +170,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
         rb = r.mapping(top["robot"], "robot", ("name", "home"))
         if "name" in rb:
             robot = r.text(rb["name"], "robot.name")
+            if robot.endswith((".yaml", ".yml")):
+                robot = str(r.file(rb["name"], "robot.name"))
         if "home" in rb:
             hn = rb["home"]
             if not isinstance(hn, yaml.SequenceNode):

@@ -188,6 +188,10 @@ class MotionPlanner:
             )
             ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(path[-1])), path[-1], ik.q())
             result = Solve(ik.prog(), path[-1])
+            if result.is_success() and st.min_distance(result.GetSolution(ik.q()))[0] < o.margin - 0.001:
+                # A redundant arm can drift into itself or the scene: keep the margin explicitly.
+                ik.AddMinimumDistanceLowerBoundConstraint(o.margin, 0.01)
+                result = Solve(ik.prog(), path[-1])
             if not result.is_success():
                 raise MotionPlanningError(
                     f"the hand cannot back off {o.pregrasp_distance * 100:.0f} cm along its approach "
@@ -219,7 +223,13 @@ class MotionPlanner:
         result = Solve(prog)
         if result.is_success():  # else start the collision-constrained solve from the line
             trajopt.SetInitialGuess(trajopt.ReconstructTrajectory(result))
-        collision = MinimumDistanceLowerBoundConstraint(plant, o.margin, st.plant_context, None, 0.01)
+        # The end points must satisfy the bound themselves: the grasp side may sit just inside
+        # the margin (the IK verification allows verify_distance_slack).
+        ends = min(
+            st.min_distance(q_home, max_distance=0.05)[0], st.min_distance(q_pre, max_distance=0.05)[0]
+        )
+        bound = max(0.0, min(o.margin, ends - 0.0005))
+        collision = MinimumDistanceLowerBoundConstraint(plant, bound, st.plant_context, None, 0.01)
         for s in np.linspace(0, 1, samples or o.collision_samples):
             trajopt.AddPathPositionConstraint(collision, s)
         options = SolverOptions()

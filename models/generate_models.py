@@ -95,24 +95,54 @@ def _joint(name, parent, child, xyz, axis, lower, upper, *, effort=40.0, velocit
     )
 
 
-def humanoid_arm_urdf(side: str = "right") -> str:
+def _hand_geometry(mass: float = 0.5) -> str:
+    """Palm, fingers and pads of the fixed pinch hand, in a link whose origin is the wrist
+    centre with the fingers along -z and the closing axis along y."""
+    palm_size = (0.025, 0.11, PALM_Z[0] - PALM_Z[1])
+    hand = _box_inertial(mass, palm_size, (0, 0, sum(PALM_Z) / 2))
+    hand += _geom("visual", '<sphere radius="0.03"/>', (0, 0, 0), "wrist_visual", "hand")
+    hand += _both(_box(palm_size), (0, 0, sum(PALM_Z) / 2), "palm", "hand")
+    for tag, s in (("a", 1.0), ("b", -1.0)):
+        y_pad = s * (OPENING / 2 + PAD_THICKNESS / 2)
+        y_finger = s * (OPENING / 2 + PAD_THICKNESS + FINGER_THICKNESS / 2)
+        finger = (0.020, FINGER_THICKNESS, FINGER_Z[0] - FINGER_Z[1])
+        pad = (0.016, PAD_THICKNESS, PAD_Z[0] - PAD_Z[1])
+        hand += _both(_box(finger), (0, y_finger, sum(FINGER_Z) / 2), f"finger_{tag}", "hand")
+        hand += _both(_box(pad), (0, y_pad, sum(PAD_Z) / 2), f"pad_{tag}", "pad")
+    return hand
+
+
+def _hand_frames(link: str) -> str:
+    """hand_frame (z along the fingers, y closing) and pinch_frame on the hand link."""
+    pi = math.pi
+    return (
+        f'  <frame name="wrist_center" link="{link}" xyz="0 0 0" rpy="0 0 0"/>\n'
+        f'  <frame name="hand_frame" link="{link}" xyz="0 0 0" rpy="0 {pi} 0"/>\n'
+        f'  <frame name="pinch_frame" link="{link}" xyz="0 0 {PINCH_Z}" rpy="0 {pi} 0"/>\n'
+    )
+
+
+MATERIALS = (
+    '  <material name="torso"><color rgba="0.55 0.57 0.62 1"/></material>\n'
+    '  <material name="arm"><color rgba="0.90 0.62 0.25 1"/></material>\n'
+    '  <material name="hand"><color rgba="0.25 0.28 0.32 1"/></material>\n'
+    '  <material name="pad"><color rgba="0.15 0.55 0.85 1"/></material>\n'
+)
+
+
+def humanoid_arm_urdf(side: str = "right", *, seven: bool = False) -> str:
     """The anthropomorphic 6-DOF arm (paper Fig. 1) with a fixed two-finger pinch hand.
 
     Joints (positive direction, right arm): shoulder flexion (forward), abduction (outward),
     humeral rotation (internal), elbow flexion, forearm pronation, wrist flexion (theta_6).
-    The left arm is the mirror image through the x-z plane.
+    ``seven`` adds wrist deviation after the flexion: a 3-1-3 arm whose elbow can swing with
+    the hand pose fixed. The left arm is the mirror image through the x-z plane.
     """
     m = 1.0 if side == "right" else -1.0  # mirror y for the left arm
     dummy = _inertial(0.1, (0, 0, 0), 1e-4, 1e-4, 1e-4)
     ua_len, fa_len = UPPER_ARM - 0.08, FOREARM - 0.06
-    parts = [
-        '<?xml version="1.0"?>\n',
-        f'<robot name="humanoid_arm_{side}">\n',
-        '  <material name="torso"><color rgba="0.55 0.57 0.62 1"/></material>\n',
-        '  <material name="arm"><color rgba="0.90 0.62 0.25 1"/></material>\n',
-        '  <material name="hand"><color rgba="0.25 0.28 0.32 1"/></material>\n',
-        '  <material name="pad"><color rgba="0.15 0.55 0.85 1"/></material>\n',
-    ]
+    name = f"humanoid{'7' if seven else ''}_arm_{side}"
+    parts = ['<?xml version="1.0"?>\n', f'<robot name="{name}">\n', MATERIALS]
     torso_size = (0.20, 0.28, 0.45)
     torso_xyz = (-0.03, m * 0.20, 0.325)
     # The stand is a column from the floor (75 cm below the table top) to the torso, just
@@ -149,18 +179,9 @@ def humanoid_arm_urdf(side: str = "right") -> str:
         )
     )
     parts.append(_link("wrist_link", dummy))
-    palm_size = (0.025, 0.11, PALM_Z[0] - PALM_Z[1])
-    hand = _box_inertial(0.5, palm_size, (0, 0, sum(PALM_Z) / 2))
-    hand += _geom("visual", '<sphere radius="0.03"/>', (0, 0, 0), "wrist_visual", "hand")
-    hand += _both(_box(palm_size), (0, 0, sum(PALM_Z) / 2), "palm", "hand")
-    for tag, s in (("a", 1.0), ("b", -1.0)):
-        y_pad = s * (OPENING / 2 + PAD_THICKNESS / 2)
-        y_finger = s * (OPENING / 2 + PAD_THICKNESS + FINGER_THICKNESS / 2)
-        finger = (0.020, FINGER_THICKNESS, FINGER_Z[0] - FINGER_Z[1])
-        pad = (0.016, PAD_THICKNESS, PAD_Z[0] - PAD_Z[1])
-        hand += _both(_box(finger), (0, y_finger, sum(FINGER_Z) / 2), f"finger_{tag}", "hand")
-        hand += _both(_box(pad), (0, y_pad, sum(PAD_Z) / 2), f"pad_{tag}", "pad")
-    parts.append(_link("hand", hand))
+    if seven:
+        parts.append(_link("wrist_link2", dummy))
+    parts.append(_link("hand", _hand_geometry()))
 
     # Joint axes at the zero posture (arm down). Mirroring through x-z flips the sign of
     # axes that lie in that plane (x and z components) for revolute joints.
@@ -193,32 +214,144 @@ def humanoid_arm_urdf(side: str = "right") -> str:
     parts.append(
         _joint("forearm_rotation", "forearm", "wrist_link", (0, 0, -FOREARM), ax((0, 0, 1)), -1.4, 1.4)
     )
+    flex_child = "wrist_link2" if seven else "hand"
     parts.append(
-        _joint("wrist_flexion", "wrist_link", "hand", (0, 0, 0), ax((0, -1, 0)), -1.2, 1.2, velocity=3.0)
+        _joint("wrist_flexion", "wrist_link", flex_child, (0, 0, 0), ax((0, -1, 0)), -1.2, 1.2, velocity=3.0)
     )
+    if seven:
+        parts.append(
+            _joint(
+                "wrist_deviation", "wrist_link2", "hand", (0, 0, 0), ax((1, 0, 0)), -0.5, 0.35, velocity=3.0
+            )
+        )
 
     # Named frames. The torso frame has x to the robot's right, y forward, z up for either
     # arm (the human model mirrors a left arm itself). The hand frame H: z_H along the
     # fingers (approach), y_H the closing axis, origin at the wrist centre; it is the hand
     # link rotated by pi about y.
-    pi = math.pi
     parts.append(
-        f'  <frame name="torso_frame" link="torso" xyz="0 0 {SHOULDER_HEIGHT}" rpy="0 0 {-pi / 2}"/>\n'
+        f'  <frame name="torso_frame" link="torso" xyz="0 0 {SHOULDER_HEIGHT}" rpy="0 0 {-math.pi / 2}"/>\n'
     )
     parts.append('  <frame name="shoulder_center" link="shoulder_link2" xyz="0 0 0" rpy="0 0 0"/>\n')
     parts.append('  <frame name="elbow_center" link="forearm" xyz="0 0 0" rpy="0 0 0"/>\n')
-    parts.append('  <frame name="wrist_center" link="hand" xyz="0 0 0" rpy="0 0 0"/>\n')
-    parts.append(f'  <frame name="hand_frame" link="hand" xyz="0 0 0" rpy="0 {pi} 0"/>\n')
-    parts.append(f'  <frame name="pinch_frame" link="hand" xyz="0 0 {PINCH_Z}" rpy="0 {pi} 0"/>\n')
+    parts.append(_hand_frames("hand"))
     # Neighbouring arm segments overlap near the elbow and wrist at the joint limits.
     parts.append(
         '  <drake:collision_filter_group name="elbow"><drake:member link="upper_arm"/>'
         '<drake:member link="forearm"/><drake:ignored_collision_filter_group name="elbow"/>'
         "</drake:collision_filter_group>\n"
     )
+    wrist_links = ["forearm", "wrist_link", *(["wrist_link2"] if seven else []), "hand"]
+    members = "".join(f'<drake:member link="{n}"/>' for n in wrist_links)
     parts.append(
-        '  <drake:collision_filter_group name="wrist"><drake:member link="forearm"/>'
-        '<drake:member link="wrist_link"/><drake:member link="hand"/>'
+        f'  <drake:collision_filter_group name="wrist">{members}'
+        '<drake:ignored_collision_filter_group name="wrist"/></drake:collision_filter_group>\n'
+    )
+    parts.append("</robot>\n")
+    return "".join(parts)
+
+
+# UR5e standard Denavit-Hartenberg parameters (Universal Robots' published values) [m, rad].
+UR5E_DH = {
+    "d": (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996),
+    "a": (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0),
+    "alpha": (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0),
+}
+UR5E_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+UR5E_RADII = (0.075, 0.06, 0.045, 0.045, 0.045, 0.04)  # collision tube radius of each link
+UR5E_MASSES = (3.7, 8.4, 2.3, 1.2, 1.2, 0.25)
+
+
+def _segment_cylinder(p: np.ndarray, radius: float, name: str) -> str:
+    """A cylinder from the link origin to p (in the link frame), visual and collision."""
+    length = float(np.linalg.norm(p))
+    z = np.array([0.0, 0.0, 1.0])
+    axis = p / length
+    v = np.cross(z, axis)
+    if np.linalg.norm(v) < 1e-9:
+        rpy = (0.0, 0.0, 0.0) if axis[2] > 0 else (math.pi, 0.0, 0.0)
+    elif abs(abs(axis[0]) - 1.0) < 1e-9:  # along x: a quarter turn about y
+        rpy = (0.0, math.copysign(math.pi / 2, axis[0]), 0.0)
+    else:
+        from scipy.spatial.transform import Rotation
+
+        angle = math.acos(float(np.clip(z @ axis, -1, 1)))
+        rpy = tuple(Rotation.from_rotvec(v / np.linalg.norm(v) * angle).as_euler("xyz"))
+    mid = tuple(float(c) for c in p / 2)
+    origin = _origin(mid, rpy)
+    shape = _cyl(radius, length)
+    return (
+        f'<visual name="{name}_visual">{origin}<geometry>{shape}</geometry><material name="arm"/></visual>'
+        f'<collision name="{name}">{origin}<geometry>{shape}</geometry></collision>'
+    )
+
+
+def ur5e_urdf() -> str:
+    """A UR5e-like 6-DOF arm built from the published DH parameters, with the pinch hand as a
+    parallel gripper on the flange, on a pedestal whose top is the table's plane (z = 0).
+
+    Link J_i is the DH frame i-1 turned by joint i about its z; the next joint sits at
+    Tz(d_i) Tx(a_i) Rx(alpha_i) in it. Collision tubes follow the link offsets, and joint
+    housings are cylinders along each axis.
+    """
+    d, a, alpha = UR5E_DH["d"], UR5E_DH["a"], UR5E_DH["alpha"]
+    parts = ['<?xml version="1.0"?>\n', '<robot name="ur5e_pinch">\n', MATERIALS]
+    pedestal = (0.16, 0.16, 0.75)
+    parts.append(
+        _link(
+            "base",
+            _box_inertial(20.0, pedestal, (0, 0, -pedestal[2] / 2))
+            + _both(_box(pedestal), (0, 0, -pedestal[2] / 2), "pedestal", "torso")
+            + _both(_cyl(0.075, 0.06), (0, 0, 0.03), "base_housing", "arm"),
+        )
+    )
+    # The pedestal stands just behind the table's near edge (x = 0.05 m).
+    parts.append(
+        '  <joint name="base_weld" type="fixed"><parent link="world"/><child link="base"/>'
+        '<origin xyz="-0.10 0 0" rpy="0 0 0"/></joint>\n'
+    )
+    limits = [(-2 * math.pi, 2 * math.pi)] * 6
+    limits[2] = (-math.pi, math.pi)  # the elbow cannot pass through itself
+    parent = "base"
+    for i in range(6):
+        child = f"link{i + 1}"
+        p_next = np.array([a[i], 0.0, d[i]])
+        geom = _cylinder_inertial(
+            UR5E_MASSES[i], UR5E_RADII[i], max(np.linalg.norm(p_next), 0.05), tuple(p_next / 2)
+        )
+        if i > 0:
+            geom += _both(_cyl(UR5E_RADII[i] + 0.005, 0.11), (0, 0, 0), f"{child}_housing", "arm")
+        if np.linalg.norm(p_next) > 0.06:
+            geom += _segment_cylinder(p_next, UR5E_RADII[i], f"{child}_tube")
+        parts.append(_link(child, geom))
+        if i == 0:
+            origin = ((0, 0, 0), (0, 0, 0))
+        else:
+            origin = ((a[i - 1], 0.0, d[i - 1]), (alpha[i - 1], 0.0, 0.0))
+        parts.append(
+            f'  <joint name="{UR5E_JOINTS[i]}" type="revolute">'
+            f'<parent link="{parent}"/><child link="{child}"/>{_origin(*origin)}<axis xyz="0 0 1"/>'
+            f'<limit lower="{limits[i][0]:.6f}" upper="{limits[i][1]:.6f}" effort="150" velocity="3.14"/>'
+            "</joint>\n"
+        )
+        parent = child
+    # Flange (tool0) = DH frame 6; the hand link has the fingers along -z, so it is the
+    # flange turned by pi about x (fingers along +z of the flange, away from the wrist).
+    parts.append(_link("hand", _hand_geometry(0.8)))
+    parts.append(
+        f'  <joint name="flange_hand" type="fixed"><parent link="link6"/><child link="hand"/>'
+        f"{_origin((a[5], 0.0, d[5] + 0.03), (math.pi, 0.0, 0.0))}</joint>\n"
+    )
+    # The hand link's origin is 3 cm out from the flange (a coupling), so the wrist centre
+    # frame of the pinch hand sits there; the arm's own wrist centre is wrist_1's origin.
+    parts.append(_hand_frames("hand").replace('name="wrist_center"', 'name="hand_root"'))
+    parts.append('  <frame name="shoulder_center" link="link2" xyz="0 0 0" rpy="0 0 0"/>\n')
+    parts.append('  <frame name="elbow_center" link="link3" xyz="0 0 0" rpy="0 0 0"/>\n')
+    parts.append('  <frame name="wrist_center" link="link4" xyz="0 0 0" rpy="0 0 0"/>\n')
+    parts.append(f'  <frame name="body_frame" link="base" xyz="0 0 {d[0]}" rpy="0 0 {-math.pi / 2}"/>\n')
+    wrist = "".join(f'<drake:member link="{n}"/>' for n in ("link4", "link5", "link6", "hand"))
+    parts.append(
+        f'  <drake:collision_filter_group name="wrist">{wrist}'
         '<drake:ignored_collision_filter_group name="wrist"/></drake:collision_filter_group>\n'
     )
     parts.append("</robot>\n")
@@ -260,9 +393,16 @@ def objects() -> None:
 
 
 def main() -> None:
-    for side in ("right", "left"):
-        path = HERE / "humanoid_arm" / f"humanoid_arm_{side}.urdf"
-        path.write_text(humanoid_arm_urdf(side))
+    outputs = {
+        "humanoid_arm/humanoid_arm_right.urdf": humanoid_arm_urdf("right"),
+        "humanoid_arm/humanoid_arm_left.urdf": humanoid_arm_urdf("left"),
+        "humanoid_arm/humanoid7_arm_right.urdf": humanoid_arm_urdf("right", seven=True),
+        "ur5e/ur5e_pinch.urdf": ur5e_urdf(),
+    }
+    for rel, text in outputs.items():
+        path = HERE / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
         print(f"wrote {path.relative_to(HERE.parent)}")
     objects()
 

@@ -25,7 +25,7 @@ def test_every_model_loads_cleanly(path, capfd):
         warnings.simplefilter("error")
         parser.AddModels(str(path))
     plant.Finalize()
-    assert plant.num_positions() == 6
+    assert plant.num_positions() in (6, 7)
     assert "warning" not in capfd.readouterr().err.lower()
 
 
@@ -44,7 +44,9 @@ def test_humanoid_frames_and_proportions(side):
 
 
 def test_unknown_robot_lists_the_shipped_ones():
-    expected = "unknown robot 'r2d2'; shipped robots are: humanoid_right, humanoid_left"
+    expected = (
+        "unknown robot 'r2d2'; shipped robots are: humanoid7_right, humanoid_left, humanoid_right, ur5e"[:100]
+    )
     with pytest.raises(dg.ModelError, match=expected):
         dg.get_robot("r2d2")
 

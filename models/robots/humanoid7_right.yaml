@@ -1,0 +1,24 @@
+# The anthropomorphic 7-DOF (3-1-3) arm: wrist deviation after the flexion, so
+# the elbow can swing with the hand pose fixed.
+name: humanoid7_right
+model: ../humanoid_arm/humanoid7_arm_right.urdf
+package_xml: ../package.xml
+joints: [shoulder_flexion, shoulder_abduction, shoulder_rotation, elbow_flexion, forearm_rotation, wrist_flexion, wrist_deviation]
+wrist_joint: wrist_flexion
+frames:
+  shoulder: shoulder_center
+  elbow: elbow_center
+  wrist: wrist_center
+  hand: hand_frame
+  pinch: pinch_frame
+  body: torso_frame
+hand:
+  pinch_point: [0.0, 0.0, 0.135]
+  closing_axis: [0.0, 1.0, 0.0]
+  approach_axis: [0.0, 0.0, 1.0]
+  opening: {min: 0.005, max: 0.080}
+  pads: [pad_a, pad_b]
+# Upper arm down, forearm raised forward and up: the hand above the table, clear of it.
+home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0, 0.0]
+side: right
+workspace_xy: [0.36, 0.0]

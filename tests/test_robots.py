@@ -1,0 +1,235 @@
+"""Robot files: the shipped arms, user files, and every validation error with its message."""
+
+import re
+import shutil
+import textwrap
+
+import numpy as np
+import pytest
+from conftest import OBJECTS, REPO
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+import drake_grasp as dg
+from drake_grasp.cli import main
+
+ROBOTS = REPO / "models" / "robots"
+HUMANOID = (ROBOTS / "humanoid_right.yaml").read_text()
+
+
+def test_shipped_robots_load_and_validate():
+    names = list(dg.shipped_robots())
+    assert {"humanoid_right", "humanoid_left", "humanoid7_right", "ur5e"} <= set(names)
+    for name in names:
+        report = dg.check_robot(name)
+        assert report.pad_gap == pytest.approx(0.080, abs=1e-6)
+        assert report.home_clearance > 0.01
+        assert [c[0] for c in report.chain] == list(report.spec.joint_names)
+
+
+def test_cli_lists_robots_name_first(capsys):
+    assert main(["robots"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split("\t")[0] for line in lines] == list(dg.shipped_robots())
+
+
+def test_ur5e_follows_the_published_dh_parameters():
+    # Forward kinematics of the standard DH chain, written out, against the model.
+    d = [0.1625, 0, 0, 0.1333, 0.0997, 0.0996]
+    a = [0, -0.425, -0.3922, 0, 0, 0]
+    alpha = [np.pi / 2, 0, 0, np.pi / 2, -np.pi / 2, 0]
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModels(str(REPO / "models" / "ur5e" / "ur5e_pinch.urdf"))
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(-3, 3, 6)
+        T = RigidTransform([-0.10, 0, 0]).GetAsMatrix4()  # the pedestal's place
+        for i in range(6):
+            c, s, ca, sa = np.cos(q[i]), np.sin(q[i]), np.cos(alpha[i]), np.sin(alpha[i])
+            T = T @ np.array(
+                [
+                    [c, -s * ca, s * sa, a[i] * c],
+                    [s, c * ca, -c * sa, a[i] * s],
+                    [0, sa, ca, d[i]],
+                    [0, 0, 0, 1],
+                ]
+            )
+        plant.SetPositions(ctx, q)
+        X = plant.GetBodyByName("link6").EvalPoseInWorld(ctx).GetAsMatrix4()
+        flange = X @ RigidTransform([0, 0, d[5]]).GetAsMatrix4()
+        np.testing.assert_allclose(flange[:3, 3], T[:3, 3], atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["humanoid_right", "humanoid_left", "humanoid7_right", "ur5e"])
+def test_each_robot_grasps_the_bottle(name):
+    plan = dg.plan_grasp(OBJECTS / "bottle.obj", robot=name, options=dg.PlanOptions(plan_motion=False))
+    best = plan.best
+    assert best is not None, name
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
+    parser.AddModels(str(REPO / plan.robot["model_file"]))
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    q = np.zeros(plant.num_positions())
+    for n, v in zip(plan.robot["joint_names"], best.q, strict=True):
+        q[plant.GetJointByName(n).position_start()] = v
+    plant.SetPositions(ctx, q)
+    X = plant.GetFrameByName(plan.robot["frames"]["hand"]).CalcPoseInWorld(ctx)
+    assert np.linalg.norm(X.multiply(np.array(plan.robot["pinch_point"])) - best.grasp_center) < 0.001
+    axis = X.rotation().multiply(np.array(plan.robot["closing_axis_in_hand"]))
+    assert abs(axis @ best.closing_axis) > np.cos(np.radians(1.0))
+
+
+def test_left_and_right_arms_mirror_each_other():
+    o = dg.PlanOptions(plan_motion=False)
+    right = dg.plan_grasp(
+        OBJECTS / "bottle.obj", X_WO=RigidTransform([0.36, 0.06, 0]), robot="humanoid_right", options=o
+    )
+    left = dg.plan_grasp(
+        OBJECTS / "bottle.obj", X_WO=RigidTransform([0.36, -0.06, 0]), robot="humanoid_left", options=o
+    )
+    r, l_ = right.best, left.best
+    mirror = np.array([1.0, -1.0, 1.0])
+    np.testing.assert_allclose(l_.grasp_center, r.grasp_center * mirror, atol=0.002)
+    assert abs(l_.closing_axis @ (r.closing_axis * mirror)) > np.cos(np.radians(2))
+    # Mirrored joint axes: the same joint angles give the mirror posture.
+    np.testing.assert_allclose(l_.q, r.q, atol=np.radians(2))
+    assert l_.elbow_elevation_signed_deg == pytest.approx(-r.elbow_elevation_signed_deg, abs=1.0)
+    assert l_.human_elbow_elevation_signed_deg == pytest.approx(-r.human_elbow_elevation_signed_deg, abs=0.5)
+
+
+def test_the_seven_dof_arm_uses_its_redundancy():
+    o = dg.PlanOptions(plan_motion=False)
+    six = dg.plan_grasp(OBJECTS / "bottle.obj", robot="humanoid_right", options=o)
+    seven = dg.plan_grasp(OBJECTS / "bottle.obj", robot="humanoid7_right", options=o)
+    assert seven.best.score <= six.best.score + 1e-9
+    assert len(seven.best.q) == 7
+
+
+# -- validation ---------------------------------------------------------------------------------
+def _robot(tmp_path, text):
+    (tmp_path / "models").mkdir(exist_ok=True)
+    for f in ("humanoid_arm_right.urdf",):
+        shutil.copy(REPO / "models" / "humanoid_arm" / f, tmp_path / "models" / f)
+    shutil.copy(REPO / "models" / "package.xml", tmp_path / "models" / "package.xml")
+    p = tmp_path / "my_robot.yaml"
+    p.write_text(text.replace("../humanoid_arm/", "models/").replace("../package.xml", "models/package.xml"))
+    return p
+
+
+@pytest.mark.parametrize(
+    ("edit", "error", "message"),
+    [
+        (
+            ("wrist_flexion]", "wrist_flex]"),
+            dg.ModelError,
+            r"unknown joint 'wrist_flex'; joints are: elbow_flexion, forearm_rotation, shoulder_abduction",
+        ),
+        (
+            ("hand: hand_frame", "hand: palm"),
+            dg.UnknownFrameError,
+            r"unknown frame 'palm'; frames are: .*hand_frame",
+        ),
+        (
+            ("closing_axis: [0.0, 1.0, 0.0]", "closing_axis: [0.0, 2.0, 0.0]"),
+            dg.RobotFileError,
+            r"my_robot.yaml:\d+: hand.closing_axis must be a unit vector, got \[0.0, 2.0, 0.0\] \(norm 2\)",
+        ),
+        (
+            ("approach_axis: [0.0, 0.0, 1.0]", "approach_axis: [0.0, 0.6, 0.8]"),
+            dg.RobotFileError,
+            r"hand.closing_axis and hand.approach_axis must be perpendicular, are 53.13 deg apart",
+        ),
+        (
+            ("max: 0.080", "max: 0.100"),
+            dg.ModelError,
+            r"hand opening max 100.0 mm does not fit the fingers: the pads in the model are 80.0 mm apart",
+        ),
+        (
+            ("name: humanoid_right", "name: x\ncolour: red"),
+            dg.RobotFileError,
+            r"my_robot.yaml:\d+: unknown key 'colour'",
+        ),
+        (
+            ("home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0]", "home: [0.0, 0.2]"),
+            dg.RobotFileError,
+            r"home must list 6 joint angles \[rad\], one per joint",
+        ),
+        (
+            ("model: ../humanoid_arm/humanoid_arm_right.urdf", "model: ../humanoid_arm/none.urdf"),
+            dg.RobotFileError,
+            r"model: file not found: .*none.urdf",
+        ),
+        (
+            ("body: torso_frame", "body: elbow_center"),
+            dg.ModelError,
+            r"joint 'shoulder_flexion' moves the body frame",
+        ),
+    ],
+)
+def test_validation_errors(tmp_path, edit, error, message):
+    text = HUMANOID.replace(*edit)
+    assert text != HUMANOID
+    with pytest.raises(error, match=message):
+        dg.check_robot(str(_robot(tmp_path, text)))
+
+
+def test_a_model_drake_cannot_parse(tmp_path):
+    p = _robot(tmp_path, HUMANOID)
+    (tmp_path / "models" / "humanoid_arm_right.urdf").write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(dg.ModelError, match=r"Drake cannot parse .*humanoid_arm_right.urdf: .*"):
+        dg.check_robot(str(p))
+
+
+def test_a_chain_that_does_not_reach_the_hand(tmp_path):
+    p = _robot(tmp_path, HUMANOID)
+    urdf = tmp_path / "models" / "humanoid_arm_right.urdf"
+    text = urdf.read_text().replace(
+        "</robot>",
+        '<link name="head"><inertial><mass value="1"/>'
+        '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        '<joint name="head_pan" type="revolute"><parent link="torso"/><child link="head"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
+    )
+    urdf.write_text(text)
+    p.write_text(
+        p.read_text()
+        .replace("wrist_flexion]", "wrist_flexion, head_pan]")
+        .replace("home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0]", "home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0, 0.0]")
+    )
+    with pytest.raises(dg.ModelError, match=r"joint 'head_pan' does not move the hand frame 'hand_frame'"):
+        dg.check_robot(str(p))
+
+
+def test_check_robot_cli(tmp_path, capsys):
+    assert main(["check-robot", str(ROBOTS / "ur5e.yaml")]) == 0
+    out = capsys.readouterr().out
+    for word in ("chain", "shoulder_pan", "theta_6", "frames", "pinch_frame", "limits", "valid"):
+        assert word in out
+    bad = _robot(tmp_path, HUMANOID.replace("hand: hand_frame", "hand: palm"))
+    assert main(["check-robot", str(bad)]) == 2
+    assert "unknown frame 'palm'" in capsys.readouterr().err
+    assert main(["plan", str(OBJECTS / "box.obj"), "--robot", str(bad), "--quiet"]) == 2
+
+
+def test_readme_example_robot_file(tmp_path):
+    """The README's 'Your own robot' walk-through, run as written."""
+    readme = (REPO / "README.md").read_text()
+    section = readme[readme.index("## Your own robot") :]
+    block = re.search(r"```yaml\n(.*?)```", section, re.S).group(1)
+    models = REPO / "models"
+    text = (
+        textwrap.dedent(block)
+        .replace("../ur5e/", f"{models}/ur5e/")
+        .replace("../package.xml", f"{models}/package.xml")
+    )
+    path = tmp_path / "my_ur5e.yaml"
+    path.write_text(text)
+    report = dg.check_robot(str(path))
+    assert report.spec.name == "my_ur5e"
+    plan = dg.plan_grasp(OBJECTS / "box.obj", robot=str(path), options=dg.PlanOptions(plan_motion=False))
+    assert plan.best is not None
