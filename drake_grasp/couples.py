@@ -101,18 +101,24 @@ def _cone_angles(axis: np.ndarray, outward: np.ndarray) -> np.ndarray:
 
 def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible):
     """For each eligible couple, the index of the earlier kept couple it repeats, or -1."""
-    same = (np.abs(axes @ axes.T) >= cos_merge) & (
-        np.linalg.norm(centres[:, None] - centres[None], axis=-1) <= tol
-    )
-    dup = np.full(len(axes), -1)
-    kept = np.zeros(len(axes), bool)
-    for k in np.flatnonzero(eligible):
-        earlier = np.flatnonzero(same[k, :k] & kept[:k])
-        if len(earlier):
-            dup[k] = earlier[0]
+    from scipy.spatial import cKDTree
+
+    n = len(axes)
+    pairs = cKDTree(centres).query_pairs(tol, output_type="ndarray") if n else np.zeros((0, 2), int)
+    i, j = pairs[:, 0], pairs[:, 1]  # i < j
+    near = (np.abs(np.einsum("ij,ij->i", axes[i], axes[j])) >= cos_merge) & eligible[i] & eligible[j]
+    earlier = [[] for _ in range(n)]
+    for a, b in sorted(zip(j[near].tolist(), i[near].tolist(), strict=True)):
+        earlier[a].append(b)
+    dup = [-1] * n
+    kept = [False] * n
+    for k in np.flatnonzero(eligible).tolist():
+        first = next((m for m in earlier[k] if kept[m]), -1)
+        if first >= 0:
+            dup[k] = first
         else:
             kept[k] = True
-    return dup
+    return np.array(dup, dtype=int)
 
 
 def find_couples(

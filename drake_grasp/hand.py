@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, ProximityProperties, Role
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
@@ -57,6 +57,7 @@ class HandSweep:
         self.step = np.radians(psi_step_deg)
         hand_frame = station.frame(r.hand_frame)
         self.X_HB = hand_frame.GetFixedPoseInBodyFrame().inverse()  # body pose in H
+        self._X_HB = self.X_HB.GetAsMatrix4()
         a = np.asarray(r.closing_axis_H, float)
         c = np.asarray(r.approach_axis_H, float)
         self.B_H = np.column_stack([a, c, np.cross(a, c)]) / np.linalg.norm(a)
@@ -103,26 +104,46 @@ class HandSweep:
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.sg_context = scene_graph.GetMyContextFromRoot(self.context)
 
-    def X_WH(self, g: np.ndarray, y: np.ndarray, sign: int, psi: float) -> RigidTransform:
+    def X_WH(self, g: np.ndarray, y: np.ndarray, sign: int, psi: float, basis=None) -> RigidTransform:
         """Hand pose with the pinch point at g, closing axis along sign * y, rotation psi."""
-        e1, e2 = perpendicular_basis(y)
+        return RigidTransform(self._pose(g, y, sign, psi, basis or perpendicular_basis(y)))
+
+    def _pose(self, g, y, sign, psi, basis) -> np.ndarray:
+        """X_WH as a 4x4 matrix (plain numpy: this runs tens of thousands of times)."""
+        e1, e2 = basis
         approach = np.cos(psi) * e1 + np.sin(psi) * e2
         close = sign * y
-        B_W = np.column_stack([close, approach, np.cross(close, approach)])
-        R = RotationMatrix(B_W @ self.B_H.T)
-        return RigidTransform(R, g - R.multiply(self.p_HP))
+        third = np.array(
+            [
+                close[1] * approach[2] - close[2] * approach[1],
+                close[2] * approach[0] - close[0] * approach[2],
+                close[0] * approach[1] - close[1] * approach[0],
+            ]
+        )
+        X = np.eye(4)
+        X[:3, :3] = np.column_stack([close, approach, third]) @ self.B_H.T
+        X[:3, 3] = g - X[:3, :3] @ self.p_HP
+        return X
+
+    def _blocked(self, X_WH: np.ndarray):
+        """The distance pairs closer than the margin with the hand at X_WH (4x4)."""
+        self.plant.SetFreeBodyPose(self.plant_context, self.body, RigidTransform(X_WH @ self._X_HB))
+        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        return query, [
+            d
+            for d in query.ComputeSignedDistancePairwiseClosestPoints(self.margin)
+            if d.distance < self.margin
+        ]
 
     def blocking(self, X_WH: RigidTransform) -> list:
         """Names of the environment geometries closer than the margin to the hand."""
-        self.plant.SetFreeBodyPose(self.plant_context, self.body, X_WH.multiply(self.X_HB))
-        query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
+        query, close = self._blocked(X_WH.GetAsMatrix4())
         inspector = query.inspector()
         out = []
-        for d in query.ComputeSignedDistancePairwiseClosestPoints(self.margin):
-            if d.distance < self.margin:
-                for gid in (d.id_A, d.id_B):
-                    if inspector.GetFrameId(gid) == inspector.world_frame_id():
-                        out.append(inspector.GetName(gid).split("::")[-1])
+        for d in close:
+            for gid in (d.id_A, d.id_B):
+                if inspector.GetFrameId(gid) == inspector.world_frame_id():
+                    out.append(inspector.GetName(gid).split("::")[-1])
         return out
 
     def sweep(self, g: np.ndarray, y: np.ndarray) -> SweepResult:
@@ -136,9 +157,7 @@ class HandSweep:
         for sign in (1, -1):
 
             def free_at(psi, sign=sign):
-                names = self.blocking(self.X_WH(g, y, sign, psi))
-                blockers.update(names)
-                return not names
+                return not self._blocked(self._pose(g, y, sign, psi, (e1, e2)))[1]
 
             free = np.array([free_at(psi) for psi in self.psi])
             arcs.extend(self._arcs(free, sign, e1, e2, free_at))
@@ -146,6 +165,10 @@ class HandSweep:
         # a turn apart, and often only one of them is within the joint limits.
         by_sign = [sorted((a for a in arcs if a.sign == s), key=lambda a: -a.half_width) for s in (1, -1)]
         arcs = [a for pair in zip(*by_sign, strict=False) for a in pair]
+        if not arcs:  # name what is in the way, from a few rotations
+            for sign in (1, -1):
+                for psi in self.psi[:: max(1, len(self.psi) // 4)]:
+                    blockers.update(self.blocking(self.X_WH(g, y, sign, psi, (e1, e2))))
         arcs += by_sign[0][len(by_sign[1]) :] + by_sign[1][len(by_sign[0]) :]
         return SweepResult(tuple(arcs), tuple(sorted(blockers)), 2 * len(self.psi))
 

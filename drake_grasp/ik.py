@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver, SolverOptions
 
@@ -275,3 +276,60 @@ class GraspIK:
                 self.station, margin=self.options.collision_margin, psi_step_deg=self.options.psi_step_deg
             )
         return self._sweep.sweep(g, y)
+
+
+class PoseIK:
+    """Inverse kinematics of a full frame pose (position and orientation), the way the grasp
+    IK solves: SNOPT from the home posture, then seeded random restarts, each answer checked
+    by forward kinematics and joint limits before it is accepted.
+
+    Used by the benchmarks and useful on its own (``solve(X_WT)`` returns plant positions).
+    """
+
+    def __init__(
+        self,
+        station: Station,
+        frame: str,
+        *,
+        restarts: int = 5,
+        position_tol: float = 0.001,  # [m] verified
+        angle_tol_deg: float = 1.0,  # verified
+        seed: int = 0,
+    ):
+        self.station = station
+        self.frame = station.frame(frame)
+        self.restarts = int(restarts)
+        self.position_tol = position_tol
+        self.angle_tol = np.radians(angle_tol_deg)
+        self.seed = seed
+        self.solver = SnoptSolver()
+
+    def check(self, q_full: np.ndarray, X_WT) -> bool:
+        st = self.station
+        if np.any(q_full < st.q_lower - 1e-9) or np.any(q_full > st.q_upper + 1e-9):
+            return False
+        st.set_q(q_full)
+        X = self.frame.CalcPoseInWorld(st.plant_context)
+        if np.linalg.norm(X.translation() - X_WT.translation()) > self.position_tol:
+            return False
+        return X.rotation().inverse().multiply(X_WT.rotation()).ToAngleAxis().angle() <= self.angle_tol
+
+    def solve(self, X_WT, *, index: int = 0) -> tuple:
+        """``(ok, q_full, attempts)`` for the target pose X_WT of the frame."""
+        st = self.station
+        p = X_WT.translation()
+        seeds = [st.q_full(st.home_q)]
+        rng = np.random.default_rng([self.seed, index])
+        seeds += [rng.uniform(st.q_lower, st.q_upper) for _ in range(self.restarts - 1)]
+        q = seeds[0]
+        for k, q0 in enumerate(seeds, start=1):
+            ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
+            ik.AddPositionConstraint(self.frame, np.zeros(3), st.plant.world_frame(), p - 4e-4, p + 4e-4)
+            ik.AddOrientationConstraint(
+                st.plant.world_frame(), X_WT.rotation(), self.frame, RotationMatrix(), 0.4 * self.angle_tol
+            )
+            result = self.solver.Solve(ik.prog(), q0, None)
+            q = result.GetSolution(ik.q())
+            if result.is_success() and self.check(q, X_WT):
+                return True, q, k
+        return False, q, len(seeds)

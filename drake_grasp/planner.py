@@ -58,6 +58,8 @@ class PlanOptions:
     motion: MotionOptions = field(default_factory=MotionOptions)
     motion_attempts: int = 8  # candidates tried, best first, before giving up on a motion
     progress: bool = False  # tqdm bar over candidates
+    workers: int = 1  # processes planning candidates in parallel (each with its own plant)
+    block_size: int = 8  # candidates per block: warm starts stay within a block
 
     def __post_init__(self):
         if self.human_model not in HUMAN_MODELS:
@@ -66,10 +68,15 @@ class PlanOptions:
             )
         if self.max_candidates is not None and self.max_candidates < 1:
             raise OptionsError(f"max_candidates must be at least 1, got {self.max_candidates}")
+        if self.workers < 1 or self.block_size < 1:
+            raise OptionsError(
+                f"workers and block_size must be at least 1, got {self.workers}, {self.block_size}"
+            )
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("progress")
+        d.pop("workers")  # how many processes ran does not change the answer
         return d
 
     @classmethod
@@ -425,16 +432,11 @@ def plan_grasp(
     reach = l1 + l2 + float(np.linalg.norm(p_P - p_Wr))
 
     t = time.perf_counter()
-    records = []
-    iterator = list(enumerate(kept))
+    records: list = [None] * len(kept)
     fit_ids = {id(c) for c in fitting}
-    if o.progress:
-        from tqdm.auto import tqdm
-
-        iterator = tqdm(iterator, desc="candidates", unit="cand")
-    warm = None
-    any_in_reach = False
-    for idx, c in iterator:
+    items = []  # (index, g, y) of the candidates that go to the IK
+    bases = []
+    for idx, c in enumerate(kept):
         p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
         g = 0.5 * (p1 + p2)
         y = X_WO.rotation().multiply(c.axis_O)
@@ -450,75 +452,43 @@ def plan_grasp(
             width=c.width,
             friction_cone_deg=c.cone_angles_deg,
         )
+        bases.append(base)
         if id(c) not in fit_ids:
-            if c.status == couples_mod.TOO_WIDE:
-                limit = (spec.opening_max - o.hand_clearance) * 1000
-                why = f"too wide: {c.width * 1000:.1f} mm > {limit:.1f} mm"
-            elif c.status == couples_mod.OBLIQUE:
-                why = (
-                    f"oblique: the surface normal is {max(c.cone_angles_deg):.1f} deg off the couple axis "
-                    f"(at most {o.max_cone_deg:g})"
-                )
-            elif c.status == couples_mod.TOO_NARROW:
-                why = f"too narrow: {c.width * 1000:.1f} mm < {spec.opening_min * 1000:.1f} mm"
-            else:
-                why = "not planned (max_candidates)"
-            records.append(Candidate(feasible=False, reason=why, **base))
-            continue
-        if np.linalg.norm(g - p_S) > reach:
-            records.append(
-                Candidate(
-                    feasible=False,
-                    reason=f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, "
-                    f"reach {reach:.3f} m",
-                    **base,
-                )
-            )
-            continue
-        any_in_reach = True
-        sweep = solver.sweep(g, y)
-        if not sweep.arcs:
-            records.append(
-                Candidate(
-                    feasible=False,
-                    reason="the hand meets "
-                    + " and ".join(sweep.blocked_by)
-                    + " at every rotation about the closing axis",
-                    **base,
-                )
-            )
-            continue
-        sol = solver.solve(g, y, index=idx, arcs=sweep.arcs, warm=warm)
-        if not sol.feasible:
-            records.append(Candidate(feasible=False, reason=sol.reason, **base))
-            continue
-        q_full = station.q_full(sol.q)
-        warm = q_full
-        p_S_, p_E, p_W = station.arm_points(q_full)
-        try:
-            phi = elbow_elevation(p_S_, p_E, p_W)
-            gamma = solver.human_elevation(p_W)
-        except DegenerateArmError as exc:
-            records.append(Candidate(feasible=False, reason=f"elbow elevation undefined: {exc}", **base))
-            continue
-        v = sol.verification
-        records.append(
-            Candidate(
-                feasible=True,
-                reason="",
-                q=sol.q,
-                wrist_joint_angle_deg=float(np.degrees(q_full[station.wrist_index])),
-                elbow_elevation_deg=phi.unsigned_deg,
-                elbow_elevation_signed_deg=phi.signed_deg,
-                human_elbow_elevation_deg=abs(float(np.degrees(gamma))),
-                human_elbow_elevation_signed_deg=float(np.degrees(gamma)),
-                elevation_difference_deg=abs(float(np.degrees(gamma))) - phi.unsigned_deg,
-                min_distance=v.min_distance,
-                pinch_error=v.position_error,
-                axis_error_deg=v.angle_error_deg,
-                **base,
-            )
-        )
+            records[idx] = Candidate(feasible=False, reason=_rejection(c, spec, o), **base)
+        elif np.linalg.norm(g - p_S) > reach:
+            why = f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, reach {reach:.3f} m"
+            records[idx] = Candidate(feasible=False, reason=why, **base)
+        else:
+            items.append((idx, g, y))
+    blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
+    bar = None
+    if o.progress and items:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(items), desc="candidates", unit="cand")
+    if o.workers > 1 and len(blocks) > 1:
+        import concurrent.futures as cf
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork")
+        setup = (spec, placement, tuple(obstacles), o)
+        with cf.ProcessPoolExecutor(
+            o.workers, mp_context=ctx, initializer=_worker_init, initargs=setup
+        ) as pool:
+            for results in pool.map(_worker_block, blocks):
+                for idx, fields in results:
+                    records[idx] = Candidate(**fields, **bases[idx])
+                if bar is not None:
+                    bar.update(len(results))
+    else:
+        for block in blocks:
+            for idx, fields in _solve_block(station, solver, block):
+                records[idx] = Candidate(**fields, **bases[idx])
+            if bar is not None:
+                bar.update(len(block))
+    if bar is not None:
+        bar.close()
+    any_in_reach = bool(items)
     timings["ik"] = time.perf_counter() - t
     if fitting and not any_in_reach:
         d = min(np.linalg.norm(X_WO.multiply(c.center_O) - p_S) for c in fitting)
@@ -587,6 +557,90 @@ def plan_grasp(
         motion=motion,
         motion_error=motion_error,
     )
+
+
+def _rejection(c, spec: RobotSpec, o: PlanOptions) -> str:
+    """Why a couple that does not fit the hand was set aside."""
+    if c.status == couples_mod.TOO_WIDE:
+        return f"too wide: {c.width * 1000:.1f} mm > {(spec.opening_max - o.hand_clearance) * 1000:.1f} mm"
+    if c.status == couples_mod.OBLIQUE:
+        return (
+            f"oblique: the surface normal is {max(c.cone_angles_deg):.1f} deg off the couple axis "
+            f"(at most {o.max_cone_deg:g})"
+        )
+    if c.status == couples_mod.TOO_NARROW:
+        return f"too narrow: {c.width * 1000:.1f} mm < {spec.opening_min * 1000:.1f} mm"
+    return "not planned (max_candidates)"
+
+
+def _solve_block(station: Station, solver: GraspIK, block) -> list:
+    """IK of a block of candidates, each warm-started from the block's previous answer.
+
+    Warm starts never cross a block boundary, so the answers do not depend on how the
+    blocks are shared among processes. Returns ``[(index, Candidate fields), ...]``.
+    """
+    out = []
+    warm = None
+    for idx, g, y in block:
+        sweep = solver.sweep(g, y)
+        if not sweep.arcs:
+            why = (
+                "the hand meets "
+                + " and ".join(sweep.blocked_by)
+                + " at every rotation about the closing axis"
+            )
+            out.append((idx, {"feasible": False, "reason": why}))
+            continue
+        sol = solver.solve(g, y, index=idx, arcs=sweep.arcs, warm=warm)
+        if not sol.feasible:
+            out.append((idx, {"feasible": False, "reason": sol.reason}))
+            continue
+        q_full = station.q_full(sol.q)
+        warm = q_full
+        p_S, p_E, p_W = station.arm_points(q_full)
+        try:
+            phi = elbow_elevation(p_S, p_E, p_W)
+            gamma = solver.human_elevation(p_W)
+        except DegenerateArmError as exc:
+            out.append((idx, {"feasible": False, "reason": f"elbow elevation undefined: {exc}"}))
+            continue
+        v = sol.verification
+        gamma_deg = float(np.degrees(gamma))
+        out.append(
+            (
+                idx,
+                {
+                    "feasible": True,
+                    "reason": "",
+                    "q": sol.q,
+                    "wrist_joint_angle_deg": float(np.degrees(q_full[station.wrist_index])),
+                    "elbow_elevation_deg": phi.unsigned_deg,
+                    "elbow_elevation_signed_deg": phi.signed_deg,
+                    "human_elbow_elevation_deg": abs(gamma_deg),
+                    "human_elbow_elevation_signed_deg": gamma_deg,
+                    "elevation_difference_deg": abs(gamma_deg) - phi.unsigned_deg,
+                    "min_distance": v.min_distance,
+                    "pinch_error": v.position_error,
+                    "axis_error_deg": v.angle_error_deg,
+                },
+            )
+        )
+    return out
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(spec, placement, obstacles, options) -> None:
+    """Each worker process builds its own plant, scene graph and IK (they are not shared)."""
+    station = Station(spec, obj=placement, obstacles=obstacles)
+    l1, l2 = station.arm_length()
+    _WORKER["station"] = station
+    _WORKER["solver"] = GraspIK(station, _human(options, spec, l1 + l2), options.ik)
+
+
+def _worker_block(block) -> list:
+    return _solve_block(_WORKER["station"], _WORKER["solver"], block)
 
 
 def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:

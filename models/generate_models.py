@@ -122,6 +122,7 @@ def _hand_frames(link: str) -> str:
     )
 
 
+XMLNS = 'xmlns:drake="http://drake.mit.edu"'  # so that any XML parser reads the drake: tags
 MATERIALS = (
     '  <material name="torso"><color rgba="0.55 0.57 0.62 1"/></material>\n'
     '  <material name="arm"><color rgba="0.90 0.62 0.25 1"/></material>\n'
@@ -142,7 +143,7 @@ def humanoid_arm_urdf(side: str = "right", *, seven: bool = False) -> str:
     dummy = _inertial(0.1, (0, 0, 0), 1e-4, 1e-4, 1e-4)
     ua_len, fa_len = UPPER_ARM - 0.08, FOREARM - 0.06
     name = f"humanoid{'7' if seven else ''}_arm_{side}"
-    parts = ['<?xml version="1.0"?>\n', f'<robot name="{name}">\n', MATERIALS]
+    parts = ['<?xml version="1.0"?>\n', f'<robot name="{name}" {XMLNS}>\n', MATERIALS]
     torso_size = (0.20, 0.28, 0.45)
     torso_xyz = (-0.03, m * 0.20, 0.325)
     # The stand is a column from the floor (75 cm below the table top) to the torso, just
@@ -295,7 +296,7 @@ def ur5e_urdf() -> str:
     housings are cylinders along each axis.
     """
     d, a, alpha = UR5E_DH["d"], UR5E_DH["a"], UR5E_DH["alpha"]
-    parts = ['<?xml version="1.0"?>\n', '<robot name="ur5e_pinch">\n', MATERIALS]
+    parts = ['<?xml version="1.0"?>\n', f'<robot name="ur5e_pinch" {XMLNS}>\n', MATERIALS]
     pedestal = (0.16, 0.16, 0.75)
     parts.append(
         _link(

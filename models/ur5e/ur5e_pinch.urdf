@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<robot name="ur5e_pinch">
+<robot name="ur5e_pinch" xmlns:drake="http://drake.mit.edu">
   <material name="torso"><color rgba="0.55 0.57 0.62 1"/></material>
   <material name="arm"><color rgba="0.90 0.62 0.25 1"/></material>
   <material name="hand"><color rgba="0.25 0.28 0.32 1"/></material>

@@ -1,0 +1,169 @@
+"""Run every benchmark: ``python -m benchmarks [--quick] [--update-readme]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+
+from . import candidates, ik, plans
+from .common import machine, table
+
+REPO = Path(__file__).resolve().parent.parent
+BEGIN, END = "<!-- performance:begin -->", "<!-- performance:end -->"
+
+
+def goals(results: dict) -> list:
+    rows = []
+    prod = [r for r in results["ik"] if r["method"].startswith("drake-grasp")]
+    for r in prod:
+        ok = r["success"] >= 0.995 and r["median_ms"] <= 1.5 and r["p95_ms"] <= 10
+        rows.append(
+            {
+                "goal": f"IK {r['robot']}: >= 99.5 %, median <= 1.5 ms, p95 <= 10 ms",
+                "measured": f"{100 * r['success']:.1f} %, {r['median_ms']:.2f} ms, {r['p95_ms']:.1f} ms",
+                "met": "yes" if ok else "no",
+            }
+        )
+    for r in results["candidates"]:
+        if r["default"]:
+            rows.append(
+                {
+                    "goal": f"candidates {r['object']} (default settings) <= 50 ms",
+                    "measured": f"{r['total_ms']:.1f} ms",
+                    "met": "yes" if r["total_ms"] <= 50 else "no",
+                }
+            )
+    for r in results["plans"]:
+        if r["case"] == "objects/bottle.obj":
+            limit = 3.0 if r["motion"] else 0.5
+            what = "with the reaching motion" if r["motion"] else "grasp only"
+            rows.append(
+                {
+                    "goal": f"bottle, {what} <= {limit:g} s",
+                    "measured": f"{r['total_s']:.2f} s",
+                    "met": "yes" if r["total_s"] <= limit else "no",
+                }
+            )
+    sc = results["scaling"]["rows"]
+    big = [r for r in sc if r["candidates"] >= 100]
+    if big:
+        worst = min(r["speedup"] for r in big)
+        rows.append(
+            {
+                "goal": f"parallel >= 1.7x faster for >= 100 candidates ({big[0]['workers']} workers)",
+                "measured": f"{worst:.2f}x at worst",
+                "met": "yes" if worst >= 1.7 else "no",
+            }
+        )
+        per = [r["ms_per_candidate"] for r in sc]
+        rows.append(
+            {
+                "goal": "plan time linear in the number of candidates",
+                "measured": f"{min(per):.1f} to {max(per):.1f} ms per candidate",
+                "met": "yes" if max(per) <= 1.5 * min(per) else "no",
+            }
+        )
+        rows.append(
+            {
+                "goal": "identical answers serial and parallel",
+                "measured": ", ".join(str(r["identical"]) for r in sc),
+                "met": "yes" if all(r["identical"] for r in sc) else "no",
+            }
+        )
+    return rows
+
+
+def report(results: dict) -> str:
+    m = results["machine"]
+    parts = [
+        f"Measured by `make bench` on {m.get('cpu', '?')}, {m['cpu_count']} cores, Python {m['python']}, "
+        f"Drake {m.get('drake', '?')} ({results['ik_targets']} IK targets per robot).",
+        "",
+        "**Goals**",
+        "",
+        table(results["goals"], ["goal", "measured", "met"]),
+        "",
+        "**IK on reachable pose targets** (success: 1 mm and 1 deg by forward kinematics, within the limits)",
+        "",
+        table(results["ik"], ["robot", "method", "success", "median_ms", "p95_ms", "note"]),
+        "",
+        "**Candidate generation** (shape + contacts + couples, median of 5)",
+        "",
+        table(
+            results["candidates"],
+            ["object", "pitch_mm", "rays", "shape_ms", "contacts_ms", "couples_ms", "total_ms", "fitting"],
+        ),
+        "",
+        "**Whole plans** (seconds per stage)",
+        "",
+        table(
+            results["plans"],
+            [
+                "case",
+                "motion",
+                "fitting",
+                "feasible",
+                "shape_s",
+                "couples_s",
+                "setup_s",
+                "ik_s",
+                "motion_s",
+                "total_s",
+            ],
+        ),
+        "",
+        "**Scaling** (the ball, first N candidates)",
+        "",
+        table(
+            results["scaling"]["rows"],
+            ["candidates", "serial_s", "parallel_s", "workers", "speedup", "ms_per_candidate", "identical"],
+        ),
+    ]
+    return "\n".join(parts)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="small sizes, to check that it runs")
+    ap.add_argument("--ik-targets", type=int, default=None, help="IK targets per robot (default 1000)")
+    ap.add_argument("--no-peers", action="store_true", help="skip ikpy and pybullet")
+    ap.add_argument(
+        "--out", default=str(REPO / "out" / "bench"), help="folder for results.json and report.md"
+    )
+    ap.add_argument("--update-readme", action="store_true", help="write the report into README.md")
+    a = ap.parse_args(argv)
+    n = a.ik_targets or (20 if a.quick else 1000)
+    results = {"machine": machine(), "ik_targets": n}
+    print("IK", flush=True)
+    results["ik"] = ik.run(n=n, peers=not a.no_peers)
+    print("candidate generation", flush=True)
+    results["candidates"] = candidates.run(repeat=1 if a.quick else 5)
+    print("plans", flush=True)
+    results["plans"] = plans.run_plans()
+    print("scaling", flush=True)
+    results["scaling"] = plans.run_scaling(counts=(16, 32) if a.quick else (25, 50, 100, 200, 322))
+    results["goals"] = goals(results)
+    text = report(results)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(results, indent=1, default=float))
+    (out / "report.md").write_text(text + "\n")
+    print()
+    print(text)
+    if a.update_readme:
+        readme = REPO / "README.md"
+        body = readme.read_text()
+        if BEGIN not in body:
+            raise SystemExit(f"README.md has no {BEGIN} ... {END} section to update")
+        body = re.sub(
+            re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: f"{BEGIN}\n{text}\n{END}", body, flags=re.S
+        )
+        readme.write_text(body)
+        print(f"\nupdated the performance section of {readme}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

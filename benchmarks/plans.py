@@ -1,0 +1,74 @@
+"""Whole plans, time per stage, for every shipped object and scene; and the scaling of plan
+time with the number of candidates, serial and in parallel processes."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import drake_grasp as dg
+from drake_grasp.robot import MODELS_DIR
+
+STAGES = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "total")
+
+
+def run_plans() -> list:
+    rows = []
+    cases = [(f"objects/{n}.obj", None) for n in ("bottle", "box", "ball", "mug")]
+    cases += [(None, p.name) for p in sorted((MODELS_DIR / "scenes").glob("*.yaml"))]
+    for obj, scene in cases:
+        for motion in (False, True):
+            o = dg.PlanOptions(plan_motion=motion)
+            if scene:
+                plan = dg.plan_scene(MODELS_DIR / "scenes" / scene, options=o)
+            else:
+                plan = dg.plan_grasp(MODELS_DIR / obj, options=o)
+            row = {
+                "case": scene or obj,
+                "motion": motion,
+                "fitting": plan.counts["fitting"],
+                "feasible": plan.counts["feasible"],
+            }
+            row.update({f"{s}_s": plan.timings_s.get(s) for s in STAGES})
+            rows.append(row)
+            print(
+                f"  plan {row['case']:<28} motion={motion!s:<5} total {plan.timings_s['total']:.2f} s",
+                flush=True,
+            )
+    return rows
+
+
+def _fingerprint(plan) -> str:
+    return json.dumps([c.to_dict() for c in plan.candidates], sort_keys=True)
+
+
+def run_scaling(counts=(25, 50, 100, 200, 322)) -> dict:
+    """Plan time against the number of candidates (the ball has 322), serial and with one
+    worker process per core; and whether the answers are identical."""
+    path = MODELS_DIR / "objects" / "ball.obj"
+    workers = max(2, min(os.cpu_count() or 2, 4))
+    rows = []
+    for n in counts:
+        times, prints = {}, {}
+        for w in (1, workers):
+            t = time.perf_counter()
+            plan = dg.plan_grasp(path, options=dg.PlanOptions(plan_motion=False, max_candidates=n, workers=w))
+            times[w] = time.perf_counter() - t
+            prints[w] = _fingerprint(plan)
+        rows.append(
+            {
+                "candidates": n,
+                "serial_s": times[1],
+                "parallel_s": times[workers],
+                "workers": workers,
+                "speedup": times[1] / times[workers],
+                "ms_per_candidate": 1000 * times[1] / n,
+                "identical": prints[1] == prints[workers],
+            }
+        )
+        print(
+            f"  scaling {n:>4} candidates: serial {times[1]:.2f} s, {workers} workers {times[workers]:.2f} s",
+            flush=True,
+        )
+    return {"rows": rows}
