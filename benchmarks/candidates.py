@@ -20,7 +20,7 @@ def _once(path, pitch, beta):
     t1 = time.perf_counter()
     contacts = sample_contacts(shape, beta_step_deg=beta)
     t2 = time.perf_counter()
-    search = find_couples(contacts)
+    search = find_couples(contacts, max_cone_deg=5.0)  # as the planner's default
     t3 = time.perf_counter()
     return shape, contacts, search, (t1 - t0, t2 - t1, t3 - t2)
 

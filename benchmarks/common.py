@@ -19,12 +19,13 @@ def machine() -> dict:
                     break
     except OSError:
         pass
-    try:
-        import pydrake
+    from importlib.metadata import PackageNotFoundError, version
 
-        info["drake"] = getattr(pydrake, "__version__", "?")
-    except ImportError:
-        pass
+    for pkg in ("drake", "numpy", "ikpy", "pybullet"):
+        try:
+            info[pkg] = version(pkg)
+        except PackageNotFoundError:
+            pass
     return info
 
 

@@ -68,6 +68,7 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--margin", type=float, default=None, help="collision margin [m] (default 0.01)")
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--workers", type=int, default=1, help="processes planning candidates in parallel")
     p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
     _view_options(p)
 
@@ -172,6 +173,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         motion=MotionOptions() if args.margin is None else MotionOptions(margin=args.margin),
         ranking=RankingOptions(rule=args.rule),
         plan_motion=not args.no_motion,
+        workers=args.workers,
         progress=not args.quiet and sys.stderr.isatty(),
     )
     out = Path(args.out) if args.out else None
