@@ -26,7 +26,15 @@ from .errors import (
 from .human import ElbowDown, HumanReference, SoechtingFlanders
 from .ik import GraspIK, IKOptions
 from .ranking import RankingOptions, pareto_front, rank
-from .robot import ObjectPlacement, RobotSpec, Station, TableSpec, convex_pieces, relative_to_repo
+from .robot import (
+    ObjectPlacement,
+    RobotSpec,
+    Station,
+    TableSpec,
+    convex_pieces,
+    relative_to_repo,
+    resolve_path,
+)
 from .robots import get_robot
 from .shape import ObjectShape, analyze_object
 from .trajectory import Motion, MotionOptions, MotionPlanner, MotionPlanningError
@@ -169,6 +177,18 @@ class GraspPlan:
     @property
     def X_WO(self) -> RigidTransform:
         return RigidTransform(np.asarray(self.object["X_WO"], float))
+
+    def reanalyze(self) -> tuple:
+        """The object's shape and contacts again, with the plan's own settings (for views)."""
+        o, obj = self.options, self.object
+        shape = analyze_object(resolve_path(obj["path"]), scale=obj["scale"], pitch=o["voxel_pitch"])
+        contacts = sample_contacts(
+            shape,
+            alpha_step_deg=o["alpha_step_deg"],
+            beta_step_deg=o["beta_step_deg"],
+            refine=o["refine_contacts"],
+        )
+        return shape, contacts
 
     def to_dict(self) -> dict:
         return {

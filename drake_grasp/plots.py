@@ -129,19 +129,10 @@ def plot_candidates(plan, path: str | os.PathLike) -> Path:
 def plot_sections(plan, path: str | os.PathLike) -> Path:
     """Per-section map of the contacts: distance from the COM for every (section, ray), with
     perpendicular rays and the rays of fitting couples marked."""
-    from .contacts import sample_contacts
     from .couples import perpendicular_rays
-    from .shape import analyze_object
-    from .viz import _resolve
 
-    o, obj = plan.options, plan.object
-    shape = analyze_object(_resolve(obj["path"]), scale=obj["scale"], pitch=o["voxel_pitch"])
-    contacts = sample_contacts(
-        shape,
-        alpha_step_deg=o["alpha_step_deg"],
-        beta_step_deg=o["beta_step_deg"],
-        refine=o["refine_contacts"],
-    )
+    _, contacts = plan.reanalyze()
+    o = plan.options
     perp, _ = perpendicular_rays(contacts, eps_deg=o["perpendicular_tol_deg"])
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 4.2), dpi=120)

@@ -413,6 +413,12 @@ class Station:
         return float(np.linalg.norm(p_E - p_S)), float(np.linalg.norm(p_W - p_E))
 
 
+def resolve_path(path: str | os.PathLike) -> Path:
+    """A path from a plan: relative ones are relative to the repository root."""
+    p = Path(path)
+    return p if p.is_absolute() else REPO_ROOT / p
+
+
 def relative_to_repo(path: str | os.PathLike) -> str:
     """The path relative to the repository root when it lies inside it, else absolute."""
     p = Path(path).resolve()

@@ -36,7 +36,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import DiagramBuilder
 
-from .robot import MODELS_DIR, REPO_ROOT
+from .robot import MODELS_DIR, resolve_path
 from .shape import load_mesh
 
 ROOT = "/drake_grasp"
@@ -44,11 +44,6 @@ OBJECT_RGBA = Rgba(0.85, 0.15, 0.15, 1.0)
 TABLE_RGBA = Rgba(0.62, 0.52, 0.40, 1.0)
 OBSTACLE_RGBA = Rgba(0.35, 0.45, 0.75, 0.9)
 CAMERA = (np.array([0.95, -0.75, 0.60]), np.array([0.25, 0.0, 0.15]))  # eye and target in W [m]
-
-
-def _resolve(path: str) -> Path:
-    p = Path(path)
-    return p if p.is_absolute() else REPO_ROOT / p
 
 
 def _viridis(x: float) -> Rgba:
@@ -73,7 +68,7 @@ class PlanView:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         parser = Parser(plant)
         parser.package_map().AddPackageXml(str(MODELS_DIR / "package.xml"))
-        parser.AddModels(str(_resolve(plan.robot["model_file"])))
+        parser.AddModels(str(resolve_path(plan.robot["model_file"])))
         plant.Finalize()
         params = MeshcatVisualizerParams()
         params.role = Role.kIllustration
@@ -102,7 +97,7 @@ class PlanView:
         cx, cy = table["center_xy"]
         self._set(f"{ROOT}/table", Box(*size), RigidTransform([cx, cy, -size[2] / 2]), TABLE_RGBA)
         obj = self.plan.object
-        mesh = load_mesh(_resolve(obj["path"]), scale=obj["scale"])
+        mesh = load_mesh(resolve_path(obj["path"]), scale=obj["scale"])
         mc.SetTriangleMesh(
             f"{ROOT}/object", mesh.vertices.T.astype(float), mesh.faces.T.astype(np.int32), OBJECT_RGBA
         )
@@ -117,7 +112,7 @@ class PlanView:
             elif ob["shape"] == "sphere":
                 self._set(path, Sphere(ob["radius"]), X, OBSTACLE_RGBA)
             else:
-                m = load_mesh(_resolve(ob["path"]), scale=ob["scale"])
+                m = load_mesh(resolve_path(ob["path"]), scale=ob["scale"])
                 mc.SetTriangleMesh(
                     path, m.vertices.T.astype(float), m.faces.T.astype(np.int32), OBSTACLE_RGBA
                 )
@@ -235,18 +230,7 @@ class PlanView:
     # -- helpers ----------------------------------------------------------------------------
     def _analysis(self):
         if not hasattr(self, "_cached"):
-            from .contacts import sample_contacts
-            from .shape import analyze_object
-
-            o, obj = self.plan.options, self.plan.object
-            shape = analyze_object(_resolve(obj["path"]), scale=obj["scale"], pitch=o["voxel_pitch"])
-            contacts = sample_contacts(
-                shape,
-                alpha_step_deg=o["alpha_step_deg"],
-                beta_step_deg=o["beta_step_deg"],
-                refine=o["refine_contacts"],
-            )
-            self._cached = (shape, contacts)
+            self._cached = self.plan.reanalyze()
         return self._cached
 
 
