@@ -486,26 +486,18 @@ def plan_grasp(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(items), desc="candidates", unit="cand")
-    if o.workers > 1 and len(blocks) > 1:
-        import concurrent.futures as cf
-        import multiprocessing
 
-        ctx = multiprocessing.get_context("fork")
-        setup = (spec, placement, tuple(obstacles), o)
-        with cf.ProcessPoolExecutor(
-            o.workers, mp_context=ctx, initializer=_worker_init, initargs=setup
-        ) as pool:
-            for results in pool.map(_worker_block, blocks):
-                for idx, fields in results:
-                    records[idx] = Candidate(**fields, **bases[idx])
-                if bar is not None:
-                    bar.update(len(results))
+    def take(results):
+        for idx, fields in results:
+            records[idx] = Candidate(**fields, **bases[idx])
+        if bar is not None:
+            bar.update(len(results))
+
+    if o.workers > 1 and len(blocks) > 1:
+        _plan_parallel(station, solver, blocks, (spec, placement, tuple(obstacles), o), take)
     else:
         for block in blocks:
-            for idx, fields in _solve_block(station, solver, block):
-                records[idx] = Candidate(**fields, **bases[idx])
-            if bar is not None:
-                bar.update(len(block))
+            take(_solve_block(station, solver, block))
     if bar is not None:
         bar.close()
     any_in_reach = bool(items)
@@ -651,7 +643,45 @@ def _solve_block(station: Station, solver: GraspIK, block) -> list:
 _WORKER: dict = {}
 
 
-def _worker_init(spec, placement, obstacles, options) -> None:
+def _plan_parallel(station, solver, blocks, setup, take) -> None:
+    """Blocks shared between this process and ``workers - 1`` forked ones.
+
+    Every process takes the next unplanned block from a shared counter, so the load balances
+    itself and this process starts at once, while the workers are still building their own
+    plants (Drake's programs are not shareable between processes or threads).
+    """
+    import concurrent.futures as cf
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    counter = ctx.Value("i", 0)
+    o = setup[3]
+    with cf.ProcessPoolExecutor(
+        o.workers - 1, mp_context=ctx, initializer=_worker_init, initargs=(*setup, blocks, counter)
+    ) as pool:
+        futures = [pool.submit(_worker_run) for _ in range(o.workers - 1)]
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):
+            for k in _claim(counter, len(blocks)):
+                take(_solve_block(station, solver, blocks[k]))
+        for f in futures:
+            for results in f.result():
+                take(results)
+
+
+def _claim(counter, n: int):
+    """Indices of blocks, each claimed by exactly one process."""
+    while True:
+        with counter.get_lock():
+            k = counter.value
+            counter.value += 1
+        if k >= n:
+            return
+        yield k
+
+
+def _worker_init(spec, placement, obstacles, options, blocks, counter) -> None:
     """Each worker process builds its own plant, scene graph and IK (they are not shared),
     and keeps numpy's BLAS to one thread: two workers with two threads each on two cores
     ran 25 % slower than one thread each."""
@@ -660,12 +690,16 @@ def _worker_init(spec, placement, obstacles, options) -> None:
     _WORKER["limits"] = threadpool_limits(1)
     station = Station(spec, obj=placement, obstacles=obstacles)
     l1, l2 = station.arm_length()
-    _WORKER["station"] = station
+    _WORKER.update(station=station, blocks=blocks, counter=counter)
     _WORKER["solver"] = GraspIK(station, _human(options, spec, l1 + l2), options.ik)
 
 
-def _worker_block(block) -> list:
-    return _solve_block(_WORKER["station"], _WORKER["solver"], block)
+def _worker_run() -> list:
+    w = _WORKER
+    return [
+        _solve_block(w["station"], w["solver"], w["blocks"][k])
+        for k in _claim(w["counter"], len(w["blocks"]))
+    ]
 
 
 def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:
