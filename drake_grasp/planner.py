@@ -446,10 +446,7 @@ def plan_grasp(
     timings["setup"] = time.perf_counter() - t
 
     p_S = station.pose(spec.shoulder_frame).translation()
-    station.set_q(station.q_full(station.home_q))
-    p_Wr = station.pose(spec.wrist_frame).translation()
-    p_P = station.pose(spec.hand_frame).multiply(np.asarray(spec.p_HP, float))
-    reach = l1 + l2 + float(np.linalg.norm(p_P - p_Wr))
+    reach = l1 + l2 + _wrist_to_pinch(station)
 
     t = time.perf_counter()
     records: list = [None] * len(kept)
@@ -569,6 +566,24 @@ def plan_grasp(
         motion=motion,
         motion_error=motion_error,
     )
+
+
+def _wrist_to_pinch(station: Station, samples: int = 64) -> float:
+    """The largest distance from the wrist centre to the pinch point over sampled postures
+    (constant for a hand on the wrist's body; posture-dependent when wrist joints lie between)."""
+    r = station.robot
+    rng = np.random.default_rng(0)
+    postures = [
+        station.q_full(station.home_q),
+        *rng.uniform(station.q_lower, station.q_upper, (samples, len(station.q_lower))),
+    ]
+    far = 0.0
+    for q in postures:
+        station.set_q(q)
+        p_W = station.pose(r.wrist_frame).translation()
+        p_P = station.pose(r.hand_frame).multiply(np.asarray(r.p_HP, float))
+        far = max(far, float(np.linalg.norm(p_P - p_W)))
+    return far
 
 
 def _rejection(c, spec: RobotSpec, o: PlanOptions) -> str:
