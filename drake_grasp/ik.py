@@ -280,8 +280,9 @@ class GraspIK:
 
 class PoseIK:
     """Inverse kinematics of a full frame pose (position and orientation), the way the grasp
-    IK solves: SNOPT from the home posture, then seeded random restarts, each answer checked
-    by forward kinematics and joint limits before it is accepted.
+    IK solves: SNOPT from the home posture, then from the two library postures whose frame
+    pose is nearest the target, then seeded random restarts; each answer is checked by
+    forward kinematics and joint limits before it is accepted.
 
     Used by the benchmarks and useful on its own (``solve(X_WT)`` returns plant positions).
     """
@@ -295,6 +296,7 @@ class PoseIK:
         position_tol: float = 0.001,  # [m] verified
         angle_tol_deg: float = 1.0,  # verified
         seed: int = 0,
+        library_size: int = 512,  # postures whose poses seed the nearest targets
     ):
         self.station = station
         self.frame = station.frame(frame)
@@ -302,7 +304,34 @@ class PoseIK:
         self.position_tol = position_tol
         self.angle_tol = np.radians(angle_tol_deg)
         self.seed = seed
+        self.library_size = int(library_size)
+        self._lib = None
         self.solver = SnoptSolver()
+
+    def _library(self):
+        """Postures spread over the joint space (seeded) and where they put the frame."""
+        if self._lib is None:
+            st = self.station
+            rng = np.random.default_rng(self.seed + 7919)
+            qs = rng.uniform(st.q_lower, st.q_upper, (self.library_size, len(st.q_lower)))
+            poses = []
+            for q in qs:
+                st.set_q(q)
+                poses.append(self.frame.CalcPoseInWorld(st.plant_context).GetAsMatrix4())
+            self._lib = (qs, np.array(poses))
+        return self._lib
+
+    def nearest_seeds(self, X_WT, count: int = 2) -> list:
+        """Library postures whose frame pose is nearest the target (position in m plus
+        rotation in rad times 0.1 m): a warm start from the neighbourhood of the answer."""
+        if self.library_size == 0:
+            return []
+        qs, T = self._library()
+        target = X_WT.GetAsMatrix4()
+        dp = np.linalg.norm(T[:, :3, 3] - target[:3, 3], axis=1)
+        cos = (np.einsum("nij,ij->n", T[:, :3, :3], target[:3, :3]) - 1.0) / 2.0
+        score = dp + 0.1 * np.arccos(np.clip(cos, -1.0, 1.0))
+        return [qs[i] for i in np.argsort(score)[:count]]
 
     def check(self, q_full: np.ndarray, X_WT) -> bool:
         st = self.station
@@ -318,9 +347,9 @@ class PoseIK:
         """``(ok, q_full, attempts)`` for the target pose X_WT of the frame."""
         st = self.station
         p = X_WT.translation()
-        seeds = [st.q_full(st.home_q)]
+        seeds = [st.q_full(st.home_q), *self.nearest_seeds(X_WT)][: self.restarts]
         rng = np.random.default_rng([self.seed, index])
-        seeds += [rng.uniform(st.q_lower, st.q_upper) for _ in range(self.restarts - 1)]
+        seeds += [rng.uniform(st.q_lower, st.q_upper) for _ in range(self.restarts - len(seeds))]
         q = seeds[0]
         for k, q0 in enumerate(seeds, start=1):
             ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
