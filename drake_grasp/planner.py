@@ -658,6 +658,46 @@ def _solve_block(station: Station, solver: GraspIK, block) -> list:
 _WORKER: dict = {}
 
 
+class _Pool:
+    """Worker processes kept between plans of the same setup (robot, object placement,
+    obstacles, IK and human-model options), so a loop of plans pays their start-up once."""
+
+    def __init__(self, key: bytes, setup: tuple, workers: int):
+        import concurrent.futures as cf
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork")
+        self.key = key
+        self.counter = ctx.Value("i", 0)
+        self.workers = workers
+        self.executor = cf.ProcessPoolExecutor(
+            workers - 1, mp_context=ctx, initializer=_worker_init, initargs=(*setup, self.counter)
+        )
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+
+_POOL: list = []  # at most one live _Pool
+
+
+def _pool_for(setup: tuple, workers: int) -> _Pool:
+    import atexit
+    import pickle
+
+    spec, placement, obstacles, o = setup
+    key = pickle.dumps((spec, placement, obstacles, o.ik, o.human_model, o.human_coefficients,
+                        o.human_upper_arm, o.human_forearm, workers))  # fmt: skip
+    if _POOL and _POOL[0].key == key:
+        return _POOL[0]
+    if _POOL:
+        _POOL.pop().close()
+    else:
+        atexit.register(lambda: _POOL and _POOL.pop().close())
+    _POOL.append(_Pool(key, setup, workers))
+    return _POOL[0]
+
+
 def _plan_parallel(station, solver, blocks, setup, take) -> None:
     """Blocks shared between this process and ``workers - 1`` forked ones.
 
@@ -665,24 +705,18 @@ def _plan_parallel(station, solver, blocks, setup, take) -> None:
     itself and this process starts at once, while the workers are still building their own
     plants (Drake's programs are not shareable between processes or threads).
     """
-    import concurrent.futures as cf
-    import multiprocessing
+    from threadpoolctl import threadpool_limits
 
-    ctx = multiprocessing.get_context("fork")
-    counter = ctx.Value("i", 0)
-    o = setup[3]
-    with cf.ProcessPoolExecutor(
-        o.workers - 1, mp_context=ctx, initializer=_worker_init, initargs=(*setup, blocks, counter)
-    ) as pool:
-        futures = [pool.submit(_worker_run) for _ in range(o.workers - 1)]
-        from threadpoolctl import threadpool_limits
-
-        with threadpool_limits(1):
-            for k in _claim(counter, len(blocks)):
-                take(_solve_block(station, solver, blocks[k]))
-        for f in futures:
-            for results in f.result():
-                take(results)
+    pool = _pool_for(setup, setup[3].workers)
+    with pool.counter.get_lock():
+        pool.counter.value = 0
+    futures = [pool.executor.submit(_worker_run, blocks) for _ in range(pool.workers - 1)]
+    with threadpool_limits(1):
+        for k in _claim(pool.counter, len(blocks)):
+            take(_solve_block(station, solver, blocks[k]))
+    for f in futures:
+        for results in f.result():
+            take(results)
 
 
 def _claim(counter, n: int):
@@ -696,7 +730,7 @@ def _claim(counter, n: int):
         yield k
 
 
-def _worker_init(spec, placement, obstacles, options, blocks, counter) -> None:
+def _worker_init(spec, placement, obstacles, options, counter) -> None:
     """Each worker process builds its own plant, scene graph and IK (they are not shared),
     and keeps numpy's BLAS to one thread: two workers with two threads each on two cores
     ran 25 % slower than one thread each."""
@@ -705,16 +739,13 @@ def _worker_init(spec, placement, obstacles, options, blocks, counter) -> None:
     _WORKER["limits"] = threadpool_limits(1)
     station = Station(spec, obj=placement, obstacles=obstacles)
     l1, l2 = station.arm_length()
-    _WORKER.update(station=station, blocks=blocks, counter=counter)
+    _WORKER.update(station=station, counter=counter)
     _WORKER["solver"] = GraspIK(station, _human(options, spec, l1 + l2), options.ik)
 
 
-def _worker_run() -> list:
+def _worker_run(blocks) -> list:
     w = _WORKER
-    return [
-        _solve_block(w["station"], w["solver"], w["blocks"][k])
-        for k in _claim(w["counter"], len(w["blocks"]))
-    ]
+    return [_solve_block(w["station"], w["solver"], blocks[k]) for k in _claim(w["counter"], len(blocks))]
 
 
 def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:
