@@ -131,3 +131,18 @@ def test_stage_api_alone():
     assert contacts.points_O.shape == (6, 36, 3)
     search = dg.find_couples(contacts)
     assert all(c.fits for c in search.fitting)
+
+
+def test_serial_and_parallel_plans_are_identical():
+    o = dict(plan_motion=False, max_candidates=24)
+    serial = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
+    again = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
+    parallel = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(workers=2, **o))
+
+    def same(a, b):
+        return json.dumps([c.to_dict() for c in a.candidates]) == json.dumps(
+            [c.to_dict() for c in b.candidates]
+        )
+
+    assert same(serial, again) and same(serial, parallel)
+    assert serial.best_index == parallel.best_index is not None
