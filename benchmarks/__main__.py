@@ -96,7 +96,7 @@ def report(results: dict) -> str:
             ["object", "pitch_mm", "rays", "shape_ms", "contacts_ms", "couples_ms", "total_ms", "fitting"],
         ),
         "",
-        "**Whole plans** (seconds per stage)",
+        "**Whole plans** (seconds per stage, the median of 3 runs)",
         "",
         table(
             results["plans"],
@@ -114,7 +114,7 @@ def report(results: dict) -> str:
             ],
         ),
         "",
-        "**Scaling** (the ball, first N candidates)",
+        "**Scaling** (the ball, first N candidates, median of 3; workers kept between plans)",
         "",
         table(
             results["scaling"]["rows"],
@@ -141,9 +141,11 @@ def main(argv=None) -> int:
     print("candidate generation", flush=True)
     results["candidates"] = candidates.run(repeat=1 if a.quick else 5)
     print("plans", flush=True)
-    results["plans"] = plans.run_plans()
+    results["plans"] = plans.run_plans(repeat=1 if a.quick else 3)
     print("scaling", flush=True)
-    results["scaling"] = plans.run_scaling(counts=(16, 32) if a.quick else (25, 50, 100, 200, 322))
+    results["scaling"] = plans.run_scaling(
+        counts=(16, 32) if a.quick else (25, 50, 100, 200, 322), repeat=1 if a.quick else 3
+    )
     results["goals"] = goals(results)
     text = report(results)
     out = Path(a.out)

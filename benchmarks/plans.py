@@ -13,7 +13,14 @@ from drake_grasp.robot import MODELS_DIR
 STAGES = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "total")
 
 
-def run_plans() -> list:
+def _median_plan(make, repeat: int):
+    """The plan whose total time is the median of ``repeat`` runs (this VM's timing is noisy)."""
+    plans = sorted((make() for _ in range(repeat)), key=lambda p: p.timings_s["total"])
+    return plans[len(plans) // 2]
+
+
+def run_plans(repeat: int = 3) -> list:
+    dg.plan_grasp(MODELS_DIR / "objects" / "box.obj")  # warm up: solver libraries, Embree
     rows = []
     cases = [(f"objects/{n}.obj", None) for n in ("bottle", "box", "ball", "mug")]
     cases += [(None, p.name) for p in sorted((MODELS_DIR / "scenes").glob("*.yaml"))]
@@ -21,9 +28,11 @@ def run_plans() -> list:
         for motion in (False, True):
             o = dg.PlanOptions(plan_motion=motion)
             if scene:
-                plan = dg.plan_scene(MODELS_DIR / "scenes" / scene, options=o)
+                plan = _median_plan(
+                    lambda s=scene, o=o: dg.plan_scene(MODELS_DIR / "scenes" / s, options=o), repeat
+                )
             else:
-                plan = dg.plan_grasp(MODELS_DIR / obj, options=o)
+                plan = _median_plan(lambda p=obj, o=o: dg.plan_grasp(MODELS_DIR / p, options=o), repeat)
             row = {
                 "case": scene or obj,
                 "motion": motion,
@@ -43,18 +52,24 @@ def _fingerprint(plan) -> str:
     return json.dumps([c.to_dict() for c in plan.candidates], sort_keys=True)
 
 
-def run_scaling(counts=(25, 50, 100, 200, 322)) -> dict:
+def run_scaling(counts=(25, 50, 100, 200, 322), repeat: int = 3) -> dict:
     """Plan time against the number of candidates (the ball has 322), serial and with one
-    worker process per core; and whether the answers are identical."""
+    worker process per core (median of ``repeat``; the worker pool lives between plans of the
+    same setup, as in a loop of plans); and whether the answers are identical."""
     path = MODELS_DIR / "objects" / "ball.obj"
     workers = max(2, min(os.cpu_count() or 2, 4))
     rows = []
     for n in counts:
         times, prints = {}, {}
         for w in (1, workers):
-            t = time.perf_counter()
-            plan = dg.plan_grasp(path, options=dg.PlanOptions(plan_motion=False, max_candidates=n, workers=w))
-            times[w] = time.perf_counter() - t
+            runs = []
+            for _ in range(repeat):
+                t = time.perf_counter()
+                plan = dg.plan_grasp(
+                    path, options=dg.PlanOptions(plan_motion=False, max_candidates=n, workers=w)
+                )
+                runs.append(time.perf_counter() - t)
+            times[w] = sorted(runs)[len(runs) // 2]
             prints[w] = _fingerprint(plan)
         rows.append(
             {
