@@ -59,7 +59,7 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--rpy", nargs=3, type=float, metavar=("R", "P", "Y"), default=(0.0, 0.0, 0.0),
                    help="object roll, pitch, yaw [deg]")  # fmt: skip
     p.add_argument("--scale", type=float, default=1.0, help="multiplies the mesh coordinates")
-    p.add_argument("--out", default=default_out, help="plan JSON to write")
+    p.add_argument("--out", default=default_out, help="plan JSON to write (default: NAME.plan.json here)")
     p.add_argument("--plot", default=default_plot, help="PNG of the elbow elevation over the motion")
     p.add_argument("--no-motion", action="store_true", help="plan the grasp only, not the reaching motion")
     p.add_argument("--force", action="store_true", help="replace --out/--plot even if not ours")
@@ -176,7 +176,8 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         workers=args.workers,
         progress=not args.quiet and sys.stderr.isatty(),
     )
-    out = Path(args.out) if args.out else None
+    # Without --out the plan is written beside the caller, named after the input.
+    out = Path(args.out) if args.out else Path(f"{(object_path or scene_path).stem}.plan.json")
     plot = Path(args.plot) if args.plot else None
     inputs = [p for p in (object_path, scene_path) if p is not None]
     if out is not None:

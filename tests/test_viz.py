@@ -41,11 +41,13 @@ def test_cli_view_html_and_plot(plan_file, tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_plan_writes_html(tmp_path, capsys):
+def test_plan_writes_html_and_a_default_plan(tmp_path, capsys):
     html = tmp_path / "p.html"
     code = main(["plan", str(OBJECTS / "box.obj"), "--no-motion", "--html", str(html), "--quiet"])
     assert code == 0 and html.is_file()
-    assert f"wrote    {html}" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert f"wrote    {html}" in out and "wrote    box.plan.json" in out
+    assert dg.load_plan(tmp_path / "box.plan.json").best is not None
 
 
 def test_live_view_prints_its_url(plan_file):
