@@ -43,8 +43,7 @@ class ApproachArc:
 @dataclass(frozen=True)
 class SweepResult:
     arcs: tuple  # of ApproachArc: widest first, the two signs alternating
-    blocked_by: tuple  # geometry names that blocked some sampled rotation
-    samples: int
+    blocked_by: tuple  # when nothing is free: the geometry names in the way
 
 
 class HandSweep:
@@ -170,7 +169,7 @@ class HandSweep:
                 for psi in self.psi[:: max(1, len(self.psi) // 4)]:
                     blockers.update(self.blocking(self.X_WH(g, y, sign, psi, (e1, e2))))
         arcs += by_sign[0][len(by_sign[1]) :] + by_sign[1][len(by_sign[0]) :]
-        return SweepResult(tuple(arcs), tuple(sorted(blockers)), 2 * len(self.psi))
+        return SweepResult(tuple(arcs), tuple(sorted(blockers)))
 
     def _edge(self, inside: float, outside: float, free_at, iterations: int = 3) -> float:
         """The last free rotation between a free one (inside) and a blocked one (outside)."""

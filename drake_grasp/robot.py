@@ -292,10 +292,6 @@ class Station:
                     f"joint {n!r} moves the body frame {r.body_frame!r}; "
                     "the body frame must be fixed to the base"
                 )
-        if plant.GetBodyByName(self.frame(r.hand_frame).body().name()).index() not in plant_bodies(
-            [plant.GetJointByName(n).index() for n in r.joint_names]
-        ):
-            raise ModelError("the hand is not connected to the base through the listed joints")
 
     def _check_pads(self) -> float:
         """The measured gap between the two pads; the declared opening must fit in it."""

@@ -251,7 +251,8 @@ class MotionPlanner:
         keep = np.r_[True, np.diff(d) > 1e-9]
         d, wp = d[keep], waypoints[keep]
         if len(d) < 2:
-            return PiecewisePolynomial(wp[0]), lambda t: wp[0], 0.0
+            # Nothing to move: a constant path, and s(t) = 0.
+            return PiecewisePolynomial(wp[0]), PiecewisePolynomial(np.zeros(1)), 0.0
         path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
             d, wp.T, np.zeros(wp.shape[1]), np.zeros(wp.shape[1])
         )

@@ -92,7 +92,7 @@ def test_unknown_robot(capsys):
     _fails(["plan", str(OBJECTS / "box.obj"), "--robot", "r2d2", "--quiet"], capsys, "unknown robot 'r2d2'")
 
 
-def test_bad_argument_is_exit_2(capsys):
+def test_bad_argument_is_exit_2():
     with pytest.raises(SystemExit) as e:
         main(["plan", str(OBJECTS / "box.obj"), "--scale", "big"])
     assert e.value.code == 2

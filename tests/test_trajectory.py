@@ -133,7 +133,7 @@ def test_elbow_response_is_stored_and_plotted(blocked, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_walled_off_object_is_a_result_with_reasons(tmp_path, capsys):
+def test_walled_off_object_is_a_result_with_reasons(tmp_path):
     out = tmp_path / "walled.json"
     code = main(
         ["plan", "--scene", str(REPO / "models" / "scenes" / "walled_off.yaml"), "--out", str(out), "--quiet"]
@@ -152,3 +152,18 @@ def test_cli_scene_and_plot(tmp_path, capsys):
     assert code == 0, text
     assert "motion" in text and png.is_file()
     assert main(["plan", str(OBJECTS / "bottle.obj"), "--scene", str(SCENE), "--quiet"]) == 2
+
+
+def test_a_motion_that_does_not_move():
+    """A path with nowhere to go has zero duration and samples, not an error."""
+    from drake_grasp.robot import Station
+    from drake_grasp.trajectory import MotionPlanner
+
+    station = Station(dg.humanoid_arm())
+    planner = MotionPlanner(station, lambda p: 0.0)
+    q = station.q_full(station.home_q)
+    path, s_of_t, duration = planner.time_scale(np.array([q, q, q]))
+    assert duration == 0.0
+    t, qs = planner.sample(path, s_of_t, duration, 0.0)
+    np.testing.assert_allclose(t, [0.0, 0.0])
+    np.testing.assert_allclose(qs, [q, q])
