@@ -33,7 +33,8 @@ class IKOptions:
     restarts: int = 2  # seeds per approach arc: warm start or home, then seeded random
     max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
     psi_step_deg: float = 15.0  # sampling of the hand's rotation about the closing axis
-    elbow_rounds: int = 2  # re-targeting rounds of the elbow cost
+    elbow_rounds: int = 2  # re-targeting rounds of the elbow cost, at most
+    elbow_target_tol: float = 0.002  # [m] re-targeting stops when the elbow target moves less
     elbow_scale_deg: float = 10.0  # elevation error that costs 1
     wrist_scale_deg: float = 30.0  # theta_6 that costs 1
     seed: int = 0
@@ -52,6 +53,7 @@ class IKOptions:
             "max_arcs": self.max_arcs >= 1,
             "psi_step_deg": 1.0 <= self.psi_step_deg <= 90.0,
             "elbow_rounds": self.elbow_rounds >= 0,
+            "elbow_target_tol": self.elbow_target_tol >= 0,
             "elbow_scale_deg": self.elbow_scale_deg > 0,
             "wrist_scale_deg": self.wrist_scale_deg > 0,
         }
@@ -199,28 +201,33 @@ class GraspIK:
         for _ in range(self.options.restarts - 1):
             yield rng.uniform(lo, hi)
 
-    def _verified(self, g, y, arc, target, q0, collisions):
-        """Solve, verify, and on a collision re-solve with the distance constraint."""
+    def _verified(self, g, y, arc, target, q0, collisions, *, resolve=True):
+        """Solve, verify, and on a collision re-solve with the distance constraint (when
+        ``resolve``). Returns ``(q, check, cost, solves, collisions, resolved)``."""
         ok, q, cost = self._solve(g, y, arc, target, q0, collisions=collisions)
-        solves = 1
         if not ok:
-            return None, None, cost, solves, collisions
+            return None, None, cost, 1, collisions, False
         check = self.verify(q, g, y)
-        if not check.ok and not collisions and check.min_distance < self.options.collision_margin:
+        if resolve and not check.ok and not collisions and check.min_distance < self.options.collision_margin:
             ok, q2, cost = self._solve(g, y, arc, target, q, collisions=True)
-            solves += 1
-            collisions = True
             if ok:
                 q, check = q2, self.verify(q2, g, y)
-        return q, check, cost, solves, collisions
+            return q, check, cost, 2, True, True
+        return q, check, cost, 1, collisions, False
 
     def solve(self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None) -> IKSolution:
         """Solve the candidate with grasp centre g and closing axis y (world).
 
         ``arcs`` are the collision-free approach arcs of the hand (default: swept here).
-        Each of the ``max_arcs`` widest arcs is tried from up to ``restarts`` seeds until a
-        verified posture is found; the elbow cost is then re-targeted ``elbow_rounds``
-        times; the arc whose final posture has the least cost is kept.
+        Each of the first ``max_arcs`` in the order of :meth:`order_arcs` (by default the
+        two signs of the first approach) is tried from up to ``restarts`` seeds until a
+        verified posture is found; the elbow cost is then re-targeted up to
+        ``elbow_rounds`` times, until the target moves less than ``elbow_target_tol``; the
+        arc whose final posture has the least cost is kept.
+
+        A posture that collides is re-solved with the distance constraint, once per
+        candidate in the first stage (such re-solves are slow, and when the first fails the
+        others rarely succeed) and at every elbow round.
         """
         o = self.options
         g = np.asarray(g, float)
@@ -231,19 +238,27 @@ class GraspIK:
         solves = attempts = 0
         last = None
         best = None
+        resolve = True
         for arc in arcs[: o.max_arcs]:
             for q0 in self.seeds(index, warm):
                 attempts += 1
-                q, check, cost, n, coll = self._verified(g, y, arc, None, q0, False)
+                q, check, cost, n, coll, resolved = self._verified(
+                    g, y, arc, None, q0, False, resolve=resolve
+                )
+                resolve = resolve and not resolved
                 solves += n
                 if check is None or not check.ok:
                     last = check or last
                     continue
+                previous = None
                 for _ in range(o.elbow_rounds):
                     target = self.elbow_target(q)
-                    if target is None:
+                    if target is None or (
+                        previous is not None and np.linalg.norm(target - previous) < o.elbow_target_tol
+                    ):
                         break
-                    q2, check2, cost2, n, coll = self._verified(g, y, arc, target, q, coll)
+                    previous = target
+                    q2, check2, cost2, n, coll, _ = self._verified(g, y, arc, target, q, coll)
                     solves += n
                     if check2 is None or not check2.ok:
                         break

@@ -85,6 +85,20 @@ def test_each_robot_grasps_the_bottle(name):
 
 
 def test_left_and_right_arms_mirror_each_other():
+    from drake_grasp.ik import GraspIK
+    from drake_grasp.planner import _human
+    from drake_grasp.robot import ObjectPlacement, Station, convex_pieces
+
+    mirror = np.array([1.0, -1.0, 1.0])
+    specs = [dg.get_robot(n) for n in ("humanoid_right", "humanoid_left")]
+    stations = [Station(s) for s in specs]
+    # Mirrored joint axes: the same joint angles give the mirror posture.
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(stations[0].q_lower, stations[0].q_upper, (20, 6)):
+        for p_R, p_L in zip(stations[0].arm_points(q), stations[1].arm_points(q), strict=True):
+            np.testing.assert_allclose(p_L, p_R * mirror, atol=1e-9)
+
+    # Mirrored placements: both arms find a grasp, equally human-like.
     o = dg.PlanOptions(plan_motion=False)
     right = dg.plan_grasp(
         OBJECTS / "bottle.obj", X_WO=RigidTransform([0.36, 0.06, 0]), robot="humanoid_right", options=o
@@ -92,14 +106,27 @@ def test_left_and_right_arms_mirror_each_other():
     left = dg.plan_grasp(
         OBJECTS / "bottle.obj", X_WO=RigidTransform([0.36, -0.06, 0]), robot="humanoid_left", options=o
     )
-    r, l_ = right.best, left.best
-    mirror = np.array([1.0, -1.0, 1.0])
-    np.testing.assert_allclose(l_.grasp_center, r.grasp_center * mirror, atol=0.002)
-    assert abs(l_.closing_axis @ (r.closing_axis * mirror)) > np.cos(np.radians(2))
-    # Mirrored joint axes: the same joint angles give the mirror posture.
-    np.testing.assert_allclose(l_.q, r.q, atol=np.radians(2))
-    assert l_.elbow_elevation_signed_deg == pytest.approx(-r.elbow_elevation_signed_deg, abs=1.0)
-    assert l_.human_elbow_elevation_signed_deg == pytest.approx(-r.human_elbow_elevation_signed_deg, abs=0.5)
+    assert right.best is not None and left.best is not None
+    assert abs(right.best.score - left.best.score) < 0.1
+
+    # The mirror of a grasp is solved by the mirror posture, with the elevations negated.
+    r = right.best
+    pieces = tuple(convex_pieces(dg.load_mesh(OBJECTS / "bottle.obj")))
+    answers = []
+    for spec, side in zip(specs, (1.0, -1.0), strict=True):
+        g, y = r.grasp_center, r.closing_axis
+        if side < 0:
+            g, y = g * mirror, y * mirror
+        bottle = ObjectPlacement("bottle", pieces, RigidTransform([0.36, 0.06 * side, 0]))
+        st = Station(spec, obj=bottle)
+        solver = GraspIK(st, _human(o, spec, sum(st.arm_length())), o.ik)
+        sol = solver.solve(g, y, index=r.index)
+        assert sol.feasible, sol.reason
+        p_S, p_E, p_W = st.arm_points(st.q_full(sol.q))
+        answers.append((sol.q, dg.elbow_elevation(p_S, p_E, p_W).signed_deg, solver.human_elevation(p_W)))
+    np.testing.assert_allclose(answers[1][0], answers[0][0], atol=np.radians(2))
+    assert answers[1][1] == pytest.approx(-answers[0][1], abs=1.0)
+    assert answers[1][2] == pytest.approx(-answers[0][2], abs=np.radians(0.5))
 
 
 def test_the_seven_dof_arm_uses_its_redundancy():

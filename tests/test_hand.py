@@ -1,0 +1,85 @@
+import numpy as np
+import pytest
+from conftest import OBJECTS
+from pydrake.geometry import Box, Convex, Cylinder, Sphere
+from pydrake.math import RigidTransform, RollPitchYaw
+
+import drake_grasp as dg
+from drake_grasp.hand import HandSweep, half_turn_symmetric
+from drake_grasp.robot import ObjectPlacement, Station, convex_pieces
+
+P = np.array([0.0, 0.0, 0.135])  # pinch point
+C = np.array([0.0, 0.0, 1.0])  # approach axis
+
+
+def _fingers(offset=0.0):
+    return [
+        (Box(0.12, 0.03, 0.01), RigidTransform([0.0, 0.0, 0.06])),  # palm, on the axis
+        (Box(0.01, 0.02, 0.065), RigidTransform([0.045 + offset, 0.0, 0.1])),
+        (Box(0.01, 0.02, 0.065), RigidTransform([-0.045, 0.0, 0.1])),
+        (Cylinder(0.02, 0.05), RigidTransform([0.0, 0.0, 0.02])),
+        (Sphere(0.01), RigidTransform([0.0, 0.03, 0.06])),
+        (Sphere(0.01), RigidTransform([0.0, -0.03, 0.06])),
+    ]
+
+
+def test_half_turn_symmetry_of_a_two_finger_hand():
+    assert half_turn_symmetric(_fingers(), P, C)
+    # One finger 1 mm off, or one of a symmetric pair missing: not symmetric.
+    assert not half_turn_symmetric(_fingers(offset=0.001), P, C)
+    assert not half_turn_symmetric(_fingers()[:-1], P, C)
+    # A box turned a quarter about the axis maps onto itself only if square.
+    square = [(Box(0.02, 0.02, 0.01), RigidTransform(RollPitchYaw(0, 0, 0.3), [0, 0, 0.05]))]
+    assert half_turn_symmetric(square, P, C)
+    # Off the axis through the pinch point, alone: not symmetric.
+    assert not half_turn_symmetric([(Sphere(0.01), RigidTransform([0.0, 0.03, 0.06]))], P, C)
+    # Shapes it does not compare are taken as not symmetric.
+    mesh = str(OBJECTS / "box.obj")
+    assert not half_turn_symmetric([(Convex(mesh), RigidTransform())], P, C)
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    mesh = dg.load_mesh(OBJECTS / "bottle.obj")
+    bottle = ObjectPlacement("bottle", tuple(convex_pieces(mesh)), RigidTransform([0.36, 0.0, 0.0]))
+    return HandSweep(Station(dg.get_robot("humanoid_right"), obj=bottle), margin=0.01, psi_step_deg=15)
+
+
+def test_shipped_hand_sweeps_one_sign_for_both(sweep):
+    assert sweep.symmetric
+    rng = np.random.default_rng(0)
+    g = np.array([0.36, 0.0, 0.07])
+    for _ in range(6):
+        y = rng.normal(size=3)
+        y /= np.linalg.norm(y)
+        both = sweep.sweep(g, y)
+        sweep.symmetric = False
+        try:
+            full = sweep.sweep(g, y)
+        finally:
+            sweep.symmetric = True
+        # The shortcut gives each sign the arcs that the full sweep finds for it.
+        for sign in (1, -1):
+            mine = sorted((a.psi_center, a.half_width) for a in both.arcs if a.sign == sign)
+            theirs = sorted((a.psi_center, a.half_width) for a in full.arcs if a.sign == sign)
+            assert len(mine) == len(theirs)
+            np.testing.assert_allclose(mine, theirs, atol=1e-12)
+
+
+def test_sweep_arcs_are_free_and_their_edges_blocked(sweep):
+    # A horizontal closing axis at the bottle's middle: the hand cannot come from below the
+    # table top, nor through the bottle.
+    g, y = np.array([0.36, 0.0, 0.07]), np.array([0.0, 1.0, 0.0])
+    result = sweep.sweep(g, y)
+    assert result.arcs and not result.blocked_by
+    for arc in result.arcs:
+        for psi in (arc.psi_center - arc.half_width, arc.psi_center, arc.psi_center + arc.half_width):
+            assert not sweep.blocking(sweep.X_WH(g, y, 1, psi))
+        assert arc.approach_W[2] < 0.5  # not from underneath
+        outside = arc.psi_center + arc.half_width + np.radians(15 / 4)
+        if arc.half_width < np.pi:
+            assert sweep.blocking(sweep.X_WH(g, y, 1, outside))
+    # Straight down into the table: every rotation is blocked, and the table is named.
+    low = sweep.sweep(np.array([0.36, 0.0, 0.005]), np.array([0.0, 1.0, 0.0]))
+    assert not low.arcs
+    assert "table" in " ".join(low.blocked_by)
