@@ -96,13 +96,13 @@ def default_pitch(mesh: trimesh.Trimesh) -> float:
 
 
 def voxelize(mesh_O: trimesh.Trimesh, pitch: float, *, seed: int = 0) -> VoxelGrid:
-    """Mark the voxels of dense surface samples, then fill the interior.
+    """The voxels whose centre is inside the mesh.
 
-    The surface is sampled at about a third of the pitch (seeded, so repeatable), plus the
-    vertices, and each sample marks the voxel it falls in; ``binary_fill_holes`` fills the
-    enclosed interior. On a watertight mesh the surface voxels are then kept only where
-    their centre is inside the mesh, so that occupied voxels are those whose centre is
-    inside. A mesh with holes larger than a voxel stays a shell (all marked voxels kept).
+    A watertight mesh is scanned column by column: one ray per (i, j) column along +z, whose
+    crossings with the surface toggle inside and outside (:func:`_scan_columns`). A mesh with
+    holes cannot be scanned so; its surface is sampled at about a third of the pitch
+    (seeded, so repeatable), each sample marks its voxel, and ``binary_fill_holes`` fills
+    what the marked shell encloses (a shell with holes larger than a voxel stays a shell).
     """
     if not (np.isfinite(pitch) and pitch > 0):
         raise OptionsError(f"voxel pitch must be positive, got {pitch!r}")
@@ -113,21 +113,45 @@ def voxelize(mesh_O: trimesh.Trimesh, pitch: float, *, seed: int = 0) -> VoxelGr
             f"voxel pitch {pitch * 1000:.2f} mm gives a {n[0]}x{n[1]}x{n[2]} grid; "
             "use a coarser pitch or a smaller object"
         )
-    count = int(np.clip(mesh_O.area / (pitch / 3.0) ** 2, 2_000, 2_000_000))
-    samples, _ = trimesh.sample.sample_surface(mesh_O, count, seed=seed)
-    points = np.vstack([samples, mesh_O.vertices, mesh_O.triangles_center])
-    ijk = np.floor((points - lo) / pitch).astype(np.int64)
-    ijk = np.clip(ijk, 0, n - 1)
-    shell = np.zeros(n, bool)
-    shell[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
-    occupied = ndimage.binary_fill_holes(shell)
     if mesh_O.is_watertight:
-        # A shell voxel is cut by the surface; keep it when its centre is inside, so the
-        # grid is not biased outward by half a pitch.
-        cut = np.argwhere(shell)
-        keep = mesh_O.contains(lo + (cut + 0.5) * pitch)
-        occupied[tuple(cut[~keep].T)] = False
+        occupied = _scan_columns(mesh_O, lo, n, pitch)
+    else:
+        count = int(np.clip(mesh_O.area / (pitch / 3.0) ** 2, 2_000, 2_000_000))
+        samples, _ = trimesh.sample.sample_surface(mesh_O, count, seed=seed)
+        points = np.vstack([samples, mesh_O.vertices, mesh_O.triangles_center])
+        ijk = np.clip(np.floor((points - lo) / pitch).astype(np.int64), 0, n - 1)
+        shell = np.zeros(n, bool)
+        shell[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
+        occupied = ndimage.binary_fill_holes(shell)
     return VoxelGrid(origin_O=lo, pitch=float(pitch), occupied=occupied)
+
+
+def _scan_columns(mesh_O: trimesh.Trimesh, lo: np.ndarray, n: np.ndarray, pitch: float) -> np.ndarray:
+    """Inside-ness of every voxel centre of a watertight mesh by crossing parity.
+
+    All columns' rays go to the ray engine at once (Embree with ``embreex``); below a
+    column's k-th centre the number of surface crossings is odd exactly when the centre is
+    inside. A ray that grazes an edge can count one crossing too few or too many, which
+    shows as an odd total: such columns are decided point by point by ``mesh.contains``.
+    """
+    i, j = (a.ravel() for a in np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij"))
+    # The rays pass a millionth of a pitch beside the centres, so that a face or edge on a
+    # grid line (a mesh with round coordinates) is not grazed.
+    x, y = lo[0] + (i + 0.5 + 1.234e-6) * pitch, lo[1] + (j + 0.5 + 2.345e-6) * pitch
+    origins = np.column_stack([x, y, np.full(i.size, lo[2])])
+    directions = np.broadcast_to([0.0, 0.0, 1.0], origins.shape)
+    hits, ray, _ = mesh_O.ray.intersects_location(origins, directions, multiple_hits=True)
+    # A crossing at height z toggles every centre above it: the first is ceil(k - 1/2).
+    k = np.clip(np.ceil((hits[:, 2] - lo[2]) / pitch - 0.5).astype(np.int64), 0, n[2])
+    toggles = np.zeros((n[0], n[1], n[2] + 1), np.int32)
+    np.add.at(toggles, (i[ray], j[ray], k), 1)
+    occupied = (np.cumsum(toggles, axis=2)[:, :, :-1] % 2) == 1
+    odd = np.flatnonzero(np.bincount(ray, minlength=i.size) % 2)
+    if odd.size:
+        z = lo[2] + (np.arange(n[2]) + 0.5) * pitch
+        centres = np.column_stack([np.repeat(origins[odd, :2], n[2], axis=0), np.tile(z, odd.size)])
+        occupied[i[odd], j[odd]] = mesh_O.contains(centres).reshape(odd.size, n[2])
+    return occupied
 
 
 def analyze_object(

@@ -14,10 +14,12 @@ def test_ball_com_at_centre_and_volume():
     assert shape.watertight
 
 
+@pytest.mark.parametrize("pitch", [None, 0.001, 0.002, 0.003])
 @pytest.mark.parametrize("name", SHIPPED)
-def test_com_agrees_with_trimesh_within_a_pitch(name):
-    shape = dg.analyze_object(OBJECTS / f"{name}.obj")
-    assert np.linalg.norm(shape.p_OC - shape.mesh_O.center_mass) < shape.pitch
+def test_com_agrees_with_trimesh_within_a_pitch(name, pitch):
+    shape = dg.analyze_object(OBJECTS / f"{name}.obj", pitch=pitch)
+    assert np.linalg.norm(shape.p_OC - shape.mesh_O.center_mass) < 0.5 * shape.pitch
+    assert shape.voxels.count * shape.pitch**3 == pytest.approx(shape.mesh_O.volume, rel=0.05)
 
 
 def test_box_voxels_are_not_biased_by_half_a_pitch():
@@ -72,3 +74,46 @@ def test_a_mesh_in_millimetres_gets_a_units_hint():
     box = trimesh.creation.box((40.0, 30.0, 60.0))
     with pytest.raises(dg.OptionsError, match=r"60 m across.*scale 0\.001"):
         dg.analyze_object(mesh=box)
+
+
+@pytest.mark.parametrize("name", ["bottle", "mug"])
+def test_occupied_voxels_are_exactly_those_whose_centre_is_inside(name):
+    mesh = dg.load_mesh(OBJECTS / f"{name}.obj")
+    grid = dg.shape.voxelize(mesh, 0.004)
+    idx = np.argwhere(np.ones(grid.occupied.shape, bool))
+    inside = mesh.contains(grid.origin_O + (idx + 0.5) * grid.pitch)
+    np.testing.assert_array_equal(grid.occupied.ravel(), inside)
+
+
+def test_a_closed_cavity_stays_empty():
+    outer = trimesh.creation.icosphere(subdivisions=4, radius=0.03)
+    inner = trimesh.creation.icosphere(subdivisions=4, radius=0.02)
+    inner.invert()
+    shell = trimesh.util.concatenate([outer, inner])
+    assert shell.is_watertight
+    shape = dg.analyze_object(mesh=shell, pitch=0.001)
+    assert not shape.voxels.contains(np.zeros(3))
+    assert shape.voxels.contains(np.array([0.025, 0.0, 0.0]))
+    volume = shape.voxels.count * shape.pitch**3
+    assert volume == pytest.approx(4 / 3 * np.pi * (0.03**3 - 0.02**3), rel=0.03)
+    np.testing.assert_allclose(shape.p_OC, 0, atol=shape.pitch / 10)
+
+
+def test_a_column_with_an_odd_crossing_count_is_decided_point_by_point(monkeypatch):
+    box = trimesh.creation.box((0.05, 0.04, 0.10))
+    expected = dg.shape.voxelize(box, 0.0025).occupied
+    real = type(box.ray).intersects_location
+
+    calls = []
+
+    def drop_one_crossing(self, *args, **kwargs):  # in the column scan; not in contains()
+        hits, ray, tri = real(self, *args, **kwargs)
+        calls.append(len(ray))
+        if len(calls) > 1:
+            return hits, ray, tri
+        keep = np.arange(len(ray)) != np.flatnonzero(ray == ray[len(ray) // 2])[0]
+        return hits[keep], ray[keep], tri[keep]
+
+    monkeypatch.setattr(type(box.ray), "intersects_location", drop_one_crossing)
+    np.testing.assert_array_equal(dg.shape.voxelize(box, 0.0025).occupied, expected)
+    assert len(calls) == 2  # the scan, then contains() for the odd column
