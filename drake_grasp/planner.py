@@ -432,7 +432,8 @@ def plan_grasp(
         pieces_O=tuple(convex_pieces(shape.mesh_O) if fitting else [shape.mesh_O.convex_hull]),
         X_WO=X_WO,
     )
-    station = Station(spec, obj=placement, obstacles=obstacles)
+    setup = (spec, placement, tuple(obstacles), o)
+    station, solver = _station_for(setup)
     home_d, home_pair = station.min_distance(station.q_full(station.home_q))
     if not np.all((station.home_q >= station.q_lower - 1e-9) & (station.home_q <= station.q_upper + 1e-9)):
         raise InvalidPoseError("the home posture is outside the joint limits")
@@ -441,8 +442,7 @@ def plan_grasp(
             f"the home posture is in collision: {home_pair[0]} and {home_pair[1]} at {home_d * 1000:.1f} mm"
         )
     l1, l2 = station.arm_length()
-    human = _human(o, spec, l1 + l2)
-    solver = GraspIK(station, human, o.ik)
+    human = solver.human
     timings["setup"] = time.perf_counter() - t
 
     p_S = station.pose(spec.shoulder_frame).translation()
@@ -491,7 +491,7 @@ def plan_grasp(
             bar.update(len(results))
 
     if o.workers > 1 and len(blocks) > 1:
-        _plan_parallel(station, solver, blocks, (spec, placement, tuple(obstacles), o), take)
+        _plan_parallel(station, solver, blocks, setup, take)
     else:
         for block in blocks:
             take(_solve_block(station, solver, block))
@@ -681,13 +681,38 @@ class _Pool:
 _POOL: list = []  # at most one live _Pool
 
 
-def _pool_for(setup: tuple, workers: int) -> _Pool:
-    import atexit
+def _setup_key(setup: tuple) -> bytes:
+    """What a station and its IK are built from: robot, object placement, obstacles, IK
+    and human-model options."""
     import pickle
 
     spec, placement, obstacles, o = setup
-    key = pickle.dumps((spec, placement, obstacles, o.ik, o.human_model, o.human_coefficients,
-                        o.human_upper_arm, o.human_forearm, workers))  # fmt: skip
+    return pickle.dumps((spec, placement, obstacles, o.ik, o.human_model, o.human_coefficients,
+                         o.human_upper_arm, o.human_forearm))  # fmt: skip
+
+
+_STATION: list = []  # at most one (key, station, solver)
+
+
+def _station_for(setup: tuple) -> tuple:
+    """The station and grasp IK of a setup, kept for the next plan of the same setup (a
+    loop of plans builds its plant, scene graph and contexts once). Every use sets the
+    posture it queries, so nothing carries over between plans but the built objects."""
+    key = _setup_key(setup)
+    if _STATION and _STATION[0][0] == key:
+        return _STATION[0][1:]
+    spec, placement, obstacles, o = setup
+    station = Station(spec, obj=placement, obstacles=obstacles)
+    l1, l2 = station.arm_length()
+    solver = GraspIK(station, _human(o, spec, l1 + l2), o.ik)
+    _STATION[:] = [(key, station, solver)]
+    return station, solver
+
+
+def _pool_for(setup: tuple, workers: int) -> _Pool:
+    import atexit
+
+    key = _setup_key(setup) + str(workers).encode()
     if _POOL and _POOL[0].key == key:
         return _POOL[0]
     if _POOL:
