@@ -7,11 +7,26 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
+
 from . import candidates, ik, plans
 from .common import machine, table
 
 REPO = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- performance:begin -->", "<!-- performance:end -->"
+
+
+def linear_fit(rows: list) -> dict:
+    """Least-squares t = a + b N over the serial plan times, and the largest residual
+    relative to the measured time."""
+    n = np.array([r["candidates"] for r in rows], float)
+    t = np.array([r["serial_s"] for r in rows], float)
+    b, a = np.polyfit(n, t, 1)
+    return {
+        "intercept_s": float(a),
+        "ms_per_candidate": float(1000 * b),
+        "worst_residual": float(np.max(np.abs(a + b * n - t) / t)),
+    }
 
 
 def goals(results: dict) -> list:
@@ -57,12 +72,13 @@ def goals(results: dict) -> list:
                 "met": "yes" if worst >= 1.7 else "no",
             }
         )
-        per = [r["ms_per_candidate"] for r in sc]
+        fit = linear_fit(sc)
         rows.append(
             {
-                "goal": "plan time linear in the number of candidates",
-                "measured": f"{min(per):.1f} to {max(per):.1f} ms per candidate",
-                "met": "yes" if max(per) <= 1.5 * min(per) else "no",
+                "goal": "plan time linear in the number of candidates (serial; fit within 15 %)",
+                "measured": f"{fit['intercept_s']:.2f} s + {fit['ms_per_candidate']:.2f} ms x N, "
+                f"largest residual {100 * fit['worst_residual']:.0f} %",
+                "met": "yes" if fit["worst_residual"] <= 0.15 else "no",
             }
         )
         rows.append(
@@ -120,6 +136,9 @@ def report(results: dict) -> str:
             results["scaling"]["rows"],
             ["candidates", "serial_s", "parallel_s", "workers", "speedup", "ms_per_candidate", "identical"],
         ),
+        "",
+        "ms_per_candidate is the serial time over N; the linear fit of the goals separates the "
+        "fixed part of a plan (shape, couples, set-up) from the part per candidate.",
     ]
     return "\n".join(parts)
 

@@ -60,17 +60,16 @@ def run_scaling(counts=(25, 50, 100, 200, 322), repeat: int = 3) -> dict:
     workers = max(2, min(os.cpu_count() or 2, 4))
     rows = []
     for n in counts:
-        times, prints = {}, {}
-        for w in (1, workers):
-            runs = []
-            for _ in range(repeat):
+        runs, prints = {1: [], workers: []}, {}
+        for _ in range(repeat):
+            for w in (1, workers):  # interleaved, so that the machine's drift hits both alike
                 t = time.perf_counter()
                 plan = dg.plan_grasp(
                     path, options=dg.PlanOptions(plan_motion=False, max_candidates=n, workers=w)
                 )
-                runs.append(time.perf_counter() - t)
-            times[w] = sorted(runs)[len(runs) // 2]
-            prints[w] = _fingerprint(plan)
+                runs[w].append(time.perf_counter() - t)
+                prints[w] = _fingerprint(plan)
+        times = {w: sorted(r)[len(r) // 2] for w, r in runs.items()}
         rows.append(
             {
                 "candidates": n,

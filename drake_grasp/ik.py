@@ -295,9 +295,10 @@ class GraspIK:
 
 class PoseIK:
     """Inverse kinematics of a full frame pose (position and orientation), the way the grasp
-    IK solves: SNOPT from the home posture, then from the two library postures whose frame
-    pose is nearest the target, then seeded random restarts; each answer is checked by
-    forward kinematics and joint limits before it is accepted.
+    IK solves: SNOPT from the two library postures whose frame pose is nearest the target,
+    then from the home posture, then seeded random restarts; each answer is checked by
+    forward kinematics and joint limits before it is accepted. (Nearest first: on 400
+    targets per robot the first solve converged more often and faster than from home.)
 
     Used by the benchmarks and useful on its own (``solve(X_WT)`` returns plant positions).
     """
@@ -362,7 +363,7 @@ class PoseIK:
         """``(ok, q_full, attempts)`` for the target pose X_WT of the frame."""
         st = self.station
         p = X_WT.translation()
-        seeds = [st.q_full(st.home_q), *self.nearest_seeds(X_WT)][: self.restarts]
+        seeds = [*self.nearest_seeds(X_WT), st.q_full(st.home_q)][: self.restarts]
         rng = np.random.default_rng([self.seed, index])
         seeds += [rng.uniform(st.q_lower, st.q_upper) for _ in range(self.restarts - len(seeds))]
         q = seeds[0]
