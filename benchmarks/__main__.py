@@ -130,7 +130,8 @@ def report(results: dict) -> str:
             ],
         ),
         "",
-        "**Scaling** (the ball, first N candidates, median of 3; workers kept between plans)",
+        "**Scaling** (the ball, N of its 321 candidates spread evenly, median of 3; "
+        "workers kept between plans)",
         "",
         table(
             results["scaling"]["rows"],
@@ -163,7 +164,7 @@ def main(argv=None) -> int:
     results["plans"] = plans.run_plans(repeat=1 if a.quick else 3)
     print("scaling", flush=True)
     results["scaling"] = plans.run_scaling(
-        counts=(16, 32) if a.quick else (25, 50, 100, 200, 322), repeat=1 if a.quick else 3
+        counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 3
     )
     results["goals"] = goals(results)
     text = report(results)

@@ -52,10 +52,11 @@ def _fingerprint(plan) -> str:
     return json.dumps([c.to_dict() for c in plan.candidates], sort_keys=True)
 
 
-def run_scaling(counts=(25, 50, 100, 200, 322), repeat: int = 3) -> dict:
-    """Plan time against the number of candidates (the ball has 322), serial and with one
-    worker process per core (median of ``repeat``; the worker pool lives between plans of the
-    same setup, as in a loop of plans); and whether the answers are identical."""
+def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 3) -> dict:
+    """Plan time against the number of candidates (N of the ball's 321, spread evenly),
+    serial and with one worker process per core (median of ``repeat``, the two interleaved;
+    the worker pool lives between plans of the same setup, as in a loop of plans); and
+    whether the answers are identical."""
     path = MODELS_DIR / "objects" / "ball.obj"
     workers = max(2, min(os.cpu_count() or 2, 4))
     rows = []

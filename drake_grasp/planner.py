@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import time
@@ -61,7 +62,7 @@ class PlanOptions:
     human_forearm: float = 0.30  # [m]
     ik: IKOptions = field(default_factory=IKOptions)
     ranking: RankingOptions = field(default_factory=RankingOptions)
-    max_candidates: int | None = None  # plan only the first N fitting couples
+    max_candidates: int | None = None  # plan only N fitting couples, evenly spread over them
     plan_motion: bool = True  # also plan the reaching motion to the best grasp
     motion: MotionOptions = field(default_factory=MotionOptions)
     motion_attempts: int = 8  # candidates tried, best first, before giving up on a motion
@@ -422,18 +423,23 @@ def plan_grasp(
             f"{narrowest * 1000:.1f} mm, the fingers open {spec.opening_max * 1000:.0f} mm "
             f"({(spec.opening_max - o.hand_clearance) * 1000:.0f} mm with clearance)"
         )
-    if o.max_candidates is not None:
-        fitting = fitting[: o.max_candidates]
+    if o.max_candidates is not None and len(fitting) > o.max_candidates:
+        # Evenly spread over the list (sections in order), so that a short plan still sees
+        # every part of the object rather than its first sections only.
+        pick = np.unique(np.round(np.linspace(0, len(fitting) - 1, o.max_candidates)).astype(int))
+        fitting = [fitting[k] for k in pick]
 
     t = time.perf_counter()
-    placement = ObjectPlacement(
-        name=Path(object_path).stem if object_path else "object",
-        # Decomposing is the slowest set-up step: only when some couple will reach the IK.
-        pieces_O=tuple(convex_pieces(shape.mesh_O) if fitting else [shape.mesh_O.convex_hull]),
-        X_WO=X_WO,
+    setup = _Setup(
+        spec,
+        Path(object_path).stem if object_path else "object",
+        shape.mesh_O,
+        bool(fitting),  # decomposing is the slowest set-up step: only when some couple reaches the IK
+        X_WO,
+        tuple(obstacles),
+        o,
     )
-    setup = (spec, placement, tuple(obstacles), o)
-    station, solver = _station_for(setup)
+    station, solver, placement = _station_for(setup)
     home_d, home_pair = station.min_distance(station.q_full(station.home_q))
     if not np.all((station.home_q >= station.q_lower - 1e-9) & (station.home_q <= station.q_upper + 1e-9)):
         raise InvalidPoseError("the home posture is outside the joint limits")
@@ -681,45 +687,71 @@ class _Pool:
 _POOL: list = []  # at most one live _Pool
 
 
-def _setup_key(setup: tuple) -> bytes:
-    """What a station and its IK are built from: robot, object placement, obstacles, IK
-    and human-model options."""
-    import pickle
+@dataclasses.dataclass
+class _Setup:
+    """What a station and its IK are built from: robot, object mesh and pose, obstacles, IK
+    and human-model options. The object's convex pieces are made only when needed."""
 
-    spec, placement, obstacles, o = setup
-    return pickle.dumps((spec, placement, obstacles, o.ik, o.human_model, o.human_coefficients,
-                         o.human_upper_arm, o.human_forearm))  # fmt: skip
+    spec: RobotSpec
+    name: str
+    mesh_O: object  # trimesh.Trimesh
+    decompose: bool  # convex pieces (CoACD) rather than the hull
+    X_WO: RigidTransform
+    obstacles: tuple
+    options: PlanOptions
+
+    @functools.cached_property
+    def key(self) -> bytes:
+        import hashlib
+        import pickle
+
+        o = self.options
+        mesh = hashlib.sha256(
+            np.ascontiguousarray(self.mesh_O.vertices, float).tobytes()
+            + np.ascontiguousarray(self.mesh_O.faces, np.int64).tobytes()
+        ).digest()
+        return pickle.dumps((self.spec, self.name, mesh, self.decompose, self.X_WO.GetAsMatrix4().tobytes(),
+                             self.obstacles, o.ik, o.human_model, o.human_coefficients, o.human_upper_arm,
+                             o.human_forearm))  # fmt: skip
+
+    @functools.cached_property
+    def placement(self) -> ObjectPlacement:
+        pieces = convex_pieces(self.mesh_O) if self.decompose else [self.mesh_O.convex_hull]
+        return ObjectPlacement(name=self.name, pieces_O=tuple(pieces), X_WO=self.X_WO)
+
+    def args(self) -> tuple:
+        """What a worker process builds its own station from."""
+        return self.spec, self.placement, self.obstacles, self.options
 
 
-_STATION: list = []  # at most one (key, station, solver)
+_STATION: list = []  # at most one (key, station, solver, placement)
 
 
-def _station_for(setup: tuple) -> tuple:
-    """The station and grasp IK of a setup, kept for the next plan of the same setup (a
-    loop of plans builds its plant, scene graph and contexts once). Every use sets the
-    posture it queries, so nothing carries over between plans but the built objects."""
-    key = _setup_key(setup)
-    if _STATION and _STATION[0][0] == key:
+def _station_for(setup: _Setup) -> tuple:
+    """The station, grasp IK and object placement of a setup, kept for the next plan of the
+    same setup (a loop of plans builds its plant, scene graph and contexts once). Every use
+    sets the posture it queries, so nothing carries over between plans but the built objects."""
+    if _STATION and _STATION[0][0] == setup.key:
         return _STATION[0][1:]
-    spec, placement, obstacles, o = setup
+    spec, placement, obstacles, o = setup.args()
     station = Station(spec, obj=placement, obstacles=obstacles)
     l1, l2 = station.arm_length()
     solver = GraspIK(station, _human(o, spec, l1 + l2), o.ik)
-    _STATION[:] = [(key, station, solver)]
-    return station, solver
+    _STATION[:] = [(setup.key, station, solver, placement)]
+    return station, solver, placement
 
 
-def _pool_for(setup: tuple, workers: int) -> _Pool:
+def _pool_for(setup: _Setup, workers: int) -> _Pool:
     import atexit
 
-    key = _setup_key(setup) + str(workers).encode()
+    key = setup.key + str(workers).encode()
     if _POOL and _POOL[0].key == key:
         return _POOL[0]
     if _POOL:
         _POOL.pop().close()
     else:
         atexit.register(lambda: _POOL and _POOL.pop().close())
-    _POOL.append(_Pool(key, setup, workers))
+    _POOL.append(_Pool(key, setup.args(), workers))
     return _POOL[0]
 
 
@@ -732,7 +764,7 @@ def _plan_parallel(station, solver, blocks, setup, take) -> None:
     """
     from threadpoolctl import threadpool_limits
 
-    pool = _pool_for(setup, setup[3].workers)
+    pool = _pool_for(setup, setup.options.workers)
     with pool.counter.get_lock():
         pool.counter.value = 0
     futures = [pool.executor.submit(_worker_run, blocks) for _ in range(pool.workers - 1)]

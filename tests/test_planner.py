@@ -119,10 +119,25 @@ def test_infeasible_is_a_result_with_reasons():
     # A box lying flat: its only fitting couples pass 20 mm above the table, too low for
     # the fingers with the 1 cm margin.
     plan = dg.plan_grasp(OBJECTS / "box.obj", rpy_deg=(90, 0, 0), options=dg.PlanOptions(max_candidates=4))
-    if plan.best is None:
-        assert all(c.reason for c in plan.candidates)
-    else:  # if a grasp exists it must still be verified
-        assert plan.best.feasible
+    assert plan.best is None and plan.counts["feasible"] == 0
+    assert all(c.reason and not c.feasible for c in plan.candidates)
+    assert any("the hand meets" in c.reason and "table" in c.reason for c in plan.candidates)
+
+
+def test_max_candidates_spreads_over_the_couples():
+    o = dict(plan_motion=False)
+    every = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
+    few = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(max_candidates=5, **o))
+
+    def fits(c):
+        return not c.reason.startswith(("oblique", "too wide", "too narrow"))
+
+    fitting = [c.index for c in every.candidates if fits(c)]
+    skipped = [c.index for c in few.candidates if c.reason == "not planned (max_candidates)"]
+    planned = [c.index for c in few.candidates if fits(c) and c.index not in skipped]
+    assert len(fitting) == 34 and len(planned) == 5 and len(skipped) == 29
+    # The first and the last fitting couple, and three evenly between.
+    assert planned == [fitting[k] for k in (0, 8, 16, 25, 33)]
 
 
 def test_stage_api_alone():
