@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from . import candidates, ik, plans
-from .common import machine, table
+from .common import Probe, machine, table
 
 REPO = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- performance:begin -->", "<!-- performance:end -->"
@@ -91,11 +91,25 @@ def goals(results: dict) -> list:
     return rows
 
 
+def probe_line(readings: list) -> str:
+    """How fast the machine itself was through the run: every time above moves with it."""
+    if not readings:
+        return ""
+    ms = [r["probe_ms"] for r in readings]
+    points = ", ".join(f"{r['probe_ms']:.3f} ms {r['at']}" for r in readings)
+    return (
+        f"Machine drift (one fixed IK solve, median of 100, timed through the run): {points}; "
+        f"slowest / fastest = {max(ms) / min(ms):.2f}."
+    )
+
+
 def report(results: dict) -> str:
     m = results["machine"]
     parts = [
         f"Measured by `make bench` on {m.get('cpu', '?')}, {m['cpu_count']} cores, Python {m['python']}, "
         f"Drake {m.get('drake', '?')} ({results['ik_targets']} IK targets per robot).",
+        "",
+        probe_line(results.get("probe", [])),
         "",
         "**Goals**",
         "",
@@ -156,16 +170,23 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     n = a.ik_targets or (20 if a.quick else 1000)
     results = {"machine": machine(), "ik_targets": n}
+    probe = Probe()
+    probe.read("start")
     print("IK", flush=True)
     results["ik"] = ik.run(n=n, peers=not a.no_peers)
+    probe.read("after IK")
     print("candidate generation", flush=True)
     results["candidates"] = candidates.run(repeat=1 if a.quick else 5)
+    probe.read("after candidates")
     print("plans", flush=True)
     results["plans"] = plans.run_plans(repeat=1 if a.quick else 3)
+    probe.read("after plans")
     print("scaling", flush=True)
     results["scaling"] = plans.run_scaling(
         counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 3
     )
+    probe.read("end")
+    results["probe"] = probe.readings
     results["goals"] = goals(results)
     text = report(results)
     out = Path(a.out)

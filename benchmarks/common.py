@@ -36,15 +36,6 @@ def stats_ms(times_s) -> dict:
     return {"median_ms": float(np.median(a)), "p95_ms": float(np.percentile(a, 95))}
 
 
-class Timer:
-    def __enter__(self):
-        self.t0 = time.perf_counter()
-        return self
-
-    def __exit__(self, *exc):
-        self.s = time.perf_counter() - self.t0
-
-
 def table(rows: list, columns: list) -> str:
     """A markdown table of dict rows."""
 
@@ -58,3 +49,39 @@ def table(rows: list, columns: list) -> str:
     out = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
     out += ["| " + " | ".join(fmt(r.get(c)) for c in columns) + " |" for r in rows]
     return "\n".join(out)
+
+
+class Probe:
+    """A fixed amount of work (the same IK solve, 100 times) timed at points of a run: the
+    machine's own drift, which moves every number of the run with it."""
+
+    def __init__(self):
+        from pydrake.math import RigidTransform, RollPitchYaw
+        from pydrake.multibody.inverse_kinematics import InverseKinematics
+        from pydrake.solvers import SnoptSolver
+
+        from drake_grasp.robot import Station
+        from drake_grasp.robots import get_robot
+
+        st = Station(get_robot("humanoid_right"))
+        hand = st.frame(st.robot.hand_frame)
+        X = RigidTransform(RollPitchYaw(0.0, np.pi / 2, 0.0), [0.35, -0.1, 0.15])
+        self._ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
+        self._ik.AddPositionConstraint(
+            hand, np.zeros(3), st.plant.world_frame(), X.translation(), X.translation()
+        )
+        self._q0 = st.q_full(st.home_q)
+        self._solver = SnoptSolver()
+        for _ in range(50):  # first solves pay one-time set-up
+            self._solver.Solve(self._ik.prog(), self._q0, None)
+        self.readings = []
+
+    def read(self, label: str) -> float:
+        times = []
+        for _ in range(100):
+            t = time.perf_counter()
+            self._solver.Solve(self._ik.prog(), self._q0, None)
+            times.append(time.perf_counter() - t)
+        ms = float(np.median(times) * 1000)
+        self.readings.append({"at": label, "probe_ms": ms})
+        return ms
