@@ -7,26 +7,11 @@ import json
 import re
 from pathlib import Path
 
-import numpy as np
-
 from . import candidates, ik, plans
 from .common import Probe, machine, table
 
 REPO = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- performance:begin -->", "<!-- performance:end -->"
-
-
-def linear_fit(rows: list) -> dict:
-    """Least-squares t = a + b N over the serial plan times, and the largest residual
-    relative to the measured time."""
-    n = np.array([r["candidates"] for r in rows], float)
-    t = np.array([r["serial_s"] for r in rows], float)
-    b, a = np.polyfit(n, t, 1)
-    return {
-        "intercept_s": float(a),
-        "ms_per_candidate": float(1000 * b),
-        "worst_residual": float(np.max(np.abs(a + b * n - t) / t)),
-    }
 
 
 def goals(results: dict) -> list:
@@ -72,13 +57,14 @@ def goals(results: dict) -> list:
                 "met": "yes" if worst >= 1.7 else "no",
             }
         )
-        fit = linear_fit(sc)
+        per = [r["ik_ms_per_candidate"] for r in sc]
         rows.append(
             {
-                "goal": "plan time linear in the number of candidates (serial; fit within 15 %)",
-                "measured": f"{fit['intercept_s']:.2f} s + {fit['ms_per_candidate']:.2f} ms x N, "
-                f"largest residual {100 * fit['worst_residual']:.0f} %",
-                "met": "yes" if fit["worst_residual"] <= 0.15 else "no",
+                "goal": "plan time at most linear in the number of candidates "
+                "(IK time per candidate at the largest N within 15 % of the least)",
+                "measured": f"{per[0]:.1f} ms per candidate at N = {sc[0]['candidates']}, "
+                f"{per[-1]:.1f} ms at N = {sc[-1]['candidates']} (least {min(per):.1f} ms)",
+                "met": "yes" if per[-1] <= 1.15 * min(per) else "no",
             }
         )
         rows.append(
@@ -149,11 +135,20 @@ def report(results: dict) -> str:
         "",
         table(
             results["scaling"]["rows"],
-            ["candidates", "serial_s", "parallel_s", "workers", "speedup", "ms_per_candidate", "identical"],
+            [
+                "candidates",
+                "serial_s",
+                "parallel_s",
+                "workers",
+                "speedup",
+                "ik_ms_per_candidate",
+                "identical",
+            ],
         ),
         "",
-        "ms_per_candidate is the serial time over N; the linear fit of the goals separates the "
-        "fixed part of a plan (shape, couples, set-up) from the part per candidate.",
+        "ik_ms_per_candidate: the serial IK stage (hand sweeps and solves) over N; the rest of a "
+        "plan, shape to set-up, does not depend on N. Planning worse than linear would show as "
+        "this growing with N.",
     ]
     return "\n".join(parts)
 

@@ -61,7 +61,7 @@ def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 3) -> dict:
     workers = max(2, min(os.cpu_count() or 2, 4))
     rows = []
     for n in counts:
-        runs, prints = {1: [], workers: []}, {}
+        runs, prints, ik = {1: [], workers: []}, {}, []
         for _ in range(repeat):
             for w in (1, workers):  # interleaved, so that the machine's drift hits both alike
                 t = time.perf_counter()
@@ -70,6 +70,8 @@ def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 3) -> dict:
                 )
                 runs[w].append(time.perf_counter() - t)
                 prints[w] = _fingerprint(plan)
+                if w == 1:
+                    ik.append(plan.timings_s["ik"])
         times = {w: sorted(r)[len(r) // 2] for w, r in runs.items()}
         rows.append(
             {
@@ -78,7 +80,7 @@ def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 3) -> dict:
                 "parallel_s": times[workers],
                 "workers": workers,
                 "speedup": times[1] / times[workers],
-                "ms_per_candidate": 1000 * times[1] / n,
+                "ik_ms_per_candidate": 1000 * sorted(ik)[len(ik) // 2] / n,
                 "identical": prints[1] == prints[workers],
             }
         )

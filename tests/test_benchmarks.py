@@ -30,29 +30,28 @@ def test_goal_table_reports_unmet_goals():
     assert met == {"IK r": "no", "candidates o (default settings) <= 50 ms": "no"}
 
 
-def _scaling(times):
-    rows = []
-    for n, t in times:
-        rows.append(
-            {
-                "candidates": n,
-                "serial_s": t,
-                "parallel_s": t / 1.8,
-                "workers": 2,
-                "speedup": 1.8,
-                "ms_per_candidate": 1000 * t / n,
-                "identical": True,
-            }
-        )
+def _scaling(per_candidate_ms):
+    rows = [
+        {
+            "candidates": n,
+            "serial_s": 0.1 + ms * n / 1000,
+            "parallel_s": (0.1 + ms * n / 1000) / 1.8,
+            "workers": 2,
+            "speedup": 1.8,
+            "ik_ms_per_candidate": ms,
+            "identical": True,
+        }
+        for n, ms in per_candidate_ms
+    ]
     return {"ik": [], "candidates": [], "plans": [], "scaling": {"rows": rows}}
 
 
-def test_linear_goal_is_judged_by_a_fit_with_a_fixed_part():
-    linear = goals(_scaling([(25, 0.3 + 0.025 * 6), (100, 0.3 + 0.6), (322, 0.3 + 0.322 * 6)]))
-    quadratic = goals(_scaling([(25, 0.3), (100, 0.3 + 0.2), (200, 1.1), (322, 2.9)]))
-    judge = {g["goal"].split(" (")[0]: g for g in linear}
-    assert judge["plan time linear in the number of candidates"]["met"] == "yes"
-    assert "0.30 s + 6.00 ms x N" in judge["plan time linear in the number of candidates"]["measured"]
-    judge = {g["goal"].split(" (")[0]: g for g in quadratic}
-    assert judge["plan time linear in the number of candidates"]["met"] == "no"
-    assert judge["parallel >= 1.7x faster for >= 100 candidates"]["met"] == "yes"
+def test_scaling_goals():
+    def judged(rows):
+        return {g["goal"].split(" (")[0]: g["met"] for g in goals(_scaling(rows))}
+
+    falling = judged([(25, 7.0), (100, 6.5), (321, 5.0)])
+    assert falling["plan time at most linear in the number of candidates"] == "yes"
+    assert falling["parallel >= 1.7x faster for >= 100 candidates"] == "yes"
+    growing = judged([(25, 5.0), (100, 5.5), (321, 6.0)])  # superlinear: each costs more
+    assert growing["plan time at most linear in the number of candidates"] == "no"
