@@ -110,6 +110,7 @@ class GraspIK:
         c = np.asarray(r.approach_axis_H, float)
         self.c_H = c / np.linalg.norm(c)
         self._sweep = None
+        self._plain = None  # (key, ik, prog) of the last program without an elbow target
         self.l_upper, self.l_fore = station.arm_length()
         self.solver = SnoptSolver()
         self.solver_options = SolverOptions()
@@ -153,7 +154,14 @@ class GraspIK:
         return ik, prog
 
     def _solve(self, g, y, arc, elbow_target, q0, *, collisions=False):
-        ik, prog = self._program(g, y, arc, elbow_target, collisions=collisions)
+        if elbow_target is None:
+            # The seeds of one arc share the program: build it once.
+            key = (g.tobytes(), y.tobytes(), arc.sign, arc.psi_center, arc.half_width, collisions)
+            if self._plain is None or self._plain[0] != key:
+                self._plain = (key, *self._program(g, y, arc, None, collisions=collisions))
+            _, ik, prog = self._plain
+        else:
+            ik, prog = self._program(g, y, arc, elbow_target, collisions=collisions)
         result = self.solver.Solve(prog, q0, self.solver_options)
         return result.is_success(), result.GetSolution(ik.q()), result.get_optimal_cost()
 
@@ -367,12 +375,13 @@ class PoseIK:
         rng = np.random.default_rng([self.seed, index])
         seeds += [rng.uniform(st.q_lower, st.q_upper) for _ in range(self.restarts - len(seeds))]
         q = seeds[0]
+        # One program per target, solved from each seed (building it is ~5 % of a solve).
+        ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
+        ik.AddPositionConstraint(self.frame, np.zeros(3), st.plant.world_frame(), p - 4e-4, p + 4e-4)
+        ik.AddOrientationConstraint(
+            st.plant.world_frame(), X_WT.rotation(), self.frame, RotationMatrix(), 0.4 * self.angle_tol
+        )
         for k, q0 in enumerate(seeds, start=1):
-            ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
-            ik.AddPositionConstraint(self.frame, np.zeros(3), st.plant.world_frame(), p - 4e-4, p + 4e-4)
-            ik.AddOrientationConstraint(
-                st.plant.world_frame(), X_WT.rotation(), self.frame, RotationMatrix(), 0.4 * self.angle_tol
-            )
             result = self.solver.Solve(ik.prog(), q0, None)
             q = result.GetSolution(ik.q())
             if result.is_success() and self.check(q, X_WT):
