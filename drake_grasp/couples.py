@@ -107,7 +107,7 @@ def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible):
     # A duplicate is near in both centre (within tol) and axis, either sign (within the
     # chord of the merge angle): within sqrt 2 in these scaled 6-D points, each couple taken
     # with both signs of its axis. The exact tests follow.
-    chord = max(np.sqrt(2.0 - 2.0 * cos_merge), 1e-12)
+    chord = max(np.sqrt(2.0 - 2.0 * cos_merge), 1e-6)  # axes closer than 1e-8 dot to 1.0
     c, a = centres / max(tol, 1e-12), axes / chord
     points = np.vstack([np.hstack([c, a]), np.hstack([c, -a])])
     pairs = cKDTree(points).query_pairs(np.sqrt(2.0) * (1 + 1e-9), output_type="ndarray") if n else None

@@ -57,16 +57,19 @@ def _outline(shape, X_HG: RigidTransform):
 
 def half_turn_symmetric(geometry, p_HP: np.ndarray, c_H: np.ndarray, tol: float = 1e-9) -> bool:
     """Whether turning the hand half a turn about its approach axis c_H through the pinch
-    point p_HP maps its collision geometry (``[(shape, X_HG), ...]``) onto itself.
+    point p_HP maps its collision geometry (``[(shape, X_HG, is_pad), ...]``) onto itself,
+    pads onto pads.
 
     Only boxes, spheres, cylinders and capsules are compared (by their corners, centres or
     end points); a hand with any other shape is taken as not symmetric.
     """
     c = np.asarray(c_H, float) / np.linalg.norm(c_H)
     R = 2.0 * np.outer(c, c) - np.eye(3)  # half a turn about c
-    outlines = [_outline(shape, X) for shape, X in geometry]
+    outlines = [_outline(shape, X) for shape, X, _ in geometry]
     if not outlines or any(o is None for o in outlines):
         return False
+    # A pad may touch the object and the rest may not: a pad must map onto a pad.
+    outlines = [((kind, pad), pts) for (kind, pts), (_, _, pad) in zip(outlines, geometry, strict=True)]
     unmatched = list(range(len(outlines)))
     for kind, pts in outlines:
         turned = (pts - p_HP) @ R.T + p_HP
@@ -134,7 +137,8 @@ class HandSweep:
             for gid in inspector.GetGeometries(fid, Role.kProximity):
                 name = inspector.GetName(gid).split("::")[-1]
                 X_hG = X_hb.multiply(inspector.GetPoseInFrame(gid))
-                hand_geometry.append((inspector.GetShape(gid), self.X_HB.multiply(X_hG)))
+                pad = gid in station.pad_geometry_ids
+                hand_geometry.append((inspector.GetShape(gid), self.X_HB.multiply(X_hG), pad))
                 new = plant.RegisterCollisionGeometry(
                     self.body, X_hG, inspector.GetShape(gid), f"{b.name()}/{name}", ProximityProperties()
                 )

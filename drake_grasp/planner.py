@@ -6,6 +6,7 @@ import dataclasses
 import functools
 import json
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -440,138 +441,144 @@ def plan_grasp(
         o,
     )
     station, solver, placement = _station_for(setup)
-    home_d, home_pair = station.min_distance(station.q_full(station.home_q))
-    if not np.all((station.home_q >= station.q_lower - 1e-9) & (station.home_q <= station.q_upper + 1e-9)):
-        raise InvalidPoseError("the home posture is outside the joint limits")
-    if home_d < 0:
-        raise InvalidPoseError(
-            f"the home posture is in collision: {home_pair[0]} and {home_pair[1]} at {home_d * 1000:.1f} mm"
-        )
-    l1, l2 = station.arm_length()
-    human = solver.human
-    timings["setup"] = time.perf_counter() - t
+    try:
+        home_d, home_pair = station.min_distance(station.q_full(station.home_q))
+        if not np.all(
+            (station.home_q >= station.q_lower - 1e-9) & (station.home_q <= station.q_upper + 1e-9)
+        ):
+            raise InvalidPoseError("the home posture is outside the joint limits")
+        if home_d < 0:
+            raise InvalidPoseError(
+                f"the home posture is in collision: {home_pair[0]} and {home_pair[1]} "
+                f"at {home_d * 1000:.1f} mm"
+            )
+        l1, l2 = station.arm_length()
+        human = solver.human
+        timings["setup"] = time.perf_counter() - t
 
-    p_S = station.pose(spec.shoulder_frame).translation()
-    reach = l1 + l2 + _wrist_to_pinch(station)
+        p_S = station.pose(spec.shoulder_frame).translation()
+        reach = l1 + l2 + _wrist_to_pinch(station)
 
-    t = time.perf_counter()
-    records: list = [None] * len(kept)
-    fit_ids = {id(c) for c in fitting}
-    items = []  # (index, g, y) of the candidates that go to the IK
-    bases = []
-    for idx, c in enumerate(kept):
-        p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
-        g = 0.5 * (p1 + p2)
-        y = X_WO.rotation().multiply(c.axis_O)
-        base = dict(
-            index=idx,
-            section=c.section,
-            ray=c.ray,
-            alpha_deg=c.alpha_deg,
-            beta_deg=c.beta_deg,
-            contacts=np.vstack([p1, p2]),
-            grasp_center=g,
-            closing_axis=y,
-            width=c.width,
-            friction_cone_deg=c.cone_angles_deg,
-        )
-        bases.append(base)
-        if id(c) not in fit_ids:
-            records[idx] = Candidate(feasible=False, reason=_rejection(c, spec, o), **base)
-        elif np.linalg.norm(g - p_S) > reach:
-            why = f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, reach {reach:.3f} m"
-            records[idx] = Candidate(feasible=False, reason=why, **base)
-        else:
-            items.append((idx, g, y))
-    blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
-    bar = None
-    if o.progress and items:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(items), desc="candidates", unit="cand")
-
-    def take(results):
-        for idx, fields in results:
-            records[idx] = Candidate(**fields, **bases[idx])
-        if bar is not None:
-            bar.update(len(results))
-
-    if o.workers > 1 and len(blocks) > 1:
-        _plan_parallel(station, solver, blocks, setup, take)
-    else:
-        for block in blocks:
-            take(_solve_block(station, solver, block))
-    if bar is not None:
-        bar.close()
-    any_in_reach = bool(items)
-    timings["ik"] = time.perf_counter() - t
-    if fitting and not any_in_reach:
-        d = min(np.linalg.norm(X_WO.multiply(c.center_O) - p_S) for c in fitting)
-        raise ObjectOutOfReachError(
-            f"the object is out of reach: its nearest grasp is {d:.3f} m from the shoulder, "
-            f"the arm reaches {reach:.3f} m"
-        )
-
-    t = time.perf_counter()
-    records, best = _rank(records, o.ranking)
-    timings["ranking"] = time.perf_counter() - t
-    motion, motion_error = None, None
-    if o.plan_motion and best is not None:
         t = time.perf_counter()
-        records, best, motion, motion_error = _plan_motion(station, solver, records, best, o)
-        timings["motion"] = time.perf_counter() - t
-    timings["total"] = time.perf_counter() - t0
+        records: list = [None] * len(kept)
+        fit_ids = {id(c) for c in fitting}
+        items = []  # (index, g, y) of the candidates that go to the IK
+        bases = []
+        for idx, c in enumerate(kept):
+            p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
+            g = 0.5 * (p1 + p2)
+            y = X_WO.rotation().multiply(c.axis_O)
+            base = dict(
+                index=idx,
+                section=c.section,
+                ray=c.ray,
+                alpha_deg=c.alpha_deg,
+                beta_deg=c.beta_deg,
+                contacts=np.vstack([p1, p2]),
+                grasp_center=g,
+                closing_axis=y,
+                width=c.width,
+                friction_cone_deg=c.cone_angles_deg,
+            )
+            bases.append(base)
+            if id(c) not in fit_ids:
+                records[idx] = Candidate(feasible=False, reason=_rejection(c, spec, o), **base)
+            elif np.linalg.norm(g - p_S) > reach:
+                why = f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, reach {reach:.3f} m"
+                records[idx] = Candidate(feasible=False, reason=why, **base)
+            else:
+                items.append((idx, g, y))
+        blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
+        bar = None
+        if o.progress and items:
+            from tqdm.auto import tqdm
 
-    notes = []
-    if not shape.watertight:
-        notes.append("the mesh is not watertight: voxels may be a shell and the COM approximate")
-    if isinstance(human.model, SoechtingFlanders):
-        X_WT = station.pose(spec.body_frame)
-        if best is not None:
-            p_W = station.arm_points(station.q_full(records[best].q))[2]
-            if human.model.extrapolating(human.scale * X_WT.inverse().multiply(p_W)):
-                notes.append("the best wrist position lies outside the human model's fitted range")
-    counts = {
-        "rays": int(contacts.hit.size),
-        "rays_hit": int(contacts.hit.sum()),
-        "perpendicular_rays": int(search.perpendicular.sum()),
-        "couples": len(search.couples),
-        "duplicates": search.count(couples_mod.DUPLICATE),
-        "too_wide": search.count(couples_mod.TOO_WIDE),
-        "too_narrow": search.count(couples_mod.TOO_NARROW),
-        "oblique": search.count(couples_mod.OBLIQUE),
-        "fitting": len(fitting),
-        "feasible": sum(c.feasible for c in records),
-    }
-    obj_path = relative_to_repo(object_path) if object_path else None
-    object_block = {
-        "path": obj_path,
-        "scale": shape.scale,
-        "X_WO": X_WO.GetAsMatrix4().tolist(),
-        "voxel_pitch": shape.pitch,
-        "com_W": X_WO.multiply(shape.p_OC).tolist(),
-        "watertight": shape.watertight,
-        "voxels": shape.voxels.count,
-        "collision_pieces": len(placement.pieces_O),
-    }
-    opts = o.to_dict()
-    opts["voxel_pitch"] = shape.pitch
-    return GraspPlan(
-        object=object_block,
-        robot=_robot_block(spec),
-        options=opts,
-        candidates=tuple(records),
-        best_index=best,
-        counts=counts,
-        timings_s={k: round(v, 4) for k, v in timings.items()},
-        notes=tuple(notes),
-        scene={
-            **(scene_block or {"table": dataclasses.asdict(spec.table), "obstacles": []}),
-            "home_q": list(spec.home_q),
-        },
-        motion=motion,
-        motion_error=motion_error,
-    )
+            bar = tqdm(total=len(items), desc="candidates", unit="cand")
+
+        def take(results):
+            for idx, fields in results:
+                records[idx] = Candidate(**fields, **bases[idx])
+            if bar is not None:
+                bar.update(len(results))
+
+        if o.workers > 1 and len(blocks) > 1:
+            _plan_parallel(station, solver, blocks, setup, take)
+        else:
+            for block in blocks:
+                take(_solve_block(station, solver, block))
+        if bar is not None:
+            bar.close()
+        any_in_reach = bool(items)
+        timings["ik"] = time.perf_counter() - t
+        if fitting and not any_in_reach:
+            d = min(np.linalg.norm(X_WO.multiply(c.center_O) - p_S) for c in fitting)
+            raise ObjectOutOfReachError(
+                f"the object is out of reach: its nearest grasp is {d:.3f} m from the shoulder, "
+                f"the arm reaches {reach:.3f} m"
+            )
+
+        t = time.perf_counter()
+        records, best = _rank(records, o.ranking)
+        timings["ranking"] = time.perf_counter() - t
+        motion, motion_error = None, None
+        if o.plan_motion and best is not None:
+            t = time.perf_counter()
+            records, best, motion, motion_error = _plan_motion(station, solver, records, best, o)
+            timings["motion"] = time.perf_counter() - t
+        timings["total"] = time.perf_counter() - t0
+
+        notes = []
+        if not shape.watertight:
+            notes.append("the mesh is not watertight: voxels may be a shell and the COM approximate")
+        if isinstance(human.model, SoechtingFlanders):
+            X_WT = station.pose(spec.body_frame)
+            if best is not None:
+                p_W = station.arm_points(station.q_full(records[best].q))[2]
+                if human.model.extrapolating(human.scale * X_WT.inverse().multiply(p_W)):
+                    notes.append("the best wrist position lies outside the human model's fitted range")
+        counts = {
+            "rays": int(contacts.hit.size),
+            "rays_hit": int(contacts.hit.sum()),
+            "perpendicular_rays": int(search.perpendicular.sum()),
+            "couples": len(search.couples),
+            "duplicates": search.count(couples_mod.DUPLICATE),
+            "too_wide": search.count(couples_mod.TOO_WIDE),
+            "too_narrow": search.count(couples_mod.TOO_NARROW),
+            "oblique": search.count(couples_mod.OBLIQUE),
+            "fitting": len(fitting),
+            "feasible": sum(c.feasible for c in records),
+        }
+        obj_path = relative_to_repo(object_path) if object_path else None
+        object_block = {
+            "path": obj_path,
+            "scale": shape.scale,
+            "X_WO": X_WO.GetAsMatrix4().tolist(),
+            "voxel_pitch": shape.pitch,
+            "com_W": X_WO.multiply(shape.p_OC).tolist(),
+            "watertight": shape.watertight,
+            "voxels": shape.voxels.count,
+            "collision_pieces": len(placement.pieces_O),
+        }
+        opts = o.to_dict()
+        opts["voxel_pitch"] = shape.pitch
+        return GraspPlan(
+            object=object_block,
+            robot=_robot_block(spec),
+            options=opts,
+            candidates=tuple(records),
+            best_index=best,
+            counts=counts,
+            timings_s={k: round(v, 4) for k, v in timings.items()},
+            notes=tuple(notes),
+            scene={
+                **(scene_block or {"table": dataclasses.asdict(spec.table), "obstacles": []}),
+                "home_q": list(spec.home_q),
+            },
+            motion=motion,
+            motion_error=motion_error,
+        )
+    finally:
+        _return_station(setup, station, solver, placement)
 
 
 def _wrist_to_pinch(station: Station, samples: int = 64) -> float:
@@ -685,6 +692,7 @@ class _Pool:
 
 
 _POOL: list = []  # at most one live _Pool
+_POOL_LOCK = threading.Lock()
 
 
 @dataclasses.dataclass
@@ -724,21 +732,59 @@ class _Setup:
         return self.spec, self.placement, self.obstacles, self.options
 
 
-_STATION: list = []  # at most one (key, station, solver, placement)
+_STATION: list = []  # the idle cached entry, at most one: (key, stamps, station, solver, placement)
+_STATION_LOCK = threading.Lock()
 
 
 def _station_for(setup: _Setup) -> tuple:
-    """The station, grasp IK and object placement of a setup, kept for the next plan of the
-    same setup (a loop of plans builds its plant, scene graph and contexts once). Every use
-    sets the posture it queries, so nothing carries over between plans but the built objects."""
-    if _STATION and _STATION[0][0] == setup.key:
-        return _STATION[0][1:]
+    """Check out the station, grasp IK and object placement of a setup: the ones the last
+    plan of the same setup returned (a loop of plans builds its plant, scene graph and
+    contexts once), else new ones. A plan in another thread meanwhile builds its own, and
+    files the models were read from are checked for changes. Every use sets the posture it
+    queries, so nothing carries over between plans but the built objects."""
+    with _STATION_LOCK:
+        if _STATION and _STATION[0][0] == setup.key:
+            _, stamps, *built = _STATION.pop()
+            if _stamps(p for p, _, _ in stamps) == stamps:
+                return tuple(built)
     spec, placement, obstacles, o = setup.args()
     station = Station(spec, obj=placement, obstacles=obstacles)
     l1, l2 = station.arm_length()
     solver = GraspIK(station, _human(o, spec, l1 + l2), o.ik)
-    _STATION[:] = [(setup.key, station, solver, placement)]
     return station, solver, placement
+
+
+def _return_station(setup: _Setup, station, solver, placement) -> None:
+    """Keep a checked-out station for the next plan of the same setup."""
+    with _STATION_LOCK:
+        _STATION[:] = [(setup.key, _stamps(_model_files(setup, station)), station, solver, placement)]
+
+
+def _model_files(setup: _Setup, station) -> set:
+    """The files a station was built from: robot model, package.xml, obstacle meshes and
+    every mesh the scene graph read from a file."""
+    from pydrake.geometry import Convex, Mesh
+
+    files = {setup.spec.model_file, setup.spec.package_xml}
+    files |= {ob.params.get("path") for ob in setup.obstacles}
+    inspector = station.scene_graph.model_inspector()
+    for gid in inspector.GetAllGeometryIds():
+        shape = inspector.GetShape(gid)
+        if isinstance(shape, Mesh | Convex) and shape.source().is_path():
+            files.add(shape.source().path())
+    return {str(f) for f in files if f}
+
+
+def _stamps(paths) -> tuple:
+    """(path, modification time, size) of each file, sorted; a missing file stamps as -1."""
+    out = []
+    for path in sorted(paths):
+        try:
+            st = os.stat(path)
+            out.append((path, st.st_mtime_ns, st.st_size))
+        except OSError:
+            out.append((path, -1, -1))
+    return tuple(out)
 
 
 def _pool_for(setup: _Setup, workers: int) -> _Pool:
@@ -764,16 +810,17 @@ def _plan_parallel(station, solver, blocks, setup, take) -> None:
     """
     from threadpoolctl import threadpool_limits
 
-    pool = _pool_for(setup, setup.options.workers)
-    with pool.counter.get_lock():
-        pool.counter.value = 0
-    futures = [pool.executor.submit(_worker_run, blocks) for _ in range(pool.workers - 1)]
-    with threadpool_limits(1):
-        for k in _claim(pool.counter, len(blocks)):
-            take(_solve_block(station, solver, blocks[k]))
-    for f in futures:
-        for results in f.result():
-            take(results)
+    with _POOL_LOCK:  # one plan at a time uses the worker pool and its counter
+        pool = _pool_for(setup, setup.options.workers)
+        with pool.counter.get_lock():
+            pool.counter.value = 0
+        futures = [pool.executor.submit(_worker_run, blocks) for _ in range(pool.workers - 1)]
+        with threadpool_limits(1):
+            for k in _claim(pool.counter, len(blocks)):
+                take(_solve_block(station, solver, blocks[k]))
+        for f in futures:
+            for results in f.result():
+                take(results)
 
 
 def _claim(counter, n: int):

@@ -131,13 +131,16 @@ def _scan_columns(mesh_O: trimesh.Trimesh, lo: np.ndarray, n: np.ndarray, pitch:
 
     All columns' rays go to the ray engine at once (Embree with ``embreex``); below a
     column's k-th centre the number of surface crossings is odd exactly when the centre is
-    inside. A ray that grazes an edge can count one crossing too few or too many, which
-    shows as an odd total: such columns are decided point by point by ``mesh.contains``.
+    inside (up to the ray's offset below). A ray that grazes an edge can count one crossing
+    too few or too many, which shows as an odd total: such columns are decided point by
+    point by ``mesh.contains``.
     """
     i, j = (a.ravel() for a in np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij"))
-    # The rays pass a millionth of a pitch beside the centres, so that a face or edge on a
-    # grid line (a mesh with round coordinates) is not grazed.
-    x, y = lo[0] + (i + 0.5 + 1.234e-6) * pitch, lo[1] + (j + 0.5 + 2.345e-6) * pitch
+    # The rays pass about a thousandth of a pitch beside the centres, so that a face or edge
+    # on a grid line (a mesh with round coordinates) is not grazed; Embree intersects in
+    # single precision, so a smaller offset would still graze. A centre on the surface
+    # itself then counts on the side the offset takes it to.
+    x, y = lo[0] + (i + 0.5 + 1.234e-3) * pitch, lo[1] + (j + 0.5 + 2.345e-3) * pitch
     origins = np.column_stack([x, y, np.full(i.size, lo[2])])
     directions = np.broadcast_to([0.0, 0.0, 1.0], origins.shape)
     hits, ray, _ = mesh_O.ray.intersects_location(origins, directions, multiple_hits=True)

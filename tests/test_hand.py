@@ -12,14 +12,14 @@ P = np.array([0.0, 0.0, 0.135])  # pinch point
 C = np.array([0.0, 0.0, 1.0])  # approach axis
 
 
-def _fingers(offset=0.0):
+def _fingers(offset=0.0, pads=(True, True)):
     return [
-        (Box(0.12, 0.03, 0.01), RigidTransform([0.0, 0.0, 0.06])),  # palm, on the axis
-        (Box(0.01, 0.02, 0.065), RigidTransform([0.045 + offset, 0.0, 0.1])),
-        (Box(0.01, 0.02, 0.065), RigidTransform([-0.045, 0.0, 0.1])),
-        (Cylinder(0.02, 0.05), RigidTransform([0.0, 0.0, 0.02])),
-        (Sphere(0.01), RigidTransform([0.0, 0.03, 0.06])),
-        (Sphere(0.01), RigidTransform([0.0, -0.03, 0.06])),
+        (Box(0.12, 0.03, 0.01), RigidTransform([0.0, 0.0, 0.06]), False),  # palm, on the axis
+        (Box(0.01, 0.02, 0.065), RigidTransform([0.045 + offset, 0.0, 0.1]), pads[0]),
+        (Box(0.01, 0.02, 0.065), RigidTransform([-0.045, 0.0, 0.1]), pads[1]),
+        (Cylinder(0.02, 0.05), RigidTransform([0.0, 0.0, 0.02]), False),
+        (Sphere(0.01), RigidTransform([0.0, 0.03, 0.06]), False),
+        (Sphere(0.01), RigidTransform([0.0, -0.03, 0.06]), False),
     ]
 
 
@@ -28,14 +28,16 @@ def test_half_turn_symmetry_of_a_two_finger_hand():
     # One finger 1 mm off, or one of a symmetric pair missing: not symmetric.
     assert not half_turn_symmetric(_fingers(offset=0.001), P, C)
     assert not half_turn_symmetric(_fingers()[:-1], P, C)
+    # The same shapes, but only one finger a pad: the two signs touch the object differently.
+    assert not half_turn_symmetric(_fingers(pads=(True, False)), P, C)
     # A box turned a quarter about the axis maps onto itself only if square.
-    square = [(Box(0.02, 0.02, 0.01), RigidTransform(RollPitchYaw(0, 0, 0.3), [0, 0, 0.05]))]
+    square = [(Box(0.02, 0.02, 0.01), RigidTransform(RollPitchYaw(0, 0, 0.3), [0, 0, 0.05]), False)]
     assert half_turn_symmetric(square, P, C)
     # Off the axis through the pinch point, alone: not symmetric.
-    assert not half_turn_symmetric([(Sphere(0.01), RigidTransform([0.0, 0.03, 0.06]))], P, C)
+    assert not half_turn_symmetric([(Sphere(0.01), RigidTransform([0.0, 0.03, 0.06]), False)], P, C)
     # Shapes it does not compare are taken as not symmetric.
     mesh = str(OBJECTS / "box.obj")
-    assert not half_turn_symmetric([(Convex(mesh), RigidTransform())], P, C)
+    assert not half_turn_symmetric([(Convex(mesh), RigidTransform(), False)], P, C)
 
 
 @pytest.fixture(scope="module")

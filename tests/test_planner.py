@@ -1,3 +1,4 @@
+import dataclasses
 import json
 
 import numpy as np
@@ -161,3 +162,65 @@ def test_serial_and_parallel_plans_are_identical():
 
     assert same(serial, again) and same(serial, parallel)
     assert serial.best_index == parallel.best_index is not None
+
+
+def _plan_dicts(plan):
+    return json.dumps([c.to_dict() for c in plan.candidates], sort_keys=True)
+
+
+def test_a_kept_station_plans_as_a_new_one():
+    from drake_grasp import planner
+
+    o = dg.PlanOptions(plan_motion=False, max_candidates=12)
+    planner._STATION.clear()
+    fresh = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
+    kept = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
+    assert kept.timings_s["setup"] < fresh.timings_s["setup"]
+    assert _plan_dicts(kept) == _plan_dicts(fresh)
+    # Each of these changes what the station is built from: a kept station must not serve.
+    changes = [
+        dict(options=dataclasses.replace(o, ik=dg.IKOptions(collision_margin=0.02))),
+        dict(options=o, table=dg.robot.TableSpec(size=(1.2, 1.4, 0.04), center_xy=(0.7, 0.0))),
+        dict(options=o, home_q=(0.1, 0.2, 0.0, 2.3, 0.0, 0.0)),
+        dict(options=o, X_WO=RigidTransform([0.38, 0.02, 0.0])),
+    ]
+    for change in changes:
+        after = dg.plan_grasp(OBJECTS / "bottle.obj", **change)
+        planner._STATION.clear()
+        new = dg.plan_grasp(OBJECTS / "bottle.obj", **change)
+        assert _plan_dicts(after) == _plan_dicts(new), change
+
+
+def test_an_edited_model_file_is_read_again(tmp_path):
+    import shutil
+
+    spec = dg.get_robot("humanoid_right")
+    urdf = tmp_path / spec.model_file.name
+    shutil.copy(spec.model_file, urdf)
+    mine = dataclasses.replace(spec, model_file=urdf)
+    o = dg.PlanOptions(plan_motion=False)
+    before = dg.plan_grasp(OBJECTS / "bottle.obj", robot=mine, options=o)
+    assert max(abs(c.wrist_joint_angle_deg) for c in before.feasible) > 10
+    text = urdf.read_text()
+    wrist = text.index('<joint name="wrist_flexion"')
+    limit = text.index('<limit lower="-1.2" upper="1.2"', wrist)
+    urdf.write_text(text[:limit] + '<limit lower="-0.1" upper="0.1"' + text[limit + 31 :])
+    after = dg.plan_grasp(OBJECTS / "bottle.obj", robot=mine, options=o)
+    assert after.feasible
+    assert max(abs(c.wrist_joint_angle_deg) for c in after.feasible) <= np.degrees(0.1) + 1e-6
+
+
+def test_plans_in_threads_are_the_serial_ones():
+    import concurrent.futures as cf
+    import sys
+
+    o = dg.PlanOptions(plan_motion=False, max_candidates=24)
+    serial = _plan_dicts(dg.plan_grasp(OBJECTS / "ball.obj", options=o))
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads often, to let plans interleave
+    try:
+        with cf.ThreadPoolExecutor(4) as ex:
+            plans = list(ex.map(lambda _: dg.plan_grasp(OBJECTS / "ball.obj", options=o), range(4)))
+    finally:
+        sys.setswitchinterval(interval)
+    assert all(_plan_dicts(p) == serial for p in plans)

@@ -76,7 +76,7 @@ def test_a_mesh_in_millimetres_gets_a_units_hint():
         dg.analyze_object(mesh=box)
 
 
-@pytest.mark.parametrize("name", ["bottle", "mug"])
+@pytest.mark.parametrize("name", ["bottle", "mug", "box"])  # at 4 mm, a box face lies on centres
 def test_occupied_voxels_are_exactly_those_whose_centre_is_inside(name):
     mesh = dg.load_mesh(OBJECTS / f"{name}.obj")
     grid = dg.shape.voxelize(mesh, 0.004)
