@@ -16,6 +16,12 @@ BEGIN, END = "<!-- performance:begin -->", "<!-- performance:end -->"
 
 def goals(results: dict) -> list:
     rows = []
+    fastest = min((r["probe_ms"] for r in results.get("probe", [])), default=None)
+
+    def drift(*readings):
+        ms = [m for m in readings if m is not None]
+        return f"{max(ms) / fastest:.2f}" if ms and fastest else "-"
+
     prod = [r for r in results["ik"] if r["method"].startswith("drake-grasp")]
     for r in prod:
         ok = r["success"] >= 0.995 and r["median_ms"] <= 1.5 and r["p95_ms"] <= 10
@@ -23,6 +29,7 @@ def goals(results: dict) -> list:
             {
                 "goal": f"IK {r['robot']}: >= 99.5 %, median <= 1.5 ms, p95 <= 10 ms",
                 "measured": f"{100 * r['success']:.1f} %, {r['median_ms']:.2f} ms, {r['p95_ms']:.1f} ms",
+                "drift": drift(r.get("probe_ms")),
                 "met": "yes" if ok else "no",
             }
         )
@@ -32,6 +39,7 @@ def goals(results: dict) -> list:
                 {
                     "goal": f"candidates {r['object']} (default settings) <= 50 ms",
                     "measured": f"{r['total_ms']:.1f} ms",
+                    "drift": drift(r.get("probe_ms")),
                     "met": "yes" if r["total_ms"] <= 50 else "no",
                 }
             )
@@ -43,6 +51,7 @@ def goals(results: dict) -> list:
                 {
                     "goal": f"bottle, {what} <= {limit:g} s",
                     "measured": f"{r['total_s']:.2f} s",
+                    "drift": drift(r.get("probe_ms")),
                     "met": "yes" if r["total_s"] <= limit else "no",
                 }
             )
@@ -54,6 +63,7 @@ def goals(results: dict) -> list:
             {
                 "goal": f"parallel >= 1.7x faster for >= 100 candidates ({big[0]['workers']} workers)",
                 "measured": f"{worst:.2f}x at worst",
+                "drift": drift(*(r.get("probe_ms") for r in big)),
                 "met": "yes" if worst >= 1.7 else "no",
             }
         )
@@ -64,6 +74,7 @@ def goals(results: dict) -> list:
                 "(IK time per candidate at the largest N within 15 % of the least)",
                 "measured": f"{per[0]:.1f} ms per candidate at N = {sc[0]['candidates']}, "
                 f"{per[-1]:.1f} ms at N = {sc[-1]['candidates']} (least {min(per):.1f} ms)",
+                "drift": drift(*(r.get("probe_ms") for r in sc)),
                 "met": "yes" if per[-1] <= 1.15 * min(per) else "no",
             }
         )
@@ -81,11 +92,14 @@ def probe_line(readings: list) -> str:
     """How fast the machine itself was through the run: every time above moves with it."""
     if not readings:
         return ""
-    ms = [r["probe_ms"] for r in readings]
-    points = ", ".join(f"{r['probe_ms']:.3f} ms {r['at']}" for r in readings)
+    fast = min(readings, key=lambda r: r["probe_ms"])
+    slow = max(readings, key=lambda r: r["probe_ms"])
     return (
-        f"Machine drift (one fixed IK solve, median of 100, timed through the run): {points}; "
-        f"slowest / fastest = {max(ms) / min(ms):.2f}."
+        f"Machine drift: one fixed IK solve (median of 100) is timed before each measurement; "
+        f"it took {fast['probe_ms']:.3f} ms at the fastest ({fast['at']}) and {slow['probe_ms']:.3f} ms "
+        f"at the slowest ({slow['at']}). The drift column is the slowest such time during a "
+        "goal's measurements over the fastest of the run: 1.00 is the machine at its best, 2.00 "
+        "twice as slow. Goals are judged on the times as measured."
     )
 
 
@@ -99,7 +113,7 @@ def report(results: dict) -> str:
         "",
         "**Goals**",
         "",
-        table(results["goals"], ["goal", "measured", "met"]),
+        table(results["goals"], ["goal", "measured", "drift", "met"]),
         "",
         "**IK on reachable pose targets** (success: 1 mm and 1 deg by forward kinematics, within the limits)",
         "",
@@ -166,19 +180,15 @@ def main(argv=None) -> int:
     n = a.ik_targets or (20 if a.quick else 1000)
     results = {"machine": machine(), "ik_targets": n}
     probe = Probe()
-    probe.read("start")
     print("IK", flush=True)
-    results["ik"] = ik.run(n=n, peers=not a.no_peers)
-    probe.read("after IK")
+    results["ik"] = ik.run(n=n, peers=not a.no_peers, probe=probe)
     print("candidate generation", flush=True)
-    results["candidates"] = candidates.run(repeat=1 if a.quick else 5)
-    probe.read("after candidates")
+    results["candidates"] = candidates.run(repeat=1 if a.quick else 5, probe=probe)
     print("plans", flush=True)
-    results["plans"] = plans.run_plans(repeat=1 if a.quick else 3)
-    probe.read("after plans")
+    results["plans"] = plans.run_plans(repeat=1 if a.quick else 3, probe=probe)
     print("scaling", flush=True)
     results["scaling"] = plans.run_scaling(
-        counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 3
+        counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 3, probe=probe
     )
     probe.read("end")
     results["probe"] = probe.readings

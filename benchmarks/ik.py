@@ -151,11 +151,12 @@ def run_pybullet(station, tgts) -> dict:
     return {"success": ok / len(tgts), **stats_ms(times), "note": "damped least squares; no joint limits"}
 
 
-def run(n: int = 1000, robots=None, peers: bool = True) -> list:
+def run(n: int = 1000, robots=None, peers: bool = True, probe=None) -> list:
     rows = []
     for name in robots or shipped_robots():
         station = Station(get_robot(name))
         tgts = targets(station, n)
+        probe_ms = probe.read(f"IK {name}") if probe else None
         methods = [
             ("drake-grasp (10 seeds)", lambda s=station, t=tgts: run_drake(s, t, 10)),
             ("Drake, one seed", lambda s=station, t=tgts: run_drake(s, t, 1)),
@@ -167,6 +168,6 @@ def run(n: int = 1000, robots=None, peers: bool = True) -> list:
             ]
         for label, fn in methods:
             r = fn()
-            rows.append({"robot": name, "method": label, "targets": n, **r})
+            rows.append({"robot": name, "method": label, "targets": n, **r, "probe_ms": probe_ms})
             print(f"  ik {name:<16} {label:<24} {r.get('success')}", flush=True)
     return rows
