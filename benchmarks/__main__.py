@@ -126,7 +126,8 @@ def report(results: dict) -> str:
             ["object", "pitch_mm", "rays", "shape_ms", "contacts_ms", "couples_ms", "total_ms", "fitting"],
         ),
         "",
-        "**Whole plans** (seconds per stage, the median of 3 runs)",
+        "**Whole plans** (seconds per stage, the median of 3 runs, each building its station "
+        "anew as one command-line run does; imports and process start not included)",
         "",
         table(
             results["plans"],

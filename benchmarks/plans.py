@@ -14,8 +14,15 @@ STAGES = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "t
 
 
 def _median_plan(make, repeat: int):
-    """The plan whose total time is the median of ``repeat`` runs (this VM's timing is noisy)."""
-    plans = sorted((make() for _ in range(repeat)), key=lambda p: p.timings_s["total"])
+    """The plan whose total time is the median of ``repeat`` runs (this VM's timing is noisy),
+    each building its station anew, as one command-line run does."""
+    from drake_grasp import planner
+
+    def cold():
+        planner._STATION.clear()
+        return make()
+
+    plans = sorted((cold() for _ in range(repeat)), key=lambda p: p.timings_s["total"])
     return plans[len(plans) // 2]
 
 
