@@ -16,11 +16,12 @@ BEGIN, END = "<!-- performance:begin -->", "<!-- performance:end -->"
 
 def goals(results: dict) -> list:
     rows = []
-    fastest = min((r["probe_ms"] for r in results.get("probe", [])), default=None)
+    readings = [r["probe_ms"] for r in results.get("probe", [])]
 
-    def drift(*readings):
-        ms = [m for m in readings if m is not None]
-        return f"{max(ms) / fastest:.2f}" if ms and fastest else "-"
+    def drift(*indices):
+        """The slower of the probe readings just before and just after the measurements."""
+        ms = [readings[j] for i in indices if i is not None for j in (i, i + 1) if j < len(readings)]
+        return f"{max(ms) / min(readings):.2f}" if ms else "-"
 
     prod = [r for r in results["ik"] if r["method"].startswith("drake-grasp")]
     for r in prod:
@@ -29,7 +30,7 @@ def goals(results: dict) -> list:
             {
                 "goal": f"IK {r['robot']}: >= 99.5 %, median <= 1.5 ms, p95 <= 10 ms",
                 "measured": f"{100 * r['success']:.1f} %, {r['median_ms']:.2f} ms, {r['p95_ms']:.1f} ms",
-                "drift": drift(r.get("probe_ms")),
+                "drift": drift(r.get("probe")),
                 "met": "yes" if ok else "no",
             }
         )
@@ -39,7 +40,7 @@ def goals(results: dict) -> list:
                 {
                     "goal": f"candidates {r['object']} (default settings) <= 50 ms",
                     "measured": f"{r['total_ms']:.1f} ms",
-                    "drift": drift(r.get("probe_ms")),
+                    "drift": drift(r.get("probe")),
                     "met": "yes" if r["total_ms"] <= 50 else "no",
                 }
             )
@@ -51,7 +52,7 @@ def goals(results: dict) -> list:
                 {
                     "goal": f"bottle, {what} <= {limit:g} s",
                     "measured": f"{r['total_s']:.2f} s",
-                    "drift": drift(r.get("probe_ms")),
+                    "drift": drift(r.get("probe")),
                     "met": "yes" if r["total_s"] <= limit else "no",
                 }
             )
@@ -63,7 +64,7 @@ def goals(results: dict) -> list:
             {
                 "goal": f"parallel >= 1.7x faster for >= 100 candidates ({big[0]['workers']} workers)",
                 "measured": f"{worst:.2f}x at worst",
-                "drift": drift(*(r.get("probe_ms") for r in big)),
+                "drift": drift(*(r.get("probe") for r in big)),
                 "met": "yes" if worst >= 1.7 else "no",
             }
         )
@@ -74,7 +75,7 @@ def goals(results: dict) -> list:
                 "(IK time per candidate at the largest N within 15 % of the least)",
                 "measured": f"{per[0]:.1f} ms per candidate at N = {sc[0]['candidates']}, "
                 f"{per[-1]:.1f} ms at N = {sc[-1]['candidates']} (least {min(per):.1f} ms)",
-                "drift": drift(*(r.get("probe_ms") for r in sc)),
+                "drift": drift(*(r.get("probe") for r in sc)),
                 "met": "yes" if per[-1] <= 1.15 * min(per) else "no",
             }
         )
@@ -95,11 +96,11 @@ def probe_line(readings: list) -> str:
     fast = min(readings, key=lambda r: r["probe_ms"])
     slow = max(readings, key=lambda r: r["probe_ms"])
     return (
-        f"Machine drift: one fixed IK solve (median of 100) is timed before each measurement; "
+        f"Machine drift: one fixed IK solve (median of 100) is timed between measurements; "
         f"it took {fast['probe_ms']:.3f} ms at the fastest ({fast['at']}) and {slow['probe_ms']:.3f} ms "
-        f"at the slowest ({slow['at']}). The drift column is the slowest such time during a "
-        "goal's measurements over the fastest of the run: 1.00 is the machine at its best, 2.00 "
-        "twice as slow. Goals are judged on the times as measured."
+        f"at the slowest ({slow['at']}). The drift column is the slower of the times just before "
+        "and just after a goal's measurements over the fastest of the run: 1.00 is the machine at "
+        "its best, 2.00 twice as slow. Goals are judged on the times as measured."
     )
 
 
@@ -126,7 +127,7 @@ def report(results: dict) -> str:
             ["object", "pitch_mm", "rays", "shape_ms", "contacts_ms", "couples_ms", "total_ms", "fitting"],
         ),
         "",
-        "**Whole plans** (seconds per stage, the median of 3 runs, each building its station "
+        "**Whole plans** (seconds per stage, the median of 5 runs, each building its station "
         "anew as one command-line run does; imports and process start not included)",
         "",
         table(
@@ -145,7 +146,7 @@ def report(results: dict) -> str:
             ],
         ),
         "",
-        "**Scaling** (the ball, N of its 321 candidates spread evenly, median of 3; "
+        "**Scaling** (the ball, N of its 321 candidates spread evenly, median of 5; "
         "workers kept between plans)",
         "",
         table(
@@ -186,10 +187,10 @@ def main(argv=None) -> int:
     print("candidate generation", flush=True)
     results["candidates"] = candidates.run(repeat=1 if a.quick else 5, probe=probe)
     print("plans", flush=True)
-    results["plans"] = plans.run_plans(repeat=1 if a.quick else 3, probe=probe)
+    results["plans"] = plans.run_plans(repeat=1 if a.quick else 5, probe=probe)
     print("scaling", flush=True)
     results["scaling"] = plans.run_scaling(
-        counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 3, probe=probe
+        counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 5, probe=probe
     )
     probe.read("end")
     results["probe"] = probe.readings

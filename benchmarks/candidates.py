@@ -29,7 +29,7 @@ def run(repeat: int = 5, probe=None) -> list:
     rows = []
     for name in OBJECTS:
         path = MODELS_DIR / "objects" / f"{name}.obj"
-        probe_ms = probe.read(f"candidates {name}") if probe else None
+        at = probe.read(f"candidates {name}") if probe else None
         for pitch, beta in [(None, 5.0), (0.001, 5.0), (0.002, 5.0), (0.005, 5.0), (None, 10.0), (None, 2.5)]:
             _once(path, pitch, beta)  # warm caches (Embree scene, imports)
             times = np.array([_once(path, pitch, beta)[3] for _ in range(repeat)])
@@ -46,7 +46,7 @@ def run(repeat: int = 5, probe=None) -> list:
                     "couples_ms": med[2],
                     "total_ms": med.sum(),
                     "fitting": len(search.fitting),
-                    "probe_ms": probe_ms,
+                    "probe": at,
                 }
             )
             label = f"{name:<7} pitch {shape.pitch * 1000:.2f} mm rays {contacts.hit.size}"

@@ -76,12 +76,12 @@ class Probe:
             self._solver.Solve(self._ik.prog(), self._q0, None)
         self.readings = []
 
-    def read(self, label: str) -> float:
+    def read(self, label: str) -> int:
+        """Time the probe now; returns the reading's index (the next reading is its "after")."""
         times = []
         for _ in range(100):
             t = time.perf_counter()
             self._solver.Solve(self._ik.prog(), self._q0, None)
             times.append(time.perf_counter() - t)
-        ms = float(np.median(times) * 1000)
-        self.readings.append({"at": label, "probe_ms": ms})
-        return ms
+        self.readings.append({"at": label, "probe_ms": float(np.median(times) * 1000)})
+        return len(self.readings) - 1

@@ -156,7 +156,7 @@ def run(n: int = 1000, robots=None, peers: bool = True, probe=None) -> list:
     for name in robots or shipped_robots():
         station = Station(get_robot(name))
         tgts = targets(station, n)
-        probe_ms = probe.read(f"IK {name}") if probe else None
+        at = probe.read(f"IK {name}") if probe else None
         methods = [
             ("drake-grasp (10 seeds)", lambda s=station, t=tgts: run_drake(s, t, 10)),
             ("Drake, one seed", lambda s=station, t=tgts: run_drake(s, t, 1)),
@@ -168,6 +168,6 @@ def run(n: int = 1000, robots=None, peers: bool = True, probe=None) -> list:
             ]
         for label, fn in methods:
             r = fn()
-            rows.append({"robot": name, "method": label, "targets": n, **r, "probe_ms": probe_ms})
+            rows.append({"robot": name, "method": label, "targets": n, **r, "probe": at})
             print(f"  ik {name:<16} {label:<24} {r.get('success')}", flush=True)
     return rows

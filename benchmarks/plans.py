@@ -26,13 +26,13 @@ def _median_plan(make, repeat: int):
     return plans[len(plans) // 2]
 
 
-def run_plans(repeat: int = 3, probe=None) -> list:
+def run_plans(repeat: int = 5, probe=None) -> list:
     dg.plan_grasp(MODELS_DIR / "objects" / "box.obj")  # warm up: solver libraries, Embree
     rows = []
     cases = [(f"objects/{n}.obj", None) for n in ("bottle", "box", "ball", "mug")]
     cases += [(None, p.name) for p in sorted((MODELS_DIR / "scenes").glob("*.yaml"))]
     for obj, scene in cases:
-        probe_ms = probe.read(f"plan {scene or obj}") if probe else None
+        at = probe.read(f"plan {scene or obj}") if probe else None
         for motion in (False, True):
             o = dg.PlanOptions(plan_motion=motion)
             if scene:
@@ -46,7 +46,7 @@ def run_plans(repeat: int = 3, probe=None) -> list:
                 "motion": motion,
                 "fitting": plan.counts["fitting"],
                 "feasible": plan.counts["feasible"],
-                "probe_ms": probe_ms,
+                "probe": at,
             }
             row.update({f"{s}_s": plan.timings_s.get(s) for s in STAGES})
             rows.append(row)
@@ -61,7 +61,7 @@ def _fingerprint(plan) -> str:
     return json.dumps([c.to_dict() for c in plan.candidates], sort_keys=True)
 
 
-def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 3, probe=None) -> dict:
+def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 5, probe=None) -> dict:
     """Plan time against the number of candidates (N of the ball's 321, spread evenly),
     serial and with one worker process per core (median of ``repeat``, the two interleaved;
     the worker pool lives between plans of the same setup, as in a loop of plans); and
@@ -70,7 +70,7 @@ def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 3, probe=None) -> 
     workers = max(2, min(os.cpu_count() or 2, 4))
     rows = []
     for n in counts:
-        probe_ms = probe.read(f"scaling {n}") if probe else None
+        at = probe.read(f"scaling {n}") if probe else None
         runs, prints, ik = {1: [], workers: []}, {}, []
         for _ in range(repeat):
             for w in (1, workers):  # interleaved, so that the machine's drift hits both alike
@@ -92,7 +92,7 @@ def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 3, probe=None) -> 
                 "speedup": times[1] / times[workers],
                 "ik_ms_per_candidate": 1000 * sorted(ik)[len(ik) // 2] / n,
                 "identical": prints[1] == prints[workers],
-                "probe_ms": probe_ms,
+                "probe": at,
             }
         )
         print(
