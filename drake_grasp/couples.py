@@ -104,17 +104,17 @@ def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible):
     from scipy.spatial import cKDTree
 
     n = len(axes)
+    if n == 0:
+        return np.zeros(0, dtype=int)
     # A duplicate is near in both centre (within tol) and axis, either sign (within the
     # chord of the merge angle): within sqrt 2 in these scaled 6-D points, each couple taken
     # with both signs of its axis. The exact tests follow.
     chord = max(np.sqrt(2.0 - 2.0 * cos_merge), 1e-6)  # axes closer than 1e-8 dot to 1.0
     c, a = centres / max(tol, 1e-12), axes / chord
     points = np.vstack([np.hstack([c, a]), np.hstack([c, -a])])
-    pairs = cKDTree(points).query_pairs(np.sqrt(2.0) * (1 + 1e-9), output_type="ndarray") if n else None
-    pairs = np.unique(np.sort(pairs % n, axis=1), axis=0) if n else np.zeros((0, 2), int)
-    i, j = pairs[:, 0], pairs[:, 1]
-    keep = i < j
-    i, j = i[keep], j[keep]
+    pairs = cKDTree(points).query_pairs(np.sqrt(2.0) * (1 + 1e-9), output_type="ndarray").reshape(-1, 2)
+    pairs = np.unique(np.sort(pairs % n, axis=1), axis=0)
+    i, j = pairs[pairs[:, 0] < pairs[:, 1]].T  # a couple is not its own duplicate
     near = (
         (np.abs(np.einsum("ij,ij->i", axes[i], axes[j])) >= cos_merge)
         & (np.linalg.norm(centres[i] - centres[j], axis=1) <= tol)

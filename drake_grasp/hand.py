@@ -111,12 +111,12 @@ class HandSweep:
         self.step = np.radians(psi_step_deg)
         hand_frame = station.frame(r.hand_frame)
         self.X_HB = hand_frame.GetFixedPoseInBodyFrame().inverse()  # body pose in H
-        self._X_HB = self.X_HB.GetAsMatrix4()
+        self.X_BH = hand_frame.GetFixedPoseInBodyFrame()
         a = np.asarray(r.closing_axis_H, float)
         c = np.asarray(r.approach_axis_H, float)
         self.B_H = np.column_stack([a, c, np.cross(a, c)]) / np.linalg.norm(a)
         self.p_HP = np.asarray(r.p_HP, float)
-        R_HB, p_HB = self._X_HB[:3, :3], self._X_HB[:3, 3]
+        R_HB, p_HB = self.X_HB.rotation().matrix(), self.X_HB.translation()
         self._K = self.B_H.T @ R_HB  # hand body rotation from the (closing, approach, third) columns
         self._k = self.B_H.T @ (p_HB - self.p_HP)
 
@@ -128,7 +128,7 @@ class HandSweep:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         self.body = plant.AddRigidBody("floating_hand", SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
         pads, objects = [], []
-        hand_geometry = []  # (shape, X_HG): the hand's own geometry in its frame H
+        hand_geometry = []  # (shape, X_HG, is_pad): the hand's own geometry in its frame H
         ctx = sp.CreateDefaultContext()
         for b in bodies:
             # Pose of body b relative to the hand body (fixed: they are welded).
@@ -142,7 +142,7 @@ class HandSweep:
                 new = plant.RegisterCollisionGeometry(
                     self.body, X_hG, inspector.GetShape(gid), f"{b.name()}/{name}", ProximityProperties()
                 )
-                if gid in station.pad_geometry_ids:
+                if pad:
                     pads.append(new)
         for name, X_WG, shape, is_obj in station.environment:
             gid = plant.RegisterCollisionGeometry(
@@ -167,7 +167,7 @@ class HandSweep:
     def X_WH(self, g: np.ndarray, y: np.ndarray, sign: int, psi: float, basis=None) -> RigidTransform:
         """Hand pose with the pinch point at g, closing axis along sign * y, rotation psi."""
         R_WB, p_WB = self._body_poses(self._rim(g, y, sign, basis), np.array([psi]))
-        return RigidTransform(RotationMatrix(R_WB[0]), p_WB[0]).multiply(RigidTransform(self._X_HB).inverse())
+        return RigidTransform(RotationMatrix(R_WB[0]), p_WB[0]).multiply(self.X_BH)
 
     def _rim(self, g, y, sign, basis=None) -> tuple:
         """What the hand poses about one couple share: g, the closing axis and the unit
@@ -200,8 +200,8 @@ class HandSweep:
 
     def blocking(self, X_WH: RigidTransform) -> list:
         """Names of the environment geometries closer than the margin to the hand."""
-        X_WB = X_WH.GetAsMatrix4() @ self._X_HB
-        query, close = self._blocked(X_WB[:3, :3], X_WB[:3, 3])
+        X_WB = X_WH.multiply(self.X_HB)
+        query, close = self._blocked(X_WB.rotation().matrix(), X_WB.translation())
         inspector = query.inspector()
         out = []
         for d in close:

@@ -748,10 +748,14 @@ def _station_for(setup: _Setup) -> tuple:
             if _stamps(p for p, _, _ in stamps) == stamps:
                 return tuple(built)
     spec, placement, obstacles, o = setup.args()
+    return (*_build(spec, placement, obstacles, o), placement)
+
+
+def _build(spec, placement, obstacles, options) -> tuple:
+    """A new station and its grasp IK (each process builds its own: they are not shared)."""
     station = Station(spec, obj=placement, obstacles=obstacles)
     l1, l2 = station.arm_length()
-    solver = GraspIK(station, _human(o, spec, l1 + l2), o.ik)
-    return station, solver, placement
+    return station, GraspIK(station, _human(options, spec, l1 + l2), options.ik)
 
 
 def _return_station(setup: _Setup, station, solver, placement) -> None:
@@ -841,10 +845,8 @@ def _worker_init(spec, placement, obstacles, options, counter) -> None:
     from threadpoolctl import threadpool_limits
 
     _WORKER["limits"] = threadpool_limits(1)
-    station = Station(spec, obj=placement, obstacles=obstacles)
-    l1, l2 = station.arm_length()
-    _WORKER.update(station=station, counter=counter)
-    _WORKER["solver"] = GraspIK(station, _human(options, spec, l1 + l2), options.ik)
+    station, solver = _build(spec, placement, obstacles, options)
+    _WORKER.update(station=station, solver=solver, counter=counter)
 
 
 def _worker_run(blocks) -> list:

@@ -174,8 +174,9 @@ def test_a_kept_station_plans_as_a_new_one():
     o = dg.PlanOptions(plan_motion=False, max_candidates=12)
     planner._STATION.clear()
     fresh = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
+    station = planner._STATION[0][2]
     kept = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
-    assert kept.timings_s["setup"] < fresh.timings_s["setup"]
+    assert planner._STATION[0][2] is station  # served from the cache, and returned to it
     assert _plan_dicts(kept) == _plan_dicts(fresh)
     # Each of these changes what the station is built from: a kept station must not serve.
     changes = [
