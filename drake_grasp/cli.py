@@ -66,6 +66,19 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--robot", default=None, help="shipped robot name or ROBOT.yaml (default: humanoid_right)")
     p.add_argument("--pitch", type=float, default=None, help="voxel pitch [m]")
     p.add_argument("--margin", type=float, default=None, help="collision margin [m] (default 0.01)")
+    p.add_argument(
+        "--table-margin",
+        type=float,
+        default=None,
+        help="margin from the table the object rests on [m] (default 0.003)",
+    )
+    p.add_argument("--strict", action="store_true",
+                   help="the paper's rule: perpendicular COM rays; theta_6 and elevation only")  # fmt: skip
+    p.add_argument(
+        "--mu", type=float, default=None, help="friction coefficient of the antipodal rule (default 0.5)"
+    )
+    p.add_argument("--density", type=float, default=None, help="object density [kg/m^3] (default 500)")
+    p.add_argument("--body", type=int, default=None, help="which body to grasp when the mesh holds several")
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--workers", type=int, default=1, help="processes planning candidates in parallel")
@@ -167,11 +180,23 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
 
     if (object_path is None) == (scene_path is None):
         raise InputError("give either an OBJECT mesh or --scene SCENE.yaml")
+    margins = {}
+    if args.margin is not None:
+        margins["collision_margin"] = args.margin
+    if args.table_margin is not None:
+        margins["table_margin"] = args.table_margin
+    extra = {}
+    if args.mu is not None:
+        extra["friction_coefficient"] = args.mu
+    if args.density is not None:
+        extra["density"] = args.density
     options = PlanOptions(
         voxel_pitch=args.pitch,
-        ik=IKOptions() if args.margin is None else IKOptions(collision_margin=args.margin),
+        ik=IKOptions(**margins),
         motion=MotionOptions() if args.margin is None else MotionOptions(margin=args.margin),
         ranking=RankingOptions(rule=args.rule),
+        strict=args.strict,
+        **extra,
         plan_motion=not args.no_motion,
         workers=args.workers,
         progress=not args.quiet and sys.stderr.isatty(),
@@ -203,6 +228,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
             scale=args.scale,
             robot=args.robot,
             options=options,
+            body=args.body,
         )
     if out is not None:
         plan.to_json(out)

@@ -1,8 +1,11 @@
-"""Contact points from rays cast from the centre of mass (METHOD.md section 2, paper 3.2).
+"""Contact points from rays cast from the centre of mass, and along lines beside it
+(docs/method.md, "Contacts"; paper 3.2).
 
 Frame C sits at the COM with axes parallel to the object frame O. Section alpha is the great
 circle spanned by V1 = (sin a, 0, cos a) and +y; ray beta of it has the direction
-d = V1 cos(beta) + y sin(beta).
+d = V1 cos(beta) + y sin(beta). A contact's outward normal is its face normal signed to point
+along the ray that exits there, whatever the file's winding: the farthest crossing of a ray
+is where it leaves the object.
 """
 
 from __future__ import annotations
@@ -101,16 +104,22 @@ def _farthest_hits(shape: ObjectShape, origin: np.ndarray, d: np.ndarray) -> tup
         sel = order[last]
         points[ray_idx[sel]] = locs[sel]
         normals[ray_idx[sel]] = mesh.face_normals[tri_idx[sel]]
-    return points, normals
+    return points, _outward(normals, d)
 
 
-def _nearest_normals(shape: ObjectShape, points: np.ndarray) -> np.ndarray:
+def _outward(normals: np.ndarray, exit_direction: np.ndarray) -> np.ndarray:
+    """Face normals signed to point along the direction in which the ray leaves the object."""
+    sign = np.sign(np.einsum("ij,ij->i", normals, exit_direction))
+    return normals * np.where(sign == 0, 1.0, sign)[:, None]
+
+
+def _nearest_normals(shape: ObjectShape, points: np.ndarray, d: np.ndarray) -> np.ndarray:
     normals = np.full(points.shape, np.nan)
     ok = np.all(np.isfinite(points), axis=1)
     if ok.any():
         _, _, tri = shape.mesh_O.nearest.on_surface(points[ok])
         normals[ok] = shape.mesh_O.face_normals[tri]
-    return normals
+    return _outward(normals, d)
 
 
 def sample_contacts(
@@ -139,10 +148,10 @@ def sample_contacts(
         miss = ~np.all(np.isfinite(points), axis=1)
         if miss.any() and not shape.watertight:
             points[miss] = _voxel_exits(shape, origin, flat[miss])
-            normals[miss] = _nearest_normals(shape, points[miss])
+            normals[miss] = _nearest_normals(shape, points[miss], flat[miss])
     else:
         points = _voxel_exits(shape, origin, flat)
-        normals = _nearest_normals(shape, points)
+        normals = _nearest_normals(shape, points, flat)
     shp = d.shape
     hit = np.all(np.isfinite(points), axis=1).reshape(shp[:2])
     return ContactSet(
@@ -154,5 +163,105 @@ def sample_contacts(
         normals_O=normals.reshape(shp),
         hit=hit,
         refined=bool(refine),
+        pitch=shape.pitch,
+    )
+
+
+@dataclass(frozen=True)
+class LineContacts:
+    """Where lines parallel to the section rays cross the object (object frame O).
+
+    Line ``[section, ray, k]`` has the direction d of ray ``ray`` (beta in [0, 180) deg) of the
+    section and passes through ``p_OC + offsets[k] * u``, with u the unit vector of the
+    section plane perpendicular to d (d turned by +90 deg about the section normal). Offset 0
+    is the pair of opposite rays from the COM. ``p_plus`` is the line's last crossing along
+    +d, ``p_minus`` its first (its last along -d); the normals point out of the object.
+    """
+
+    alpha_rad: np.ndarray  # (S,)
+    beta_rad: np.ndarray  # (H,) in [0, pi)
+    offsets: np.ndarray  # (K,) [m], signed
+    p_OC: np.ndarray  # (3,)
+    directions_O: np.ndarray  # (S, H, 3) d
+    across_O: np.ndarray  # (S, H, 3) u
+    p_plus_O: np.ndarray  # (S, H, K, 3) [m]
+    p_minus_O: np.ndarray  # (S, H, K, 3) [m]
+    n_plus_O: np.ndarray  # (S, H, K, 3) outward unit normal at p_plus
+    n_minus_O: np.ndarray  # (S, H, K, 3) outward unit normal at p_minus
+    hit: np.ndarray  # (S, H, K) bool: the line crosses the mesh
+    pitch: float  # [m]
+
+
+def line_offsets(pitch: float, count: int = 2, step: float | None = None) -> np.ndarray:
+    """Offsets 0, +-step, ..., +-count step [m]; ``step`` defaults to two voxel pitches."""
+    if not (isinstance(count, int | np.integer) and count >= 0):
+        raise OptionsError(f"the number of offset lines must be a whole number >= 0, got {count!r}")
+    h = 2.0 * pitch if step is None else float(step)
+    if not (np.isfinite(h) and h > 0):
+        raise OptionsError(f"offset line step must be positive, got {step!r}")
+    k = np.arange(-count, count + 1)
+    return h * k[np.argsort(np.abs(k), kind="stable")]
+
+
+def sample_lines(
+    shape: ObjectShape,
+    *,
+    alpha_step_deg: float = 10.0,
+    beta_step_deg: float = 5.0,
+    offsets=(0.0,),
+) -> LineContacts:
+    """The outermost crossings of every section's lines with the mesh (one Embree batch).
+
+    Each line is cast as one ray from beyond the object; its first and last crossings are
+    the contacts. On the COM's own line (offset 0) they are the contacts of the two opposite
+    rays of :func:`sample_contacts`, whenever the COM lies inside the object.
+    """
+    alpha, beta, d = ray_directions(alpha_step_deg, beta_step_deg)
+    half = d.shape[1] // 2
+    d = d[:, :half]
+    beta = beta[:half]
+    y = np.array([0.0, 1.0, 0.0])
+    v1 = np.stack([np.sin(alpha), np.zeros_like(alpha), np.cos(alpha)], axis=-1)
+    # u = dd/dbeta: d turned a quarter turn within the section.
+    u = -v1[:, None, :] * np.sin(beta)[None, :, None] + y * np.cos(beta)[None, :, None]
+    offsets = np.asarray(offsets, float)
+    mesh = shape.mesh_O
+    p_OC = np.asarray(shape.p_OC, float)
+    reach = float(np.linalg.norm(mesh.extents)) + 1.0 * shape.pitch
+    S, H, K = len(alpha), half, len(offsets)
+    base = p_OC + u[:, :, None, :] * offsets[None, None, :, None]  # (S, H, K, 3)
+    dirs = np.broadcast_to(d[:, :, None, :], base.shape).reshape(-1, 3)
+    starts = base.reshape(-1, 3) - reach * dirs
+    locs, ray_idx, tri_idx = mesh.ray.intersects_location(starts, dirs, multiple_hits=True)
+    m = len(starts)
+    p_plus = np.full((m, 3), np.nan)
+    p_minus = np.full((m, 3), np.nan)
+    n_plus = np.full((m, 3), np.nan)
+    n_minus = np.full((m, 3), np.nan)
+    if len(ray_idx):
+        t = np.einsum("ij,ij->i", locs - starts[ray_idx], dirs[ray_idx])
+        order = np.lexsort((t, ray_idx))
+        r = ray_idx[order]
+        first = order[np.r_[True, r[1:] != r[:-1]]]
+        last = order[np.r_[r[1:] != r[:-1], True]]
+        p_minus[ray_idx[first]] = locs[first]
+        p_plus[ray_idx[last]] = locs[last]
+        n_minus[ray_idx[first]] = _outward(mesh.face_normals[tri_idx[first]], -dirs[ray_idx[first]])
+        n_plus[ray_idx[last]] = _outward(mesh.face_normals[tri_idx[last]], dirs[ray_idx[last]])
+    hit = np.isfinite(p_plus).all(axis=1) & np.isfinite(p_minus).all(axis=1)
+    hit &= np.linalg.norm(np.nan_to_num(p_plus - p_minus), axis=1) > 0
+    shp = (S, H, K, 3)
+    return LineContacts(
+        alpha_rad=alpha,
+        beta_rad=beta,
+        offsets=offsets.copy(),
+        p_OC=p_OC.copy(),
+        directions_O=d,
+        across_O=u,
+        p_plus_O=p_plus.reshape(shp),
+        p_minus_O=p_minus.reshape(shp),
+        n_plus_O=n_plus.reshape(shp),
+        n_minus_O=n_minus.reshape(shp),
+        hit=hit.reshape(shp[:3]),
         pitch=shape.pitch,
     )

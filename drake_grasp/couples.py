@@ -1,4 +1,11 @@
-"""Perpendicular ray couples and the hand-fit filter (METHOD.md section 3, paper 3.3)."""
+"""Grasp couples and the hand-fit filter (docs/method.md, "Couples"; paper 3.3).
+
+Two rules make couples. The paper's (:func:`find_couples`, the strict mode): opposite rays
+from the COM that both meet the surface perpendicularly within their section, and (beyond
+the paper) within a few degrees of the mesh normals. The default (:func:`find_antipodal_couples`):
+the two outermost crossings of a line through or beside the COM, kept when the line lies
+inside both contacts' Coulomb friction cones (antipodal), whatever the shape.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +22,7 @@ TOO_WIDE = "too_wide"
 TOO_NARROW = "too_narrow"
 DUPLICATE = "duplicate"
 OBLIQUE = "oblique"
+OUTSIDE_CONE = "outside_cone"
 
 
 @dataclass(frozen=True)
@@ -33,8 +41,9 @@ class Couple:
     p2_O: np.ndarray
     width: float  # |p2 - p1| [m]
     cone_angles_deg: tuple  # angle between the couple axis and each inward surface normal
-    status: str  # OK, TOO_WIDE, TOO_NARROW, OBLIQUE or DUPLICATE
+    status: str  # OK, TOO_WIDE, TOO_NARROW, OBLIQUE, OUTSIDE_CONE or DUPLICATE
     duplicate_of: int | None = None  # index of the kept couple this one repeats
+    offset: float = 0.0  # [m] of the line from the COM (0: the COM's own line)
 
     @property
     def center_O(self) -> np.ndarray:
@@ -99,8 +108,11 @@ def _cone_angles(axis: np.ndarray, outward: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible):
-    """For each eligible couple, the index of the earlier kept couple it repeats, or -1."""
+def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible, rank=None):
+    """For each eligible couple, the index of the kept couple it repeats, or -1.
+
+    Couples are taken in the order of ``rank`` (default: list order); each one repeats the
+    first kept couple before it that is near in both axis and centre."""
     from scipy.spatial import cKDTree
 
     n = len(axes)
@@ -121,18 +133,39 @@ def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible):
         & eligible[i]
         & eligible[j]
     )
+    rank = np.arange(n) if rank is None else np.asarray(rank)
     earlier = [[] for _ in range(n)]
-    for a, b in sorted(zip(j[near].tolist(), i[near].tolist(), strict=True)):
-        earlier[a].append(b)
+    for a, b in zip(i[near].tolist(), j[near].tolist(), strict=True):
+        if rank[a] > rank[b]:
+            a, b = b, a
+        earlier[b].append(a)  # a comes before b
+    for lst in earlier:
+        lst.sort(key=lambda m: rank[m])
     dup = [-1] * n
     kept = [False] * n
-    for k in np.flatnonzero(eligible).tolist():
+    for k in sorted(np.flatnonzero(eligible).tolist(), key=lambda m: rank[m]):
         first = next((m for m in earlier[k] if kept[m]), -1)
         if first >= 0:
             dup[k] = first
         else:
             kept[k] = True
     return np.array(dup, dtype=int)
+
+
+def _check_opening(opening_min, opening_max, clearance) -> None:
+    if not (0 <= opening_min < opening_max - clearance):
+        raise OptionsError(
+            f"finger opening must satisfy 0 <= min < max - clearance, got min {opening_min}, "
+            f"max {opening_max}, clearance {clearance}"
+        )
+
+
+def _statuses(width, rejected, reject_code, dup, opening_min, opening_max, clearance) -> np.ndarray:
+    return np.select(
+        [rejected, dup >= 0, width > opening_max - clearance, width < opening_min],
+        [reject_code, DUPLICATE, TOO_WIDE, TOO_NARROW],
+        OK,
+    )
 
 
 def find_couples(
@@ -160,11 +193,7 @@ def find_couples(
             only the neighbours within the section, so a ray tilted across sections passes it
             on a flat face; the normal check makes "perpendicular" hold in 3D. None: off.
     """
-    if not (0 <= opening_min < opening_max - clearance):
-        raise OptionsError(
-            f"finger opening must satisfy 0 <= min < max - clearance, got min {opening_min}, "
-            f"max {opening_max}, clearance {clearance}"
-        )
+    _check_opening(opening_min, opening_max, clearance)
     mask, tol = perpendicular_rays(contacts, eps_deg=eps_deg)
     half = contacts.rays_per_section // 2
     sec, ray = np.nonzero(mask[:, :half] & mask[:, half:])
@@ -182,11 +211,7 @@ def find_couples(
     dup = _first_of_duplicates(
         axes, 0.5 * (p1 + p2), np.cos(np.radians(merge_angle_deg)), contacts.pitch, ~oblique
     )
-    status = np.select(
-        [oblique, dup >= 0, width > opening_max - clearance, width < opening_min],
-        [OBLIQUE, DUPLICATE, TOO_WIDE, TOO_NARROW],
-        OK,
-    )
+    status = _statuses(width, oblique, OBLIQUE, dup, opening_min, opening_max, clearance)
     alpha_deg = np.degrees(contacts.alpha_rad)
     beta_deg = np.degrees(contacts.beta_rad)
     couples = tuple(
@@ -205,3 +230,75 @@ def find_couples(
         for k in range(len(sec))
     )
     return CoupleSearch(perpendicular=mask, tolerance_deg=tol, couples=couples)
+
+
+def find_antipodal_couples(
+    lines,
+    *,
+    mu: float = 0.5,
+    opening_min: float = 0.005,
+    opening_max: float = 0.080,
+    clearance: float = 0.005,
+    merge_angle_deg: float = 5.0,
+) -> CoupleSearch:
+    """Couples from the outermost crossings of each line (:class:`~drake_grasp.contacts.LineContacts`).
+
+    A line's two contacts are a couple when the line between them lies inside both
+    contacts' friction cones, of half-angle atan(mu) about the inward normal (Coulomb
+    friction, coefficient ``mu``): the antipodal condition, for any shape. Couples that
+    leave a cone are OUTSIDE_CONE; duplicates (same line within ``merge_angle_deg`` and
+    centres within a pitch) keep the first, and the COM's own lines come first, then the
+    offsets nearest the COM; of near-duplicates the one of least cone angle is kept.
+    ``perpendicular`` in the result is all False: this rule does not use the in-section test.
+    """
+    if not (np.isfinite(mu) and mu > 0):
+        raise OptionsError(f"friction coefficient mu must be positive, got {mu!r}")
+    _check_opening(opening_min, opening_max, clearance)
+    S, H, K = lines.hit.shape
+    # Offsets outermost in the loop: every COM line first, then the nearest offsets.
+    k_idx, s_idx, r_idx = (
+        a.ravel() for a in np.meshgrid(np.arange(K), np.arange(S), np.arange(H), indexing="ij")
+    )
+    keep = lines.hit[s_idx, r_idx, k_idx]
+    k_idx, s_idx, r_idx = k_idx[keep], s_idx[keep], r_idx[keep]
+    p1 = lines.p_plus_O[s_idx, r_idx, k_idx]
+    p2 = lines.p_minus_O[s_idx, r_idx, k_idx]
+    width = np.linalg.norm(p2 - p1, axis=1)
+    axes = (p2 - p1) / width[:, None]
+    cone1 = _cone_angles(axes, lines.n_plus_O[s_idx, r_idx, k_idx])
+    cone2 = _cone_angles(-axes, lines.n_minus_O[s_idx, r_idx, k_idx])
+    cone = np.fmax(cone1, cone2)
+    outside = ~(cone <= np.degrees(np.arctan(mu)))
+    # Of near-identical couples, keep the one met most nearly head-on (then the first).
+    rank = np.empty(len(cone), int)
+    rank[np.lexsort((np.arange(len(cone)), np.round(np.nan_to_num(cone, nan=180.0), 6)))] = np.arange(
+        len(cone)
+    )
+    dup = _first_of_duplicates(
+        axes, 0.5 * (p1 + p2), np.cos(np.radians(merge_angle_deg)), lines.pitch, ~outside, rank
+    )
+    status = _statuses(width, outside, OUTSIDE_CONE, dup, opening_min, opening_max, clearance)
+    alpha_deg = np.degrees(lines.alpha_rad)
+    beta_deg = np.degrees(lines.beta_rad)
+    couples = tuple(
+        Couple(
+            section=int(s_idx[i]),
+            ray=int(r_idx[i]),
+            alpha_deg=float(alpha_deg[s_idx[i]]),
+            beta_deg=float(beta_deg[r_idx[i]]),
+            p1_O=p1[i].copy(),
+            p2_O=p2[i].copy(),
+            width=float(width[i]),
+            cone_angles_deg=(float(cone1[i]), float(cone2[i])),
+            status=str(status[i]),
+            duplicate_of=int(dup[i]) if dup[i] >= 0 else None,
+            offset=float(lines.offsets[k_idx[i]]),
+        )
+        for i in range(len(width))
+    )
+    shape2 = lines.hit.shape[:2]
+    return CoupleSearch(
+        perpendicular=np.zeros((shape2[0], 2 * shape2[1]), bool),
+        tolerance_deg=np.full((shape2[0], 2 * shape2[1]), np.nan),
+        couples=couples,
+    )

@@ -1,11 +1,16 @@
-"""The hand alone at a grasp: which rotations about the closing axis are collision-free.
+"""The hand alone at a grasp: where its pads may hold the object, and which rotations about
+the closing axis are collision-free.
 
-A couple fixes the pinch point g and the closing axis +-y_G and leaves the rotation psi
-about y_G free (METHOD.md section 4). Before any IK, the hand's own geometry (palm, fingers,
-pads) is placed, free-floating, at every sampled (sign, psi) and checked against the object
-and the table with the same margin as the IK. The collision-free arcs bound the approach
-direction in the IK program, which is far cheaper for the solver than a distance constraint,
-and a candidate with no free arc is rejected with the reason, without any IK.
+A couple fixes the grasp centre g and the closing axis +-y_G and leaves the rotation psi
+about y_G free (docs/method.md, "Hand pose"). The couple's line must cross both pads' faces:
+anywhere on the rectangle the two pads share (:class:`PadFace`), not only at their centres.
+Before any IK, the hand's own geometry (palm, fingers, pads) is placed, free-floating, at
+every sampled (sign, psi) and checked against the object, the obstacles and the table with
+the IK's margins; where the pad centre is blocked, other points of the pad face are tried
+(a small part on a table is held near the fingertips or the pads' lower edge). The
+collision-free arcs bound the approach direction in the IK program, which is far cheaper for
+the solver than a distance constraint, and a candidate with no free arc is rejected with the
+hand geometry in the way, without any IK.
 """
 
 from __future__ import annotations
@@ -32,12 +37,17 @@ from pydrake.systems.framework import DiagramBuilder
 from .robot import Station
 
 
+def _cross(a, b) -> np.ndarray:
+    """a x b of two 3-vectors (numpy's cross costs far more for one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def perpendicular_basis(y: np.ndarray) -> tuple:
     """Two unit vectors e1, e2 with (e1, e2, y) right-handed; psi = 0 along e1."""
     a = np.array([0.0, 0.0, 1.0]) if abs(y[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    e1 = np.cross(a, y)
+    e1 = _cross(a, y)
     e1 /= np.linalg.norm(e1)
-    return e1, np.cross(y, e1)
+    return e1, _cross(y, e1)
 
 
 def _outline(shape, X_HG: RigidTransform):
@@ -86,6 +96,86 @@ def half_turn_symmetric(geometry, p_HP: np.ndarray, c_H: np.ndarray, tol: float 
 
 
 @dataclass(frozen=True)
+class PadFace:
+    """The rectangle both finger pads share, seen along the closing axis.
+
+    Coordinates are in the hand frame H, along its approach axis ``c_H`` and its third axis
+    ``e_H = closing x approach``, measured from the declared pinch point: a contact line
+    through ``p_HP + a c_H + t e_H`` (parallel to the closing axis) crosses both pad faces
+    when ``approach[0] <= a <= approach[1]`` and ``third[0] <= t <= third[1]``. ``gap`` is
+    the distance between the pads' inner faces [m].
+    """
+
+    approach: tuple  # (lo, hi) [m]
+    third: tuple  # (lo, hi) [m]
+    gap: float  # [m]
+
+    @property
+    def centre(self) -> np.ndarray:
+        """The rectangle's own centre (a, t) [m]."""
+        return np.array([sum(self.approach) / 2, sum(self.third) / 2])
+
+    def clamp(self, slide) -> np.ndarray:
+        return np.clip(
+            np.asarray(slide, float), [self.approach[0], self.third[0]], [self.approach[1], self.third[1]]
+        )
+
+    def samples(self) -> np.ndarray:
+        """Points (a, t) of the rectangle the sweep tries, the declared pinch point first."""
+        first = self.clamp((0.0, 0.0))
+        a = np.linspace(*self.approach, 3)
+        t = np.linspace(*self.third, 3)
+        grid = np.array([(x, y) for x in a for y in t])
+        grid = grid[np.linalg.norm(grid - first, axis=1) > 1e-9]
+        return np.vstack([first, grid])
+
+
+def pad_face(geometry, p_HP, closing_H, approach_H, inset: float = 0.001) -> PadFace:
+    """The shared pad-face rectangle of the hand's two pads (``[(shape, X_HG, is_pad), ...]``),
+    shrunk by ``inset`` [m] on every side (contacts stay off the pads' edges).
+
+    The pads' extents across the closing axis come from their corners (boxes) or convex
+    hulls; a hand whose pads do not overlap across the closing axis has no shared face and
+    raises :class:`~drake_grasp.errors.ModelError`.
+    """
+    from .errors import ModelError
+
+    a = np.asarray(closing_H, float) / np.linalg.norm(closing_H)
+    c = np.asarray(approach_H, float) / np.linalg.norm(approach_H)
+    e = np.cross(a, c)
+    pads = [(_points(shape), X) for shape, X, is_pad in geometry if is_pad]
+    if len(pads) < 2:
+        raise ModelError(f"the hand needs two finger pads, found {len(pads)}")
+    ranges = []
+    for pts, X in pads[:2]:
+        p = X.multiply(pts.T).T - np.asarray(p_HP, float)
+        ranges.append((p @ a, p @ c, p @ e))
+    (a0, c0, e0), (a1, c1, e1) = ranges
+    lo_c, hi_c = max(c0.min(), c1.min()) + inset, min(c0.max(), c1.max()) - inset
+    lo_e, hi_e = max(e0.min(), e1.min()) + inset, min(e0.max(), e1.max()) - inset
+    if lo_c > hi_c or lo_e > hi_e:
+        raise ModelError("the two finger pads do not face each other across the closing axis")
+    gap = max(a0.min(), a1.min()) - min(a0.max(), a1.max())
+    return PadFace((float(lo_c), float(hi_c)), (float(lo_e), float(hi_e)), float(gap))
+
+
+def _points(shape) -> np.ndarray:
+    """Points whose convex hull holds the shape, in its own frame."""
+    if isinstance(shape, Box):
+        half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+        return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    if isinstance(shape, Sphere):
+        r = shape.radius()
+        return np.vstack([np.eye(3) * r, -np.eye(3) * r])
+    if isinstance(shape, Cylinder | Capsule):
+        r, h = shape.radius(), shape.length() / 2 + (shape.radius() if isinstance(shape, Capsule) else 0.0)
+        ring = [(r * np.cos(t), r * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 16, endpoint=False)]
+        return np.array([(x, y, z) for x, y in ring for z in (-h, h)])
+    hull = shape.GetConvexHull()
+    return np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+
+
+@dataclass(frozen=True)
 class ApproachArc:
     """A contiguous range of collision-free hand rotations for one sign of the closing axis."""
 
@@ -93,18 +183,21 @@ class ApproachArc:
     psi_center: float  # [rad]
     half_width: float  # [rad]
     approach_W: np.ndarray  # unit approach direction at psi_center
+    slide: tuple = (0.0, 0.0)  # (a, t) on the pad face [m] where the hand is free at psi_center
 
 
 @dataclass(frozen=True)
 class SweepResult:
     arcs: tuple  # of ApproachArc: widest first, the two signs alternating
-    blocked_by: tuple  # when nothing is free: the geometry names in the way
+    blocked_by: tuple  # when nothing is free: "hand geometry and scene geometry at d mm", nearest first
 
 
 class HandSweep:
     """A floating copy of the hand's collision geometry among the table and the object."""
 
-    def __init__(self, station: Station, *, margin: float, psi_step_deg: float = 20.0):
+    def __init__(
+        self, station: Station, *, margin: float, psi_step_deg: float = 20.0, pad_inset: float = 0.001
+    ):
         r = station.robot
         self.margin = float(margin)
         self.psi = np.radians(np.arange(0.0, 360.0, psi_step_deg))
@@ -129,6 +222,7 @@ class HandSweep:
         self.body = plant.AddRigidBody("floating_hand", SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
         pads, objects = [], []
         hand_geometry = []  # (shape, X_HG, is_pad): the hand's own geometry in its frame H
+        points, owners = [], []  # hull points of the hand's geometry in the hand body frame
         ctx = sp.CreateDefaultContext()
         for b in bodies:
             # Pose of body b relative to the hand body (fixed: they are welded).
@@ -139,12 +233,23 @@ class HandSweep:
                 X_hG = X_hb.multiply(inspector.GetPoseInFrame(gid))
                 pad = gid in station.pad_geometry_ids
                 hand_geometry.append((inspector.GetShape(gid), self.X_HB.multiply(X_hG), pad))
+                pts = X_hG.multiply(_points(inspector.GetShape(gid)).T).T
+                points.append(pts)
+                owners += [f"{b.name()}/{name}"] * len(pts)
                 new = plant.RegisterCollisionGeometry(
                     self.body, X_hG, inspector.GetShape(gid), f"{b.name()}/{name}", ProximityProperties()
                 )
                 if pad:
                     pads.append(new)
+        self._points_B = np.vstack(points)
+        self._owners = owners
+        self._table = None  # (lo_xy, hi_xy, top_z): checked in numpy, not by the scene graph
         for name, X_WG, shape, is_obj in station.environment:
+            if name == "table" and isinstance(shape, Box):
+                half = 0.5 * np.array([shape.width(), shape.depth()])
+                xy, top = X_WG.translation()[:2], X_WG.translation()[2] + 0.5 * shape.height()
+                self._table = (xy - half, xy + half, float(top))
+                continue
             gid = plant.RegisterCollisionGeometry(
                 plant.world_body(), X_WG, shape, name, ProximityProperties()
             )
@@ -156,6 +261,10 @@ class HandSweep:
                 CollisionFilterDeclaration().ExcludeBetween(GeometrySet(pads), GeometrySet(objects))
             )
         self.plant, self.scene_graph = plant, scene_graph
+        self.pad_face = pad_face(hand_geometry, self.p_HP, a, c, inset=pad_inset)
+        self._slides = self.pad_face.samples()
+        # Farthest any other pad-face point moves the hand from where the first puts it [m].
+        self._slide_reach = float(np.max(np.linalg.norm(self._slides - self._slides[0], axis=1)))
         # (sign -1, psi) is the hand turned half a turn about its approach axis through the
         # pinch point; when that leaves its geometry unchanged, one sign's sweep serves both.
         self.symmetric = half_turn_symmetric(hand_geometry, self.p_HP, self.B_H[:, 1])
@@ -164,9 +273,12 @@ class HandSweep:
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.sg_context = scene_graph.GetMyContextFromRoot(self.context)
 
-    def X_WH(self, g: np.ndarray, y: np.ndarray, sign: int, psi: float, basis=None) -> RigidTransform:
-        """Hand pose with the pinch point at g, closing axis along sign * y, rotation psi."""
-        R_WB, p_WB = self._body_poses(self._rim(g, y, sign, basis), np.array([psi]))
+    def X_WH(
+        self, g: np.ndarray, y: np.ndarray, sign: int, psi: float, basis=None, slide=(0.0, 0.0)
+    ) -> RigidTransform:
+        """Hand pose with the contact line through g, closing axis along sign * y, rotation
+        psi, and the line crossing the pad face at ``slide`` (a, t) [m] from the pinch point."""
+        R_WB, p_WB = self._body_poses(self._rim(g, y, sign, basis), np.array([psi]), slide)
         return RigidTransform(RotationMatrix(R_WB[0]), p_WB[0]).multiply(self.X_BH)
 
     def _rim(self, g, y, sign, basis=None) -> tuple:
@@ -174,10 +286,11 @@ class HandSweep:
         vectors that the approach and third hand axes are made of."""
         e1, e2 = basis or perpendicular_basis(y)
         close = sign * np.asarray(y, float)
-        return np.asarray(g, float), close, e1, e2, np.cross(close, e1), np.cross(close, e2)
+        return np.asarray(g, float), close, e1, e2, _cross(close, e1), _cross(close, e2)
 
-    def _body_poses(self, rim: tuple, psi: np.ndarray) -> tuple:
-        """Rotations (n, 3, 3) and positions (n, 3) of the hand body at each psi (n,).
+    def _body_poses(self, rim: tuple, psi: np.ndarray, slide=(0.0, 0.0)) -> tuple:
+        """Rotations (n, 3, 3) and positions (n, 3) of the hand body at each psi (n,), with
+        the hand point ``p_HP + a c_H + t e_H`` of ``slide = (a, t)`` on the couple's line at g.
 
         The hand frame's columns in W are (closing, approach, third) times B_H^T; its body
         pose follows by X_HB, folded into the constants K and k (plain numpy: this runs tens
@@ -186,7 +299,8 @@ class HandSweep:
         cos, sin = np.cos(psi)[:, None], np.sin(psi)[:, None]
         approach, third = cos * e1 + sin * e2, cos * f1 + sin * f2
         M = np.stack([np.broadcast_to(close, approach.shape), approach, third], axis=-1)
-        return M @ self._K, g + M @ self._k
+        k = self._k - np.array([0.0, slide[0], slide[1]])
+        return M @ self._K, g + M @ k
 
     def _blocked(self, R_WB: np.ndarray, p_WB: np.ndarray):
         """The distance pairs closer than the margin with the hand body at (R_WB, p_WB)."""
@@ -200,41 +314,68 @@ class HandSweep:
 
     def blocking(self, X_WH: RigidTransform) -> list:
         """Names of the environment geometries closer than the margin to the hand."""
+        return [scene for _, scene, _ in self.blocking_pairs(X_WH)]
+
+    def blocking_pairs(self, X_WH: RigidTransform) -> list:
+        """``(hand geometry, scene geometry, distance [m])`` of every pair closer than the
+        margin with the hand at X_WH."""
         X_WB = X_WH.multiply(self.X_HB)
-        query, close = self._blocked(X_WB.rotation().matrix(), X_WB.translation())
+        out = self._pairs(*self._blocked(X_WB.rotation().matrix(), X_WB.translation()))
+        gap, k = self._table_gaps(X_WB.rotation().matrix()[None], X_WB.translation()[None])
+        if gap[0] < self.margin:
+            out.append((self._owners[k[0]], "table", float(gap[0])))
+        return out
+
+    @staticmethod
+    def _pairs(query, close) -> list:
+        """``(hand geometry, scene geometry, distance)`` of the close pairs of a query."""
         inspector = query.inspector()
         out = []
         for d in close:
+            names = {}
             for gid in (d.id_A, d.id_B):
-                if inspector.GetFrameId(gid) == inspector.world_frame_id():
-                    out.append(inspector.GetName(gid).split("::")[-1])
+                key = "scene" if inspector.GetFrameId(gid) == inspector.world_frame_id() else "hand"
+                names[key] = inspector.GetName(gid).split("::")[-1]
+            if "scene" in names and "hand" in names:
+                out.append((names["hand"], names["scene"], float(d.distance)))
         return out
+
+    def _table_gaps(self, R_WB: np.ndarray, p_WB: np.ndarray) -> tuple:
+        """Height above the table top of the lowest hand point over the table, for each hand
+        body pose (n, 3, 3), (n, 3); +inf where no point is over it. Returns ``(gaps, which)``
+        with the index of that point. The table is a box whose top is the support surface: a
+        hand point over its footprint keeps the margin when it is that high above the top."""
+        n = len(p_WB)
+        if self._table is None:
+            return np.full(n, np.inf), np.zeros(n, int)
+        lo, hi, top = self._table
+        w = np.matmul(R_WB, self._points_B.T).transpose(0, 2, 1) + p_WB[:, None, :]
+        over = np.all((w[..., :2] >= lo - self.margin) & (w[..., :2] <= hi + self.margin), axis=-1)
+        z = np.where(over, w[..., 2] - top, np.inf)
+        k = np.argmin(z, axis=1)
+        return z[np.arange(n), k], k
 
     def sweep(self, g: np.ndarray, y: np.ndarray) -> SweepResult:
         """Collision-free arcs of psi for both signs of the closing axis.
 
-        The rotations are sampled every ``psi_step_deg``; the edges of each free run are
-        then found to an eighth of a step by bisection, so an arc is as wide as it really is.
-        A half-turn symmetric hand (see :func:`half_turn_symmetric`) is swept for one sign
-        and its arcs serve the other.
+        The rotations are sampled every ``psi_step_deg``; a rotation is free when the hand
+        is free with the contact line at the pinch point or, failing that, at one of the
+        other sample points of the pad face (:meth:`PadFace.samples`). The edges of each free
+        run are then found to an eighth of a step by bisection, so an arc is as wide as it
+        really is. A half-turn symmetric hand (see :func:`half_turn_symmetric`) is swept for
+        one sign and its arcs serve the other (with the pad-face point mirrored across).
         """
         e1, e2 = perpendicular_basis(y)
         arcs = []
         for sign in (1, -1):
             if sign == -1 and self.symmetric:
-                arcs.extend(dataclasses.replace(a, sign=-1) for a in list(arcs))
+                arcs.extend(
+                    dataclasses.replace(a, sign=-1, slide=(a.slide[0], -a.slide[1])) for a in list(arcs)
+                )
                 continue
-
             rim = self._rim(g, y, sign, (e1, e2))
-
-            def free_at(psi, rim=rim):
-                R, p = self._body_poses(rim, np.array([psi]))
-                return not self._blocked(R[0], p[0])[1]
-
-            free = np.array(
-                [not self._blocked(R, p)[1] for R, p in zip(*self._body_poses(rim, self.psi), strict=True)]
-            )
-            arcs.extend(self._arcs(free, sign, e1, e2, free_at))
+            slides = self._free_slides(rim, self.psi)
+            arcs.extend(self._arcs(slides, sign, e1, e2, rim))
         # Widest first, alternating the two signs: the two signs need wrist rotations half
         # a turn apart, and often only one of them is within the joint limits.
         by_sign = [sorted((a for a in arcs if a.sign == s), key=lambda a: -a.half_width) for s in (1, -1)]
@@ -242,30 +383,94 @@ class HandSweep:
         arcs += by_sign[0][len(by_sign[1]) :] + by_sign[1][len(by_sign[0]) :]
         return SweepResult(tuple(arcs), self._blockers(g, y, arcs))
 
+    def _free_slide(self, rim, psi: float):
+        """The first pad-face point (a, t) at which the hand at rotation psi is free, or None."""
+        return self._free_slides(rim, np.array([psi]))[0]
+
+    def _free_slides(self, rim, psi: np.ndarray) -> list:
+        """For each rotation, the first pad-face point (a, t) at which the hand is free, or None.
+
+        The pinch point is tried at every rotation first; the other points only where the
+        hand misses the margin there by less than the pad face could move it. The table is
+        checked in numpy for all poses at once; the scene graph is asked only about the
+        poses that clear the table, in order, until one is free."""
+        out = [None] * len(psi)
+        short = np.zeros(len(psi))  # how far the hand at the pinch point misses the margin [m]
+        R, p = self._grid(rim, psi, self._slides[:1])
+        gaps = self._table_gaps(R, p)[0]
+        for i in range(len(psi)):
+            short[i] = max(0.0, self.margin - gaps[i])
+            if short[i] == 0.0:
+                close = self._blocked(R[i], p[i])[1]
+                if not close:
+                    out[i] = (float(self._slides[0][0]), float(self._slides[0][1]))
+                    continue
+                short[i] = self.margin - min(d.distance for d in close)
+        todo = np.array([i for i in range(len(psi)) if out[i] is None and short[i] <= self._slide_reach], int)
+        if not len(todo) or len(self._slides) < 2:
+            return out
+        stage = self._slides[1:]
+        m = len(stage)
+        R, p = self._grid(rim, psi[todo], stage)
+        clear = (self._table_gaps(R, p)[0] >= self.margin).reshape(len(todo), m)
+        for row, i in enumerate(todo):
+            for j in np.flatnonzero(clear[row]):
+                if not self._blocked(R[row * m + j], p[row * m + j])[1]:
+                    out[i] = (float(stage[j][0]), float(stage[j][1]))
+                    break
+        return out
+
+    def _grid(self, rim, psi: np.ndarray, slides: np.ndarray) -> tuple:
+        """Hand body poses for every rotation (n,) and pad-face point (m, 2), rotation-major:
+        ``(R (n m, 3, 3), p (n m, 3))``."""
+        n, m = len(psi), len(slides)
+        g, close, e1, e2, f1, f2 = rim
+        cos, sin = np.cos(psi)[:, None], np.sin(psi)[:, None]
+        approach, third = cos * e1 + sin * e2, cos * f1 + sin * f2
+        M = np.stack([np.broadcast_to(close, approach.shape), approach, third], axis=-1)  # (n, 3, 3)
+        k = self._k - np.column_stack([np.zeros(m), slides])  # (m, 3)
+        R = np.repeat(M @ self._K, m, axis=0)
+        p = (g + np.matmul(M, k.T).transpose(0, 2, 1)).reshape(n * m, 3)
+        return R, p
+
     def _blockers(self, g, y, arcs) -> tuple:
-        """When no rotation is free: the geometry names in the way, from a few rotations."""
+        """When no rotation is free: what is in the way, from a few rotations, the nearest
+        pair of each scene geometry first ("hand/palm and table at -3.2 mm")."""
         if arcs:
             return ()
-        found = set()
+        nearest = {}
+        basis = perpendicular_basis(y)
         for sign in (1,) if self.symmetric else (1, -1):
-            for psi in self.psi[:: max(1, len(self.psi) // 4)]:
-                found.update(self.blocking(self.X_WH(g, y, sign, psi)))
-        return tuple(sorted(found))
+            rim = self._rim(g, y, sign, basis)
+            R, p = self._body_poses(rim, self.psi[:: max(1, len(self.psi) // 4)])
+            found = []
+            gaps, which = self._table_gaps(R, p)
+            for Rk, pk, gap, k in zip(R, p, gaps, which, strict=True):
+                if gap < self.margin:
+                    found.append((self._owners[k], "table", float(gap)))
+                found += self._pairs(*self._blocked(Rk, pk))
+            for hand, scene, d in found:
+                if scene not in nearest or d < nearest[scene][1]:
+                    nearest[scene] = (hand, d)
+        order = sorted(nearest.items(), key=lambda kv: kv[1][1])
+        return tuple(f"{hand} and {scene} at {d * 1000:.1f} mm" for scene, (hand, d) in order)
 
-    def _edge(self, inside: float, outside: float, free_at, iterations: int = 3) -> float:
+    def _edge(self, inside: float, outside: float, rim, iterations: int = 3) -> float:
         """The last free rotation between a free one (inside) and a blocked one (outside)."""
         for _ in range(iterations):
             mid = 0.5 * (inside + outside)
-            if free_at(mid):
+            if self._free_slide(rim, mid) is not None:
                 inside = mid
             else:
                 outside = mid
         return inside
 
-    def _arcs(self, free: np.ndarray, sign: int, e1, e2, free_at) -> list:
+    def _arcs(self, slides: list, sign: int, e1, e2, rim) -> list:
+        """The runs of free samples as arcs, their edges refined by bisection."""
+        free = np.array([sl is not None for sl in slides])
         n = len(free)
         if free.all():
-            return [ApproachArc(sign, 0.0, np.pi, e1.copy())]
+            return [ApproachArc(sign, 0.0, np.pi, e1.copy(), slides[0])]
         start = int(np.argmin(free))  # a blocked sample: arcs start after it
         out, run = [], []
         for k in range(1, n + 1):
@@ -275,15 +480,17 @@ class HandSweep:
             if (not free[i] or k == n) and run:
                 first = self.psi[run[0]]
                 last = first + self.step * (len(run) - 1)
-                lo = self._edge(first, first - self.step, free_at)
-                hi = self._edge(last, last + self.step, free_at)
+                lo = self._edge(first, first - self.step, rim)
+                hi = self._edge(last, last + self.step, rim)
                 centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+                slide = self._free_slide(rim, centre) or slides[run[len(run) // 2]]
                 out.append(
                     ApproachArc(
                         sign,
                         float(centre),
                         float(max(half, self.step / 8)),
                         np.cos(centre) * e1 + np.sin(centre) * e2,
+                        slide,
                     )
                 )
                 run = []

@@ -1,10 +1,13 @@
-"""One Drake InverseKinematics program per grasp candidate (METHOD.md sections 4 and 5).
+"""One Drake InverseKinematics program per grasp candidate (docs/method.md, "IK").
 
-The pinch point is constrained to the couple centre g and the hand's closing axis to the
-couple axis y_G (either sign, since the hand is symmetric); the rotation psi about y_G is
-left to the optimizer. Costs: the elbow toward the human-predicted elbow (a native position
-cost, re-targeted for a few rounds as the wrist moves) and theta_6 toward zero. Every answer
-is verified by forward kinematics, joint limits and a distance query before it is accepted.
+The couple's line through its centre g must cross both pad faces (the hand's pad-face
+rectangle, :class:`~drake_grasp.hand.PadFace`), midway between the pads, and the hand's
+closing axis must lie along the couple axis y_G (either sign, since the hand is symmetric);
+the rotation psi about y_G is left to the optimizer. Costs: the elbow toward the
+human-predicted elbow (a native position cost, re-targeted for a few rounds as the wrist
+moves), theta_6 toward zero, and the pad-face point toward the one the hand sweep found
+free. Every answer is verified by forward kinematics, joint limits and a distance query
+before it is accepted.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver, SolverOptions
 
@@ -27,9 +30,12 @@ from .robot import Station
 class IKOptions:
     """Settings of the per-candidate IK programs."""
 
-    position_bound: float = 0.0005  # pinch point box half-size in the program [m]
+    position_bound: float = 0.0005  # [m] the contact line's offset from midway between the pads
     angle_bound_deg: float = 0.5  # closing axis tolerance in the program [deg]
-    collision_margin: float = 0.01  # distance kept from the object, table and self [m]
+    collision_margin: float = 0.01  # distance kept from the object, obstacles and self [m]
+    table_margin: float = 0.003  # distance kept from the support surface (the table) [m]
+    pad_inset: float = 0.001  # [m] contacts stay this far inside the pads' edges
+    slide_scale: float = 0.01  # [m] pad-face point off the sweep's free one that costs 1
     restarts: int = 2  # seeds per approach arc: warm start or home, then seeded random
     max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
     psi_step_deg: float = 15.0  # sampling of the hand's rotation about the closing axis
@@ -49,6 +55,9 @@ class IKOptions:
             "position_bound": 0 < self.position_bound < self.verify_position_tol,
             "angle_bound_deg": 0 < self.angle_bound_deg < self.verify_angle_tol_deg,
             "collision_margin": 0 <= self.collision_margin < 0.2,
+            "table_margin": 0 <= self.table_margin < 0.2,
+            "pad_inset": 0 <= self.pad_inset < 0.02,
+            "slide_scale": self.slide_scale > 0,
             "restarts": self.restarts >= 1,
             "max_arcs": self.max_arcs >= 1,
             "psi_step_deg": 1.0 <= self.psi_step_deg <= 90.0,
@@ -77,6 +86,7 @@ class Verification:
     closest_pair: tuple | None
     ok: bool
     reason: str  # empty when ok
+    clear: bool = True  # the margins are kept
 
 
 @dataclass(frozen=True)
@@ -109,7 +119,16 @@ class GraspIK:
         self.a_H = a / np.linalg.norm(a)
         c = np.asarray(r.approach_axis_H, float)
         self.c_H = c / np.linalg.norm(c)
-        self._sweep = None
+        self._sweep = HandSweep(
+            station,
+            margin=self.options.collision_margin,
+            psi_step_deg=self.options.psi_step_deg,
+            pad_inset=self.options.pad_inset,
+        )
+        self.pad_face = self._sweep.pad_face
+        # Frame A of the pad face: origin at the pinch point, axes closing, approach, third.
+        e = np.cross(self.a_H, self.c_H)
+        self.X_HA = RigidTransform(RotationMatrix(np.column_stack([self.a_H, self.c_H, e])), self.p_HP)
         self._plain = None  # (key, ik, prog) of the last program without an elbow target
         self.l_upper, self.l_fore = station.arm_length()
         self.solver = SnoptSolver()
@@ -132,8 +151,18 @@ class GraspIK:
         st = self.station
         ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
         q = ik.q()
-        b = o.position_bound
-        ik.AddPositionConstraint(self.hand, self.p_HP, self.world, g - b, g + b)
+        b, face = o.position_bound, self.pad_face
+        # g, seen from the hand: midway between the pads, on their shared face.
+        ik.AddPositionConstraint(
+            self.world,
+            g,
+            self.hand,
+            self.X_HA,
+            np.array([-b, face.approach[0], face.third[0]]),
+            np.array([b, face.approach[1], face.third[1]]),
+        )
+        p_HQ = self.X_HA.multiply(np.array([0.0, *arc.slide]))
+        ik.AddPositionCost(self.world, g, self.hand, p_HQ, np.eye(3) / o.slide_scale**2)
         ik.AddAngleBetweenVectorsConstraint(
             self.world, arc.sign * y, self.hand, self.a_H, 0.0, np.radians(o.angle_bound_deg)
         )
@@ -156,7 +185,7 @@ class GraspIK:
     def _solve(self, g, y, arc, elbow_target, q0, *, collisions=False):
         if elbow_target is None:
             # The seeds of one arc share the program: build it once.
-            key = (g.tobytes(), y.tobytes(), arc.sign, arc.psi_center, arc.half_width, collisions)
+            key = (g.tobytes(), y.tobytes(), arc.sign, arc.psi_center, arc.half_width, arc.slide, collisions)
             if self._plain is None or self._plain[0] != key:
                 self._plain = (key, *self._program(g, y, arc, None, collisions=collisions))
             _, ik, prog = self._plain
@@ -179,7 +208,7 @@ class GraspIK:
         st = self.station
         st.set_q(q_full)
         X_WH = self.hand.CalcPoseInWorld(st.plant_context)
-        perr = float(np.linalg.norm(X_WH.multiply(self.p_HP) - g))
+        perr = self.pad_face_error(X_WH, g)
         a_W = X_WH.rotation().multiply(self.a_H)
         aerr = float(np.degrees(np.arccos(min(1.0, abs(float(a_W @ y))))))
         within = bool(np.all(q_full >= st.q_lower - 1e-9) and np.all(q_full <= st.q_upper + 1e-9))
@@ -188,13 +217,30 @@ class GraspIK:
         if not within:
             reasons.append("joint limits exceeded")
         if perr > o.verify_position_tol:
-            reasons.append(f"pinch point {perr * 1000:.2f} mm from the grasp centre")
+            reasons.append(f"the couple's line passes {perr * 1000:.2f} mm off the pad faces")
         if aerr > o.verify_angle_tol_deg:
             reasons.append(f"closing axis {aerr:.2f} deg off the couple")
         if dist < o.collision_margin - o.verify_distance_slack:
-            kind = "collision" if dist < 0 else "too close"
-            reasons.append(f"{kind}: {pair[0]} and {pair[1]} at {dist * 1000:.1f} mm")
-        return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons))
+            real = dist - (st.support_offset if "table" in pair else 0.0)
+            kind = "collision" if real < 0 else "too close"
+            reasons.append(f"{kind}: {pair[0]} and {pair[1]} at {real * 1000:.1f} mm")
+        clear = not dist < o.collision_margin - o.verify_distance_slack
+        if pair is not None and "table" in pair:
+            dist -= st.support_offset  # report the distance to the real table top
+        return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons), clear)
+
+    def pad_point(self, X_WH: RigidTransform, g: np.ndarray) -> np.ndarray:
+        """Where g lies in the pad-face frame A: (off midway, along approach, across) [m]."""
+        return (self.X_HA.inverse() @ X_WH.inverse()).multiply(np.asarray(g, float))
+
+    def pad_face_error(self, X_WH: RigidTransform, g: np.ndarray) -> float:
+        """How far [m] the couple's centre g lies outside the allowed region: off midway
+        between the pads, or off the shared pad face (0 when inside)."""
+        q = self.pad_point(X_WH, g)
+        f = self.pad_face
+        lo = np.array([0.0, f.approach[0], f.third[0]])
+        hi = np.array([0.0, f.approach[1], f.third[1]])
+        return float(np.linalg.norm(q - np.clip(q, lo, hi)))
 
     # -- one candidate ---------------------------------------------------------------------
     def seeds(self, index: int, warm=None):
@@ -216,7 +262,7 @@ class GraspIK:
         if not ok:
             return None, None, cost, 1, collisions, False
         check = self.verify(q, g, y)
-        if resolve and not check.ok and not collisions and check.min_distance < self.options.collision_margin:
+        if resolve and not check.ok and not collisions and not check.clear:
             ok, q2, cost = self._solve(g, y, arc, target, q, collisions=True)
             if ok:
                 q, check = q2, self.verify(q2, g, y)
@@ -294,10 +340,6 @@ class GraspIK:
         return sorted(arcs, key=lambda a: (-round(float(a.approach_W @ u), 3), -a.half_width, -a.sign))
 
     def sweep(self, g, y):
-        if self._sweep is None:
-            self._sweep = HandSweep(
-                self.station, margin=self.options.collision_margin, psi_step_deg=self.options.psi_step_deg
-            )
         return self._sweep.sweep(g, y)
 
 

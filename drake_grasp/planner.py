@@ -15,8 +15,8 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from . import couples as couples_mod
+from .candidates import Candidate, Code, axis_groups, gravity_torque, rejection, search_couples, spread_axes
 from .contacts import sample_contacts
-from .couples import find_couples
 from .elbow import elbow_elevation
 from .errors import (
     DegenerateArmError,
@@ -27,7 +27,7 @@ from .errors import (
 )
 from .human import ElbowDown, HumanReference, SoechtingFlanders
 from .ik import GraspIK, IKOptions
-from .ranking import RankingOptions, pareto_front, rank
+from .ranking import RankingOptions, pareto_front, rank, values
 from .robot import (
     ObjectPlacement,
     RobotSpec,
@@ -56,7 +56,14 @@ class PlanOptions:
     refine_contacts: bool = True  # mesh-refined contacts; False: the paper's voxel exits
     hand_clearance: float = 0.005  # [m] kept free in the finger gap
     merge_angle_deg: float = 5.0
-    max_cone_deg: float | None = 5.0  # reject couples this far off the mesh normals; None: off
+    strict: bool = False  # the paper's rule: perpendicular COM rays, and its two ranking criteria
+    max_cone_deg: float | None = 5.0  # strict rule: reject couples this far off the mesh normals; None: off
+    friction_coefficient: float = 0.5  # Coulomb mu of the antipodal rule (cone half-angle atan mu)
+    line_offsets: int = 2  # antipodal rule: lines beside each COM line, on each side
+    line_offset_step: float | None = None  # [m] between those lines; None: two voxel pitches
+    alternates: int = 4  # lines of one axis group tried when the hand cannot be placed
+    extra_axes: int | None = 16  # antipodal rule: axis groups beyond the near-perpendicular ones; None: all
+    density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
     human_model: str = "soechting_flanders"
     human_coefficients: str = "dark"
     human_upper_arm: float = 0.30  # [m]
@@ -82,6 +89,14 @@ class PlanOptions:
             raise OptionsError(
                 f"workers and block_size must be at least 1, got {self.workers}, {self.block_size}"
             )
+        if not (np.isfinite(self.friction_coefficient) and self.friction_coefficient > 0):
+            raise OptionsError(f"friction_coefficient must be positive, got {self.friction_coefficient!r}")
+        if not (np.isfinite(self.density) and self.density > 0):
+            raise OptionsError(f"density must be positive [kg/m^3], got {self.density!r}")
+        if self.alternates < 1:
+            raise OptionsError(f"alternates must be at least 1, got {self.alternates}")
+        if self.extra_axes is not None and self.extra_axes < 0:
+            raise OptionsError(f"extra_axes must be at least 0, got {self.extra_axes}")
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -96,55 +111,6 @@ class PlanOptions:
         ranking = RankingOptions(**d.pop("ranking", {}))
         motion = MotionOptions(**d.pop("motion", {}))
         return cls(ik=ik, ranking=ranking, motion=motion, **d)
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """One couple of contacts and what became of it (world frame, SI units; _deg in deg)."""
-
-    index: int
-    section: int
-    ray: int
-    alpha_deg: float
-    beta_deg: float
-    contacts: np.ndarray  # (2, 3) p1, p2 [m]
-    grasp_center: np.ndarray  # (3,) [m]
-    closing_axis: np.ndarray  # (3,) unit, p1 -> p2
-    width: float  # [m]
-    friction_cone_deg: tuple  # angle of the couple axis from each inward normal
-    feasible: bool
-    reason: str  # why not feasible ("" when feasible)
-    q: np.ndarray | None = None  # [rad], in the order of the robot's joint names
-    wrist_joint_angle_deg: float | None = None
-    elbow_elevation_deg: float | None = None  # |phi|, the paper's theta_elbow
-    elbow_elevation_signed_deg: float | None = None
-    human_elbow_elevation_deg: float | None = None  # |gamma|
-    human_elbow_elevation_signed_deg: float | None = None
-    elevation_difference_deg: float | None = None  # human - robot (unsigned, paper eq. 2)
-    score: float | None = None
-    pareto: bool = False
-    min_distance: float | None = None  # [m] smallest checked clearance at q
-    pinch_error: float | None = None  # [m]
-    axis_error_deg: float | None = None
-
-    def to_dict(self) -> dict:
-        d = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            d[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
-        d["friction_cone_deg"] = list(self.friction_cone_deg)
-        if d["min_distance"] is not None and not np.isfinite(d["min_distance"]):
-            d["min_distance"] = None
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> Candidate:
-        d = dict(d)
-        for k in ("contacts", "grasp_center", "closing_axis"):
-            d[k] = np.asarray(d[k], float)
-        d["q"] = None if d.get("q") is None else np.asarray(d["q"], float)
-        d["friction_cone_deg"] = tuple(d["friction_cone_deg"])
-        return cls(**d)
 
 
 @dataclass(frozen=True)
@@ -183,7 +149,9 @@ class GraspPlan:
     def reanalyze(self) -> tuple:
         """The object's shape and contacts again, with the plan's own settings (for views)."""
         o, obj = self.options, self.object
-        shape = analyze_object(resolve_path(obj["path"]), scale=obj["scale"], pitch=o["voxel_pitch"])
+        shape = analyze_object(
+            resolve_path(obj["path"]), scale=obj["scale"], pitch=o["voxel_pitch"], body=obj.get("body")
+        )
         contacts = sample_contacts(
             shape,
             alpha_step_deg=o["alpha_step_deg"],
@@ -349,6 +317,7 @@ def plan_grasp(
     table: TableSpec | None = None,
     home_q=None,
     scene_block: dict | None = None,
+    body: int | None = None,
 ) -> GraspPlan:
     """Plan the most human-like pinch grasp of an object by the arm.
 
@@ -357,6 +326,8 @@ def plan_grasp(
         X_WO: pose of O in the world (RigidTransform or 4x4) [m]; default: resting on the
             table at the robot's workspace spot, rotated by ``rpy_deg``.
         scale: multiplies the mesh coordinates.
+        body: which body to grasp when the file holds several separate ones (numbered by
+            decreasing area; the error for such a file lists them).
         rpy_deg: roll, pitch, yaw [deg] for the default pose (ignored when X_WO is given).
         robot: a shipped robot's name or a RobotSpec (default: the right humanoid arm).
         options: every other setting.
@@ -388,7 +359,7 @@ def plan_grasp(
     timings = {}
     t0 = time.perf_counter()
     if shape is None:
-        shape = analyze_object(object_path, scale=scale, pitch=o.voxel_pitch)
+        shape = analyze_object(object_path, scale=scale, pitch=o.voxel_pitch, body=body)
     timings["shape"] = time.perf_counter() - t0
     if X_WO is None:
         X_WO = object_pose(shape.mesh_O, rpy_deg=rpy_deg or (0, 0, 0), spot_xy=spec.workspace_xy)
@@ -400,35 +371,20 @@ def plan_grasp(
         )
 
     t = time.perf_counter()
-    contacts = sample_contacts(
-        shape, alpha_step_deg=o.alpha_step_deg, beta_step_deg=o.beta_step_deg, refine=o.refine_contacts
-    )
-    timings["contacts"] = time.perf_counter() - t
-    t = time.perf_counter()
-    search = find_couples(
-        contacts,
-        eps_deg=o.perpendicular_tol_deg,
-        opening_min=spec.opening_min,
-        opening_max=spec.opening_max,
-        clearance=o.hand_clearance,
-        merge_angle_deg=o.merge_angle_deg,
-        max_cone_deg=o.max_cone_deg,
+    contacts, search = search_couples(
+        shape, opening_min=spec.opening_min, opening_max=spec.opening_max, options=o
     )
     timings["couples"] = time.perf_counter() - t
     kept = [c for c in search.couples if c.status != couples_mod.DUPLICATE]
     fitting = [c for c in kept if c.fits]
-    if kept and not fitting and all(c.status == couples_mod.TOO_WIDE for c in kept):
-        narrowest = min(c.width for c in kept)
+    shaped = [c for c in kept if c.status not in (couples_mod.OBLIQUE, couples_mod.OUTSIDE_CONE)]
+    if shaped and not fitting and all(c.status == couples_mod.TOO_WIDE for c in shaped):
+        narrowest = min(c.width for c in shaped)
         raise ObjectTooWideError(
             f"the object is too wide for the hand: its narrowest grasp couple is "
             f"{narrowest * 1000:.1f} mm, the fingers open {spec.opening_max * 1000:.0f} mm "
             f"({(spec.opening_max - o.hand_clearance) * 1000:.0f} mm with clearance)"
         )
-    if o.max_candidates is not None and len(fitting) > o.max_candidates:
-        # Evenly spread over the list (sections in order), so that a short plan still sees
-        # every part of the object rather than its first sections only.
-        pick = np.unique(np.round(np.linspace(0, len(fitting) - 1, o.max_candidates)).astype(int))
-        fitting = [fitting[k] for k in pick]
 
     t = time.perf_counter()
     setup = _Setup(
@@ -442,7 +398,7 @@ def plan_grasp(
     )
     station, solver, placement = _station_for(setup)
     try:
-        home_d, home_pair = station.min_distance(station.q_full(station.home_q))
+        home_d, home_pair = station.min_distance(station.q_full(station.home_q), real=True)
         if not np.all(
             (station.home_q >= station.q_lower - 1e-9) & (station.home_q <= station.q_upper + 1e-9)
         ):
@@ -461,33 +417,13 @@ def plan_grasp(
 
         t = time.perf_counter()
         records: list = [None] * len(kept)
-        fit_ids = {id(c) for c in fitting}
-        items = []  # (index, g, y) of the candidates that go to the IK
-        bases = []
-        for idx, c in enumerate(kept):
-            p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
-            g = 0.5 * (p1 + p2)
-            y = X_WO.rotation().multiply(c.axis_O)
-            base = dict(
-                index=idx,
-                section=c.section,
-                ray=c.ray,
-                alpha_deg=c.alpha_deg,
-                beta_deg=c.beta_deg,
-                contacts=np.vstack([p1, p2]),
-                grasp_center=g,
-                closing_axis=y,
-                width=c.width,
-                friction_cone_deg=c.cone_angles_deg,
+        bases, groups, unplanned = _candidate_bases(kept, fitting, shape, X_WO, spec, o)
+        for idx in unplanned:
+            why = (
+                f"not planned: {o.extra_axes} oblique axis groups, spread over directions, were (extra_axes)"
             )
-            bases.append(base)
-            if id(c) not in fit_ids:
-                records[idx] = Candidate(feasible=False, reason=_rejection(c, spec, o), **base)
-            elif np.linalg.norm(g - p_S) > reach:
-                why = f"out of reach: {np.linalg.norm(g - p_S):.3f} m from the shoulder, reach {reach:.3f} m"
-                records[idx] = Candidate(feasible=False, reason=why, **base)
-            else:
-                items.append((idx, g, y))
+            records[idx] = Candidate(feasible=False, reason=why, code=Code.NOT_PLANNED, **bases[idx])
+        items = _ik_items(kept, groups, bases, records, p_S, reach, spec, o)
         blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
         bar = None
         if o.progress and items:
@@ -496,10 +432,12 @@ def plan_grasp(
             bar = tqdm(total=len(items), desc="candidates", unit="cand")
 
         def take(results):
+            groups_done = set()
             for idx, fields in results:
                 records[idx] = Candidate(**fields, **bases[idx])
+                groups_done.add(bases[idx]["group"])
             if bar is not None:
-                bar.update(len(results))
+                bar.update(len(groups_done))
 
         if o.workers > 1 and len(blocks) > 1:
             _plan_parallel(station, solver, blocks, setup, take)
@@ -511,14 +449,14 @@ def plan_grasp(
         any_in_reach = bool(items)
         timings["ik"] = time.perf_counter() - t
         if fitting and not any_in_reach:
-            d = min(np.linalg.norm(X_WO.multiply(c.center_O) - p_S) for c in fitting)
+            d = min(np.linalg.norm(bases[i]["grasp_center"] - p_S) for i, c in enumerate(kept) if c.fits)
             raise ObjectOutOfReachError(
                 f"the object is out of reach: its nearest grasp is {d:.3f} m from the shoulder, "
                 f"the arm reaches {reach:.3f} m"
             )
 
         t = time.perf_counter()
-        records, best = _rank(records, o.ranking)
+        records, best = _rank(records, o)
         timings["ranking"] = time.perf_counter() - t
         motion, motion_error = None, None
         if o.plan_motion and best is not None:
@@ -528,6 +466,8 @@ def plan_grasp(
         timings["total"] = time.perf_counter() - t0
 
         notes = []
+        if shape.repairs.actions:
+            notes.append("the mesh was repaired: " + ", ".join(shape.repairs.actions))
         if not shape.watertight:
             notes.append("the mesh is not watertight: voxels may be a shell and the COM approximate")
         if isinstance(human.model, SoechtingFlanders):
@@ -545,7 +485,9 @@ def plan_grasp(
             "too_wide": search.count(couples_mod.TOO_WIDE),
             "too_narrow": search.count(couples_mod.TOO_NARROW),
             "oblique": search.count(couples_mod.OBLIQUE),
+            "outside_cone": search.count(couples_mod.OUTSIDE_CONE),
             "fitting": len(fitting),
+            "axis_groups": len(groups),
             "feasible": sum(c.feasible for c in records),
         }
         obj_path = relative_to_repo(object_path) if object_path else None
@@ -557,7 +499,11 @@ def plan_grasp(
             "com_W": X_WO.multiply(shape.p_OC).tolist(),
             "watertight": shape.watertight,
             "voxels": shape.voxels.count,
+            "volume": shape.volume,
+            "mass": o.density * shape.volume,
             "collision_pieces": len(placement.pieces_O),
+            "body": shape.body,
+            "repairs": shape.repairs.to_dict(),
         }
         opts = o.to_dict()
         opts["voxel_pitch"] = shape.pitch
@@ -599,73 +545,176 @@ def _wrist_to_pinch(station: Station, samples: int = 64) -> float:
     return far
 
 
-def _rejection(c, spec: RobotSpec, o: PlanOptions) -> str:
-    """Why a couple that does not fit the hand was set aside."""
-    if c.status == couples_mod.TOO_WIDE:
-        return f"too wide: {c.width * 1000:.1f} mm > {(spec.opening_max - o.hand_clearance) * 1000:.1f} mm"
-    if c.status == couples_mod.OBLIQUE:
-        return (
-            f"oblique: the surface normal is {max(c.cone_angles_deg):.1f} deg off the couple axis "
-            f"(at most {o.max_cone_deg:g})"
+def _candidate_bases(kept, fitting, shape, X_WO, spec, o: PlanOptions) -> tuple:
+    """The world-frame fields of every kept couple, and the axis groups of the fitting ones
+    (strict rule: each couple its own group), at most ``max_axes`` of them (antipodal rule),
+    spread over directions. Returns ``(bases, groups, unplanned)``, the last the fitting
+    couples of the groups left out."""
+    mass = o.density * shape.volume
+    p_WC = X_WO.multiply(shape.p_OC)
+    fit_index = [i for i, c in enumerate(kept) if c.fits]
+    unplanned = []  # fitting couples of the axis groups left out by max_axes
+    bases = []
+    for idx, c in enumerate(kept):
+        p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
+        g = 0.5 * (p1 + p2)
+        y = X_WO.rotation().multiply(c.axis_O)
+        bases.append(
+            dict(
+                index=idx,
+                section=c.section,
+                ray=c.ray,
+                alpha_deg=c.alpha_deg,
+                beta_deg=c.beta_deg,
+                contacts=np.vstack([p1, p2]),
+                grasp_center=g,
+                closing_axis=y,
+                width=c.width,
+                friction_cone_deg=c.cone_angles_deg,
+                offset=c.offset,
+                gravity_torque=gravity_torque(p_WC, g, y, mass),
+                group=None,
+            )
         )
-    if c.status == couples_mod.TOO_NARROW:
-        return f"too narrow: {c.width * 1000:.1f} mm < {spec.opening_min * 1000:.1f} mm"
-    return "not planned (max_candidates)"
+    if o.strict:
+        groups = [[i] for i in fit_index]
+    else:
+        criteria = [c for c in o.ranking.criteria() if c.name in ("friction_cone", "gravity_torque")]
+        axes = np.array([bases[i]["closing_axis"] for i in fit_index]).reshape(-1, 3)
+        pre = np.zeros(len(fit_index))
+        for cr in criteria:
+            v = [
+                max(bases[i]["friction_cone_deg"])
+                if cr.name == "friction_cone"
+                else bases[i]["gravity_torque"]
+                for i in fit_index
+            ]
+            pre += cr.weight * (np.abs(v) / cr.scale) ** 2
+        grouped = axis_groups(axes, pre, o.merge_angle_deg)
+        # Every group whose best couple is met near-perpendicularly is planned (the paper's
+        # couples are among them); of the others, extra_axes spread over the directions.
+        cone = np.array([max(bases[fit_index[g[0]]]["friction_cone_deg"]) for g in grouped])
+        near = np.flatnonzero(cone <= o.perpendicular_tol_deg)
+        rest = np.flatnonzero(cone > o.perpendicular_tol_deg)
+        if o.extra_axes is not None and len(rest) > o.extra_axes:
+            heads = [grouped[k][0] for k in rest]
+            rest = rest[spread_axes(axes[heads], pre[heads], o.extra_axes)]
+        keep = sorted({*near.tolist(), *rest.tolist()})
+        for k in sorted(set(range(len(grouped))) - set(keep)):
+            unplanned.extend(fit_index[i] for i in grouped[k])
+        grouped = [grouped[k] for k in keep]
+        groups = [[fit_index[k] for k in g] for g in grouped]
+    for members in groups:
+        for i in members:
+            bases[i]["group"] = min(members)  # the group's seed, its first couple in list order
+    return bases, groups, unplanned
+
+
+def _ik_items(kept, groups, bases, records, p_S, reach, spec, o: PlanOptions) -> list:
+    """Per axis group, the ``(index, g, y)`` of the couples the IK may try, in order; fills
+    ``records`` for the couples that do not fit, are out of reach, or are left out."""
+
+    def reject(idx, code, why):
+        records[idx] = Candidate(feasible=False, reason=why, code=code, **bases[idx])
+
+    items = []
+    for members in groups:
+        planned = []
+        for idx in members:
+            g = bases[idx]["grasp_center"]
+            d = float(np.linalg.norm(g - p_S))
+            if d > reach:
+                reject(
+                    idx, Code.OUT_OF_REACH, f"out of reach: {d:.3f} m from the shoulder, reach {reach:.3f} m"
+                )
+            else:
+                planned.append((idx, g, bases[idx]["closing_axis"]))
+        for idx, _, _ in planned[o.alternates :]:
+            reject(idx, Code.NOT_PLANNED, f"not planned: {o.alternates} lines of its axis group come first")
+        if planned:
+            items.append(tuple(planned[: o.alternates]))
+    for idx, c in enumerate(kept):
+        if records[idx] is None and not c.fits:
+            reject(idx, *rejection(c, opening_min=spec.opening_min, opening_max=spec.opening_max, options=o))
+    if o.max_candidates is not None and len(items) > o.max_candidates:
+        # Evenly spread over the groups (sections in order), so that a short plan still sees
+        # every part of the object rather than its first sections only.
+        pick = set(np.round(np.linspace(0, len(items) - 1, o.max_candidates)).astype(int).tolist())
+        for k, item in enumerate(items):
+            if k not in pick:
+                for idx, _, _ in item:
+                    reject(idx, Code.NOT_PLANNED, "not planned (max_candidates)")
+        items = [item for k, item in enumerate(items) if k in pick]
+    return items
 
 
 def _solve_block(station: Station, solver: GraspIK, block) -> list:
-    """IK of a block of candidates, each warm-started from the block's previous answer.
+    """IK of a block of axis groups, each warm-started from the block's previous answer.
 
+    Each group's couples are tried in order until the hand can be placed at one (its sweep
+    finds a free rotation); that one is solved and the group's later couples are not.
     Warm starts never cross a block boundary, so the answers do not depend on how the
     blocks are shared among processes. Returns ``[(index, Candidate fields), ...]``.
     """
     out = []
     warm = None
-    for idx, g, y in block:
-        sweep = solver.sweep(g, y)
-        if not sweep.arcs:
-            why = (
-                "the hand meets "
-                + " and ".join(sweep.blocked_by)
-                + " at every rotation about the closing axis"
-            )
-            out.append((idx, {"feasible": False, "reason": why}))
-            continue
-        sol = solver.solve(g, y, index=idx, arcs=sweep.arcs, warm=warm)
-        if not sol.feasible:
-            out.append((idx, {"feasible": False, "reason": sol.reason}))
-            continue
-        q_full = station.q_full(sol.q)
-        warm = q_full
-        p_S, p_E, p_W = station.arm_points(q_full)
-        try:
-            phi = elbow_elevation(p_S, p_E, p_W)
-            gamma = solver.human_elevation(p_W)
-        except DegenerateArmError as exc:
-            out.append((idx, {"feasible": False, "reason": f"elbow elevation undefined: {exc}"}))
-            continue
-        v = sol.verification
-        gamma_deg = float(np.degrees(gamma))
-        out.append(
-            (
-                idx,
-                {
-                    "feasible": True,
-                    "reason": "",
-                    "q": sol.q,
-                    "wrist_joint_angle_deg": float(np.degrees(q_full[station.wrist_index])),
-                    "elbow_elevation_deg": phi.unsigned_deg,
-                    "elbow_elevation_signed_deg": phi.signed_deg,
-                    "human_elbow_elevation_deg": abs(gamma_deg),
-                    "human_elbow_elevation_signed_deg": gamma_deg,
-                    "elevation_difference_deg": abs(gamma_deg) - phi.unsigned_deg,
-                    "min_distance": v.min_distance,
-                    "pinch_error": v.position_error,
-                    "axis_error_deg": v.angle_error_deg,
-                },
-            )
-        )
+    for group in block:
+        for n, (idx, g, y) in enumerate(group):
+            sweep = solver.sweep(g, y)
+            if not sweep.arcs:
+                why = "the hand meets the scene at every rotation about the closing axis: " + "; ".join(
+                    sweep.blocked_by
+                )
+                out.append((idx, {"feasible": False, "reason": why, "code": Code.HAND_BLOCKED}))
+                continue
+            fields = _solve_one(station, solver, idx, g, y, sweep.arcs, warm)
+            out.append((idx, fields))
+            if fields["feasible"]:
+                warm = station.q_full(fields["q"])
+            for later, _, _ in group[n + 1 :]:
+                why = f"not planned: #{idx} of its axis group was"
+                out.append((later, {"feasible": False, "reason": why, "code": Code.NOT_PLANNED}))
+            break
     return out
+
+
+def _solve_one(station: Station, solver: GraspIK, idx, g, y, arcs, warm) -> dict:
+    """The Candidate fields of one couple's IK."""
+    sol = solver.solve(g, y, index=idx, arcs=arcs, warm=warm)
+    if not sol.feasible:
+        code = Code.NO_POSTURE if sol.verification is None else Code.UNVERIFIED
+        return {"feasible": False, "reason": sol.reason, "code": code}
+    q_full = station.q_full(sol.q)
+    p_S, p_E, p_W = station.arm_points(q_full)
+    try:
+        phi = elbow_elevation(p_S, p_E, p_W)
+        gamma = solver.human_elevation(p_W)
+    except DegenerateArmError as exc:
+        return {
+            "feasible": False,
+            "reason": f"elbow elevation undefined: {exc}",
+            "code": Code.ELBOW_UNDEFINED,
+        }
+    v = sol.verification
+    gamma_deg = float(np.degrees(gamma))
+    station.set_q(q_full)
+    pad = solver.pad_point(solver.hand.CalcPoseInWorld(station.plant_context), g)
+    return {
+        "feasible": True,
+        "reason": "",
+        "code": Code.FEASIBLE,
+        "q": sol.q,
+        "wrist_joint_angle_deg": float(np.degrees(q_full[station.wrist_index])),
+        "elbow_elevation_deg": phi.unsigned_deg,
+        "elbow_elevation_signed_deg": phi.signed_deg,
+        "human_elbow_elevation_deg": abs(gamma_deg),
+        "human_elbow_elevation_signed_deg": gamma_deg,
+        "elevation_difference_deg": abs(gamma_deg) - phi.unsigned_deg,
+        "min_distance": v.min_distance,
+        "pinch_error": v.position_error,
+        "pad_point": (float(pad[1]), float(pad[2])),
+        "axis_error_deg": v.angle_error_deg,
+    }
 
 
 _WORKER: dict = {}
@@ -753,7 +802,12 @@ def _station_for(setup: _Setup) -> tuple:
 
 def _build(spec, placement, obstacles, options) -> tuple:
     """A new station and its grasp IK (each process builds its own: they are not shared)."""
-    station = Station(spec, obj=placement, obstacles=obstacles)
+    station = Station(
+        spec,
+        obj=placement,
+        obstacles=obstacles,
+        support_offset=options.ik.collision_margin - options.ik.table_margin,
+    )
     l1, l2 = station.arm_length()
     return station, GraspIK(station, _human(options, spec, l1 + l2), options.ik)
 
@@ -867,18 +921,24 @@ def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:
             return records, best, motion, None
         except MotionPlanningError as exc:
             records[best] = dataclasses.replace(
-                records[best], feasible=False, reason=f"no reaching motion: {exc}", score=None, pareto=False
+                records[best],
+                feasible=False,
+                reason=f"no reaching motion: {exc}",
+                code=Code.NO_MOTION,
+                score=None,
+                pareto=False,
             )
-            records, best = _rank(records, o.ranking)
+            records, best = _rank(records, o)
     return records, best, None, f"no reaching motion found for the {o.motion_attempts} best candidates"
 
 
-def _rank(records: list, options: RankingOptions) -> tuple:
+def _rank(records: list, o: PlanOptions) -> tuple:
+    """Scores and Pareto flags of the feasible records, and the best one's index."""
+    criteria = o.ranking.criteria(paper_only=o.strict)
     feas = [i for i, c in enumerate(records) if c.feasible]
-    wrist = [records[i].wrist_joint_angle_deg for i in feas]
-    diff = [records[i].elevation_difference_deg for i in feas]
-    scores, best_k = rank(wrist, diff, options)
-    front = set(pareto_front(wrist, diff).tolist()) if feas else set()
+    v = values([records[i] for i in feas], criteria)
+    scores, best_k = rank(v, criteria, o.ranking.rule)
+    front = set(pareto_front(v).tolist()) if feas else set()
     out = list(records)
     for k, i in enumerate(feas):
         out[i] = dataclasses.replace(records[i], score=float(scores[k]), pareto=k in front)

@@ -154,19 +154,20 @@ def obstacle_shapes(obstacle) -> list:
         return [(obstacle.name, obstacle.X_WG, Cylinder(p["radius"], p["length"]))]
     if obstacle.shape == "sphere":
         return [(obstacle.name, obstacle.X_WG, Sphere(p["radius"]))]
-    from .shape import load_mesh
+    from .shape import load_obstacle_mesh
 
-    pieces = convex_pieces(load_mesh(p["path"], scale=p["scale"]))
+    pieces = convex_pieces(load_obstacle_mesh(p["path"], scale=p["scale"]))
     return [
         (f"{obstacle.name}_piece{k}", obstacle.X_WG, _convex(piece, f"{obstacle.name}_piece{k}"))
         for k, piece in enumerate(pieces)
     ]
 
 
-def environment_shapes(table: TableSpec, obj, obstacles=()) -> list:
+def environment_shapes(table: TableSpec, obj, obstacles=(), *, support_offset: float = 0.0) -> list:
     """(name, X_WG, shape, is_object) of the fixed collision geometry: table, object and
-    obstacles."""
-    X_WT = RigidTransform([table.center_xy[0], table.center_xy[1], -table.size[2] / 2])
+    obstacles. The table's collision box is lowered by ``support_offset`` [m] (see
+    :class:`Station`)."""
+    X_WT = RigidTransform([table.center_xy[0], table.center_xy[1], -table.size[2] / 2 - support_offset])
     out = [("table", X_WT, Box(*table.size), False)]
     if obj is not None:
         for k, piece in enumerate(obj.pieces_O):
@@ -191,10 +192,24 @@ class Station:
 
     The finger pads are filtered against the object (they may touch it); every other pair
     of the hand and arm against the object and the table is checked.
+
+    One margin serves the obstacles and a smaller one the table the object rests on: the
+    table's collision box sits ``support_offset`` (collision margin minus table margin) below
+    the real table top, so that keeping the collision margin from it keeps the table margin
+    from the real top. :meth:`min_distance` reports distances to that box unless asked for
+    the real ones.
     """
 
-    def __init__(self, robot: RobotSpec, *, obj: ObjectPlacement | None = None, obstacles=()):
+    def __init__(
+        self,
+        robot: RobotSpec,
+        *,
+        obj: ObjectPlacement | None = None,
+        obstacles=(),
+        support_offset: float = 0.0,
+    ):
         self.robot = robot
+        self.support_offset = float(support_offset)
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         parser = Parser(plant)
@@ -224,7 +239,7 @@ class Station:
                     f"cannot weld {robot.base_link!r} at base_pose: {exc}; a model that welds its base "
                     "to the world in its own file takes no base_link/base_pose"
                 ) from exc
-        self.environment = environment_shapes(robot.table, obj, obstacles)
+        self.environment = environment_shapes(robot.table, obj, obstacles, support_offset=support_offset)
         self.object_geometry_names = [n for n, _, _, is_obj in self.environment if is_obj]
         for name, X_WG, shape, _ in self.environment:
             plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, ProximityProperties())
@@ -377,11 +392,12 @@ class Station:
             self.pose(n).translation().copy() for n in (r.shoulder_frame, r.elbow_frame, r.wrist_frame)
         )
 
-    def min_distance(self, q_full: np.ndarray, *, max_distance: float = 0.05) -> tuple:
+    def min_distance(self, q_full: np.ndarray, *, max_distance: float = 0.05, real: bool = False) -> tuple:
         """Smallest signed distance among the checked geometry pairs at q, and that pair.
 
         Returns ``(distance [m], (name_a, name_b))``; ``(inf, None)`` if no pair is within
-        ``max_distance``.
+        ``max_distance``. Distances to the table are to its lowered collision box, unless
+        ``real``: then to the real table top (the box's distance less ``support_offset``).
         """
         self.set_q(q_full)
         query = self.scene_graph.get_query_output_port().Eval(
@@ -389,10 +405,13 @@ class Station:
         )
         inspector = query.inspector()
         best, pair = np.inf, None
-        for d in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
-            if d.distance < best:
-                best = d.distance
-                pair = (self._geometry_label(inspector, d.id_A), self._geometry_label(inspector, d.id_B))
+        for d in query.ComputeSignedDistancePairwiseClosestPoints(
+            max_distance + max(0.0, self.support_offset)
+        ):
+            names = (self._geometry_label(inspector, d.id_A), self._geometry_label(inspector, d.id_B))
+            dist = d.distance - (self.support_offset if real and "table" in names else 0.0)
+            if dist < best and dist <= max_distance:
+                best, pair = dist, names
         return best, pair
 
     def _geometry_label(self, inspector, gid) -> str:

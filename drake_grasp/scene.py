@@ -60,9 +60,9 @@ class Obstacle:
         elif self.shape == "sphere":
             m = trimesh.creation.icosphere(subdivisions=3, radius=p["radius"])
         else:
-            from .shape import load_mesh
+            from .shape import load_obstacle_mesh
 
-            m = load_mesh(p["path"], scale=p["scale"])
+            m = load_obstacle_mesh(p["path"], scale=p["scale"])
         m.apply_transform(self.X_WG.GetAsMatrix4())
         return m
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +11,11 @@ import trimesh
 from scipy import ndimage
 
 from .errors import MeshLoadError, OptionsError
+from .repair import RepairReport, repair_mesh
 
 MIN_PITCH = 0.001  # [m]
 MAX_PITCH = 0.005  # [m]
-MAX_OBJECT_SIZE = 2.0  # [m] anything larger is taken for a unit mistake
+MAX_OBJECT_SIZE = 1.0  # [m] anything larger is taken for a unit mistake
 
 
 @dataclass(frozen=True)
@@ -57,37 +58,78 @@ class ObjectShape:
     voxels: VoxelGrid
     p_OC: np.ndarray  # centre of mass of the filled voxels, in O [m]
     watertight: bool
+    repairs: RepairReport = field(default_factory=RepairReport)
+    body: int | None = None  # which body of the file, when it holds several
+
+    @property
+    def volume(self) -> float:
+        """Volume of the filled voxels [m^3]."""
+        return self.voxels.count * self.voxels.pitch**3
 
     @property
     def pitch(self) -> float:
         return self.voxels.pitch
 
 
-def load_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimesh.Trimesh:
-    """Load any mesh trimesh reads (OBJ, STL, PLY, OFF, GLB) as one triangle mesh, scaled.
+def read_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
+    """The triangles of a mesh file exactly as stored (any format trimesh reads; a scene of
+    several meshes is joined into one), checked before anything is merged or dropped.
 
     Raises:
-        MeshLoadError: the file is missing, not a mesh, or has no triangles.
-        OptionsError: the scale is not a positive finite number.
+        MeshLoadError: the file is missing, not a mesh, has no triangles, or has NaN or
+            infinite coordinates.
     """
     path = Path(path)
-    if not (np.isfinite(scale) and scale > 0):
-        raise OptionsError(f"scale must be a positive finite number, got {scale!r}")
     if not path.is_file():
         raise MeshLoadError(f"object file not found: {path}")
     try:
-        loaded = trimesh.load(path, force="mesh", process=True)
+        loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise MeshLoadError(f"cannot read {path} as a mesh: {exc}") from exc
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshLoadError(f"{path} holds no triangles (an empty or non-mesh file)")
-    mesh = loaded.copy()
-    if not np.all(np.isfinite(mesh.vertices)):
-        raise MeshLoadError(f"{path} has non-finite vertex coordinates")
+    bad = ~np.isfinite(loaded.vertices).all(axis=1)
+    if bad.any():
+        raise MeshLoadError(f"{path} has {int(bad.sum())} vertices with NaN or infinite coordinates")
+    return loaded
+
+
+def load_object(path: str | os.PathLike, *, scale: float = 1.0, body: int | None = None) -> tuple:
+    """Read, repair (:func:`drake_grasp.repair.repair_mesh`) and scale an object mesh.
+
+    Returns ``(mesh, RepairReport)``.
+    """
+    _check_scale(scale)
+    mesh, report = repair_mesh(read_mesh(path), body=body, name=str(path))
     mesh.apply_scale(scale)
-    if mesh.extents.max() <= 0 or mesh.area <= 0:
-        raise MeshLoadError(f"{path} is degenerate: its triangles enclose no area")
+    return mesh, report
+
+
+def load_mesh(path: str | os.PathLike, *, scale: float = 1.0, body: int | None = None) -> trimesh.Trimesh:
+    """Load any mesh trimesh reads (OBJ, STL, PLY, OFF, GLB) as one repaired triangle mesh,
+    scaled. ``body`` picks one of several separate bodies (see :func:`load_object`).
+
+    Raises:
+        MeshLoadError: the file is missing, not a mesh, has no triangles, or holds several
+            separate bodies and no ``body`` is given.
+        OptionsError: the scale is not a positive finite number.
+    """
+    return load_object(path, scale=scale, body=body)[0]
+
+
+def load_obstacle_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimesh.Trimesh:
+    """A scene obstacle's mesh, repaired; several bodies are kept (an obstacle may have many)."""
+    _check_scale(scale)
+    mesh, _ = repair_mesh(read_mesh(path), keep_all_bodies=True, name=str(path))
+    mesh.apply_scale(scale)
     return mesh
+
+
+def _check_scale(scale) -> None:
+    if isinstance(scale, bool) or not isinstance(scale, int | float | np.floating | np.integer):
+        raise OptionsError(f"scale must be a positive finite number, got {scale!r}")
+    if not (np.isfinite(scale) and scale > 0):
+        raise OptionsError(f"scale must be a positive finite number, got {scale!r}")
 
 
 def default_pitch(mesh: trimesh.Trimesh) -> float:
@@ -163,30 +205,36 @@ def analyze_object(
     mesh: trimesh.Trimesh | None = None,
     scale: float = 1.0,
     pitch: float | None = None,
+    body: int | None = None,
 ) -> ObjectShape:
-    """Load (or take) a mesh, voxelize it and find its centre of mass (uniform density).
+    """Load (or take) a mesh, repair it, voxelize it and find its centre of mass (uniform
+    density).
 
     Args:
-        path: mesh file; or give ``mesh`` directly (already in O and scaled).
+        path: mesh file; or give ``mesh`` directly (in O, before ``scale``).
         scale: multiplies the mesh coordinates.
         pitch: voxel size [m]; default :func:`default_pitch`.
+        body: which of several separate bodies to keep (numbered by decreasing area).
     """
     if mesh is None:
         if path is None:
             raise MeshLoadError("give an object file or a mesh")
-        mesh_O = load_mesh(path, scale=scale)
+        mesh_O, report = load_object(path, scale=scale, body=body)
     else:
-        if len(mesh.faces) == 0:
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise MeshLoadError("the mesh holds no triangles")
-        mesh_O = mesh.copy()
+        if not np.isfinite(mesh.vertices).all():
+            raise MeshLoadError("the mesh has vertices with NaN or infinite coordinates")
+        _check_scale(scale)
+        mesh_O, report = repair_mesh(mesh, body=body)
         mesh_O.apply_scale(scale)
     size = float(mesh_O.extents.max())
     if size > MAX_OBJECT_SIZE:
-        hint = " (a mesh in millimetres wants scale 0.001)" if size > 20 else ""
+        hint = " (did you mean --scale 0.001, scale=0.001 in Python? the mesh may be in millimetres)"
         raise OptionsError(
             f"the object is {size:.3g} m across, larger than {MAX_OBJECT_SIZE:g} m: check its units{hint}"
         )
-    h = default_pitch(mesh_O) if pitch is None else float(pitch)
+    h = default_pitch(mesh_O) if pitch is None else _pitch(pitch)
     if not (MIN_PITCH / 4 <= h <= 0.05):
         raise OptionsError(f"voxel pitch must be within [0.25 mm, 50 mm], got {h * 1000:.3g} mm")
     grid = voxelize(mesh_O, h)
@@ -200,4 +248,16 @@ def analyze_object(
         voxels=grid,
         p_OC=p_OC,
         watertight=bool(mesh_O.is_watertight),
+        repairs=report,
+        body=report.body,
     )
+
+
+def _pitch(pitch) -> float:
+    try:
+        h = float(pitch)
+    except (TypeError, ValueError):
+        raise OptionsError(f"voxel pitch must be a number in metres, got {pitch!r}") from None
+    if not np.isfinite(h):
+        raise OptionsError(f"voxel pitch must be finite, got {pitch!r}")
+    return h

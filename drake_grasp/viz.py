@@ -37,7 +37,7 @@ from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import DiagramBuilder
 
 from .robot import MODELS_DIR, resolve_path
-from .shape import load_mesh
+from .shape import load_mesh, load_obstacle_mesh
 
 ROOT = "/drake_grasp"
 OBJECT_RGBA = Rgba(0.85, 0.15, 0.15, 1.0)
@@ -97,7 +97,7 @@ class PlanView:
         cx, cy = table["center_xy"]
         self._set(f"{ROOT}/table", Box(*size), RigidTransform([cx, cy, -size[2] / 2]), TABLE_RGBA)
         obj = self.plan.object
-        mesh = load_mesh(resolve_path(obj["path"]), scale=obj["scale"])
+        mesh = load_mesh(resolve_path(obj["path"]), scale=obj["scale"], body=obj.get("body"))
         mc.SetTriangleMesh(
             f"{ROOT}/object", mesh.vertices.T.astype(float), mesh.faces.T.astype(np.int32), OBJECT_RGBA
         )
@@ -112,7 +112,7 @@ class PlanView:
             elif ob["shape"] == "sphere":
                 self._set(path, Sphere(ob["radius"]), X, OBSTACLE_RGBA)
             else:
-                m = load_mesh(resolve_path(ob["path"]), scale=ob["scale"])
+                m = load_obstacle_mesh(resolve_path(ob["path"]), scale=ob["scale"])
                 mc.SetTriangleMesh(
                     path, m.vertices.T.astype(float), m.faces.T.astype(np.int32), OBSTACLE_RGBA
                 )

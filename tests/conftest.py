@@ -1,5 +1,6 @@
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
@@ -23,3 +24,60 @@ def bottle_plan():
     import drake_grasp as dg
 
     return dg.plan_grasp(OBJECTS / "bottle.obj")
+
+
+def pads_hold(plan, candidate, tol=1e-3):
+    """Whether both contacts of a candidate lie between the robot's two finger pads, by an
+    independent plant: inside the gap along the pad-to-pad line, and within both pads' faces
+    across it (boxes measured from the model's own geometry). Returns the problems found."""
+    from pydrake.geometry import Box, Role
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    import drake_grasp as dg
+
+    robot_file = plan.robot.get("robot_file")
+    spec = dg.get_robot(str(REPO / robot_file) if robot_file else plan.robot["name"])
+    builder = DiagramBuilder()
+    plant, sg = AddMultibodyPlantSceneGraph(builder, 0.0)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
+    parser.AddModels(str(REPO / plan.robot["model_file"]))
+    plant.Finalize()
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    pctx = plant.GetMyMutableContextFromRoot(ctx)
+    q = np.zeros(plant.num_positions())
+    for n, v in zip(plan.robot["joint_names"], candidate.q, strict=True):
+        q[plant.GetJointByName(n).position_start()] = v
+    plant.SetPositions(pctx, q)
+    query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
+    inspector = query.inspector()
+    pads = [
+        g
+        for g in inspector.GetAllGeometryIds(Role.kProximity)
+        if any(p in inspector.GetName(g) for p in spec.pad_geometries)
+    ]
+    assert len(pads) == 2 and all(isinstance(inspector.GetShape(g), Box) for g in pads)
+    boxes = []
+    for g in pads:
+        X = query.GetPoseInWorld(g)
+        sh = inspector.GetShape(g)
+        boxes.append((X, 0.5 * np.array([sh.width(), sh.depth(), sh.height()])))
+    u = boxes[1][0].translation() - boxes[0][0].translation()
+    u /= np.linalg.norm(u)
+    problems = []
+    along = [half[np.argmax(np.abs(X.rotation().matrix().T @ u))] for X, half in boxes]
+    for k, c in enumerate(np.asarray(candidate.contacts)):
+        for j, (X, half) in enumerate(boxes):
+            p = X.inverse().multiply(c)  # the contact in the pad's own frame
+            # Across the pad-to-pad line the contact must lie within the pad's extent.
+            axis = np.argmax(np.abs(X.rotation().matrix().T @ u))
+            across = [i for i in range(3) if i != axis]
+            if np.any(np.abs(p[across]) > half[across] + tol):
+                problems.append(f"contact {k} off pad {j}: {p}")
+        s = [(c - boxes[0][0].translation()) @ u, (c - boxes[1][0].translation()) @ u]
+        if not (s[0] >= along[0] - tol and s[1] <= -along[1] + tol):
+            problems.append(f"contact {k} not between the pads' inner faces: {s}")
+    return problems

@@ -113,10 +113,11 @@ def test_never_overwrites_inputs_or_foreign_files(tmp_path, capsys):
 
 
 def test_no_feasible_grasp_exits_3_and_writes_reasons(tmp_path, capsys):
-    # A 30 mm ball: its centre is 15 mm above the table, too low for the fingers and palm
-    # to keep the 1 cm margin from the table at any rotation.
+    # A 30 mm ball: its centre is 15 mm above the table, too low for the fingers to keep a
+    # 2 cm margin from the table at any rotation.
     out = tmp_path / "low.json"
-    code = main(["plan", str(OBJECTS / "ball.obj"), "--scale", "0.5", "--out", str(out), "--quiet"])
+    args = ["plan", str(OBJECTS / "ball.obj"), "--scale", "0.5", "--table-margin", "0.02", "--no-motion"]
+    code = main([*args, "--out", str(out), "--quiet"])
     text = capsys.readouterr().out
     data = json.loads(out.read_text())
     assert code == 3, text

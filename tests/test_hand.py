@@ -74,13 +74,19 @@ def test_sweep_arcs_are_free_and_their_edges_blocked(sweep):
     g, y = np.array([0.36, 0.0, 0.07]), np.array([0.0, 1.0, 0.0])
     result = sweep.sweep(g, y)
     assert result.arcs and not result.blocked_by
-    for arc in result.arcs:
-        for psi in (arc.psi_center - arc.half_width, arc.psi_center, arc.psi_center + arc.half_width):
-            assert not sweep.blocking(sweep.X_WH(g, y, 1, psi))
+    slides = sweep.pad_face.samples()
+
+    def free(psi, slide):
+        return not sweep.blocking(sweep.X_WH(g, y, 1, psi, slide=slide))
+
+    for arc in (a for a in result.arcs if a.sign == 1):
+        assert free(arc.psi_center, arc.slide)
+        for psi in (arc.psi_center - arc.half_width, arc.psi_center + arc.half_width):
+            assert any(free(psi, s) for s in slides)
         assert arc.approach_W[2] < 0.5  # not from underneath
         outside = arc.psi_center + arc.half_width + np.radians(15 / 4)
         if arc.half_width < np.pi:
-            assert sweep.blocking(sweep.X_WH(g, y, 1, outside))
+            assert not any(free(outside, s) for s in slides)
     # Straight down into the table: every rotation is blocked, and the table is named.
     low = sweep.sweep(np.array([0.36, 0.0, 0.005]), np.array([0.0, 1.0, 0.0]))
     assert not low.arcs

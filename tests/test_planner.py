@@ -3,7 +3,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO
+from conftest import OBJECTS, REPO, pads_hold
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -37,7 +37,11 @@ def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
         assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
         plant.SetPositions(ctx, q)
         X_WH = plant.GetFrameByName(frames["hand"]).CalcPoseInWorld(ctx)
-        assert np.linalg.norm(X_WH.multiply(p_HP) - c.grasp_center) < 0.001
+        # The couple's line crosses the pad faces midway between the pads, not always at the
+        # pinch point: anywhere on the pads' shared face.
+        p_HG = X_WH.inverse().multiply(c.grasp_center) - p_HP
+        assert abs(p_HG @ a_H) < 0.001
+        assert not pads_hold(plan, c)
         axis = X_WH.rotation().multiply(a_H)
         assert np.degrees(np.arccos(min(1.0, abs(axis @ c.closing_axis)))) < 1.0
         S, E, W = (
@@ -125,20 +129,18 @@ def test_infeasible_is_a_result_with_reasons():
     assert any("the hand meets" in c.reason and "table" in c.reason for c in plan.candidates)
 
 
-def test_max_candidates_spreads_over_the_couples():
+def test_max_candidates_spreads_over_the_axis_groups():
     o = dict(plan_motion=False)
     every = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
     few = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(max_candidates=5, **o))
-
-    def fits(c):
-        return not c.reason.startswith(("oblique", "too wide", "too narrow"))
-
-    fitting = [c.index for c in every.candidates if fits(c)]
-    skipped = [c.index for c in few.candidates if c.reason == "not planned (max_candidates)"]
-    planned = [c.index for c in few.candidates if fits(c) and c.index not in skipped]
-    assert len(fitting) == 34 and len(planned) == 5 and len(skipped) == 29
-    # The first and the last fitting couple, and three evenly between.
-    assert planned == [fitting[k] for k in (0, 8, 16, 25, 33)]
+    groups = sorted({c.group for c in every.candidates if c.group is not None})
+    assert groups == sorted({c.group for c in few.candidates if c.group is not None})
+    skipped = {c.group for c in few.candidates if c.reason == "not planned (max_candidates)"}
+    planned = [g for g in groups if g not in skipped]
+    assert len(planned) == 5 and len(skipped) == len(groups) - 5
+    # The first and the last axis group, and three evenly between.
+    n = len(groups) - 1
+    assert planned == [groups[k] for k in np.round(np.linspace(0, n, 5)).astype(int)]
 
 
 def test_stage_api_alone():

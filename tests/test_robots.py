@@ -6,7 +6,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO
+from conftest import OBJECTS, REPO, pads_hold
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -79,8 +79,11 @@ def test_each_robot_grasps_the_bottle(name):
         q[plant.GetJointByName(n).position_start()] = v
     plant.SetPositions(ctx, q)
     X = plant.GetFrameByName(plan.robot["frames"]["hand"]).CalcPoseInWorld(ctx)
-    assert np.linalg.norm(X.multiply(np.array(plan.robot["pinch_point"])) - best.grasp_center) < 0.001
-    axis = X.rotation().multiply(np.array(plan.robot["closing_axis_in_hand"]))
+    a_H = np.array(plan.robot["closing_axis_in_hand"])
+    # Midway between the pads, and the contacts on both pad faces (an independent plant).
+    assert abs((X.inverse().multiply(best.grasp_center) - plan.robot["pinch_point"]) @ a_H) < 0.001
+    assert not pads_hold(plan, best)
+    axis = X.rotation().multiply(a_H)
     assert abs(axis @ best.closing_axis) > np.cos(np.radians(1.0))
 
 

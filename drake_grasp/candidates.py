@@ -1,0 +1,219 @@
+"""Grasp candidates: the couples of a plan in the world, why each was set aside (a code for
+programs, a sentence for people), and the order in which the IK takes them.
+
+Two rules make couples (:mod:`~drake_grasp.couples`): the paper's (``strict``) and, by
+default, antipodal couples in the friction cone on the COM's lines and on lines beside it.
+The default rule finds many couples along nearly the same axis (a line and its offsets, and
+the nearby directions a wide cone admits); they form an *axis group*, ordered by the criteria
+known before any IK (friction cone angle, gravity torque). The IK plans one couple per
+group: the first whose hand can be placed (the hand sweep finds a free rotation), so that a
+small part whose COM line brings the fingers into the table is held on a higher line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import couples as couples_mod
+from .contacts import line_offsets, sample_contacts, sample_lines
+from .couples import find_antipodal_couples, find_couples
+
+GRAVITY_W = np.array([0.0, 0.0, -9.81])  # [m/s^2]
+
+
+class Code:
+    """Why a candidate is not feasible (``FEASIBLE`` when it is): stable strings for programs."""
+
+    FEASIBLE = "feasible"
+    TOO_WIDE = "too_wide"
+    TOO_NARROW = "too_narrow"
+    OBLIQUE = "oblique"
+    OUTSIDE_CONE = "outside_cone"
+    NOT_PLANNED = "not_planned"
+    OUT_OF_REACH = "out_of_reach"
+    HAND_BLOCKED = "hand_blocked"
+    NO_POSTURE = "no_posture"
+    UNVERIFIED = "unverified"
+    ELBOW_UNDEFINED = "elbow_undefined"
+    NO_MOTION = "no_motion"
+
+    ALL = (
+        FEASIBLE, TOO_WIDE, TOO_NARROW, OBLIQUE, OUTSIDE_CONE, NOT_PLANNED, OUT_OF_REACH, HAND_BLOCKED,
+        NO_POSTURE, UNVERIFIED, ELBOW_UNDEFINED, NO_MOTION,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One couple of contacts and what became of it (world frame, SI units; _deg in deg)."""
+
+    index: int
+    section: int
+    ray: int
+    alpha_deg: float
+    beta_deg: float
+    contacts: np.ndarray  # (2, 3) p1, p2 [m]
+    grasp_center: np.ndarray  # (3,) [m]
+    closing_axis: np.ndarray  # (3,) unit, p1 -> p2
+    width: float  # [m]
+    friction_cone_deg: tuple  # angle of the couple axis from each inward normal
+    feasible: bool
+    reason: str  # why not feasible, for people ("" when feasible)
+    code: str = Code.FEASIBLE  # why not feasible, for programs (a Code)
+    offset: float = 0.0  # [m] of the couple's line from the COM
+    gravity_torque: float = 0.0  # [N m] about the closing axis, the object held at rest
+    group: int | None = None  # index of the first candidate of its axis group
+    q: np.ndarray | None = None  # [rad], in the order of the robot's joint names
+    wrist_joint_angle_deg: float | None = None
+    elbow_elevation_deg: float | None = None  # |phi|, the paper's theta_elbow
+    elbow_elevation_signed_deg: float | None = None
+    human_elbow_elevation_deg: float | None = None  # |gamma|
+    human_elbow_elevation_signed_deg: float | None = None
+    elevation_difference_deg: float | None = None  # human - robot (unsigned, paper eq. 2)
+    score: float | None = None
+    pareto: bool = False
+    min_distance: float | None = None  # [m] smallest checked clearance at q
+    pinch_error: float | None = None  # [m] of the couple's line from the allowed pad face
+    pad_point: tuple | None = None  # (a, t) [m]: where the line crosses the pad face
+    axis_error_deg: float | None = None
+
+    @property
+    def friction_cone_max_deg(self) -> float:
+        """The larger of the two contacts' angles between the couple axis and the normal."""
+        return float(max(self.friction_cone_deg))
+
+    def to_dict(self) -> dict:
+        d = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            d[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        d["friction_cone_deg"] = list(self.friction_cone_deg)
+        d["friction_cone_max_deg"] = self.friction_cone_max_deg
+        if d["pad_point"] is not None:
+            d["pad_point"] = list(d["pad_point"])
+        if d["min_distance"] is not None and not np.isfinite(d["min_distance"]):
+            d["min_distance"] = None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Candidate:
+        d = {k: v for k, v in d.items() if k != "friction_cone_max_deg"}
+        for k in ("contacts", "grasp_center", "closing_axis"):
+            d[k] = np.asarray(d[k], float)
+        d["q"] = None if d.get("q") is None else np.asarray(d["q"], float)
+        d["friction_cone_deg"] = tuple(d["friction_cone_deg"])
+        if d.get("pad_point") is not None:
+            d["pad_point"] = tuple(d["pad_point"])
+        return cls(**d)
+
+
+def search_couples(shape, *, opening_min: float, opening_max: float, options) -> tuple:
+    """The COM rays (for counts and views) and the couples of the plan's rule.
+
+    Returns ``(contacts, search)``: a :class:`~drake_grasp.contacts.ContactSet` and a
+    :class:`~drake_grasp.couples.CoupleSearch`.
+    """
+    o = options
+    contacts = sample_contacts(
+        shape, alpha_step_deg=o.alpha_step_deg, beta_step_deg=o.beta_step_deg, refine=o.refine_contacts
+    )
+    if o.strict:
+        search = find_couples(
+            contacts,
+            eps_deg=o.perpendicular_tol_deg,
+            opening_min=opening_min,
+            opening_max=opening_max,
+            clearance=o.hand_clearance,
+            merge_angle_deg=o.merge_angle_deg,
+            max_cone_deg=o.max_cone_deg,
+        )
+        return contacts, search
+    lines = sample_lines(
+        shape,
+        alpha_step_deg=o.alpha_step_deg,
+        beta_step_deg=o.beta_step_deg,
+        offsets=line_offsets(shape.pitch, o.line_offsets, o.line_offset_step),
+    )
+    search = find_antipodal_couples(
+        lines,
+        mu=o.friction_coefficient,
+        opening_min=opening_min,
+        opening_max=opening_max,
+        clearance=o.hand_clearance,
+        merge_angle_deg=o.merge_angle_deg,
+    )
+    perpendicular, tolerance = couples_mod.perpendicular_rays(contacts, eps_deg=o.perpendicular_tol_deg)
+    return contacts, dataclasses.replace(search, perpendicular=perpendicular, tolerance_deg=tolerance)
+
+
+def rejection(c, *, opening_min: float, opening_max: float, options) -> tuple:
+    """``(code, reason)`` of a couple that does not fit the hand."""
+    o = options
+    if c.status == couples_mod.TOO_WIDE:
+        limit = (opening_max - o.hand_clearance) * 1000
+        return Code.TOO_WIDE, f"too wide: {c.width * 1000:.1f} mm > {limit:.1f} mm"
+    if c.status == couples_mod.OBLIQUE:
+        return Code.OBLIQUE, (
+            f"oblique: the surface normal is {max(c.cone_angles_deg):.1f} deg off the couple axis "
+            f"(at most {o.max_cone_deg:g})"
+        )
+    if c.status == couples_mod.OUTSIDE_CONE:
+        cone = np.degrees(np.arctan(o.friction_coefficient))
+        return Code.OUTSIDE_CONE, (
+            f"outside the friction cone: a surface normal is {max(c.cone_angles_deg):.1f} deg off the "
+            f"couple axis (cone {cone:.1f} deg for mu {o.friction_coefficient:g})"
+        )
+    if c.status == couples_mod.TOO_NARROW:
+        return Code.TOO_NARROW, f"too narrow: {c.width * 1000:.1f} mm < {opening_min * 1000:.1f} mm"
+    return Code.NOT_PLANNED, "not planned (max_candidates)"
+
+
+def gravity_torque(p_WC: np.ndarray, g_W: np.ndarray, y_W: np.ndarray, mass: float) -> float:
+    """Torque [N m] about the closing axis y through the grasp centre g of the object's
+    weight at its COM C: ``((p_C - g) x (m g_W)) . y``; zero on any line through the COM."""
+    return float(np.cross(np.asarray(p_WC) - np.asarray(g_W), mass * GRAVITY_W) @ np.asarray(y_W))
+
+
+def axis_groups(axes: np.ndarray, priority: np.ndarray, merge_angle_deg: float) -> list:
+    """Group couples by axis: taken in list order (the COM's lines first, by section and
+    ray), each joins the first group whose head lies within ``merge_angle_deg`` of its axis
+    (either sign), or heads a new one. Within a group, members by ``priority`` (least first,
+    to 1e-9; list order at ties). Returns lists of indices, groups in the order of their heads.
+    """
+    a = np.asarray(axes, float)
+    p = np.round(np.asarray(priority, float), 9)
+    cos = np.cos(np.radians(merge_angle_deg))
+    heads, members = [], []
+    for i in range(len(a)):
+        if heads:
+            near = np.flatnonzero(np.abs(a[heads] @ a[i]) >= cos)
+            if len(near):
+                members[near[0]].append(i)
+                continue
+        heads.append(i)
+        members.append([i])
+    return [sorted(m, key=lambda i: (p[i], i)) for m in members]
+
+
+def spread_axes(axes: np.ndarray, priority: np.ndarray, count: int, *, priority_deg: float = 10.0) -> list:
+    """Up to ``count`` of the axes (n, 3), spread over directions and preferring low priority
+    values: the least priority first, then each time the axis farthest (either sign) from
+    those taken, less ``priority_deg`` degrees per unit of priority (farthest-point sampling).
+    Returns indices in the order taken."""
+    a = np.asarray(axes, float)
+    p = np.asarray(priority, float)
+    n = len(a)
+    if n == 0 or count <= 0:
+        return []
+    taken = [int(np.argmin(p))]
+    nearest = np.degrees(np.arccos(np.clip(np.abs(a @ a[taken[0]]), 0.0, 1.0)))
+    nearest[taken[0]] = -np.inf
+    while len(taken) < min(count, n):
+        k = int(np.argmax(nearest - priority_deg * p))
+        taken.append(k)
+        nearest = np.minimum(nearest, np.degrees(np.arccos(np.clip(np.abs(a @ a[k]), 0.0, 1.0))))
+        nearest[taken] = -np.inf
+    return taken
