@@ -332,7 +332,19 @@ def _robot_block(robot: RobotSpec) -> dict:
         "wrist_joint": robot.wrist_joint,
         "side": robot.side,
         "base_pose": (np.array(robot.base_pose) if robot.base_pose is not None else np.eye(4)).tolist(),
+        "base_link": robot.base_link,
         "robot_file": relative_to_repo(robot.source) if robot.source else None,
+        "pads": list(robot.pad_geometries),
+        "packages": {name: str(folder) for name, folder in robot.packages},
+        "package_xml": relative_to_repo(robot.package_xml) if robot.package_xml else None,
+        "source_model": robot.source_model,
+        "fixed_joints": dict(robot.fixed_joints),
+        "gripper": None
+        if robot.gripper is None
+        else {"model_file": relative_to_repo(robot.gripper[0]), "parent": robot.gripper[1], "X_PG": [list(r) for r in robot.gripper[2]]},
+        "srdf": relative_to_repo(robot.srdf) if robot.srdf else None,
+        "disabled_collision_pairs": [list(p) for p in robot.disabled_pairs],
+        "derived": list(robot.derived),
     }
 
 

@@ -22,7 +22,6 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import JointIndex
 from pydrake.systems.framework import DiagramBuilder
@@ -76,6 +75,13 @@ class RobotSpec:
     base_link: str | None = None  # welded at base_pose when the model does not weld itself
     base_pose: tuple | None = None  # 4x4 X_WB, rows
     source: Path | None = None  # the robot file it came from
+    packages: tuple = ()  # ((name, folder), ...): where package://NAME/ URIs point
+    source_model: str | None = None  # the model as the robot file names it (model_file is its prepared form)
+    fixed_joints: tuple = ()  # ((joint, value [rad or m]), ...) frozen in the prepared model
+    disabled_pairs: tuple = ()  # ((link, link), ...) whose collisions are not checked (an SRDF's)
+    srdf: Path | None = None
+    gripper: tuple | None = None  # (hand model file, arm link, X_PG 4x4 rows) welded on the arm
+    derived: tuple = ()  # what was derived from the model rather than given in the robot file
 
     def __post_init__(self):
         if self.side not in ("right", "left"):
@@ -186,6 +192,33 @@ class ObjectPlacement:
     X_WO: RigidTransform
 
 
+def find_frame(plant, instances, name: str):
+    """The frame of that name; an unknown one lists the frames of the robot's models."""
+    if not plant.HasFrameNamed(name):
+        frames = sorted({plant.get_frame(i).name() for m in instances for i in plant.GetFrameIndices(m)})
+        raise UnknownFrameError(f"unknown frame {name!r}; frames are: {', '.join(frames)}")
+    return plant.GetFrameByName(name)
+
+
+def joint_indices(plant, robot: RobotSpec) -> tuple:
+    """Plant position indices of the robot's joints (in its order) and of its wrist joint;
+    every position of the plant must belong to a listed joint."""
+    joints = [plant.get_joint(JointIndex(i)) for i in range(plant.num_joints())]
+    movable = {j.name(): j for j in joints if j.num_positions() == 1}
+    for n in (*robot.joint_names, robot.wrist_joint):
+        if n not in movable:
+            raise ModelError(f"unknown joint {n!r}; joints are: {', '.join(sorted(movable))}")
+    if plant.num_positions() != len(robot.joint_names):
+        extra = sorted(set(movable) - set(robot.joint_names))
+        raise ModelError(
+            f"the model has {plant.num_positions()} positions but the robot lists "
+            f"{len(robot.joint_names)} joints; not listed: {', '.join(extra) or 'none'} "
+            "(list them under joints, or freeze them with fixed_joints: {name: value})"
+        )
+    q_index = np.array([movable[n].position_start() for n in robot.joint_names])
+    return q_index, movable[robot.wrist_joint].position_start()
+
+
 class Station:
     """A MultibodyPlant/SceneGraph diagram with the arm, the table and the object.
 
@@ -197,33 +230,12 @@ class Station:
         self.robot = robot
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-        parser = Parser(plant)
-        if robot.package_xml is not None:
-            parser.package_map().AddPackageXml(str(robot.package_xml))
-        model_file = Path(robot.model_file)
-        if not model_file.is_file():
-            raise ModelError(f"robot model file not found: {model_file}")
-        try:
-            instances = parser.AddModels(str(model_file))
-        except (RuntimeError, ValueError) as exc:
-            raise ModelError(f"Drake cannot parse {model_file}: {exc}") from exc
-        if len(instances) != 1:
-            raise ModelError(f"{model_file} holds {len(instances)} models; a robot file needs exactly one")
-        (self.model_instance,) = instances
-        if robot.base_link is not None:
-            if not plant.HasBodyNamed(robot.base_link, self.model_instance):
-                bodies = sorted(plant.get_body(b).name() for b in plant.GetBodyIndices(self.model_instance))
-                raise ModelError(f"unknown base_link {robot.base_link!r}; links are: {', '.join(bodies)}")
-            base = plant.GetBodyByName(robot.base_link, self.model_instance)
-            try:
-                plant.WeldFrames(
-                    plant.world_frame(), base.body_frame(), RigidTransform(np.array(robot.base_pose))
-                )
-            except RuntimeError as exc:
-                raise ModelError(
-                    f"cannot weld {robot.base_link!r} at base_pose: {exc}; a model that welds its base "
-                    "to the world in its own file takes no base_link/base_pose"
-                ) from exc
+        from .assembly import add_robot, disable_pairs, summarize_warnings
+
+        added = add_robot(plant, robot)
+        self.model_instances = added.instances
+        self.model_instance = added.instances[0]
+        self.parser_warnings = summarize_warnings(added.warnings)
         self.environment = environment_shapes(robot.table, obj, obstacles)
         self.object_geometry_names = [n for n, _, _, is_obj in self.environment if is_obj]
         for name, X_WG, shape, _ in self.environment:
@@ -231,6 +243,7 @@ class Station:
         plant.Finalize()
         self.plant = plant
         self.scene_graph = scene_graph
+        disable_pairs(plant, scene_graph, robot.disabled_pairs)
         self._filter_pads()
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
@@ -246,32 +259,17 @@ class Station:
             )
         self.home_q = home
         self.pad_gap = self._check_pads()
+        self._check_hand()
 
     # -- names -----------------------------------------------------------------------------
     def frame(self, name: str):
-        if not self.plant.HasFrameNamed(name):
-            frames = sorted(
-                {self.plant.get_frame(i).name() for i in self.plant.GetFrameIndices(self.model_instance)}
-            )
-            raise UnknownFrameError(f"unknown frame {name!r}; frames are: {', '.join(frames)}")
-        return self.plant.GetFrameByName(name)
+        return find_frame(self.plant, self.model_instances, name)
 
     def _check_names(self):
         r = self.robot
         for n in (r.shoulder_frame, r.elbow_frame, r.wrist_frame, r.hand_frame, r.pinch_frame, r.body_frame):
             self.frame(n)
-        joints = [self.plant.get_joint(JointIndex(i)) for i in range(self.plant.num_joints())]
-        movable = {j.name(): j for j in joints if j.num_positions() == 1}
-        if self.plant.num_positions() != len(r.joint_names):
-            raise ModelError(
-                f"the model has {self.plant.num_positions()} positions but the robot lists "
-                f"{len(r.joint_names)} joints ({', '.join(r.joint_names)})"
-            )
-        for n in (*r.joint_names, r.wrist_joint):
-            if n not in movable:
-                raise ModelError(f"unknown joint {n!r}; joints are: {', '.join(sorted(movable))}")
-        self.q_index = np.array([movable[n].position_start() for n in r.joint_names])
-        self.wrist_index = movable[r.wrist_joint].position_start()
+        self.q_index, self.wrist_index = joint_indices(self.plant, r)
 
     def _check_chain(self):
         """Every listed joint must move the hand, and none the body frame (the chain runs from
@@ -295,17 +293,14 @@ class Station:
 
     def _check_pads(self) -> float:
         """The measured gap between the two pads; the declared opening must fit in it."""
+        from . import derive
+
         r = self.robot
         self.set_q(self.q_full(self.home_q))
-        query = self.scene_graph.get_query_output_port().Eval(
-            self.scene_graph.GetMyContextFromRoot(self.context)
-        )
-        ids = list(self.pad_geometry_ids)
-        if len(ids) < 2:
-            raise ModelError(
-                f"need two finger pads, found {len(ids)} geometry named like {', '.join(r.pad_geometries)}"
-            )
-        gap = self._pad_gap(query, ids[0], ids[1])
+        ids = self.pad_geometry_ids
+        names = tuple(self.scene_graph.model_inspector().GetName(g).split("::")[-1] for g in ids)
+        self.hand = derive.hand_geometry(self, ids, names, r.hand_frame, r.closing_axis_H, r.approach_axis_H)
+        gap = self.hand.gap
         if r.opening_max > gap + 1e-3:
             raise ModelError(
                 f"hand opening max {r.opening_max * 1000:.1f} mm does not fit the fingers: "
@@ -314,43 +309,68 @@ class Station:
             )
         return float(gap)
 
-    def _pad_gap(self, query, id_a, id_b) -> float:
-        """Gap between two pads along the closing axis. Boxes are measured from their poses
-        and sizes: Drake's GJK distance between parallel box faces can come out a few
-        millimetres long (80 mm pads read 84 mm in some orientations)."""
-        inspector = query.inspector()
-        shapes = [inspector.GetShape(g) for g in (id_a, id_b)]
-        if not all(isinstance(sh, Box) for sh in shapes):
-            return float(query.ComputeSignedDistancePairClosestPoints(id_a, id_b).distance)
-        X_HW = self.frame(self.robot.hand_frame).CalcPoseInWorld(self.plant_context)
-        axis = X_HW.rotation().multiply(np.asarray(self.robot.closing_axis_H, float))
-        poses = [query.GetPoseInWorld(g) for g in (id_a, id_b)]
-        half = [
-            0.5 * np.abs(X.rotation().matrix().T @ axis) @ np.array([sh.width(), sh.depth(), sh.height()])
-            for X, sh in zip(poses, shapes, strict=True)
-        ]
-        centre_gap = abs(float((poses[1].translation() - poses[0].translation()) @ axis))
-        return centre_gap - half[0] - half[1]
+    def _check_hand(self) -> None:
+        """The declared hand against the model: the pinch point between the pad faces and at
+        the pinch frame, the approach axis from the palm toward the fingertips."""
+        r, hand = self.robot, self.hand
+        p_HP = np.asarray(r.p_HP, float)
+        past, off_a, off_t = hand.offsets(p_HP)
+        tol = 0.001
+        if past > tol or abs(off_a) > tol or abs(off_t) > tol:
+            where = []
+            if past > tol:
+                where.append(f"{past * 1000:.1f} mm outside the gap along the closing axis")
+            if abs(off_a) > tol:
+                where.append(
+                    f"{abs(off_a) * 1000:.1f} mm {'past the pads toward the fingertips' if off_a > 0 else 'behind the pads toward the palm'}"
+                )
+            if abs(off_t) > tol:
+                where.append(f"{abs(off_t) * 1000:.1f} mm to the side of the pads")
+            mid = ", ".join(f"{v:.4f}" for v in hand.p_mid_H)
+            raise ModelError(
+                f"hand.pinch_point {list(r.p_HP)} does not lie between the pad faces ({'; '.join(where)}); "
+                f"midway between the pads ({', '.join(hand.pad_names)}) is [{mid}] in {r.hand_frame!r} "
+                "(leave pinch_point out to use it)"
+            )
+        X_HW = self.frame(r.hand_frame).CalcPoseInWorld(self.plant_context).inverse()
+        if "pinch" not in r.derived:
+            p_HPf = X_HW.multiply(self.frame(r.pinch_frame).CalcPoseInWorld(self.plant_context).translation())
+            d = float(np.linalg.norm(p_HPf - p_HP))
+            if d > tol:
+                raise ModelError(
+                    f"hand.pinch_point {list(r.p_HP)} is {d * 1000:.1f} mm from the pinch frame "
+                    f"{r.pinch_frame!r}, which lies at [{', '.join(f'{v:.4f}' for v in p_HPf)}] in "
+                    f"{r.hand_frame!r}: make them agree"
+                )
+        p_HW = X_HW.multiply(self.frame(r.wrist_frame).CalcPoseInWorld(self.plant_context).translation())
+        a = np.asarray(r.approach_axis_H, float)
+        along = float((p_HP - p_HW) @ a)
+        if along <= 0:
+            raise ModelError(
+                f"hand.approach_axis {list(r.approach_axis_H)} points from the fingertips to the palm: the "
+                f"pinch point lies {-along * 1000:.1f} mm behind the wrist centre along it; use "
+                f"{[round(-v, 6) + 0.0 for v in a]}"
+            )
+        from . import derive
+
+        declared = {k: getattr(r, f"{k}_frame") for k in ("shoulder", "elbow", "wrist") if k not in r.derived}
+        self.centre_offsets = derive.check_centres(self, r.joint_names, declared)
 
     def _filter_pads(self):
+        from . import derive
+
+        (a, b), _ = derive.find_pads(self, self.robot.pad_geometries)
         inspector = self.scene_graph.model_inspector()
-        pads, objects = [], []
-        for gid in inspector.GetAllGeometryIds(Role.kProximity):
-            name = inspector.GetName(gid)
-            if any(p in name for p in self.robot.pad_geometries):
-                pads.append(gid)
-            elif name.split("::")[-1] in self.object_geometry_names:
-                objects.append(gid)
-        if not pads:
-            raise ModelError(
-                f"no collision geometry named like {', '.join(self.robot.pad_geometries)} "
-                "(the finger pads) in the model"
-            )
-        self.pad_geometry_ids = tuple(pads)
+        objects = [
+            gid
+            for gid in inspector.GetAllGeometryIds(Role.kProximity)
+            if inspector.GetName(gid).split("::")[-1] in self.object_geometry_names
+        ]
+        self.pad_geometry_ids = (a, b)
         self.object_geometry_ids = tuple(objects)
         if objects:
             self.scene_graph.collision_filter_manager().Apply(
-                CollisionFilterDeclaration().ExcludeBetween(GeometrySet(pads), GeometrySet(objects))
+                CollisionFilterDeclaration().ExcludeBetween(GeometrySet([a, b]), GeometrySet(objects))
             )
 
     # -- kinematics ------------------------------------------------------------------------

@@ -58,50 +58,172 @@ def shipped_robots() -> dict:
     return {p.stem: p for p in sorted(ROBOTS_DIR.glob("*.yaml"))}
 
 
+TOP_KEYS = ("name", "model", "packages", "package_xml", "base_link", "base_pose", "joints", "wrist_joint",
+            "fixed_joints", "srdf", "frames", "hand", "gripper", "home", "side", "workspace_xy")  # fmt: skip
+HAND_KEYS = ("pinch_point", "closing_axis", "approach_axis", "opening", "pads")
+HANDS_DIR = MODELS_DIR / "hands"
+DERIVED_FRAME = "drake_grasp_{}"  # names of the frames added for derived centres
+
+
+def shipped_hands() -> dict:
+    """Shipped hand names and their files (``models/hands/*.yaml``), for a ``gripper`` key."""
+    return {p.stem: p for p in sorted(HANDS_DIR.glob("*.yaml"))}
+
+
+def _packages(r: Reader, node) -> dict:
+    """``packages: {NAME: folder}`` (relative to the file) or ``{NAME: {distribution: D, path:
+    P}}``: the folder P inside the installed Python distribution D."""
+    if node is None:
+        return {}
+    out = {}
+    for k, v in node.value if isinstance(node, yaml.MappingNode) else r.fail(node, "packages must be a mapping"):
+        name = r.text(k, "packages key")
+        if isinstance(v, yaml.MappingNode):
+            spec = r.mapping(v, f"packages.{name}", ("distribution", "path"), ("distribution",))
+            dist = r.text(spec["distribution"], f"packages.{name}.distribution")
+            rel = r.text(spec["path"], f"packages.{name}.path") if "path" in spec else "."
+            from importlib import metadata
+
+            try:
+                folder = Path(metadata.distribution(dist).locate_file(rel))
+            except metadata.PackageNotFoundError:
+                r.fail(v, f"package {name!r} comes from the Python distribution {dist!r}, which is not installed "
+                          f"(pip install {dist})")  # fmt: skip
+        else:
+            folder = Path(r.text(v, f"packages.{name}"))
+            folder = folder if folder.is_absolute() else r.path.parent / folder
+        if not folder.is_dir():
+            r.fail(v, f"packages.{name}: folder not found: {folder}")
+        out[name] = folder.resolve()
+    return out
+
+
+def _model_file(r: Reader, node, packages: dict, where: str) -> Path:
+    """A file named by a path relative to the file or a package:// URI."""
+    from .assembly import resolve_uri
+
+    text = r.text(node, where)
+    if text.startswith("package://"):
+        p = resolve_uri(text, r.path.parent, packages)
+        if p is None:
+            r.fail(node, f"{where}: package {text.split('/')[2]!r} is not in packages ({', '.join(packages) or 'none'})")
+        if not p.is_file():
+            r.fail(node, f"{where}: file not found: {p}")
+        return p.resolve()
+    return r.file(node, where)
+
+
+def _pose(r: Reader, node, where: str) -> RigidTransform:
+    return _xyz_rpy(r, r.mapping(node, where, ("xyz", "rpy_deg")), where)
+
+
+def _xyz_rpy(r: Reader, bp: dict, where: str) -> RigidTransform:
+    xyz = r.vector(bp["xyz"], f"{where}.xyz", 3) if "xyz" in bp else (0.0, 0.0, 0.0)
+    rpy = r.vector(bp["rpy_deg"], f"{where}.rpy_deg", 3) if "rpy_deg" in bp else (0.0, 0.0, 0.0)
+    return RigidTransform(RollPitchYaw(np.radians(rpy)), np.array(xyz))
+
+
+def _hand_block(r: Reader, node) -> dict:
+    """The hand keys given (each optional here): parsed, unit vectors checked."""
+    if node is None:
+        return {}
+    hand = r.mapping(node, "hand", HAND_KEYS)
+    out = {}
+    if "pinch_point" in hand:
+        out["pinch_point"] = r.vector(hand["pinch_point"], "hand.pinch_point", 3)
+    for key in ("closing_axis", "approach_axis"):
+        if key in hand:
+            v = r.vector(hand[key], f"hand.{key}", 3)
+            n = float(np.linalg.norm(v))
+            if abs(n - 1.0) > 1e-6:
+                r.fail(hand[key], f"hand.{key} must be a unit vector, got {list(v)} (norm {n:.4g})")
+            out[key] = v
+    if "closing_axis" in out and "approach_axis" in out:
+        angle = float(np.degrees(np.arccos(np.clip(np.dot(out["closing_axis"], out["approach_axis"]), -1, 1))))
+        if abs(angle - 90.0) > 1e-4:
+            r.fail(
+                hand["approach_axis"],
+                f"hand.closing_axis and hand.approach_axis must be perpendicular, are {angle:.2f} deg apart",
+            )
+    if "opening" in hand:
+        opening = r.mapping(hand["opening"], "hand.opening", ("min", "max"), ("min", "max"))
+        o_min = r.number(opening["min"], "hand.opening.min")
+        o_max = r.number(opening["max"], "hand.opening.max", positive=True)
+        if not 0 <= o_min < o_max:
+            r.fail(hand["opening"], f"hand.opening needs 0 <= min < max, got min {o_min}, max {o_max}")
+        out["opening"] = (o_min, o_max)
+    if "pads" in hand:
+        if isinstance(hand["pads"], yaml.MappingNode):
+            links = r.mapping(hand["pads"], "hand.pads", ("left", "right"), ("left", "right"))
+            out["pads"] = {k: r.text(v, f"hand.pads.{k}") for k, v in links.items()}
+        else:
+            pads = _names(r, hand["pads"], "hand.pads")
+            if len(pads) != 2:
+                r.fail(hand["pads"], f"hand.pads must name two pads, got {len(pads)}")
+            out["pads"] = pads
+    return out
+
+
+def load_hand_file(path: str | os.PathLike) -> dict:
+    """A hand file (``models/hands/*.yaml``): its model, root link, frames and hand keys."""
+    r = _Reader(Path(path))
+    top = r.mapping(r.compose("hand file"), "the hand file", ("name", "model", "root", "frames", "hand"), ("model",))
+    frames = {}
+    if "frames" in top:
+        node = r.mapping(top["frames"], "frames", ("hand", "pinch"))
+        frames = {k: r.text(v, f"frames.{k}") for k, v in node.items()}
+    return {
+        "model": r.file(top["model"], "model"),
+        "root": r.text(top["root"], "root") if "root" in top else None,
+        "frames": frames,
+        "hand": _hand_block(r, top.get("hand")),
+    }
+
+
 def load_robot_file(path: str | os.PathLike) -> RobotSpec:
-    """Read a robot file into a RobotSpec (the model itself is checked by :func:`check_robot`)."""
+    """Read a robot file into a RobotSpec: the vendor model prepared and composed with any
+    gripper, and what the file leaves out derived from the model (see :mod:`.derive`)."""
     path = Path(path)
     r = _Reader(path)
     root = r.compose("robot file")
-    top = r.mapping(
-        root,
-        "the robot file",
-        ("name", "model", "package_xml", "base_link", "base_pose", "joints", "wrist_joint", "frames", "hand",
-         "home", "side", "workspace_xy"),
-        ("model", "joints", "wrist_joint", "frames", "hand", "home"),
-    )  # fmt: skip
-    model = r.file(top["model"], "model")
-    if model.suffix.lower() not in (".urdf", ".sdf", ".xml"):
-        r.fail(top["model"], f"model must be a URDF or SDF file, got {model.name}")
+    top = r.mapping(root, "the robot file", TOP_KEYS, ("model", "joints", "home"))
+    packages = _packages(r, top.get("packages"))
+    model = _model_file(r, top["model"], packages, "model")
+    if not (model.suffix.lower() in (".urdf", ".sdf", ".xml") or model.name.endswith(".dmd.yaml")):
+        r.fail(top["model"], f"model must be a URDF or SDF file or Drake model directives (.dmd.yaml), got {model.name}")
     package_xml = r.file(top["package_xml"], "package_xml") if "package_xml" in top else None
     joints = _names(r, top["joints"], "joints")
-    frames_node = r.mapping(top["frames"], "frames", FRAME_KEYS, FRAME_KEYS)
-    frames = {k: r.text(frames_node[k], f"frames.{k}") for k in FRAME_KEYS}
-    hand = r.mapping(
-        top["hand"],
-        "hand",
-        ("pinch_point", "closing_axis", "approach_axis", "opening", "pads"),
-        ("pinch_point", "closing_axis", "approach_axis", "opening", "pads"),
-    )
-    p_HP = r.vector(hand["pinch_point"], "hand.pinch_point", 3)
-    closing = r.vector(hand["closing_axis"], "hand.closing_axis", 3)
-    approach = r.vector(hand["approach_axis"], "hand.approach_axis", 3)
-    for key, v in (("closing_axis", closing), ("approach_axis", approach)):
-        n = float(np.linalg.norm(v))
-        if abs(n - 1.0) > 1e-6:
-            r.fail(hand[key], f"hand.{key} must be a unit vector, got {list(v)} (norm {n:.4g})")
-    angle = float(np.degrees(np.arccos(np.clip(np.dot(closing, approach), -1, 1))))
-    if abs(angle - 90.0) > 1e-4:
-        r.fail(
-            hand["approach_axis"],
-            f"hand.closing_axis and hand.approach_axis must be perpendicular, are {angle:.2f} deg apart",
-        )
-    opening = r.mapping(hand["opening"], "hand.opening", ("min", "max"), ("min", "max"))
-    o_min = r.number(opening["min"], "hand.opening.min")
-    o_max = r.number(opening["max"], "hand.opening.max", positive=True)
-    if not 0 <= o_min < o_max:
-        r.fail(hand["opening"], f"hand.opening needs 0 <= min < max, got min {o_min}, max {o_max}")
-    pads = _names(r, hand["pads"], "hand.pads")
+    frames = {}
+    if "frames" in top:
+        node = r.mapping(top["frames"], "frames", FRAME_KEYS)
+        frames = {k: r.text(v, f"frames.{k}") for k, v in node.items()}
+    hand = _hand_block(r, top.get("hand"))
+    gripper = None
+    if "gripper" in top:
+        g = r.mapping(top["gripper"], "gripper", ("hand", "parent", "xyz", "rpy_deg"), ("hand", "parent"))
+        name = r.text(g["hand"], "gripper.hand")
+        hands = shipped_hands()
+        if name.endswith((".yaml", ".yml")):
+            hand_file = r.file(g["hand"], "gripper.hand")
+        elif name in hands:
+            hand_file = hands[name]
+        else:
+            r.fail(g["hand"], f"unknown hand {name!r}; shipped hands are: {', '.join(hands)} (or give a hand file)")
+        info = load_hand_file(hand_file)
+        X_PG = _xyz_rpy(r, g, "gripper")
+        gripper = {**info, "parent": r.text(g["parent"], "gripper.parent"), "X_PG": X_PG}
+        frames = {**info["frames"], **frames}
+        hand = {**info["hand"], **hand}
+    if "pads" not in hand:
+        r.fail(top.get("hand", root), "hand.pads must name the two finger pads (geometry names, or {left: link, right: link})")
+    fixed = {}
+    if "fixed_joints" in top:
+        node = top["fixed_joints"]
+        if not isinstance(node, yaml.MappingNode):
+            r.fail(node, "fixed_joints must map joint names to values [rad or m]")
+        for k, v in node.value:
+            fixed[r.text(k, "fixed_joints key")] = r.number(v, f"fixed_joints.{k.value}")
+    srdf = _model_file(r, top["srdf"], packages, "srdf") if "srdf" in top else None
     home_node = top["home"]
     if not isinstance(home_node, yaml.SequenceNode) or len(home_node.value) != len(joints):
         r.fail(home_node, f"home must list {len(joints)} joint angles [rad], one per joint")
@@ -114,38 +236,44 @@ def load_robot_file(path: str | os.PathLike) -> RobotSpec:
     if "base_pose" in top:
         if base_link is None:
             r.fail(top["base_pose"], "base_pose needs base_link: the link to weld at that pose")
-        bp = r.mapping(top["base_pose"], "base_pose", ("xyz", "rpy_deg"))
-        xyz = r.vector(bp["xyz"], "base_pose.xyz", 3) if "xyz" in bp else (0.0, 0.0, 0.0)
-        rpy = r.vector(bp["rpy_deg"], "base_pose.rpy_deg", 3) if "rpy_deg" in bp else (0.0, 0.0, 0.0)
-        X_WB = RigidTransform(RollPitchYaw(np.radians(rpy)), np.array(xyz)).GetAsMatrix4()
+        X_WB = _pose(r, top["base_pose"], "base_pose").GetAsMatrix4()
     elif base_link is not None:
         X_WB = np.eye(4)
-    workspace = r.vector(top["workspace_xy"], "workspace_xy", 2) if "workspace_xy" in top else (0.36, 0.0)
-    return RobotSpec(
+    wrist_joint = r.text(top["wrist_joint"], "wrist_joint") if "wrist_joint" in top else joints[-1]
+    from .assembly import srdf_pairs
+
+    draft = RobotSpec(
         name=r.text(top["name"], "name") if "name" in top else path.stem,
         model_file=model,
         joint_names=joints,
-        shoulder_frame=frames["shoulder"],
-        elbow_frame=frames["elbow"],
-        wrist_frame=frames["wrist"],
-        hand_frame=frames["hand"],
-        pinch_frame=frames["pinch"],
-        body_frame=frames["body"],
-        p_HP=p_HP,
-        closing_axis_H=closing,
-        approach_axis_H=approach,
-        opening_min=o_min,
-        opening_max=o_max,
-        pad_geometries=pads,
-        wrist_joint=r.text(top["wrist_joint"], "wrist_joint"),
+        shoulder_frame=frames.get("shoulder", ""),
+        elbow_frame=frames.get("elbow", ""),
+        wrist_frame=frames.get("wrist", ""),
+        hand_frame=frames.get("hand", ""),
+        pinch_frame=frames.get("pinch", ""),
+        body_frame=frames.get("body", ""),
+        p_HP=hand.get("pinch_point"),
+        closing_axis_H=hand.get("closing_axis"),
+        approach_axis_H=hand.get("approach_axis"),
+        opening_min=hand.get("opening", (0.005, None))[0],
+        opening_max=hand.get("opening", (0.005, None))[1],
+        pad_geometries=hand["pads"],
+        wrist_joint=wrist_joint,
         home_q=home,
         side=side,
-        workspace_xy=workspace,
+        workspace_xy=r.vector(top["workspace_xy"], "workspace_xy", 2) if "workspace_xy" in top else None,
         package_xml=package_xml,
         base_link=base_link,
         base_pose=None if X_WB is None else tuple(map(tuple, X_WB)),
         source=path.resolve(),
+        packages=tuple(sorted(packages.items())),
+        fixed_joints=tuple(fixed.items()),
+        srdf=srdf,
+        disabled_pairs=srdf_pairs(srdf) if srdf is not None else (),
     )
+    from .completion import complete
+
+    return complete(draft, gripper=gripper)
 
 
 def _names(r: Reader, node, where: str) -> tuple:

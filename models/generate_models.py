@@ -1,4 +1,4 @@
-"""Regenerate the shipped models: the humanoid arm URDF and the example object meshes.
+"""Regenerate the shipped models: the arm and hand URDFs and the example object meshes.
 
 Run from the repository root with the project's environment:
 
@@ -30,14 +30,16 @@ HERE = Path(__file__).resolve().parent
 SHOULDER_HEIGHT = 0.40
 UPPER_ARM = 0.30
 FOREARM = 0.28
-# Hand, in the hand link (origin at the wrist centre, fingers along -z at zero posture).
-PALM_Z = (-0.020, -0.080)
-FINGER_Z = (-0.080, -0.145)
-PAD_Z = (-0.125, -0.145)
+# Pinch hand, as depths along the fingers from the wrist centre [m].
+PALM_T = (0.020, 0.080)
+FINGER_T = (0.080, 0.145)
 OPENING = 0.080  # gap between the pad faces [m]
 PAD_THICKNESS = 0.008
+FINGER_WIDTH = 0.020
 FINGER_THICKNESS = 0.012
-PINCH_Z = -0.135  # midway between the fingertip pads, 55 mm from the palm
+PINCH_T = 0.135  # midway between the pads, 55 mm from the palm and 10 mm from the fingertips
+# In the hand link of an arm (origin at the wrist centre), the fingers run along -z.
+PINCH_Z = -PINCH_T
 
 
 def _origin(xyz=(0, 0, 0), rpy=(0, 0, 0)):
@@ -95,20 +97,34 @@ def _joint(name, parent, child, xyz, axis, lower, upper, *, effort=40.0, velocit
     )
 
 
-def _hand_geometry(mass: float = 0.5) -> str:
-    """Palm, fingers and pads of the fixed pinch hand, in a link whose origin is the wrist
-    centre with the fingers along -z and the closing axis along y."""
-    palm_size = (0.025, 0.11, PALM_Z[0] - PALM_Z[1])
-    hand = _box_inertial(mass, palm_size, (0, 0, sum(PALM_Z) / 2))
-    hand += _geom("visual", '<sphere radius="0.03"/>', (0, 0, 0), "wrist_visual", "hand")
-    hand += _both(_box(palm_size), (0, 0, sum(PALM_Z) / 2), "palm", "hand")
+def _hand_geometry(mass: float = 0.5, *, sign: float = -1.0, depth0: float = 0.0, wrist: bool = True) -> str:
+    """Palm, fingers and pads of the fixed pinch hand, in a link whose z axis runs along the
+    fingers times ``sign``, with the closing axis along y; a point at depth t along the
+    fingers (from the wrist centre) sits at z = sign * (t - depth0).
+
+    Each pad covers the whole inner face of its finger, from the palm to the fingertip, so
+    that the object may touch the finger anywhere on that face (a small part on the table is
+    held near the tips).
+    """
+
+    def z(t):
+        return sign * (t - depth0)
+
+    palm_size = (0.025, 0.11, PALM_T[1] - PALM_T[0])
+    palm_z = z(sum(PALM_T) / 2)
+    hand = _box_inertial(mass, palm_size, (0, 0, palm_z))
+    if wrist:
+        hand += _geom("visual", '<sphere radius="0.03"/>', (0, 0, z(0.0)), "wrist_visual", "hand")
+    hand += _both(_box(palm_size), (0, 0, palm_z), "palm", "hand")
+    length = FINGER_T[1] - FINGER_T[0]
+    finger_z = z(sum(FINGER_T) / 2)
     for tag, s in (("a", 1.0), ("b", -1.0)):
         y_pad = s * (OPENING / 2 + PAD_THICKNESS / 2)
         y_finger = s * (OPENING / 2 + PAD_THICKNESS + FINGER_THICKNESS / 2)
-        finger = (0.020, FINGER_THICKNESS, FINGER_Z[0] - FINGER_Z[1])
-        pad = (0.016, PAD_THICKNESS, PAD_Z[0] - PAD_Z[1])
-        hand += _both(_box(finger), (0, y_finger, sum(FINGER_Z) / 2), f"finger_{tag}", "hand")
-        hand += _both(_box(pad), (0, y_pad, sum(PAD_Z) / 2), f"pad_{tag}", "pad")
+        finger = (FINGER_WIDTH, FINGER_THICKNESS, length)
+        pad = (FINGER_WIDTH, PAD_THICKNESS, length)
+        hand += _both(_box(finger), (0, y_finger, finger_z), f"finger_{tag}", "hand")
+        hand += _both(_box(pad), (0, y_pad, finger_z), f"pad_{tag}", "pad")
     return hand
 
 
@@ -359,6 +375,66 @@ def ur5e_urdf() -> str:
     return "".join(parts)
 
 
+def pinch_hand_urdf() -> str:
+    """The pinch hand on its own, to mount on any arm (a robot file's ``gripper`` key).
+
+    One link, ``pinch_hand``, whose origin is the centre of the mounting face (the back of
+    the palm) with z along the fingers and y the closing axis: the same palm, fingers and
+    pads as the arms' hands, whose wrist centre lies 20 mm behind the mounting face. The
+    pinch point is 115 mm out from the mounting face.
+    """
+    parts = ['<?xml version="1.0"?>\n', f'<robot name="pinch_hand" {XMLNS}>\n', MATERIALS]
+    parts.append(_link("pinch_hand", _hand_geometry(0.5, sign=1.0, depth0=PALM_T[0], wrist=False)))
+    parts.append(
+        f'  <frame name="pinch_frame" link="pinch_hand" xyz="0 0 {PINCH_T - PALM_T[0]:.3f}" rpy="0 0 0"/>\n'
+    )
+    parts.append("</robot>\n")
+    return "".join(parts)
+
+
+# Parallel gripper, along z from its mounting face [m].
+GRIPPER_HOUSING = (0.040, 0.070)  # radius, length of the body
+GRIPPER_PALM_Z = (0.070, 0.090)
+GRIPPER_FINGER_Z = (0.090, 0.150)
+GRIPPER_PAD_Z = (0.125, 0.150)  # pads at the fingertips only
+GRIPPER_OPENING = 0.085
+
+
+def parallel_gripper_urdf() -> str:
+    """A parallel gripper with pads at the fingertips (its fingers held open at 85 mm).
+
+    One link, ``parallel_gripper``, origin at the centre of the mounting face, z along the
+    fingers, y the closing axis. Its robot files name only the pads: the pinch point and the
+    closing axis are derived from them (midway between the pad faces, 137.5 mm out).
+    """
+    radius, length = GRIPPER_HOUSING
+    palm = (0.030, 0.130, GRIPPER_PALM_Z[1] - GRIPPER_PALM_Z[0])
+    finger_len = GRIPPER_FINGER_Z[1] - GRIPPER_FINGER_Z[0]
+    pad_len = GRIPPER_PAD_Z[1] - GRIPPER_PAD_Z[0]
+    pad_t, finger_t, width = 0.006, 0.010, 0.022
+    body = _cylinder_inertial(0.9, radius, length, (0, 0, length / 2))
+    body += _both(_cyl(radius, length), (0, 0, length / 2), "housing", "hand")
+    body += _both(_box(palm), (0, 0, sum(GRIPPER_PALM_Z) / 2), "palm", "hand")
+    for side, s in (("left", 1.0), ("right", -1.0)):
+        y_pad = s * (GRIPPER_OPENING / 2 + pad_t / 2)
+        y_finger = s * (GRIPPER_OPENING / 2 + pad_t + finger_t / 2)
+        body += _both(
+            _box((width, finger_t, finger_len)), (0, y_finger, sum(GRIPPER_FINGER_Z) / 2), f"{side}_finger", "hand"
+        )
+        body += _both(_box((width, pad_t, pad_len)), (0, y_pad, sum(GRIPPER_PAD_Z) / 2), f"{side}_pad", "pad")
+    tcp = sum(GRIPPER_PAD_Z) / 2
+    return "".join(
+        [
+            '<?xml version="1.0"?>\n',
+            f'<robot name="parallel_gripper" {XMLNS}>\n',
+            MATERIALS,
+            _link("parallel_gripper", body),
+            f'  <frame name="gripper_tcp" link="parallel_gripper" xyz="0 0 {tcp}" rpy="0 0 0"/>\n',
+            "</robot>\n",
+        ]
+    )
+
+
 def _save(mesh: trimesh.Trimesh, name: str) -> None:
     if not mesh.is_watertight:
         raise RuntimeError(f"{name} is not watertight")
@@ -399,6 +475,8 @@ def main() -> None:
         "humanoid_arm/humanoid_arm_left.urdf": humanoid_arm_urdf("left"),
         "humanoid_arm/humanoid7_arm_right.urdf": humanoid_arm_urdf("right", seven=True),
         "ur5e/ur5e_pinch.urdf": ur5e_urdf(),
+        "hands/pinch_hand.urdf": pinch_hand_urdf(),
+        "hands/parallel_gripper.urdf": parallel_gripper_urdf(),
     }
     for rel, text in outputs.items():
         path = HERE / rel

@@ -23,7 +23,8 @@ def test_shipped_robots_load_and_validate():
     assert {"humanoid_right", "humanoid_left", "humanoid7_right", "ur5e"} <= set(names)
     for name in names:
         report = dg.check_robot(name)
-        assert report.pad_gap == pytest.approx(0.080, abs=1e-6)
+        # Our hands' pads are 80 mm apart; the Panda's rubber tips 79.96 mm at 40 mm a finger.
+        assert report.pad_gap == pytest.approx(0.080, abs=1e-4)
         assert report.home_clearance > 0.01
         assert [c[0] for c in report.chain] == list(report.spec.joint_names)
 
