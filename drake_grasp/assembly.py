@@ -103,7 +103,9 @@ def _freeze(joint, value: float, where: str) -> None:
     kind = joint.get("type")
     name = joint.get("name")
     if kind not in ("revolute", "continuous", "prismatic"):
-        raise ModelError(f"{where}: joint {name!r} is {kind}; only revolute and prismatic joints can be frozen")
+        raise ModelError(
+            f"{where}: joint {name!r} is {kind}; only revolute and prismatic joints can be frozen"
+        )
     limit = joint.find("limit")
     if limit is not None and kind != "continuous":
         lo, hi = float(limit.get("lower", "-inf")), float(limit.get("upper", "inf"))
@@ -138,7 +140,12 @@ def urdf_root_link(path: Path) -> str:
 
 
 def prepare_urdf(
-    path: Path, packages: dict, fixed_joints: dict, *, base_link: str | None = None, where: str = "fixed_joints"
+    path: Path,
+    packages: dict,
+    fixed_joints: dict,
+    *,
+    base_link: str | None = None,
+    where: str = "fixed_joints",
 ) -> Path:
     """A copy of a URDF that Drake loads as it is, or the file itself when none is needed.
 
@@ -208,7 +215,15 @@ def prepare_urdf(
     ET.register_namespace("drake", "http://drake.mit.edu")
     body = ET.tostring(root, encoding="unicode")
     key = hashlib.sha256(
-        "\0".join([PREPARE_VERSION, text, repr(sorted(packages.items())), repr(sorted(fixed_joints.items())), str(base_link)]).encode()
+        "\0".join(
+            [
+                PREPARE_VERSION,
+                text,
+                repr(sorted(packages.items())),
+                repr(sorted(fixed_joints.items())),
+                str(base_link),
+            ]
+        ).encode()
     ).hexdigest()[:24]
     out = _cache_dir() / "models" / key / path.name
     if not out.is_file():
@@ -272,7 +287,9 @@ def _rpy_tags(node):
 
 
 def _dump(directives: list) -> str:
-    return yaml.dump({"directives": _rpy_tags(directives)}, Dumper=_Dumper, sort_keys=False, default_flow_style=None)
+    return yaml.dump(
+        {"directives": _rpy_tags(directives)}, Dumper=_Dumper, sort_keys=False, default_flow_style=None
+    )
 
 
 def user_directives(path: Path, packages: dict, fixed_joints: dict) -> tuple:
@@ -291,7 +308,7 @@ def user_directives(path: Path, packages: dict, fixed_joints: dict) -> tuple:
     for d in doc["directives"]:
         if not isinstance(d, dict) or len(d) != 1:
             raise ModelError(f"{path}: each directive is a mapping of one key, got {d!r}")
-        (kind, body), = d.items()
+        ((kind, body),) = d.items()
         if kind == "add_directives":
             raise ModelError(f"{path}: add_directives is not supported; list the models in one file")
         if kind == "add_model":
@@ -433,7 +450,9 @@ def add_robot(plant, robot, *, parser=None) -> AddedRobot:
             raise ModelError(f"unknown base_link {robot.base_link!r}; links are: {', '.join(bodies)}")
         base = plant.GetBodyByName(robot.base_link, arm)
         try:
-            plant.WeldFrames(plant.world_frame(), base.body_frame(), RigidTransform(np.array(robot.base_pose)))
+            plant.WeldFrames(
+                plant.world_frame(), base.body_frame(), RigidTransform(np.array(robot.base_pose))
+            )
         except RuntimeError as exc:
             raise ModelError(
                 f"cannot weld {robot.base_link!r} at base_pose: {exc}; a model that welds its base "
@@ -446,7 +465,6 @@ def disable_pairs(plant, scene_graph, pairs, *, context=None) -> int:
     """Exclude collisions between the geometries of each (link, link) pair (an SRDF's
     disabled pairs); returns how many pairs were applied. Unknown links are an error."""
     from pydrake.geometry import CollisionFilterDeclaration
-
     from pydrake.multibody.tree import BodyIndex
 
     names = {}
@@ -456,7 +474,11 @@ def disable_pairs(plant, scene_graph, pairs, *, context=None) -> int:
     missing = sorted({n for pair in pairs for n in pair if n not in names})
     if missing:
         raise ModelError(f"the SRDF names links the model does not have: {', '.join(missing)}")
-    manager = scene_graph.collision_filter_manager() if context is None else scene_graph.collision_filter_manager(context)
+    manager = (
+        scene_graph.collision_filter_manager()
+        if context is None
+        else scene_graph.collision_filter_manager(context)
+    )
     declaration = CollisionFilterDeclaration()
     for a, b in pairs:
         declaration.ExcludeBetween(

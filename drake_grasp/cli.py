@@ -1,7 +1,9 @@
 """Command line: ``drake-grasp plan OBJECT``, ``drake-grasp plan --scene SCENE.yaml``, ``drake-grasp demo``.
 
-Exit codes: 0 a grasp was found; 3 no candidate is feasible (the plan is still written, with
-a reason for every candidate); 2 bad input, with a one-line message naming the problem.
+Exit codes: 0 a grasp was found (with its reaching motion, when one was asked for); 3 no
+candidate is feasible (the plan is still written, with a reason for every candidate); 4 a grasp
+but no reaching motion (the plan is written with the grasp and why); 2 bad input, with a
+one-line message naming the problem.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-EXIT_OK, EXIT_INPUT, EXIT_NONE = 0, 2, 3
+EXIT_OK, EXIT_INPUT, EXIT_NONE, EXIT_NO_MOTION = 0, 2, 3, 4
 MODELS = Path(__file__).resolve().parent.parent / "models"
 DEMO_SCENE = MODELS / "scenes" / "post_blocks_front.yaml"
 
@@ -145,8 +147,12 @@ def _summary(plan, out, plot=None) -> str:
                 else "clearance > 50 mm"
             )
         )
+    if m is not None and m.shortened_because:
+        lines.append(
+            f"         pre-grasp backed off {m.pregrasp_distance * 1000:.0f} mm only: {m.shortened_because}"
+        )
     if plan.motion_error:
-        lines.append(f"motion   gave up on {plan.motion_error}")
+        lines.append(f"motion   none: {plan.motion_error} (exit {EXIT_NO_MOTION})")
     stages = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion")
     lines.append(
         "time     "
@@ -215,7 +221,9 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
     print(_summary(plan, out, plot))
     if args.meshcat or args.html:
         _run_view(plan, args, inputs, wait=args.meshcat)
-    return EXIT_OK if plan.best is not None else EXIT_NONE
+    if plan.best is None:
+        return EXIT_NONE
+    return EXIT_NO_MOTION if plan.options.get("plan_motion") and plan.motion is None else EXIT_OK
 
 
 def _run_view(plan, args, inputs, *, wait: bool) -> None:

@@ -32,13 +32,12 @@ from .assembly import (
     urdf_root_link,
     user_directives,
 )
-from .errors import ModelError
 from .robot import RobotSpec, find_frame, joint_indices
 
 DERIVED_FRAME = "drake_grasp_{}"
 R_WT = RollPitchYaw(0.0, 0.0, -np.pi / 2).ToRotationMatrix()  # body frame: x right, y forward, z up
 OBJECT_HEIGHT = 0.08  # [m] the height at which the default workspace spot is reached well
-REACH_FRACTION = 0.65  # of the arm's full reach, to the spot at that height
+REACH_FRACTION = 0.60  # of the arm's full reach, to the spot at that height
 
 
 class _Scratch:
@@ -135,8 +134,10 @@ def complete(draft: RobotSpec, *, gripper: dict | None = None) -> RobotSpec:
         if role in missing:
             c = centres[role]
             names[role] = at(role, st.plant.GetBodyByName(c.body), c.p_W)
-    home = {r: centres[r].p_W if r in missing else st.position(names[r]) for r in ("shoulder", "elbow", "wrist")}
-    p_S, p_Wc = home["shoulder"], home["wrist"]
+    home = {
+        r: centres[r].p_W if r in missing else st.position(names[r]) for r in ("shoulder", "elbow", "wrist")
+    }
+    p_S = home["shoulder"]
     if "hand" in missing:
         names["hand"] = st.plant.GetJointByName(joints[-1]).child_body().name()
         derived.append("hand")
@@ -147,10 +148,11 @@ def complete(draft: RobotSpec, *, gripper: dict | None = None) -> RobotSpec:
     if isinstance(pads, dict):
         pads = pad_names
         derived.append("pads")
-    p_HW = X_HW.multiply(p_Wc)
     # The approach runs from the hand body's origin (the flange side) to the pads.
     p_HB = X_HW.multiply(hand_frame.body().EvalPoseInWorld(st.plant_context).translation())
-    hand = derive.hand_geometry(st, ids, pad_names, names["hand"], draft.closing_axis_H, draft.approach_axis_H, p_HB)
+    hand = derive.hand_geometry(
+        st, ids, pad_names, names["hand"], draft.closing_axis_H, draft.approach_axis_H, p_HB
+    )
     values["closing_axis_H"] = draft.closing_axis_H or _clean(hand.u_H)
     if draft.p_HP is not None:
         p_HP = np.asarray(draft.p_HP, float)
@@ -201,7 +203,7 @@ def _finish(spec, draft, model, prepared, compose_needed, derived) -> RobotSpec:
 
 def _workspace(st: _Scratch, draft: RobotSpec, hand_frame: str, home: dict, p_HP) -> tuple:
     """A spot on the table in front of the shoulder, where an object's middle (8 cm up) lies at
-    65 % of the arm's full reach: the shoulder-elbow and elbow-wrist lengths and the wrist to
+    60 % of the arm's full reach: the shoulder-elbow and elbow-wrist lengths and the wrist to
     pinch point distance at home."""
     p_S, p_E, p_W = home["shoulder"], home["elbow"], home["wrist"]
     X_WH = st.frame(hand_frame).CalcPoseInWorld(st.plant_context)

@@ -54,7 +54,15 @@ def joint_axes(st, names) -> list:
             )
         X = j.frame_on_child().CalcPoseInWorld(st.plant_context)
         u = X.rotation().multiply(np.asarray(j.revolute_axis(), float))
-        out.append(Axis(n, X.translation().copy(), u / np.linalg.norm(u), j.parent_body().name(), j.child_body().name()))
+        out.append(
+            Axis(
+                n,
+                X.translation().copy(),
+                u / np.linalg.norm(u),
+                j.parent_body().name(),
+                j.child_body().name(),
+            )
+        )
     return out
 
 
@@ -82,7 +90,9 @@ def derive_centres(axes: list) -> dict:
     """Shoulder, elbow and wrist centres from the joint axes (see the module docstring)."""
     n = len(axes)
     if n < 4:
-        raise ModelError(f"cannot derive the centres of a {n}-joint arm; name frames.shoulder, elbow and wrist")
+        raise ModelError(
+            f"cannot derive the centres of a {n}-joint arm; name frames.shoulder, elbow and wrist"
+        )
     pts = closest_points(axes[0], axes[1])
     if pts is None:
         raise ModelError(
@@ -141,8 +151,9 @@ def check_centres(st, names, declared: dict) -> dict:
                 hint = ""
             which = {"shoulder": "first two", "elbow": "", "wrist": "last three"}[role]
             raise ModelError(
-                f"frames.{role} {frame!r} lies {d * 1000:.1f} mm from the nearest {which + ' ' if which else ''}"
-                f"joint axis ({near.joint}); a {role} centre lies on its joints' axes{hint}"
+                f"frames.{role} {frame!r} lies {d * 1000:.1f} mm from the nearest "
+                f"{which + ' ' if which else ''}joint axis ({near.joint}); a {role} centre lies on its "
+                f"joints' axes{hint}"
             )
     return out
 
@@ -159,15 +170,20 @@ def shape_points(shape) -> np.ndarray:
             if isinstance(shape, Sphere)
             else np.array([shape.a(), shape.b(), shape.c()])
         )
-        g = np.array([[np.cos(a) * np.sin(b), np.sin(a) * np.sin(b), np.cos(b)] for a in np.linspace(0, 2 * np.pi, 16, endpoint=False) for b in np.linspace(0, np.pi, 9)])  # fmt: skip
+        lon, lat = np.meshgrid(np.linspace(0, 2 * np.pi, 16, endpoint=False), np.linspace(0, np.pi, 9))
+        g = np.c_[
+            (np.cos(lon) * np.sin(lat)).ravel(), (np.sin(lon) * np.sin(lat)).ravel(), np.cos(lat).ravel()
+        ]
         return g * r
     if isinstance(shape, Cylinder | Capsule):
         a = np.linspace(0, 2 * np.pi, 32, endpoint=False)
         ring = np.c_[np.cos(a), np.sin(a), np.zeros_like(a)] * shape.radius()
-        h = shape.length() / 2 + (shape.radius() if isinstance(shape, Capsule) else 0.0)
-        return np.vstack([ring + [0, 0, -h], ring + [0, 0, h]]) if isinstance(shape, Cylinder) else np.vstack(
-            [ring + [0, 0, -shape.length() / 2], ring + [0, 0, shape.length() / 2], [[0, 0, -h], [0, 0, h]]]
-        )
+        half = np.array([0.0, 0.0, shape.length() / 2])
+        pts = [ring - half, ring + half]
+        if isinstance(shape, Capsule):
+            tip = np.array([0.0, 0.0, shape.length() / 2 + shape.radius()])
+            pts.append(np.vstack([-tip, tip]))
+        return np.vstack(pts)
     if isinstance(shape, Mesh | Convex):
         hull = shape.GetConvexHull()
         return np.array([hull.vertex(i) for i in range(hull.num_vertices())])
@@ -289,7 +305,9 @@ def hand_geometry(st, pad_ids, pad_names, hand_frame: str, closing_H=None, appro
         w = centre - (np.zeros(3) if p_HW is None else np.asarray(p_HW, float))
         a = w - (w @ u) * u
         if np.linalg.norm(a) < 1e-6:
-            raise ModelError("cannot derive the approach axis: the pads' centre lies on the closing axis through the wrist")
+            raise ModelError(
+                "cannot derive the approach axis: the pads' centre lies on the closing axis through the wrist"
+            )
     a = a - (a @ u) * u
     a = a / np.linalg.norm(a)
     t = np.cross(u, a)
@@ -315,7 +333,9 @@ def hand_geometry(st, pad_ids, pad_names, hand_frame: str, closing_H=None, appro
         footprint=foot,
         a_H=a,
         p_mid_H=p_mid,
-        others=tuple((n, X_HW.multiply(_world_points(st, g).T).T, _shape_in_H(st, g, X_HW)) for n, g in others),
+        others=tuple(
+            (n, X_HW.multiply(_world_points(st, g).T).T, _shape_in_H(st, g, X_HW)) for n, g in others
+        ),
     )
 
 

@@ -341,7 +341,11 @@ def _robot_block(robot: RobotSpec) -> dict:
         "fixed_joints": dict(robot.fixed_joints),
         "gripper": None
         if robot.gripper is None
-        else {"model_file": relative_to_repo(robot.gripper[0]), "parent": robot.gripper[1], "X_PG": [list(r) for r in robot.gripper[2]]},
+        else {
+            "model_file": relative_to_repo(robot.gripper[0]),
+            "parent": robot.gripper[1],
+            "X_PG": [list(r) for r in robot.gripper[2]],
+        },
         "srdf": relative_to_repo(robot.srdf) if robot.srdf else None,
         "disabled_collision_pairs": [list(p) for p in robot.disabled_pairs],
         "derived": list(robot.derived),
@@ -868,21 +872,29 @@ def _worker_run(blocks) -> list:
 
 def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:
     """The reaching motion to the best grasp. A best grasp with no collision-free motion is
-    marked infeasible with the reason and the ranking redone, up to ``motion_attempts``."""
+    marked infeasible with the reason and the ranking redone, up to ``motion_attempts``;
+    the error then counts the reasons (reach, joint limits, collision, optimizer)."""
     planner = MotionPlanner(station, solver.human_elevation, o.motion)
     q_home = station.q_full(station.home_q)
+    why = {}
     for _ in range(o.motion_attempts):
         if best is None:
-            return records, best, None, "no feasible candidate has a collision-free reaching motion"
+            break
         try:
             motion = planner.plan(q_home, station.q_full(records[best].q))
             return records, best, motion, None
         except MotionPlanningError as exc:
+            text = str(exc)
+            kinds = (("out of reach", "reach"), ("joint limits", "limits"), ("collision", "collid"))
+            kind = next((k for k, word in kinds if word in text), "optimizer")
+            why[kind] = why.get(kind, 0) + 1
             records[best] = dataclasses.replace(
                 records[best], feasible=False, reason=f"no reaching motion: {exc}", score=None, pareto=False
             )
             records, best = _rank(records, o.ranking)
-    return records, best, None, f"no reaching motion found for the {o.motion_attempts} best candidates"
+    tried = sum(why.values())
+    counts = ", ".join(f"{n} {k}" for k, n in sorted(why.items(), key=lambda kv: -kv[1]))
+    return records, best, None, f"no reaching motion for the {tried} best candidates ({counts})"
 
 
 def _rank(records: list, options: RankingOptions) -> tuple:

@@ -321,9 +321,10 @@ class Station:
             if past > tol:
                 where.append(f"{past * 1000:.1f} mm outside the gap along the closing axis")
             if abs(off_a) > tol:
-                where.append(
-                    f"{abs(off_a) * 1000:.1f} mm {'past the pads toward the fingertips' if off_a > 0 else 'behind the pads toward the palm'}"
+                side = (
+                    "past the pads toward the fingertips" if off_a > 0 else "behind the pads toward the palm"
                 )
+                where.append(f"{abs(off_a) * 1000:.1f} mm {side}")
             if abs(off_t) > tol:
                 where.append(f"{abs(off_t) * 1000:.1f} mm to the side of the pads")
             mid = ", ".join(f"{v:.4f}" for v in hand.p_mid_H)

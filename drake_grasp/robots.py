@@ -76,7 +76,9 @@ def _packages(r: Reader, node) -> dict:
     if node is None:
         return {}
     out = {}
-    for k, v in node.value if isinstance(node, yaml.MappingNode) else r.fail(node, "packages must be a mapping"):
+    for k, v in (
+        node.value if isinstance(node, yaml.MappingNode) else r.fail(node, "packages must be a mapping")
+    ):
         name = r.text(k, "packages key")
         if isinstance(v, yaml.MappingNode):
             spec = r.mapping(v, f"packages.{name}", ("distribution", "path"), ("distribution",))
@@ -87,8 +89,11 @@ def _packages(r: Reader, node) -> dict:
             try:
                 folder = Path(metadata.distribution(dist).locate_file(rel))
             except metadata.PackageNotFoundError:
-                r.fail(v, f"package {name!r} comes from the Python distribution {dist!r}, which is not installed "
-                          f"(pip install {dist})")  # fmt: skip
+                r.fail(
+                    v,
+                    f"package {name!r} comes from the Python distribution {dist!r}, which is not "
+                    f"installed (pip install {dist})",
+                )
         else:
             folder = Path(r.text(v, f"packages.{name}"))
             folder = folder if folder.is_absolute() else r.path.parent / folder
@@ -106,7 +111,11 @@ def _model_file(r: Reader, node, packages: dict, where: str) -> Path:
     if text.startswith("package://"):
         p = resolve_uri(text, r.path.parent, packages)
         if p is None:
-            r.fail(node, f"{where}: package {text.split('/')[2]!r} is not in packages ({', '.join(packages) or 'none'})")
+            r.fail(
+                node,
+                f"{where}: package {text.split('/')[2]!r} is not in packages "
+                f"({', '.join(packages) or 'none'})",
+            )
         if not p.is_file():
             r.fail(node, f"{where}: file not found: {p}")
         return p.resolve()
@@ -139,7 +148,9 @@ def _hand_block(r: Reader, node) -> dict:
                 r.fail(hand[key], f"hand.{key} must be a unit vector, got {list(v)} (norm {n:.4g})")
             out[key] = v
     if "closing_axis" in out and "approach_axis" in out:
-        angle = float(np.degrees(np.arccos(np.clip(np.dot(out["closing_axis"], out["approach_axis"]), -1, 1))))
+        angle = float(
+            np.degrees(np.arccos(np.clip(np.dot(out["closing_axis"], out["approach_axis"]), -1, 1)))
+        )
         if abs(angle - 90.0) > 1e-4:
             r.fail(
                 hand["approach_axis"],
@@ -167,7 +178,9 @@ def _hand_block(r: Reader, node) -> dict:
 def load_hand_file(path: str | os.PathLike) -> dict:
     """A hand file (``models/hands/*.yaml``): its model, root link, frames and hand keys."""
     r = _Reader(Path(path))
-    top = r.mapping(r.compose("hand file"), "the hand file", ("name", "model", "root", "frames", "hand"), ("model",))
+    top = r.mapping(
+        r.compose("hand file"), "the hand file", ("name", "model", "root", "frames", "hand"), ("model",)
+    )
     frames = {}
     if "frames" in top:
         node = r.mapping(top["frames"], "frames", ("hand", "pinch"))
@@ -190,7 +203,10 @@ def load_robot_file(path: str | os.PathLike) -> RobotSpec:
     packages = _packages(r, top.get("packages"))
     model = _model_file(r, top["model"], packages, "model")
     if not (model.suffix.lower() in (".urdf", ".sdf", ".xml") or model.name.endswith(".dmd.yaml")):
-        r.fail(top["model"], f"model must be a URDF or SDF file or Drake model directives (.dmd.yaml), got {model.name}")
+        r.fail(
+            top["model"],
+            f"model must be a URDF or SDF file or Drake model directives (.dmd.yaml), got {model.name}",
+        )
     package_xml = r.file(top["package_xml"], "package_xml") if "package_xml" in top else None
     joints = _names(r, top["joints"], "joints")
     frames = {}
@@ -208,14 +224,20 @@ def load_robot_file(path: str | os.PathLike) -> RobotSpec:
         elif name in hands:
             hand_file = hands[name]
         else:
-            r.fail(g["hand"], f"unknown hand {name!r}; shipped hands are: {', '.join(hands)} (or give a hand file)")
+            r.fail(
+                g["hand"],
+                f"unknown hand {name!r}; shipped hands are: {', '.join(hands)} (or give a hand file)",
+            )
         info = load_hand_file(hand_file)
         X_PG = _xyz_rpy(r, g, "gripper")
         gripper = {**info, "parent": r.text(g["parent"], "gripper.parent"), "X_PG": X_PG}
         frames = {**info["frames"], **frames}
         hand = {**info["hand"], **hand}
     if "pads" not in hand:
-        r.fail(top.get("hand", root), "hand.pads must name the two finger pads (geometry names, or {left: link, right: link})")
+        r.fail(
+            top.get("hand", root),
+            "hand.pads must name the two finger pads (geometry names, or {left: link, right: link})",
+        )
     fixed = {}
     if "fixed_joints" in top:
         node = top["fixed_joints"]
@@ -296,6 +318,13 @@ class RobotReport:
     home_clearance: float  # [m]
     home_pair: tuple | None
     arm_length: tuple  # |SE|, |EW| [m]
+    palm: float = float("inf")  # [m] from the pinch point back along the approach axis to the hand
+    palm_geometry: str | None = None  # what is met there
+    largest_radius: float = 0.0  # [m] of an object at the pinch point, at the margin and clearance
+    margin: float = 0.01  # [m] the collision margin the radius assumes
+    clearance: float = 0.005  # [m] kept free in the finger gap
+    centre_offsets: tuple = ()  # (role, distance from its nearest joint axis [m], that joint)
+    parser_warnings: str = ""
 
     def lines(self) -> list:
         s = self.spec
@@ -317,23 +346,48 @@ class RobotReport:
             f"{list(s.approach_axis_H)}; opening {s.opening_min * 1000:.0f} to {s.opening_max * 1000:.0f} mm "
             f"(pads {self.pad_gap * 1000:.1f} mm apart)"
         )
+        palm = f"{self.palm * 1000:.1f} mm ({self.palm_geometry})" if np.isfinite(self.palm) else "no palm"
+        out.append(
+            f"         pinch point to palm {palm}; largest object radius at the pinch point "
+            f"{self.largest_radius * 1000:.1f} mm (margin {self.margin * 1000:g} mm, gap clearance "
+            f"{self.clearance * 1000:g} mm)"
+        )
+        if s.derived:
+            out.append(f"derived  {', '.join(s.derived)} (from the model; see the frames and hand lines)")
+        for role, d, joint in self.centre_offsets:
+            out.append(f"         {role} centre {d * 1000:.1f} mm from the axis of {joint}")
         out.append(f"arm      upper arm {self.arm_length[0]:.3f} m, forearm {self.arm_length[1]:.3f} m")
         pair = f" ({self.home_pair[0]} and {self.home_pair[1]})" if self.home_pair else ""
         clear = (
             f"{self.home_clearance * 1000:.1f} mm{pair}" if np.isfinite(self.home_clearance) else "> 50 mm"
         )
         out.append(f"home     {[round(v, 4) for v in s.home_q]} rad, clearance {clear}")
+        if self.parser_warnings:
+            out.append(f"note     {self.parser_warnings}")
         return out
 
 
-def check_robot(robot) -> RobotReport:
-    """Load a robot (name, file or spec) into a station and check it against its model.
+def check_robot(robot, *, margin: float = 0.01, clearance: float = 0.005) -> RobotReport:
+    """Load a robot (name, file or spec) into a station and check it against its model: what
+    a station checks (names, chain, pads, the pinch point between the pads and at the pinch
+    frame, the approach axis, centres on the joint axes), and a home posture within the
+    limits and free of collisions.
 
     Raises:
         ModelError (RobotFileError, UnknownFrameError): with what is wrong and what is valid.
     """
+    from . import derive
+
     spec = get_robot(robot)
     station = Station(spec)
+    lo, hi = station.q_lower[station.q_index], station.q_upper[station.q_index]
+    outside = [
+        f"{n} = {q:.4f} not in [{a:.4f}, {b:.4f}]"
+        for n, q, a, b in zip(spec.joint_names, spec.home_q, lo, hi, strict=True)
+        if not a - 1e-9 <= q <= b + 1e-9
+    ]
+    if outside:
+        raise ModelError(f"the home posture is outside the joint limits: {'; '.join(outside)}")
     plant = station.plant
     chain = []
     for n in spec.joint_names:
@@ -357,6 +411,13 @@ def check_robot(robot) -> RobotReport:
         f = st.frame(name)
         frames[role] = (name, f.body().name(), f.CalcPoseInWorld(st.plant_context).translation().copy())
     d, pair = st.min_distance(st.q_full(st.home_q), max_distance=0.05)
+    if d < 0:
+        raise ModelError(
+            f"the home posture is in collision: {pair[0]} and {pair[1]} at {d * 1000:.1f} mm; "
+            "choose another home, or disable that pair (an SRDF's disable_collisions, srdf: FILE)"
+        )
+    palm, palm_geometry = derive.pinch_to_palm(station.hand, spec.p_HP)
+    radius = min((station.pad_gap - clearance) / 2, palm - margin)
     return RobotReport(
         spec=spec,
         chain=tuple(chain),
@@ -365,6 +426,13 @@ def check_robot(robot) -> RobotReport:
         home_clearance=d,
         home_pair=pair,
         arm_length=station.arm_length(),
+        palm=palm,
+        palm_geometry=palm_geometry,
+        largest_radius=max(radius, 0.0),
+        margin=margin,
+        clearance=clearance,
+        centre_offsets=tuple((k, d, j) for k, (d, j) in station.centre_offsets.items()),
+        parser_warnings=station.parser_warnings,
     )
 
 

@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +42,7 @@ class MotionOptions:
     """Settings of the reaching motion."""
 
     pregrasp_distance: float = 0.10  # [m] back-off along the approach axis
+    min_pregrasp_distance: float = 0.03  # [m] a shorter back-off is accepted down to this
     approach_step: float = 0.005  # [m] IK waypoint spacing on the straight stretch
     velocity_scale: float = 0.5  # fraction of the model's joint velocity limits
     max_acceleration: float = 3.0  # [rad/s^2] per joint
@@ -58,6 +60,7 @@ class MotionOptions:
             for k, ok in {
                 "pregrasp_distance": self.pregrasp_distance > 0,
                 "approach_step": 0 < self.approach_step <= self.pregrasp_distance,
+                "min_pregrasp_distance": 0 < self.min_pregrasp_distance <= self.pregrasp_distance,
                 "velocity_scale": 0 < self.velocity_scale <= 1,
                 "max_acceleration": self.max_acceleration > 0,
                 "num_control_points": self.num_control_points >= 4,
@@ -92,6 +95,8 @@ class Motion:
     approach_deviation: float  # [m] largest distance of the pinch point from the straight line
     velocity_limit: np.ndarray  # [rad/s] used
     acceleration_limit: np.ndarray  # [rad/s^2] used
+    pregrasp_distance: float = 0.10  # [m] the back-off used (shorter than asked when blocked)
+    shortened_because: str | None = None  # why the back-off is shorter than asked
 
     @property
     def duration(self) -> float:
@@ -119,6 +124,8 @@ class Motion:
             },
             "velocity_limit": self.velocity_limit.tolist(),
             "acceleration_limit": self.acceleration_limit.tolist(),
+            "pregrasp_distance": self.pregrasp_distance,
+            "shortened_because": self.shortened_because,
         }
 
     @classmethod
@@ -142,6 +149,8 @@ class Motion:
             approach_deviation=c["approach_deviation"],
             velocity_limit=np.asarray(d["velocity_limit"], float),
             acceleration_limit=np.asarray(d["acceleration_limit"], float),
+            pregrasp_distance=float(d.get("pregrasp_distance", 0.10)),
+            shortened_because=d.get("shortened_because"),
         )
 
 
@@ -167,7 +176,12 @@ class MotionPlanner:
 
     # -- straight stretch -------------------------------------------------------------------
     def approach_path(self, q_grasp: np.ndarray) -> np.ndarray:
-        """Joint waypoints from the pre-grasp (first) to the grasp (last), hand on a line."""
+        """Joint waypoints from the pre-grasp (first) to the grasp (last), hand on a line.
+
+        The hand backs off ``pregrasp_distance``; where the IK fails farther out than
+        ``min_pregrasp_distance``, the back-off stops at the last waypoint solved (a shorter
+        pre-grasp), else the error says why: the joint limits or a collision.
+        """
         st, o = self.station, self.options
         st.set_q(q_grasp)
         X_WH = self.hand.CalcPoseInWorld(st.plant_context)
@@ -175,17 +189,11 @@ class MotionPlanner:
         p_grasp = X_WH.multiply(self.p_HP)
         n = int(np.ceil(o.pregrasp_distance / o.approach_step))
         path = [np.asarray(q_grasp, float)]
+        self.shortened = None
         for k in range(1, n + 1):
-            p = p_grasp - approach * (o.pregrasp_distance * k / n)
-            ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
-            ik.AddPositionConstraint(self.hand, self.p_HP, st.plant.world_frame(), p - 2e-4, p + 2e-4)
-            ik.AddOrientationConstraint(
-                st.plant.world_frame(),
-                X_WH.rotation(),
-                self.hand,
-                RigidTransform().rotation(),
-                np.radians(0.2),
-            )
+            out = o.pregrasp_distance * k / n
+            p = p_grasp - approach * out
+            ik = self._line_ik(p, X_WH, limits=True)
             ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(path[-1])), path[-1], ik.q())
             result = Solve(ik.prog(), path[-1])
             if result.is_success() and st.min_distance(result.GetSolution(ik.q()))[0] < o.margin - 0.001:
@@ -193,12 +201,47 @@ class MotionPlanner:
                 ik.AddMinimumDistanceLowerBoundConstraint(o.margin, 0.01)
                 result = Solve(ik.prog(), path[-1])
             if not result.is_success():
+                done = o.pregrasp_distance * (k - 1) / n
+                why = self._why_not(p, X_WH, path[-1])
+                if done >= o.min_pregrasp_distance - 1e-9:
+                    self.shortened = (done, why)
+                    break
                 raise MotionPlanningError(
-                    f"the hand cannot back off {o.pregrasp_distance * 100:.0f} cm along its approach "
-                    f"axis: IK fails {k * o.pregrasp_distance / n * 1000:.0f} mm out"
+                    f"the hand cannot back off {o.min_pregrasp_distance * 100:.0f} cm along its approach "
+                    f"axis: {out * 1000:.0f} mm out, {why}"
                 )
             path.append(result.GetSolution(ik.q()))
         return np.array(path[::-1])
+
+    def _line_ik(self, p, X_WH, *, limits: bool):
+        st = self.station
+        ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=limits)
+        ik.AddPositionConstraint(self.hand, self.p_HP, st.plant.world_frame(), p - 2e-4, p + 2e-4)
+        ik.AddOrientationConstraint(
+            st.plant.world_frame(), X_WH.rotation(), self.hand, RigidTransform().rotation(), np.radians(0.2)
+        )
+        return ik
+
+    def _why_not(self, p, X_WH, q_seed) -> str:
+        """Why the hand pose at p cannot be held: out of reach, a joint limit or a collision."""
+        st = self.station
+        free = self._line_ik(p, X_WH, limits=False)
+        free.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(q_seed)), q_seed, free.q())
+        result = Solve(free.prog(), q_seed)
+        if not result.is_success():
+            return "the hand pose is out of the arm's reach"
+        q = result.GetSolution(free.q())
+        over = [
+            n
+            for n, i in zip(st.robot.joint_names, st.q_index, strict=True)
+            if not st.q_lower[i] - 1e-6 <= q[i] <= st.q_upper[i] + 1e-6
+        ]
+        if over:
+            return f"the joint limits stop it ({', '.join(over)} would leave its range)"
+        d, pair = st.min_distance(q)
+        if pair is not None and d < self.options.margin:
+            return f"a collision stops it ({pair[0]} and {pair[1]} at {d * 1000:.1f} mm)"
+        return "the solver found no posture (near the joint limits or a collision)"
 
     # -- home to pre-grasp ------------------------------------------------------------------
     def transfer_path(self, q_home: np.ndarray, q_pre: np.ndarray, samples: int | None = None):
@@ -280,7 +323,7 @@ class MotionPlanner:
         from pydrake.geometry import Role
 
         out = {}
-        for b in st.plant.GetBodyIndices(st.model_instance):
+        for b in (i for m in st.model_instances for i in st.plant.GetBodyIndices(m)):
             body = st.plant.get_body(b)
             fid = st.plant.GetBodyFrameIdIfExists(b)
             if fid is None:
@@ -366,7 +409,12 @@ class MotionPlanner:
             q = np.vstack([q_a, q_b[1:]])
             q[-1] = q_grasp  # the spline ends there; remove round-off
             try:
-                return self._finish(t, q, len(t_a) - 1, q_pre, q_grasp)
+                motion = self._finish(t, q, len(t_a) - 1, q_pre, q_grasp)
+                if self.shortened is None:
+                    return dataclasses.replace(motion, pregrasp_distance=self.options.pregrasp_distance)
+                return dataclasses.replace(
+                    motion, pregrasp_distance=self.shortened[0], shortened_because=self.shortened[1]
+                )
             except MotionPlanningError as exc:
                 error = exc
                 if "straight stretch" in str(exc):

@@ -31,11 +31,11 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import DiagramBuilder
 
+from .assembly import add_robot
 from .robot import MODELS_DIR, resolve_path
 from .shape import load_mesh
 
@@ -66,9 +66,7 @@ class PlanView:
         self.meshcat = meshcat or Meshcat()
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-        parser = Parser(plant)
-        parser.package_map().AddPackageXml(str(MODELS_DIR / "package.xml"))
-        parser.AddModels(str(resolve_path(plan.robot["model_file"])))
+        add_robot(plant, plan_robot(plan.robot))
         plant.Finalize()
         params = MeshcatVisualizerParams()
         params.role = Role.kIllustration
@@ -232,6 +230,28 @@ class PlanView:
         if not hasattr(self, "_cached"):
             self._cached = self.plan.reanalyze()
         return self._cached
+
+
+def plan_robot(block: dict):
+    """What :func:`~drake_grasp.assembly.add_robot` needs, from a plan's robot block: the
+    model file the planner loaded (its composed directives or URDF), the package map and the
+    base weld; when that file is gone (a cleared cache), the robot file completed again."""
+    from types import SimpleNamespace
+
+    model = resolve_path(block["model_file"])
+    if not model.is_file() and block.get("robot_file"):
+        from .robots import get_robot
+
+        return get_robot(str(resolve_path(block["robot_file"])))
+    xml = block.get("package_xml")
+    return SimpleNamespace(
+        model_file=model,
+        package_xml=resolve_path(xml) if xml else MODELS_DIR / "package.xml",
+        packages=tuple((k, v) for k, v in (block.get("packages") or {}).items()),
+        source_model=block.get("source_model"),
+        base_link=block.get("base_link"),
+        base_pose=block.get("base_pose"),
+    )
 
 
 def show_plan(plan, *, meshcat: Meshcat | None = None, section: int | None = None, voxels=False) -> PlanView:

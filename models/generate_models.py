@@ -419,7 +419,10 @@ def parallel_gripper_urdf() -> str:
         y_pad = s * (GRIPPER_OPENING / 2 + pad_t / 2)
         y_finger = s * (GRIPPER_OPENING / 2 + pad_t + finger_t / 2)
         body += _both(
-            _box((width, finger_t, finger_len)), (0, y_finger, sum(GRIPPER_FINGER_Z) / 2), f"{side}_finger", "hand"
+            _box((width, finger_t, finger_len)),
+            (0, y_finger, sum(GRIPPER_FINGER_Z) / 2),
+            f"{side}_finger",
+            "hand",
         )
         body += _both(_box((width, pad_t, pad_len)), (0, y_pad, sum(GRIPPER_PAD_Z) / 2), f"{side}_pad", "pad")
     tcp = sum(GRIPPER_PAD_Z) / 2

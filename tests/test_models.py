@@ -45,7 +45,8 @@ def test_humanoid_frames_and_proportions(side):
 
 def test_unknown_robot_lists_the_shipped_ones():
     expected = (
-        "unknown robot 'r2d2'; shipped robots are: humanoid7_right, humanoid_left, humanoid_right, panda, ur5_pinch, ur5e "
+        "unknown robot 'r2d2'; shipped robots are: humanoid7_right, humanoid_left, humanoid_right, panda, "
+        "ur5_pinch, ur5e "
         r"\(or give a robot file, ROBOT.yaml\)"
     )
     with pytest.raises(dg.ModelError, match=expected):
