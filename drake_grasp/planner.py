@@ -885,7 +885,7 @@ def _plan_motion(station, solver, records, best, o: PlanOptions) -> tuple:
             return records, best, motion, None
         except MotionPlanningError as exc:
             text = str(exc)
-            kinds = (("out of reach", "reach"), ("joint limits", "limits"), ("collision", "collid"))
+            kinds = (("out of reach", "reach"), ("joint limits", "limits"), ("collision", "colli"))
             kind = next((k for k, word in kinds if word in text), "optimizer")
             why[kind] = why.get(kind, 0) + 1
             records[best] = dataclasses.replace(

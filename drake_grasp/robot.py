@@ -327,7 +327,7 @@ class Station:
                 where.append(f"{abs(off_a) * 1000:.1f} mm {side}")
             if abs(off_t) > tol:
                 where.append(f"{abs(off_t) * 1000:.1f} mm to the side of the pads")
-            mid = ", ".join(f"{v:.4f}" for v in hand.p_mid_H)
+            mid = ", ".join(f"{v:.4f}" for v in np.round(hand.p_mid_H, 6) + 0.0)
             raise ModelError(
                 f"hand.pinch_point {list(r.p_HP)} does not lie between the pad faces ({'; '.join(where)}); "
                 f"midway between the pads ({', '.join(hand.pad_names)}) is [{mid}] in {r.hand_frame!r} "
@@ -350,7 +350,7 @@ class Station:
             raise ModelError(
                 f"hand.approach_axis {list(r.approach_axis_H)} points from the fingertips to the palm: the "
                 f"pinch point lies {-along * 1000:.1f} mm behind the wrist centre along it; use "
-                f"{[round(-v, 6) + 0.0 for v in a]}"
+                f"{[float(round(-v, 6)) + 0.0 for v in a]}"
             )
         from . import derive
 

@@ -1,14 +1,17 @@
 import json
+import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from conftest import OBJECTS, REPO, SHIPPED
 
 from drake_grasp.cli import main
 
-VERIFY = REPO.parent / "shared" / "tools" / "verify_plan.py"
+# The independent checker beside the repository (as CI lays it), or where DRAKE_GRASP_VERIFIER says.
+VERIFY = Path(os.environ.get("DRAKE_GRASP_VERIFIER", REPO.parent / "shared" / "tools" / "verify_plan.py"))
 
 
 def _verify(path):
