@@ -244,20 +244,28 @@ def test_check_robot_cli(tmp_path, capsys):
     assert main(["plan", str(OBJECTS / "box.obj"), "--robot", str(bad), "--quiet"]) == 2
 
 
-def test_readme_example_robot_file(tmp_path):
-    """The README's 'Your own robot' walk-through, run as written."""
+def test_readme_example_robot_file(tmp_path, capsys):
+    """The README's 'Your own robot' walk-through, run as written: a vendor arm from the
+    example-robot-data package, no file edited, to a plan with its motion that the
+    independent checker verifies."""
+    from importlib import metadata
+
+    from test_cli import _verify
+
+    try:
+        metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (the dev extra installs it)")
     readme = (REPO / "README.md").read_text()
     section = readme[readme.index("## Your own robot") :]
     block = re.search(r"```yaml\n(.*?)```", section, re.S).group(1)
-    models = REPO / "models"
-    text = (
-        textwrap.dedent(block)
-        .replace("../ur5e/", f"{models}/ur5e/")
-        .replace("../package.xml", f"{models}/package.xml")
+    path = tmp_path / "my_ur5.yaml"
+    path.write_text(textwrap.dedent(block))
+    assert main(["check-robot", str(path)]) == 0
+    assert "derived  shoulder, elbow, wrist, body, workspace_xy" in capsys.readouterr().out
+    out = tmp_path / "ur5.plan.json"
+    assert (
+        main(["plan", str(OBJECTS / "bottle.obj"), "--robot", str(path), "--out", str(out), "--quiet"]) == 0
     )
-    path = tmp_path / "my_ur5e.yaml"
-    path.write_text(text)
-    report = dg.check_robot(str(path))
-    assert report.spec.name == "my_ur5e"
-    plan = dg.plan_grasp(OBJECTS / "box.obj", robot=str(path), options=dg.PlanOptions(plan_motion=False))
-    assert plan.best is not None
+    assert "motion   " in capsys.readouterr().out
+    _verify(out)
