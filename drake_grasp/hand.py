@@ -308,7 +308,8 @@ class HandSweep:
         query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
         return query, [
             d
-            for d in query.ComputeSignedDistancePairwiseClosestPoints(self.margin)
+            # Ask a millimetre beyond the margin: the broad phase may drop pairs at its cut-off.
+            for d in query.ComputeSignedDistancePairwiseClosestPoints(self.margin + 0.001)
             if d.distance < self.margin
         ]
 

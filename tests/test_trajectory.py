@@ -92,7 +92,11 @@ def test_motion_starts_at_home_passes_the_pregrasp_and_ends_at_the_grasp(blocked
     X_g, p_g = ind.pinch(m.q[-1], blocked)
     _, p_pre = ind.pinch(m.q_pregrasp, blocked)
     approach = X_g.rotation().multiply(np.array(blocked.robot["approach_axis_in_hand"]))
-    np.testing.assert_allclose(p_pre, p_g - 0.10 * approach, atol=0.001)
+    # Backed off along the approach axis by the distance the motion reports: 10 cm, or less
+    # (not under 3 cm) with the reason when the straight line is blocked.
+    assert 0.03 <= m.pregrasp_distance <= 0.10
+    assert (m.pregrasp_distance < 0.10) == (m.shortened_because is not None)
+    np.testing.assert_allclose(p_pre, p_g - m.pregrasp_distance * approach, atol=0.001)
     # The last stretch is straight along the approach axis.
     for q in m.q[m.pregrasp_index :]:
         d = ind.pinch(q, blocked)[1] - p_g
