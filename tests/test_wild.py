@@ -1,0 +1,187 @@
+"""The objects-in-the-wild corpus (each defect is really there, superquadrics are sound,
+draws are seeded) and a slice of the benchmark planned and checked end to end."""
+
+import numpy as np
+import pytest
+import trimesh
+from pydrake.math import RollPitchYaw, RotationMatrix
+from scipy.spatial.transform import Rotation
+
+from benchmarks import corpus, wild
+
+PARENT = "milk"
+
+
+@pytest.fixture(scope="module")
+def meshes():
+    return corpus.robosuite_meshes()
+
+
+@pytest.fixture(scope="module")
+def copies(meshes):
+    return {it.kind: it for it in corpus.defective_copies(PARENT, meshes[PARENT])}
+
+
+@pytest.fixture(scope="module")
+def parent(meshes):
+    """The sound mesh at its drawn size [m], loaded as the planner loads meshes."""
+    mesh = trimesh.load(meshes[PARENT], force="mesh")
+    mesh.apply_scale(corpus.extent_for(PARENT) / mesh.extents.max())
+    return mesh
+
+
+def _load(item):
+    mesh = trimesh.load(item.path, force="mesh")  # process=True, as drake_grasp.shape does
+    mesh.apply_scale(item.scale)
+    return mesh
+
+
+def _flipped(mesh, parent) -> int:
+    """How many faces of ``mesh`` face the other way from the parent's face in the same place
+    (faces of no area, which robosuite's milk has, face no way)."""
+    from scipy.spatial import cKDTree
+
+    d, k = cKDTree(parent.triangles_center).query(mesh.triangles_center)
+    assert d.max() < 1e-7  # every face is one of the parent's
+    return int((np.einsum("ij,ij->i", mesh.face_normals, parent.face_normals[k]) < 0).sum())
+
+
+def test_robosuite_meshes_one_file_per_object(meshes):
+    assert set(meshes) == {
+        "bottle", "bread", "can", "cereal", "cube", "cylinder", "handles", "lemon", "milk", "sphere8",
+    }  # fmt: skip
+    assert {n for n, p in meshes.items() if p.suffix == ".obj"} == {"cube", "cylinder", "sphere8"}
+    assert trimesh.load(meshes[PARENT], force="mesh").is_watertight
+
+
+def test_inverted_copy_is_inside_out(copies, parent):
+    mesh = _load(copies["inverted"])
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    assert mesh.volume == pytest.approx(-parent.volume, rel=1e-5)
+    flat = int((parent.area_faces == 0).sum())
+    assert parent.volume > 0 and _flipped(mesh, parent) == len(parent.faces) - flat
+
+
+def test_inconsistent_copy_flips_a_quarter_of_the_faces(copies, parent):
+    mesh = _load(copies["inconsistent"])
+    assert mesh.is_watertight and not mesh.is_winding_consistent
+    assert len(mesh.faces) == len(parent.faces)
+    flat = int((parent.area_faces == 0).sum())
+    assert len(parent.faces) // 4 - flat <= _flipped(mesh, parent) <= len(parent.faces) // 4
+
+
+def test_holed_copy_has_holes(copies, parent):
+    mesh = _load(copies["holes"])
+    assert not mesh.is_watertight
+    assert 3 * 2 <= len(parent.faces) - len(mesh.faces) <= 3 * 4  # three faces and their neighbours
+    assert len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)) > 0  # open edges
+
+
+def test_unmerged_copy_is_a_soup_to_the_loader(copies, parent):
+    mesh = _load(copies["unmerged"])
+    assert len(mesh.faces) == len(parent.faces)
+    assert len(mesh.vertices) == 3 * len(mesh.faces)
+    assert not mesh.is_watertight
+    merged = mesh.copy()
+    merged.merge_vertices(merge_tex=True, merge_norm=True)
+    assert len(merged.vertices) == len(parent.vertices) and merged.is_watertight
+
+
+def test_duplicate_faces_copy_repeats_faces(copies, parent):
+    mesh = _load(copies["duplicates"])
+    unique = np.unique(np.sort(mesh.faces, axis=1), axis=0)
+    assert len(unique) == len(parent.faces)
+    assert len(mesh.faces) == len(parent.faces) + len(parent.faces) // 5
+
+
+def test_millimetre_copy_is_1000_times_larger(copies, parent):
+    item = copies["millimetres"]
+    raw = trimesh.load(item.path, force="mesh")
+    assert item.scale == 0.001
+    assert np.allclose(raw.extents, 1000 * parent.extents, rtol=1e-6)
+    assert _load(item).volume == pytest.approx(parent.volume, rel=1e-5)
+
+
+def test_copies_keep_their_parents_size_and_are_cached(copies, meshes):
+    for item in copies.values():
+        assert _load(item).extents.max() == pytest.approx(corpus.extent_for(PARENT), rel=1e-5)
+        assert item.family == PARENT
+    stamps = {k: it.path.stat().st_mtime_ns for k, it in copies.items()}
+    again = {it.kind: it for it in corpus.defective_copies(PARENT, meshes[PARENT])}
+    assert {k: it.path.stat().st_mtime_ns for k, it in again.items()} == stamps
+
+
+@pytest.mark.parametrize("convex", [True, False])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_superquadrics_are_watertight_of_the_requested_extent(convex, seed):
+    extent = 0.04 + 0.03 * seed  # [m]
+    mesh = corpus.superquadric(np.random.default_rng(seed), convex=convex, extent=extent, subdivisions=3)
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    assert mesh.extents.max() == pytest.approx(extent, rel=1e-9)
+    assert np.allclose(mesh.bounding_box.centroid, 0.0, atol=1e-12)
+    ratio = mesh.volume / mesh.convex_hull.volume
+    assert ratio > 0.995 if convex else ratio < 0.95
+
+
+def test_superquadric_items_are_written_sound():
+    items = corpus.superquadrics(1, 1)
+    assert [it.kind for it in items] == ["convex", "star"]
+    for it in items:
+        mesh = _load(it)
+        assert mesh.is_watertight and mesh.volume > 0
+        assert mesh.extents.max() == pytest.approx(it.extent_m, rel=1e-6)
+
+
+def test_orientations_are_seeded_and_drake_roll_pitch_yaw():
+    rpy = corpus.orientations(PARENT)
+    assert len(rpy) == corpus.ORIENTATIONS == 8
+    assert rpy == corpus.orientations(PARENT)
+    assert corpus.orientations(PARENT, 2) == rpy[:2]
+    assert rpy != corpus.orientations("bread")
+    R = Rotation.random(8, corpus._rng(PARENT, 2)).as_matrix()
+    for angles, R_expected in zip(rpy, R, strict=True):
+        R_drake = RotationMatrix(RollPitchYaw(np.radians(angles))).matrix()
+        assert np.allclose(R_drake, R_expected, atol=1e-3)  # angles rounded to 0.01 deg
+
+
+def test_extents_drawn_in_range():
+    draws = [corpus.extent_for(f"object-{k}") for k in range(200)]
+    assert min(draws) >= 0.040 and max(draws) <= 0.120
+    assert max(draws) - min(draws) > 0.07  # spread over the range, not one value
+    assert corpus.extent_for(PARENT) == corpus.extent_for(PARENT)
+
+
+def test_reason_classes():
+    assert wild.reason_class("too wide: 81.2 mm > 75.0 mm") == "too wide"
+    assert (
+        wild.reason_class("IK found no posture from 4 seeds (out of reach or joint limits)")
+        == "IK found no posture from N seeds (out of reach or joint limits)"
+    )
+    assert wild.reason_class("") == "(empty)"
+
+
+def test_fetch_without_registry_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("PIP_NO_INDEX", "1")  # no index and no local wheels: pip finds nothing
+    monkeypatch.setenv("PIP_FIND_LINKS", str(tmp_path))
+    with pytest.raises(corpus.CorpusError, match=r"cannot download robosuite==1\.5\.2 with pip"):
+        corpus.fetch_wheel()
+    assert not list((tmp_path / "cache" / "corpus" / "wheels").iterdir())  # nothing half-written
+
+
+def test_slice_planned_and_checked(tmp_path, meshes):
+    """A few placements through the command line and the checker: every plan is written
+    with exit 0 or 3, and every exit-0 plan verifies."""
+    items = {it.name: it for it in corpus.robosuite_items(("cylinder", "milk"))}
+    items.update({it.name: it for it in corpus.defective_copies(PARENT, meshes[PARENT], ["inverted"])})
+    todo = [p for p in corpus.placements(items.values(), 2) if p.label in ("cylinder#1", "milk-inverted#0")]
+    rows = [wild.plan_one(p, tmp_path) for p in todo]
+    assert [r["exit"] in (0, 3) for r in rows] == [True, True], [r["error"] for r in rows]
+    assert all(r["plan"] and r["candidates"] == sum(r["reasons"].values()) + r["feasible"] for r in rows)
+    assert any(r["exit"] == 0 for r in rows)
+    checker = wild.verifier()
+    if checker is None:
+        pytest.skip("no plan checker (shared/tools/verify_plan.py or $DRAKE_GRASP_VERIFIER)")
+    wild.check_all(rows, checker)
+    for r in rows:
+        assert r["verified"] is (True if r["exit"] == 0 else None), r["check"]
