@@ -1,0 +1,361 @@
+"""Objects in the wild: every corpus placement (:mod:`benchmarks.corpus`) planned through the
+command line as a user would (default robot, grasp only), each plan checked by the
+independent plan checker; counts, rejection reasons and plan times per object and overall.
+
+``python -m benchmarks.wild [--quick] [--limit N]`` writes ``out/bench/wild.json`` (raw rows)
+and ``out/bench/wild.md`` (the report), and keeps the plans in ``out/bench/wild/``. The
+checker is ``../shared/tools/verify_plan.py`` beside the repository, or ``$DRAKE_GRASP_VERIFIER``;
+without it, plans are reported "not checked".
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import numpy as np
+
+from . import corpus
+from .common import machine, table
+
+REPO = Path(__file__).resolve().parent.parent
+OUT = REPO / "out" / "bench"
+VERIFIER_ENV = "DRAKE_GRASP_VERIFIER"
+CHECKS_AT_ONCE = 2
+SIZE_BINS_MM = ((40, 60), (60, 90), (90, 120))
+GOAL_SUCCESS, GOAL_MEDIAN_S = 0.90, 1.0
+
+
+def reason_class(reason: str) -> str:
+    """The class of a rejection reason or error message: its text before the first ':',
+    numbers replaced by N (the one place that reads reason text)."""
+    head = reason.split(":", 1)[0].strip()
+    return re.sub(r"\d+(\.\d+)?", "N", head) or "(empty)"
+
+
+def verifier() -> Path | None:
+    """The independent plan checker: $DRAKE_GRASP_VERIFIER, else shared/tools beside the repo."""
+    given = os.environ.get(VERIFIER_ENV)
+    path = Path(given) if given else REPO.parent / "shared" / "tools" / "verify_plan.py"
+    return path if path.is_file() else None
+
+
+# -- running ---------------------------------------------------------------------------------
+def plan_one(p: corpus.Placement, folder: Path) -> dict:
+    """Plan one placement with the command line, in this process; the row of its results."""
+    from drake_grasp import cli
+
+    out = folder / f"{p.item.name}-{p.index}.plan.json"
+    out.unlink(missing_ok=True)
+    stdout, stderr = io.StringIO(), io.StringIO()
+    error = ""
+    t = time.perf_counter()
+    try:
+        with redirect_stdout(stdout), redirect_stderr(stderr):
+            code = cli.main(p.argv(out))
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code if isinstance(exc.code, int) else 1
+    except Exception as exc:  # a user would see a traceback, and Python exits 1
+        code, error = 1, f"uncaught {type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - t
+    if not error and code not in (0, 3):
+        lines = stderr.getvalue().strip().splitlines()
+        error = (lines[-1] if lines else "").removeprefix("drake-grasp: ")
+        error = error.removeprefix("error: ")
+    row = {
+        "object": p.item.name,
+        "group": p.item.group,
+        "kind": p.item.kind,
+        "family": p.item.family,
+        "index": p.index,
+        "rpy_deg": list(p.rpy_deg),
+        "scale": p.item.scale,
+        "extent_mm": round(p.item.extent_m * 1000, 1),
+        "exit": code,
+        "error": error,
+        "candidates": None,
+        "fitting": None,
+        "feasible": None,
+        "reasons": {},
+        "notes": [],
+        "plan_s": None,
+        "wall_s": wall,
+        "plan": None,
+        "verified": None,  # True / False once checked; None: not checked or nothing to check
+        "check": "",
+        "command": p.command(),
+    }
+    if out.is_file():
+        plan = json.loads(out.read_text())
+        rejected = [c["reason"] for c in plan["candidates"] if not c["feasible"]]
+        row.update(
+            candidates=len(plan["candidates"]),
+            fitting=plan["counts"]["fitting"],
+            feasible=plan["counts"]["feasible"],
+            reasons=dict(Counter(reason_class(r) for r in rejected).most_common()),
+            plan_s=plan["timings_s"]["total"],
+            notes=plan["notes"],
+            plan=str(out),
+        )
+    return row
+
+
+def _check(checker: Path, plan: str) -> tuple:
+    res = subprocess.run(
+        [sys.executable, str(checker), plan, "--repo", str(REPO)], capture_output=True, text=True
+    )
+    lines = (res.stdout + res.stderr).strip().splitlines()
+    last = lines[-1] if lines else f"no output (exit {res.returncode})"
+    return res.returncode == 0 and last.startswith("verified:"), last
+
+
+def check_all(rows: list, checker: Path | None) -> None:
+    """Run the checker on every plan that claims a grasp, ``CHECKS_AT_ONCE`` at a time."""
+    todo = [r for r in rows if r["exit"] == 0 and r["plan"]]
+    if checker is None:
+        for r in todo:
+            r["check"] = "not checked"
+        return
+    with ThreadPoolExecutor(CHECKS_AT_ONCE) as pool:
+        for r, (ok, last) in zip(todo, pool.map(lambda r: _check(checker, r["plan"]), todo), strict=True):
+            r["verified"], r["check"] = ok, last
+
+
+def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> dict:
+    """Plan every placement (first ``limit`` only, if given), then check the plans."""
+    import drake_grasp as dg
+    from drake_grasp.robot import MODELS_DIR
+
+    items = corpus.build(quick=quick)
+    todo = corpus.placements(items, 2 if quick else corpus.ORIENTATIONS)[:limit]
+    folder = out / "wild"
+    folder.mkdir(parents=True, exist_ok=True)
+    dg.plan_grasp(MODELS_DIR / "objects" / "box.obj", options=dg.PlanOptions(plan_motion=False))  # warm up
+    rows = []
+    t0 = time.perf_counter()
+    for k, p in enumerate(todo):
+        r = plan_one(p, folder)
+        rows.append(r)
+        print(
+            f"  [{k + 1:>3}/{len(todo)}] {p.label:<22} exit {r['exit']}  fitting {r['fitting']!s:>4}  "
+            f"feasible {r['feasible']!s:>4}  {r['wall_s']:6.2f} s  {r['error'][:60]}",
+            flush=True,
+        )
+    planning = time.perf_counter() - t0
+    checker = verifier()
+    print(f"  checking {sum(r['exit'] == 0 for r in rows)} plans with {checker or 'no checker'}", flush=True)
+    t1 = time.perf_counter()
+    check_all(rows, checker)
+    return {
+        "machine": machine(),
+        "seed": corpus.SEED,
+        "quick": quick,
+        "corpus": str(corpus.corpus_dir()),
+        "verifier": str(checker) if checker else None,
+        "planning_s": planning,
+        "checking_s": time.perf_counter() - t1,
+        "rows": rows,
+    }
+
+
+# -- the report ------------------------------------------------------------------------------
+def _median(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
+def _exits(rows) -> str:
+    return " ".join(f"{code}:{n}" for code, n in sorted(Counter(r["exit"] for r in rows).items()))
+
+
+def _top(counter: Counter, n: int = 2) -> str:
+    return "; ".join(f"{k} ({v})" for k, v in counter.most_common(n))
+
+
+def summary(rows: list, key) -> list:
+    """One row per value of ``key(row)``, and the overall row last."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(key(r), []).append(r)
+    out = []
+    for name, rs in [*groups.items(), ("all", rows)]:
+        fits = [r for r in rs if (r["fitting"] or 0) > 0]
+        good = [r for r in fits if r["verified"]]
+        reasons = Counter()
+        for r in rs:
+            reasons.update(r["reasons"])
+        errors = Counter(reason_class(r["error"]) for r in rs if r["error"])
+        out.append(
+            {
+                "name": name,
+                "placements": len(rs),
+                "exits": _exits(rs),
+                "fit": len(fits),
+                "verified": len(good),
+                "success": f"{100 * len(good) / len(fits):.0f} %" if fits else "-",
+                "unverified": sum(r["verified"] is False for r in rs),
+                "candidates": _median(r["candidates"] for r in rs),
+                "fitting": _median(r["fitting"] for r in rs),
+                "feasible": _median(r["feasible"] for r in rs),
+                "plan_s": _median(r["plan_s"] for r in rs),
+                "wall_s": _median(r["wall_s"] for r in rs),
+                "top reasons": _top(reasons) or _top(errors),
+            }
+        )
+    return out
+
+
+def goal_rows(res: dict) -> list:
+    """The three goals with the measured values."""
+    rows = res["rows"]
+    checked = res["verifier"] is not None
+    fits = [r for r in rows if (r["fitting"] or 0) > 0]
+    good = [r for r in fits if r["verified"]]
+    claimed = [r for r in rows if r["verified"] is False]
+    claims = sum(r["exit"] == 0 for r in rows)
+    times = [r["plan_s"] for r in rows if r["plan_s"] is not None]
+    share = len(good) / len(fits) if fits else 1.0
+    median = _median(times)
+    return [
+        {
+            "goal": "wild: >= 90 % of the placements where some couple fits get a verified grasp",
+            "measured": f"{100 * share:.1f} % ({len(good)} of {len(fits)})" if checked else "not checked",
+            "met": ("yes" if share >= GOAL_SUCCESS else "no") if checked else "not checked",
+        },
+        {
+            "goal": "wild: no grasp claimed unverified (exit 0 but the checker fails)",
+            "measured": f"{len(claimed)} of {claims}" if checked else "not checked",
+            "met": ("yes" if not claimed else "no") if checked else "not checked",
+        },
+        {
+            "goal": "wild: median plan time <= 1 s",
+            "measured": f"{median:.2f} s (p90 {np.percentile(times, 90):.2f} s, max {max(times):.2f} s)"
+            if times
+            else "-",
+            "met": "yes" if median is not None and median <= GOAL_MEDIAN_S else "no",
+        },
+    ]
+
+
+def _size_bin(r) -> str:
+    for lo, hi in SIZE_BINS_MM:
+        if r["extent_mm"] <= hi:
+            return f"{lo}-{hi} mm"
+    return f"> {SIZE_BINS_MM[-1][1]} mm"
+
+
+def _failures(rows: list, n: int = 10) -> tuple:
+    """The worst ``n`` (table rows, result rows): claimed unverified, then crashes, then the
+    most fitting couples with no verified grasp."""
+    bad = [r for r in rows if r["verified"] is False or r["exit"] == 1]
+    bad += sorted(
+        (r for r in rows if (r["fitting"] or 0) > 0 and not r["verified"] and r not in bad),
+        key=lambda r: -r["fitting"],
+    )
+    return [
+        {
+            "placement": f"{r['object']}#{r['index']}",
+            "exit": r["exit"],
+            "fitting": r["fitting"],
+            "feasible": r["feasible"],
+            "top reasons": _top(Counter(r["reasons"]), 3) or r["error"],
+            "check": r["check"] if r["verified"] is False else "",
+        }
+        for r in bad[:n]
+    ], bad[:n]
+
+
+def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
+    rows = res["rows"]
+    cols = ["name", "placements", "exits", "fit", "verified", "success", "unverified"]
+    cols += ["candidates", "fitting", "feasible", "plan_s", "wall_s", "top reasons"]
+    reasons, where = Counter(), Counter()
+    for r in rows:
+        reasons.update(r["reasons"])
+        where.update(r["reasons"].keys())
+    total = sum(reasons.values()) or 1
+    hist = [
+        {"reason": k, "candidates": v, "share": f"{100 * v / total:.1f} %", "placements": where[k]}
+        for k, v in reasons.most_common()
+    ]
+    errors = Counter(reason_class(r["error"]) for r in rows if r["error"])
+    worst, worst_rows = _failures(rows)
+    parts = [
+        f"**Objects in the wild**: {len(rows)} placements (robosuite {corpus.ROBOSUITE} meshes, "
+        f"defective copies, superquadrics; largest extent U[40, 120] mm, orientations uniform, "
+        f"seed {res['seed']}), planned by the command line with the default robot, grasp only. "
+        "fit: placements where some couple fits the hand; verified: the independent checker "
+        "passes the plan; unverified: exit 0 but the checker fails; counts and times are "
+        "medians over the placements; plan_s is the plan's own total time. "
+        f"Checker: {'present' if res['verifier'] else 'absent (not checked)'}.",
+        "",
+    ]
+    if goals:
+        parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
+    parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]
+    by_size = sorted(rows, key=lambda r: r["extent_mm"])
+    parts += ["**By size** (largest extent)", "", table(summary(by_size, _size_bin), cols), ""]
+    if per_object:
+        parts += ["**By object**", "", table(summary(rows, lambda r: r["object"]), cols), ""]
+    parts += [
+        "**Rejection reasons** (every rejected candidate of every plan)",
+        "",
+        table(hist, ["reason", "candidates", "share", "placements"]),
+        "",
+    ]
+    if errors:
+        parts += [
+            "**No plan written** (exit 1 or 2, by message)",
+            "",
+            table(
+                [{"message": k, "placements": n} for k, n in errors.most_common()], ["message", "placements"]
+            ),
+            "",
+        ]
+    if worst:
+        parts += [
+            "**Worst failures**",
+            "",
+            table(worst, ["placement", "exit", "fitting", "feasible", "top reasons", "check"]),
+            "",
+            "Reproduce (from the repository, after `python -m benchmarks.corpus`):",
+            "",
+            "```sh",
+            *(r["command"] for r in worst_rows[:5]),
+            "```",
+        ]
+    return "\n".join(parts).rstrip()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.wild", description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a few objects, 2 orientations each (~1 min)")
+    ap.add_argument("--limit", type=int, default=None, help="plan only the first N placements")
+    ap.add_argument("--out", default=str(OUT), help="folder for wild.json, wild.md and the plans")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    try:
+        res = run(quick=a.quick, limit=a.limit, out=out)
+    except corpus.CorpusError as exc:
+        print(f"wild: error: {exc}", file=sys.stderr)
+        return 2
+    text = report(res)
+    (out / "wild.json").write_text(json.dumps(res, indent=1))
+    (out / "wild.md").write_text(text + "\n")
+    print()
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
