@@ -7,7 +7,7 @@ import json
 import re
 from pathlib import Path
 
-from . import candidates, ik, plans
+from . import candidates, ik, plans, wild
 from .common import Probe, machine, table
 
 REPO = Path(__file__).resolve().parent.parent
@@ -178,6 +178,7 @@ def main(argv=None) -> int:
         "--out", default=str(REPO / "out" / "bench"), help="folder for results.json and report.md"
     )
     ap.add_argument("--update-readme", action="store_true", help="write the report into README.md")
+    ap.add_argument("--no-wild", action="store_true", help="skip the objects-in-the-wild benchmark")
     a = ap.parse_args(argv)
     n = a.ik_targets or (20 if a.quick else 1000)
     results = {"machine": machine(), "ik_targets": n}
@@ -194,8 +195,13 @@ def main(argv=None) -> int:
     )
     probe.read("end")
     results["probe"] = probe.readings
-    results["goals"] = goals(results)
+    if not a.no_wild:  # its own plans and checks; its goals join the table, its report follows
+        print("objects in the wild", flush=True)
+        results["wild"] = wild.run(quick=a.quick, out=Path(a.out))
+    results["goals"] = goals(results) + (wild.goal_rows(results["wild"]) if "wild" in results else [])
     text = report(results)
+    if "wild" in results:
+        text += "\n\n" + wild.report(results["wild"], per_object=False, goals=False)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(results, indent=1, default=float))

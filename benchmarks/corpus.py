@@ -301,7 +301,7 @@ def superquadric(
     return mesh
 
 
-def superquadrics(n_convex: int = 6, n_star: int = 6) -> list:
+def superquadrics(n_convex: int = 10, n_star: int = 10) -> list:
     """Items: seeded random superquadrics written as OBJ at their drawn size [m] (cached)."""
     folder = corpus_dir() / f"superquadrics-{RECIPE}"
     items = []
@@ -332,7 +332,7 @@ def robosuite_items(names=None) -> list:
 
 def build(*, quick: bool = False) -> list:
     """Every item of the benchmark: all robosuite objects, the defective copies of
-    DEFECT_PARENTS and 12 superquadrics; ``quick``: four objects, the defects of one, two
+    DEFECT_PARENTS and 20 superquadrics; ``quick``: four objects, the defects of one, two
     superquadrics."""
     originals = robosuite_meshes()
     parents = DEFECT_PARENTS[:1] if quick else DEFECT_PARENTS

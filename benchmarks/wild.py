@@ -36,11 +36,19 @@ SIZE_BINS_MM = ((40, 60), (60, 90), (90, 120))
 GOAL_SUCCESS, GOAL_MEDIAN_S = 0.90, 1.0
 
 
-def reason_class(reason: str) -> str:
+# The couple filter's reasons; every other reason comes from the hand sweep or the IK.
+COUPLE_FILTER = ("too wide", "too narrow", "oblique", "not planned (max_candidates)")
+
+
+def reason_class(reason: str, name: str = "") -> str:
     """The class of a rejection reason or error message: its text before the first ':',
-    numbers replaced by N (the one place that reads reason text)."""
+    the object's own ``name`` as OBJECT and numbers as N (the one place that reads reason
+    text)."""
     head = reason.split(":", 1)[0].strip()
-    return re.sub(r"\d+(\.\d+)?", "N", head) or "(empty)"
+    if name:
+        head = re.sub(re.escape(name) + r"(?=_piece)", "OBJECT", head)
+    head = re.sub(r"\d+(\.\d+)?", "N", head)
+    return re.sub(r"(OBJECT_pieceN and )+", "OBJECT_pieceN and ", head) or "(empty)"
 
 
 def verifier() -> Path | None:
@@ -102,7 +110,7 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
             candidates=len(plan["candidates"]),
             fitting=plan["counts"]["fitting"],
             feasible=plan["counts"]["feasible"],
-            reasons=dict(Counter(reason_class(r) for r in rejected).most_common()),
+            reasons=dict(Counter(reason_class(r, p.item.path.stem) for r in rejected).most_common()),
             plan_s=plan["timings_s"]["total"],
             notes=plan["notes"],
             plan=str(out),
@@ -132,7 +140,8 @@ def check_all(rows: list, checker: Path | None) -> None:
 
 
 def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> dict:
-    """Plan every placement (first ``limit`` only, if given), then check the plans."""
+    """Plan every placement (first ``limit`` only, if given), then check the plans; the
+    results, also written to ``out/wild.json`` and the report to ``out/wild.md``."""
     import drake_grasp as dg
     from drake_grasp.robot import MODELS_DIR
 
@@ -156,7 +165,7 @@ def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> di
     print(f"  checking {sum(r['exit'] == 0 for r in rows)} plans with {checker or 'no checker'}", flush=True)
     t1 = time.perf_counter()
     check_all(rows, checker)
-    return {
+    res = {
         "machine": machine(),
         "seed": corpus.SEED,
         "quick": quick,
@@ -166,6 +175,9 @@ def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> di
         "checking_s": time.perf_counter() - t1,
         "rows": rows,
     }
+    (out / "wild.json").write_text(json.dumps(res, indent=1))
+    (out / "wild.md").write_text(report(res) + "\n")
+    return res
 
 
 # -- the report ------------------------------------------------------------------------------
@@ -255,14 +267,19 @@ def _size_bin(r) -> str:
 
 
 def _failures(rows: list, n: int = 10) -> tuple:
-    """The worst ``n`` (table rows, result rows): claimed unverified, then crashes, then the
-    most fitting couples with no verified grasp."""
+    """The worst ``n`` (table rows, result rows), one per object: claimed unverified, then
+    crashes, then the most fitting couples with no verified grasp."""
+
+    def badness(r):
+        return (r["verified"] is not False, r["exit"] != 1, -(r["fitting"] or 0), r["index"])
+
     bad = [r for r in rows if r["verified"] is False or r["exit"] == 1]
-    bad += sorted(
-        (r for r in rows if (r["fitting"] or 0) > 0 and not r["verified"] and r not in bad),
-        key=lambda r: -r["fitting"],
-    )
-    return [
+    bad += [r for r in rows if (r["fitting"] or 0) > 0 and not r["verified"] and r not in bad]
+    worst: dict = {}
+    for r in sorted(bad, key=badness):
+        worst.setdefault(r["object"], r)
+    picked = sorted(worst.values(), key=badness)[:n]
+    table_rows = [
         {
             "placement": f"{r['object']}#{r['index']}",
             "exit": r["exit"],
@@ -271,8 +288,9 @@ def _failures(rows: list, n: int = 10) -> tuple:
             "top reasons": _top(Counter(r["reasons"]), 3) or r["error"],
             "check": r["check"] if r["verified"] is False else "",
         }
-        for r in bad[:n]
-    ], bad[:n]
+        for r in picked
+    ]
+    return table_rows, picked
 
 
 def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
@@ -285,7 +303,13 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
         where.update(r["reasons"].keys())
     total = sum(reasons.values()) or 1
     hist = [
-        {"reason": k, "candidates": v, "share": f"{100 * v / total:.1f} %", "placements": where[k]}
+        {
+            "reason": k,
+            "stage": "couple filter" if k in COUPLE_FILTER else "hand sweep, IK",
+            "candidates": v,
+            "share": f"{100 * v / total:.1f} %",
+            "placements": where[k],
+        }
         for k, v in reasons.most_common()
     ]
     errors = Counter(reason_class(r["error"]) for r in rows if r["error"])
@@ -310,7 +334,7 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
     parts += [
         "**Rejection reasons** (every rejected candidate of every plan)",
         "",
-        table(hist, ["reason", "candidates", "share", "placements"]),
+        table(hist, ["reason", "stage", "candidates", "share", "placements"]),
         "",
     ]
     if errors:
@@ -324,14 +348,14 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
         ]
     if worst:
         parts += [
-            "**Worst failures**",
+            "**Worst failures** (one per object: the most couples fitting the hand and no verified grasp)",
             "",
             table(worst, ["placement", "exit", "fitting", "feasible", "top reasons", "check"]),
             "",
             "Reproduce (from the repository, after `python -m benchmarks.corpus`):",
             "",
             "```sh",
-            *(r["command"] for r in worst_rows[:5]),
+            *(r["command"] for r in worst_rows),
             "```",
         ]
     return "\n".join(parts).rstrip()
@@ -349,11 +373,8 @@ def main(argv=None) -> int:
     except corpus.CorpusError as exc:
         print(f"wild: error: {exc}", file=sys.stderr)
         return 2
-    text = report(res)
-    (out / "wild.json").write_text(json.dumps(res, indent=1))
-    (out / "wild.md").write_text(text + "\n")
     print()
-    print(text)
+    print(report(res))
     return 0
 
 

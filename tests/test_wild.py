@@ -158,6 +158,11 @@ def test_reason_classes():
         == "IK found no posture from N seeds (out of reach or joint limits)"
     )
     assert wild.reason_class("") == "(empty)"
+    met = "the hand meets can-2_piece3 and can-2_piece10 and table at every rotation about the closing axis"
+    assert (
+        wild.reason_class(met, "can-2")
+        == "the hand meets OBJECT_pieceN and table at every rotation about the closing axis"
+    )
 
 
 def test_fetch_without_registry_is_a_clear_error(tmp_path, monkeypatch):
