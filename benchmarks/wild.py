@@ -190,8 +190,11 @@ def _exits(rows) -> str:
     return " ".join(f"{code}:{n}" for code, n in sorted(Counter(r["exit"] for r in rows).items()))
 
 
-def _top(counter: Counter, n: int = 2) -> str:
-    return "; ".join(f"{k} ({v})" for k, v in counter.most_common(n))
+def _top(counter: Counter) -> str:
+    """The commonest reason of the couple filter and the commonest of the later stages."""
+    filtered = Counter({k: v for k, v in counter.items() if k in COUPLE_FILTER})
+    later = Counter({k: v for k, v in counter.items() if k not in COUPLE_FILTER})
+    return "; ".join(f"{k} ({v})" for c in (filtered, later) for k, v in c.most_common(1))
 
 
 def summary(rows: list, key) -> list:
@@ -221,7 +224,7 @@ def summary(rows: list, key) -> list:
                 "feasible": _median(r["feasible"] for r in rs),
                 "plan_s": _median(r["plan_s"] for r in rs),
                 "wall_s": _median(r["wall_s"] for r in rs),
-                "top reasons": _top(reasons) or _top(errors),
+                "top reasons": _top(reasons) or "; ".join(f"{k} ({v})" for k, v in errors.most_common(2)),
             }
         )
     return out
@@ -266,26 +269,29 @@ def _size_bin(r) -> str:
     return f"> {SIZE_BINS_MM[-1][1]} mm"
 
 
-def _failures(rows: list, n: int = 10) -> tuple:
-    """The worst ``n`` (table rows, result rows), one per object: claimed unverified, then
-    crashes, then the most fitting couples with no verified grasp."""
+def _failures(rows: list) -> tuple:
+    """The worst placement of each kind (table rows, result rows): a grasp claimed
+    unverified, else a crash, else the most couples fitting the hand (then the most
+    candidates) with no verified grasp."""
 
     def badness(r):
-        return (r["verified"] is not False, r["exit"] != 1, -(r["fitting"] or 0), r["index"])
+        return (r["verified"] is not False, r["exit"] != 1, -(r["fitting"] or 0), -(r["candidates"] or 0))
 
-    bad = [r for r in rows if r["verified"] is False or r["exit"] == 1]
-    bad += [r for r in rows if (r["fitting"] or 0) > 0 and not r["verified"] and r not in bad]
     worst: dict = {}
-    for r in sorted(bad, key=badness):
-        worst.setdefault(r["object"], r)
-    picked = sorted(worst.values(), key=badness)[:n]
+    for r in sorted((r for r in rows if not r["verified"]), key=badness):
+        worst.setdefault(r["kind"], r)
+    picked = sorted(worst.values(), key=badness)
     table_rows = [
         {
+            "kind": r["kind"],
             "placement": f"{r['object']}#{r['index']}",
+            "size_mm": r["extent_mm"],
+            "rpy_deg": " ".join(f"{a:g}" for a in r["rpy_deg"]),
             "exit": r["exit"],
+            "candidates": r["candidates"],
             "fitting": r["fitting"],
             "feasible": r["feasible"],
-            "top reasons": _top(Counter(r["reasons"]), 3) or r["error"],
+            "top reasons": _top(Counter(r["reasons"])) or r["error"],
             "check": r["check"] if r["verified"] is False else "",
         }
         for r in picked
@@ -315,7 +321,7 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
     errors = Counter(reason_class(r["error"]) for r in rows if r["error"])
     worst, worst_rows = _failures(rows)
     parts = [
-        f"**Objects in the wild**: {len(rows)} placements (robosuite {corpus.ROBOSUITE} meshes, "
+        f"**Objects in the wild**: {len(rows)} placements ({corpus.ROBOSUITE} meshes, "
         f"defective copies, superquadrics; largest extent U[40, 120] mm, orientations uniform, "
         f"seed {res['seed']}), planned by the command line with the default robot, grasp only. "
         "fit: placements where some couple fits the hand; verified: the independent checker "
@@ -348,9 +354,10 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
         ]
     if worst:
         parts += [
-            "**Worst failures** (one per object: the most couples fitting the hand and no verified grasp)",
+            "**Worst failures** (one per kind: the most couples fitting the hand, then the most "
+            "candidates, and no verified grasp)",
             "",
-            table(worst, ["placement", "exit", "fitting", "feasible", "top reasons", "check"]),
+            table(worst, [*worst[0]]),
             "",
             "Reproduce (from the repository, after `python -m benchmarks.corpus`):",
             "",
