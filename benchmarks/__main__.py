@@ -201,7 +201,7 @@ def main(argv=None) -> int:
     results["goals"] = goals(results) + (wild.goal_rows(results["wild"]) if "wild" in results else [])
     text = report(results)
     if "wild" in results:
-        text += "\n\n" + wild.report(results["wild"], per_object=False, goals=False)
+        text += "\n\n" + wild.report(results["wild"], full=False)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(results, indent=1, default=float))

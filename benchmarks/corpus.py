@@ -92,7 +92,12 @@ class Placement:
         ]
 
     def command(self, out: str = "out/repro.plan.json") -> str:
-        return ".venv/bin/drake-grasp " + " ".join(self.argv(Path(out)))
+        """The shell command, run from the repository (a path in the home folder as ~/...)."""
+        words = self.argv(Path(out))
+        home = str(Path.home())
+        if words[1].startswith(home + os.sep):
+            words[1] = "~" + words[1][len(home) :]
+        return " ".join([".venv/bin/drake-grasp", *words])
 
 
 # -- the cache -------------------------------------------------------------------------------

@@ -2,10 +2,11 @@
 command line as a user would (default robot, grasp only), each plan checked by the
 independent plan checker; counts, rejection reasons and plan times per object and overall.
 
-``python -m benchmarks.wild [--quick] [--limit N]`` writes ``out/bench/wild.json`` (raw rows)
-and ``out/bench/wild.md`` (the report), and keeps the plans in ``out/bench/wild/``. The
-checker is ``../shared/tools/verify_plan.py`` beside the repository, or ``$DRAKE_GRASP_VERIFIER``;
-without it, plans are reported "not checked".
+``python -m benchmarks.wild [--quick] [--limit N]`` (``--limit``: N placements spread over the
+corpus) writes ``out/bench/wild.json`` (raw rows) and ``out/bench/wild.md`` (the report), and
+keeps the plans in ``out/bench/wild/``. The checker is ``../shared/tools/verify_plan.py``
+beside the repository, or ``$DRAKE_GRASP_VERIFIER``; without it, plans are reported "not
+checked".
 """
 
 from __future__ import annotations
@@ -140,13 +141,15 @@ def check_all(rows: list, checker: Path | None) -> None:
 
 
 def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> dict:
-    """Plan every placement (first ``limit`` only, if given), then check the plans; the
+    """Plan every placement (``limit`` of them spread evenly, if given), then check the plans; the
     results, also written to ``out/wild.json`` and the report to ``out/wild.md``."""
     import drake_grasp as dg
     from drake_grasp.robot import MODELS_DIR
 
     items = corpus.build(quick=quick)
-    todo = corpus.placements(items, 2 if quick else corpus.ORIENTATIONS)[:limit]
+    todo = corpus.placements(items, 2 if quick else corpus.ORIENTATIONS)
+    if limit is not None and limit < len(todo):  # spread over the corpus, not its first objects
+        todo = [todo[k] for k in np.unique(np.linspace(0, len(todo) - 1, max(limit, 1)).round().astype(int))]
     folder = out / "wild"
     folder.mkdir(parents=True, exist_ok=True)
     dg.plan_grasp(MODELS_DIR / "objects" / "box.obj", options=dg.PlanOptions(plan_motion=False))  # warm up
@@ -162,7 +165,11 @@ def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> di
         )
     planning = time.perf_counter() - t0
     checker = verifier()
-    print(f"  checking {sum(r['exit'] == 0 for r in rows)} plans with {checker or 'no checker'}", flush=True)
+    claims = sum(r["exit"] == 0 for r in rows)
+    if checker is None:
+        print(f"  {claims} plans claim a grasp: not checked, no plan checker (${VERIFIER_ENV})", flush=True)
+    else:
+        print(f"  checking the {claims} plans that claim a grasp with {checker}", flush=True)
     t1 = time.perf_counter()
     check_all(rows, checker)
     res = {
@@ -299,7 +306,9 @@ def _failures(rows: list) -> tuple:
     return table_rows, picked
 
 
-def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
+def report(res: dict, *, full: bool = True) -> str:
+    """The markdown report; ``full``: with the goals, the table per object and the commands
+    reproducing the worst failures (the short form goes into ``make bench``'s report)."""
     rows = res["rows"]
     cols = ["name", "placements", "exits", "fit", "verified", "success", "unverified"]
     cols += ["candidates", "fitting", "feasible", "plan_s", "wall_s", "top reasons"]
@@ -330,12 +339,12 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
         f"Checker: {'present' if res['verifier'] else 'absent (not checked)'}.",
         "",
     ]
-    if goals:
+    if full:
         parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
     parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]
     by_size = sorted(rows, key=lambda r: r["extent_mm"])
     parts += ["**By size** (largest extent)", "", table(summary(by_size, _size_bin), cols), ""]
-    if per_object:
+    if full:
         parts += ["**By object**", "", table(summary(rows, lambda r: r["object"]), cols), ""]
     parts += [
         "**Rejection reasons** (every rejected candidate of every plan)",
@@ -359,6 +368,11 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
             "",
             table(worst, [*worst[0]]),
             "",
+        ]
+    if not full:
+        parts += ["Per object, and the commands reproducing these: `out/bench/wild.md`."]
+    elif worst:
+        parts += [
             "Reproduce (from the repository, after `python -m benchmarks.corpus`):",
             "",
             "```sh",
@@ -371,7 +385,9 @@ def report(res: dict, *, per_object: bool = True, goals: bool = True) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.wild", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a few objects, 2 orientations each (~1 min)")
-    ap.add_argument("--limit", type=int, default=None, help="plan only the first N placements")
+    ap.add_argument(
+        "--limit", type=int, default=None, help="plan only N placements, spread evenly over the corpus"
+    )
     ap.add_argument("--out", default=str(OUT), help="folder for wild.json, wild.md and the plans")
     a = ap.parse_args(argv)
     out = Path(a.out)

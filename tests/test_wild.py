@@ -165,6 +165,30 @@ def test_reason_classes():
     )
 
 
+def _row(exit, fitting, verified, plan_s=0.5, kind="original"):
+    return {
+        "object": "o", "kind": kind, "index": 0, "rpy_deg": [0, 0, 0], "extent_mm": 50.0,
+        "exit": exit, "error": "", "candidates": fitting + 1, "fitting": fitting,
+        "feasible": int(exit == 0), "reasons": {"oblique": 1}, "plan_s": plan_s, "wall_s": plan_s,
+        "verified": verified, "check": "", "command": "drake-grasp plan o.obj",
+    }  # fmt: skip
+
+
+def test_goals_judge_success_claims_and_time():
+    nine_of_ten = [_row(0, 3, True) for _ in range(9)] + [_row(3, 3, None), _row(3, 0, None)]
+    res = {"rows": nine_of_ten, "verifier": "checker.py", "seed": 1}
+    assert [g["met"] for g in wild.goal_rows(res)] == ["yes", "yes", "yes"]
+    assert wild.goal_rows(res)[0]["measured"] == "90.0 % (9 of 10)"
+    res["rows"] = [*nine_of_ten[1:], _row(0, 3, False, plan_s=2.0), _row(0, 3, False, plan_s=2.0)]
+    res["rows"] += [_row(3, 1, None, plan_s=2.0) for _ in range(9)]
+    assert [g["met"] for g in wild.goal_rows(res)] == ["no", "no", "no"]
+    assert wild.goal_rows(res)[1]["measured"] == "2 of 10"
+    res["verifier"] = None
+    assert [g["met"] for g in wild.goal_rows(res)] == ["not checked", "not checked", "no"]
+    text = wild.report(res)
+    assert "Checker: absent (not checked)" in text and "| original | 21 |" in text
+
+
 def test_fetch_without_registry_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("PIP_NO_INDEX", "1")  # no index and no local wheels: pip finds nothing
