@@ -1,0 +1,405 @@
+"""Objects in the wild: every corpus placement (:mod:`benchmarks.corpus`) planned through the
+command line as a user would (default robot, grasp only), each plan checked by the
+independent plan checker; counts, rejection reasons and plan times per object and overall.
+
+``python -m benchmarks.wild [--quick] [--limit N]`` (``--limit``: N placements spread over the
+corpus) writes ``out/bench/wild.json`` (raw rows) and ``out/bench/wild.md`` (the report), and
+keeps the plans in ``out/bench/wild/``. The checker is ``../shared/tools/verify_plan.py``
+beside the repository, or ``$DRAKE_GRASP_VERIFIER``; without it, plans are reported "not
+checked".
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import numpy as np
+
+from . import corpus
+from .common import machine, table
+
+REPO = Path(__file__).resolve().parent.parent
+OUT = REPO / "out" / "bench"
+VERIFIER_ENV = "DRAKE_GRASP_VERIFIER"
+CHECKS_AT_ONCE = 2
+SIZE_BINS_MM = ((40, 60), (60, 90), (90, 120))
+GOAL_SUCCESS, GOAL_MEDIAN_S = 0.90, 1.0
+
+
+# The couple filter's reasons; every other reason comes from the hand sweep or the IK.
+COUPLE_FILTER = ("too wide", "too narrow", "oblique", "not planned (max_candidates)")
+
+
+def reason_class(reason: str, name: str = "") -> str:
+    """The class of a rejection reason or error message: its text before the first ':',
+    the object's own ``name`` as OBJECT and numbers as N (the one place that reads reason
+    text)."""
+    head = reason.split(":", 1)[0].strip()
+    if name:
+        head = re.sub(re.escape(name) + r"(?=_piece)", "OBJECT", head)
+    head = re.sub(r"\d+(\.\d+)?", "N", head)
+    return re.sub(r"(OBJECT_pieceN and )+", "OBJECT_pieceN and ", head) or "(empty)"
+
+
+def verifier() -> Path | None:
+    """The independent plan checker: $DRAKE_GRASP_VERIFIER, else shared/tools beside the repo."""
+    given = os.environ.get(VERIFIER_ENV)
+    path = Path(given) if given else REPO.parent / "shared" / "tools" / "verify_plan.py"
+    return path if path.is_file() else None
+
+
+# -- running ---------------------------------------------------------------------------------
+def plan_one(p: corpus.Placement, folder: Path) -> dict:
+    """Plan one placement with the command line, in this process; the row of its results."""
+    from drake_grasp import cli
+
+    out = folder / f"{p.item.name}-{p.index}.plan.json"
+    out.unlink(missing_ok=True)
+    stdout, stderr = io.StringIO(), io.StringIO()
+    error = ""
+    t = time.perf_counter()
+    try:
+        with redirect_stdout(stdout), redirect_stderr(stderr):
+            code = cli.main(p.argv(out))
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code if isinstance(exc.code, int) else 1
+    except Exception as exc:  # a user would see a traceback, and Python exits 1
+        code, error = 1, f"uncaught {type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - t
+    if not error and code not in (0, 3):
+        lines = stderr.getvalue().strip().splitlines()
+        error = (lines[-1] if lines else "").removeprefix("drake-grasp: ")
+        error = error.removeprefix("error: ")
+    row = {
+        "object": p.item.name,
+        "group": p.item.group,
+        "kind": p.item.kind,
+        "family": p.item.family,
+        "index": p.index,
+        "rpy_deg": list(p.rpy_deg),
+        "scale": p.item.scale,
+        "extent_mm": round(p.item.extent_m * 1000, 1),
+        "exit": code,
+        "error": error,
+        "candidates": None,
+        "fitting": None,
+        "feasible": None,
+        "reasons": {},
+        "notes": [],
+        "plan_s": None,
+        "wall_s": wall,
+        "plan": None,
+        "verified": None,  # True / False once checked; None: not checked or nothing to check
+        "check": "",
+        "command": p.command(),
+    }
+    if out.is_file():
+        plan = json.loads(out.read_text())
+        rejected = [c["reason"] for c in plan["candidates"] if not c["feasible"]]
+        row.update(
+            candidates=len(plan["candidates"]),
+            fitting=plan["counts"]["fitting"],
+            feasible=plan["counts"]["feasible"],
+            reasons=dict(Counter(reason_class(r, p.item.path.stem) for r in rejected).most_common()),
+            plan_s=plan["timings_s"]["total"],
+            notes=plan["notes"],
+            plan=str(out),
+        )
+    return row
+
+
+def _check(checker: Path, plan: str) -> tuple:
+    res = subprocess.run(
+        [sys.executable, str(checker), plan, "--repo", str(REPO)], capture_output=True, text=True
+    )
+    lines = (res.stdout + res.stderr).strip().splitlines()
+    last = lines[-1] if lines else f"no output (exit {res.returncode})"
+    return res.returncode == 0 and last.startswith("verified:"), last
+
+
+def check_all(rows: list, checker: Path | None) -> None:
+    """Run the checker on every plan that claims a grasp, ``CHECKS_AT_ONCE`` at a time."""
+    todo = [r for r in rows if r["exit"] == 0 and r["plan"]]
+    if checker is None:
+        for r in todo:
+            r["check"] = "not checked"
+        return
+    with ThreadPoolExecutor(CHECKS_AT_ONCE) as pool:
+        for r, (ok, last) in zip(todo, pool.map(lambda r: _check(checker, r["plan"]), todo), strict=True):
+            r["verified"], r["check"] = ok, last
+
+
+def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> dict:
+    """Plan every placement (``limit`` of them spread evenly, if given), then check the plans; the
+    results, also written to ``out/wild.json`` and the report to ``out/wild.md``."""
+    import drake_grasp as dg
+    from drake_grasp.robot import MODELS_DIR
+
+    items = corpus.build(quick=quick)
+    todo = corpus.placements(items, 2 if quick else corpus.ORIENTATIONS)
+    if limit is not None and limit < len(todo):  # spread over the corpus, not its first objects
+        todo = [todo[k] for k in np.unique(np.linspace(0, len(todo) - 1, max(limit, 1)).round().astype(int))]
+    folder = out / "wild"
+    folder.mkdir(parents=True, exist_ok=True)
+    dg.plan_grasp(MODELS_DIR / "objects" / "box.obj", options=dg.PlanOptions(plan_motion=False))  # warm up
+    rows = []
+    t0 = time.perf_counter()
+    for k, p in enumerate(todo):
+        r = plan_one(p, folder)
+        rows.append(r)
+        print(
+            f"  [{k + 1:>3}/{len(todo)}] {p.label:<22} exit {r['exit']}  fitting {r['fitting']!s:>4}  "
+            f"feasible {r['feasible']!s:>4}  {r['wall_s']:6.2f} s  {r['error'][:60]}",
+            flush=True,
+        )
+    planning = time.perf_counter() - t0
+    checker = verifier()
+    claims = sum(r["exit"] == 0 for r in rows)
+    if checker is None:
+        print(f"  {claims} plans claim a grasp: not checked, no plan checker (${VERIFIER_ENV})", flush=True)
+    else:
+        print(f"  checking the {claims} plans that claim a grasp with {checker}", flush=True)
+    t1 = time.perf_counter()
+    check_all(rows, checker)
+    res = {
+        "machine": machine(),
+        "seed": corpus.SEED,
+        "quick": quick,
+        "corpus": str(corpus.corpus_dir()),
+        "verifier": str(checker) if checker else None,
+        "planning_s": planning,
+        "checking_s": time.perf_counter() - t1,
+        "rows": rows,
+    }
+    (out / "wild.json").write_text(json.dumps(res, indent=1))
+    (out / "wild.md").write_text(report(res) + "\n")
+    return res
+
+
+# -- the report ------------------------------------------------------------------------------
+def _median(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
+def _exits(rows) -> str:
+    return " ".join(f"{code}:{n}" for code, n in sorted(Counter(r["exit"] for r in rows).items()))
+
+
+def _top(counter: Counter) -> str:
+    """The commonest reason of the couple filter and the commonest of the later stages."""
+    filtered = Counter({k: v for k, v in counter.items() if k in COUPLE_FILTER})
+    later = Counter({k: v for k, v in counter.items() if k not in COUPLE_FILTER})
+    return "; ".join(f"{k} ({v})" for c in (filtered, later) for k, v in c.most_common(1))
+
+
+def summary(rows: list, key) -> list:
+    """One row per value of ``key(row)``, and the overall row last."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(key(r), []).append(r)
+    out = []
+    for name, rs in [*groups.items(), ("all", rows)]:
+        fits = [r for r in rs if (r["fitting"] or 0) > 0]
+        good = [r for r in fits if r["verified"]]
+        reasons = Counter()
+        for r in rs:
+            reasons.update(r["reasons"])
+        errors = Counter(reason_class(r["error"]) for r in rs if r["error"])
+        out.append(
+            {
+                "name": name,
+                "placements": len(rs),
+                "exits": _exits(rs),
+                "fit": len(fits),
+                "verified": len(good),
+                "success": f"{100 * len(good) / len(fits):.0f} %" if fits else "-",
+                "unverified": sum(r["verified"] is False for r in rs),
+                "candidates": _median(r["candidates"] for r in rs),
+                "fitting": _median(r["fitting"] for r in rs),
+                "feasible": _median(r["feasible"] for r in rs),
+                "plan_s": _median(r["plan_s"] for r in rs),
+                "wall_s": _median(r["wall_s"] for r in rs),
+                "top reasons": _top(reasons) or "; ".join(f"{k} ({v})" for k, v in errors.most_common(2)),
+            }
+        )
+    return out
+
+
+def goal_rows(res: dict) -> list:
+    """The three goals with the measured values."""
+    rows = res["rows"]
+    checked = res["verifier"] is not None
+    fits = [r for r in rows if (r["fitting"] or 0) > 0]
+    good = [r for r in fits if r["verified"]]
+    claimed = [r for r in rows if r["verified"] is False]
+    claims = sum(r["exit"] == 0 for r in rows)
+    times = [r["plan_s"] for r in rows if r["plan_s"] is not None]
+    share = len(good) / len(fits) if fits else 1.0
+    median = _median(times)
+    return [
+        {
+            "goal": "wild: >= 90 % of the placements where some couple fits get a verified grasp",
+            "measured": f"{100 * share:.1f} % ({len(good)} of {len(fits)})" if checked else "not checked",
+            "met": ("yes" if share >= GOAL_SUCCESS else "no") if checked else "not checked",
+        },
+        {
+            "goal": "wild: no grasp claimed unverified (exit 0 but the checker fails)",
+            "measured": f"{len(claimed)} of {claims}" if checked else "not checked",
+            "met": ("yes" if not claimed else "no") if checked else "not checked",
+        },
+        {
+            "goal": "wild: median plan time <= 1 s",
+            "measured": f"{median:.2f} s (p90 {np.percentile(times, 90):.2f} s, max {max(times):.2f} s)"
+            if times
+            else "-",
+            "met": "yes" if median is not None and median <= GOAL_MEDIAN_S else "no",
+        },
+    ]
+
+
+def _size_bin(r) -> str:
+    for lo, hi in SIZE_BINS_MM:
+        if r["extent_mm"] <= hi:
+            return f"{lo}-{hi} mm"
+    return f"> {SIZE_BINS_MM[-1][1]} mm"
+
+
+def _failures(rows: list) -> tuple:
+    """The worst placement of each kind (table rows, result rows): a grasp claimed
+    unverified, else a crash, else the most couples fitting the hand (then the most
+    candidates) with no verified grasp."""
+
+    def badness(r):
+        return (r["verified"] is not False, r["exit"] != 1, -(r["fitting"] or 0), -(r["candidates"] or 0))
+
+    worst: dict = {}
+    for r in sorted((r for r in rows if not r["verified"]), key=badness):
+        worst.setdefault(r["kind"], r)
+    picked = sorted(worst.values(), key=badness)
+    table_rows = [
+        {
+            "kind": r["kind"],
+            "placement": f"{r['object']}#{r['index']}",
+            "size_mm": r["extent_mm"],
+            "rpy_deg": " ".join(f"{a:g}" for a in r["rpy_deg"]),
+            "exit": r["exit"],
+            "candidates": r["candidates"],
+            "fitting": r["fitting"],
+            "feasible": r["feasible"],
+            "top reasons": _top(Counter(r["reasons"])) or r["error"],
+            "check": r["check"] if r["verified"] is False else "",
+        }
+        for r in picked
+    ]
+    return table_rows, picked
+
+
+def report(res: dict, *, full: bool = True) -> str:
+    """The markdown report; ``full``: with the goals, the table per object and the commands
+    reproducing the worst failures (the short form goes into ``make bench``'s report)."""
+    rows = res["rows"]
+    cols = ["name", "placements", "exits", "fit", "verified", "success", "unverified"]
+    cols += ["candidates", "fitting", "feasible", "plan_s", "wall_s", "top reasons"]
+    reasons, where = Counter(), Counter()
+    for r in rows:
+        reasons.update(r["reasons"])
+        where.update(r["reasons"].keys())
+    total = sum(reasons.values()) or 1
+    hist = [
+        {
+            "reason": k,
+            "stage": "couple filter" if k in COUPLE_FILTER else "hand sweep, IK",
+            "candidates": v,
+            "share": f"{100 * v / total:.1f} %",
+            "placements": where[k],
+        }
+        for k, v in reasons.most_common()
+    ]
+    errors = Counter(reason_class(r["error"]) for r in rows if r["error"])
+    worst, worst_rows = _failures(rows)
+    parts = [
+        f"**Objects in the wild**: {len(rows)} placements ({corpus.ROBOSUITE} meshes, "
+        f"defective copies, superquadrics; largest extent U[40, 120] mm, orientations uniform, "
+        f"seed {res['seed']}), planned by the command line with the default robot, grasp only. "
+        "fit: placements where some couple fits the hand; verified: the independent checker "
+        "passes the plan; unverified: exit 0 but the checker fails; counts and times are "
+        "medians over the placements; plan_s is the plan's own total time. "
+        f"Checker: {'present' if res['verifier'] else 'absent (not checked)'}.",
+        "",
+    ]
+    if full:
+        parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
+    parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]
+    by_size = sorted(rows, key=lambda r: r["extent_mm"])
+    parts += ["**By size** (largest extent)", "", table(summary(by_size, _size_bin), cols), ""]
+    if full:
+        parts += ["**By object**", "", table(summary(rows, lambda r: r["object"]), cols), ""]
+    parts += [
+        "**Rejection reasons** (every rejected candidate of every plan)",
+        "",
+        table(hist, ["reason", "stage", "candidates", "share", "placements"]),
+        "",
+    ]
+    if errors:
+        parts += [
+            "**No plan written** (exit 1 or 2, by message)",
+            "",
+            table(
+                [{"message": k, "placements": n} for k, n in errors.most_common()], ["message", "placements"]
+            ),
+            "",
+        ]
+    if worst:
+        parts += [
+            "**Worst failures** (one per kind: the most couples fitting the hand, then the most "
+            "candidates, and no verified grasp)",
+            "",
+            table(worst, [*worst[0]]),
+            "",
+        ]
+    if not full:
+        parts += ["Per object, and the commands reproducing these: `out/bench/wild.md`."]
+    elif worst:
+        parts += [
+            "Reproduce (from the repository, after `python -m benchmarks.corpus`):",
+            "",
+            "```sh",
+            *(r["command"] for r in worst_rows),
+            "```",
+        ]
+    return "\n".join(parts).rstrip()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.wild", description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a few objects, 2 orientations each (~1 min)")
+    ap.add_argument(
+        "--limit", type=int, default=None, help="plan only N placements, spread evenly over the corpus"
+    )
+    ap.add_argument("--out", default=str(OUT), help="folder for wild.json, wild.md and the plans")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    try:
+        res = run(quick=a.quick, limit=a.limit, out=out)
+    except corpus.CorpusError as exc:
+        print(f"wild: error: {exc}", file=sys.stderr)
+        return 2
+    print()
+    print(report(res))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
