@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver, SolverOptions
 
@@ -20,6 +19,7 @@ from .elbow import elbow_on_circle
 from .errors import DegenerateArmError, OptionsError
 from .hand import ApproachArc, HandSweep
 from .human import HumanReference
+from .pose_ik import PoseIK  # noqa: F401  (it lived here: kept importable)
 from .robot import Station
 
 
@@ -299,91 +299,3 @@ class GraspIK:
                 self.station, margin=self.options.collision_margin, psi_step_deg=self.options.psi_step_deg
             )
         return self._sweep.sweep(g, y)
-
-
-class PoseIK:
-    """Inverse kinematics of a full frame pose (position and orientation), the way the grasp
-    IK solves: SNOPT from the two library postures whose frame pose is nearest the target,
-    then from the home posture, then seeded random restarts; each answer is checked by
-    forward kinematics and joint limits before it is accepted. (Nearest first: on 400
-    targets per robot the first solve converged more often and faster than from home.)
-
-    Used by the benchmarks and useful on its own (``solve(X_WT)`` returns plant positions).
-    """
-
-    def __init__(
-        self,
-        station: Station,
-        frame: str,
-        *,
-        restarts: int = 5,
-        position_tol: float = 0.001,  # [m] verified
-        angle_tol_deg: float = 1.0,  # verified
-        seed: int = 0,
-        library_size: int = 512,  # postures whose poses seed the nearest targets
-    ):
-        self.station = station
-        self.frame = station.frame(frame)
-        self.restarts = int(restarts)
-        self.position_tol = position_tol
-        self.angle_tol = np.radians(angle_tol_deg)
-        self.seed = seed
-        self.library_size = int(library_size)
-        self._lib = None
-        self.solver = SnoptSolver()
-
-    def _library(self):
-        """Postures spread over the joint space (seeded) and where they put the frame."""
-        if self._lib is None:
-            st = self.station
-            rng = np.random.default_rng(self.seed + 7919)
-            qs = rng.uniform(st.q_lower, st.q_upper, (self.library_size, len(st.q_lower)))
-            poses = []
-            for q in qs:
-                st.set_q(q)
-                poses.append(self.frame.CalcPoseInWorld(st.plant_context).GetAsMatrix4())
-            self._lib = (qs, np.array(poses))
-        return self._lib
-
-    def nearest_seeds(self, X_WT, count: int = 2) -> list:
-        """Library postures whose frame pose is nearest the target (position in m plus
-        rotation in rad times 0.1 m): a warm start from the neighbourhood of the answer."""
-        if self.library_size == 0:
-            return []
-        qs, T = self._library()
-        target = X_WT.GetAsMatrix4()
-        dp = np.linalg.norm(T[:, :3, 3] - target[:3, 3], axis=1)
-        cos = (np.einsum("nij,ij->n", T[:, :3, :3], target[:3, :3]) - 1.0) / 2.0
-        score = dp + 0.1 * np.arccos(np.clip(cos, -1.0, 1.0))
-        return [qs[i] for i in np.argsort(score)[:count]]
-
-    def check(self, q_full: np.ndarray, X_WT) -> bool:
-        st = self.station
-        if np.any(q_full < st.q_lower - 1e-9) or np.any(q_full > st.q_upper + 1e-9):
-            return False
-        st.set_q(q_full)
-        X = self.frame.CalcPoseInWorld(st.plant_context)
-        if np.linalg.norm(X.translation() - X_WT.translation()) > self.position_tol:
-            return False
-        return X.rotation().inverse().multiply(X_WT.rotation()).ToAngleAxis().angle() <= self.angle_tol
-
-    def solve(self, X_WT, *, index: int = 0) -> tuple:
-        """``(ok, q_full, attempts)`` for the target pose X_WT of the frame."""
-        st = self.station
-        p = X_WT.translation()
-        seeds = [*self.nearest_seeds(X_WT), st.q_full(st.home_q)][: self.restarts]
-        rng = np.random.default_rng([self.seed, index])
-        seeds += [rng.uniform(st.q_lower, st.q_upper) for _ in range(self.restarts - len(seeds))]
-        q = seeds[0]
-        # One program per target, solved from each seed (building it is ~5 % of a solve).
-        ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
-        ik.AddPositionConstraint(self.frame, np.zeros(3), st.plant.world_frame(), p - 4e-4, p + 4e-4)
-        ik.AddOrientationConstraint(
-            st.plant.world_frame(), X_WT.rotation(), self.frame, RotationMatrix(), 0.4 * self.angle_tol
-        )
-        for k, q0 in enumerate(seeds, start=1):
-            result = self.solver.Solve(ik.prog(), q0, None)
-            q = result.GetSolution(ik.q())
-            if result.is_success() and self.check(q, X_WT):
-                return True, q, k
-        return False, q, len(seeds)

@@ -1,0 +1,418 @@
+"""Closed-form inverse kinematics of serial arms whose joint axes allow it.
+
+The arm is read from the Drake plant as a product of exponentials: the direction ``w_i`` and
+a point ``r_i`` of every joint axis in the world at q = 0, and the pose ``M`` of the target
+frame there (:class:`Chain`). Which closed form applies is decided from that geometry alone:
+
+- ``SPHERICAL_WRIST`` (6 joints): the last three axes meet in a point (position and
+  orientation decouple) and the first two meet, or the second and third are parallel.
+- ``SPHERICAL_SHOULDER``: the same, read from the hand back to the base (the first three
+  axes meet; a humanoid arm with a two-axis wrist).
+- ``THREE_PARALLEL`` (6 joints): axes 2, 3 and 4 are parallel and the last two meet (the UR
+  family), or the same read backwards.
+- ``SRS`` (7 joints): a spherical shoulder and a spherical wrist; the elbow's swivel angle
+  about the shoulder-wrist line is a free parameter, sampled by the caller.
+
+Each form gives up to 8 branches per target pose (per swivel angle). Branches come back
+wrapped by whole turns into the joint limits (the representative nearest a reference
+posture) with a flag saying whether they are exact and within limits. Angles are solved by
+Paden-Kahan subproblems (:mod:`~drake_grasp.subproblems`), batched over many targets.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.tree import RevoluteJoint
+
+from .subproblems import I3, SIGNS, SP2, SP3, SP4, Axis, dot, norm, rotate, rotation, sp1
+
+GEOMETRY_TOL = 1e-6  # [m] and [rad]: axes this close meet or are parallel
+DOWN_W = np.array([0.0, 0.0, -1.0])  # swivel 0: the elbow below the shoulder-wrist line
+
+
+class ClosedForm(enum.Enum):
+    SPHERICAL_WRIST = "spherical wrist"
+    SPHERICAL_SHOULDER = "spherical shoulder"
+    THREE_PARALLEL = "three parallel axes"
+    SRS = "spherical shoulder and wrist, swivel angle free"
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Revolute joints as a product of exponentials: X(q) = e^(w_1 q_1) ... e^(w_n q_n) M."""
+
+    w: np.ndarray  # (n, 3) unit axes in the world at q = 0
+    r: np.ndarray  # (n, 3) a point of each axis [m]
+    M: np.ndarray  # (4, 4) the target frame at q = 0
+
+    @classmethod
+    def from_station(cls, station, frame: str) -> Chain | None:
+        """The chain from the base to ``frame`` along the robot's joints, or None when one of
+        them is not revolute."""
+        plant = station.plant
+        context = plant.CreateDefaultContext()
+        plant.SetPositions(context, np.zeros(plant.num_positions()))
+        w, r = [], []
+        for name in station.robot.joint_names:
+            joint = plant.GetJointByName(name)
+            if not isinstance(joint, RevoluteJoint):
+                return None
+            X_WF = joint.frame_on_parent().CalcPoseInWorld(context)
+            w.append(X_WF.rotation().multiply(joint.revolute_axis()))
+            r.append(X_WF.translation())
+        M = station.frame(frame).CalcPoseInWorld(context).GetAsMatrix4()
+        return cls(np.array(w), np.array(r), M)
+
+    @property
+    def n(self) -> int:
+        return len(self.w)
+
+    def fk(self, q) -> np.ndarray:
+        """Poses (..., 4, 4) of the target frame at postures q (..., n)."""
+        q = np.asarray(q, float)
+        T = np.broadcast_to(np.eye(4), (*q.shape[:-1], 4, 4)).copy()
+        for i in range(self.n):
+            R = rotation(Axis(self.w[i]), q[..., i])
+            X = np.zeros_like(T)
+            X[..., :3, :3] = R
+            X[..., :3, 3] = self.r[i] - R @ self.r[i]
+            X[..., 3, 3] = 1.0
+            T = T @ X
+        return T @ self.M
+
+    def reversed(self) -> Chain:
+        """The chain read from the target frame back to the base: X(q)^-1 = X'(q reversed)."""
+        R, p = self.M[:3, :3], self.M[:3, 3]
+        return Chain(-(self.w[::-1] @ R), (self.r[::-1] - p) @ R, np.linalg.inv(self.M))
+
+    def meet(self, *idx) -> np.ndarray | None:
+        """The point where the axes ``idx`` meet (consecutive ones not parallel), or None."""
+        w, r = self.w[list(idx)], self.r[list(idx)]
+        if any(np.linalg.norm(np.cross(w[i], w[i + 1])) < GEOMETRY_TOL for i in range(len(idx) - 1)):
+            return None
+        P = np.eye(3)[None] - w[:, :, None] * w[:, None, :]  # projectors normal to each axis
+        x = np.linalg.lstsq(P.sum(0), np.einsum("nij,nj->i", P, r), rcond=None)[0]
+        off = np.einsum("nij,nj->ni", P, x - r)
+        return x if np.all(np.linalg.norm(off, axis=1) < GEOMETRY_TOL) else None
+
+    def parallel(self, *idx) -> bool:
+        w = self.w[list(idx)]
+        return all(np.linalg.norm(np.cross(w[0], v)) < GEOMETRY_TOL for v in w[1:])
+
+
+@dataclass(frozen=True)
+class Branches:
+    """Analytic solutions of a batch of N target poses: up to B branches each."""
+
+    q: np.ndarray  # (N, B, n) joint angles in the chain's order, wrapped into the limits [rad]
+    valid: np.ndarray  # (N, B) exact and within the joint limits
+    swivel: np.ndarray | None = None  # (B,) swivel angle of each branch (SRS only) [rad]
+
+
+def _t(R):
+    return np.swapaxes(R, -1, -2)
+
+
+class _Euler:
+    """Three rotations about axes a, b, c through one point (a, b and b, c not parallel):
+    ``angles(R)`` gives (ta, tb, tc), each (..., 2), with rot(a) rot(b) rot(c) = R, and
+    exactness (...). a . R c = a . rot(b) c fixes tb; then ta and tc are subproblem 1."""
+
+    def __init__(self, a: Axis, b: Axis, c: Axis):
+        self.a, self.b, self.c = a, b, c
+        ka, kc = a.k, c.k
+        self.ac = np.outer(ka, kc)
+        kp, hk = kc @ b.k, ka @ b.k
+        A = ka @ kc - kp * hk  # a . rot(b, t) c = A cos t + B sin t + kp hk
+        B = ka @ b.cross(kc)
+        self.offset, self.rho, self.phi = kp * hk, np.hypot(A, B), np.arctan2(B, A)
+        self.bc, self.bbc = b.cross(kc), b.cross(b.cross(kc))
+        self.ba, self.bba = b.cross(ka), b.cross(b.cross(ka))
+
+    def angles(self, R) -> tuple:
+        x = ((R * self.ac).sum((-1, -2)) - self.offset) / self.rho
+        ok = np.abs(x) <= 1.0 + 1e-9
+        tb = self.phi + np.arccos(np.minimum(np.maximum(x, -1.0), 1.0))[..., None] * SIGNS
+        s, c1 = np.sin(tb)[..., None], (1.0 - np.cos(tb))[..., None]
+        Rc = (R @ self.c.k)[..., None, :]
+        ta = sp1(self.a, self.c.k + s * self.bc + c1 * self.bbc, Rc)
+        tc = -sp1(self.c, self.a.k - s * self.ba + c1 * self.bba, (self.a.k @ R)[..., None, :])
+        return ta, tb, tc, ok
+
+
+class _Form:
+    """One closed form on one chain: ``solve(R, p, swivel)`` for target rotations (N,3,3)
+    and positions (N,3) returns q (N, B, n) and exactness (N, B)."""
+
+    def __init__(self, chain: Chain):
+        self.ax = [Axis(w) for w in chain.w]
+        self.r = chain.r
+        self.RMT = chain.M[:3, :3].T.copy()
+        self.Minv = np.linalg.inv(chain.M)
+
+    def in_target(self, p) -> np.ndarray:
+        """A point p (world, q = 0) of the last link in the target frame's coordinates."""
+        return self.Minv[:3, :3] @ p + self.Minv[:3, 3]
+
+
+class _SphericalWrist(_Form):
+    """6 joints, axes 3, 4, 5 meet at W0; axes 0 and 1 meet at P01 (or, if None, axes 1 and
+    2 are parallel). 8 branches: 2 for the position's first angle, 2 for the next two, 2 for
+    the wrist."""
+
+    def __init__(self, chain, W0, P01):
+        super().__init__(chain)
+        a, r = self.ax, self.r
+        self.W0, self.P01 = W0, P01
+        self.w0_T = self.in_target(W0)
+        self.wrist = _Euler(*a[3:6])
+        if P01 is not None:
+            self.sp3 = SP3(a[2], W0 - r[2], P01 - r[2])  # |e2 W0 - P01| = |W - P01|
+            self.sp2 = SP2(a[0], a[1])
+        else:
+            self.d0 = float(a[1].k @ (W0 - r[0]))  # preserved by the parallel joints 1, 2
+            self.sp4 = SP4(a[1].k, a[0])
+            self.sp3 = SP3(a[2], W0 - r[2], r[1] - r[2])
+
+    def solve(self, R, p, swivel=None):
+        a, r, W0, P01 = self.ax, self.r, self.W0, self.P01
+        N = len(R)
+        W = R @ self.w0_T + p  # wrist centre of each target
+        if P01 is not None:
+            q2, ok2 = self.sp3(norm(W - P01))  # (N,2)
+            W2 = (r[2] - P01) + rotate(a[2], q2, W0 - r[2])  # (N,2,3), from P01
+            q0, q1, ok01 = self.sp2(W2, (W - P01)[:, None, :])  # (N,2,2)
+            q2 = q2[..., None]
+            ok = ok2[:, None, None] & ok01[..., None]
+        else:
+            t, ok0 = self.sp4(W - r[0], self.d0)  # t = -q0, (N,2)
+            c = r[0] + rotate(a[0], t, (W - r[0])[:, None, :])  # (N,2,3): joint 0 undone
+            q2, ok2 = self.sp3(norm(c - r[1]))  # (N,2,2)
+            W2 = r[2] + rotate(a[2], q2, W0 - r[2])  # (N,2,2,3)
+            q1 = sp1(a[1], W2 - r[1], c[:, :, None, :] - r[1])
+            q0 = -t[..., None]
+            ok = ok0[:, None, None] & ok2[..., None]
+        Q = np.empty((N, 2, 2, 2, 6))
+        Q[..., 0] = q0[..., None]
+        Q[..., 1] = q1[..., None]
+        Q[..., 2] = q2[..., None]
+        R012 = rotation(a[0], q0) @ rotation(a[1], q1) @ rotation(a[2], q2)  # (N,2,2,3,3)
+        R345 = _t(R012) @ (R @ self.RMT)[:, None, None]
+        Q[..., 3], Q[..., 4], Q[..., 5], oke = self.wrist.angles(R345)
+        return Q.reshape(N, 8, 6), (ok & oke)[..., None].repeat(2, -1).reshape(N, 8)
+
+
+class _ThreeParallel(_Form):
+    """6 joints, axes 1, 2, 3 parallel and axes 4, 5 meeting at P45 (the UR family). 8
+    branches: 2 for the first joint, 2 for the fifth, 2 for the elbow (the third)."""
+
+    def __init__(self, chain, P45):
+        super().__init__(chain)
+        a, r = self.ax, self.r
+        self.P45 = P45
+        self.c_T = self.in_target(P45)
+        self.d0 = float(a[1].k @ (P45 - r[0]))  # preserved by the parallel joints 1, 2, 3
+        self.sp4_0 = SP4(a[1].k, a[0])
+        self.sp4_4 = SP4(a[1].k, a[4])
+        self.sp3 = SP3(a[2], r[3] - r[2], r[1] - r[2])
+
+    def solve(self, R, p, swivel=None):
+        a, r, P45 = self.ax, self.r, self.P45
+        N = len(R)
+        k1 = a[1].k
+        c = R @ self.c_T + p  # where axes 4 and 5 meet, (N,3)
+        t, ok0 = self.sp4_0(c - r[0], self.d0)  # t = -q0, (N,2)
+        R0T = rotation(a[0], t)  # (N,2,3,3)
+        A = R0T @ (R @ self.RMT)[:, None]  # R123 R4 R5
+        q4, ok4 = self.sp4_4(a[5].k, A @ a[5].k @ k1)  # (N,2,2)
+        R4 = rotation(a[4], q4)
+        q5 = -sp1(a[5], k1 @ R4, (k1 @ A)[:, :, None, :])
+        R123 = A[:, :, None] @ rotation(a[5], -q5) @ _t(R4)  # (N,2,2,3,3)
+        c1 = r[0] + rotate(a[0], t, (c - r[0])[:, None, :])  # (N,2,3): joint 0 undone
+        c2 = c1[:, :, None, :] - R123 @ (P45 - r[3])  # (N,2,2,3): where joints 1, 2 put r3
+        q2, ok2 = self.sp3(norm(c2 - r[1]))  # (N,2,2,2)
+        E2 = r[2] + rotate(a[2], q2, r[3] - r[2])
+        q1 = sp1(a[1], E2 - r[1], c2[..., None, :] - r[1])
+        R12 = rotation(a[1], q1) @ rotation(a[2], q2)
+        v = a[3].normal
+        q3 = sp1(a[3], v, (R123 @ v)[..., None, None, :] @ R12)[..., 0]
+        Q = np.empty((N, 2, 2, 2, 6))
+        Q[..., 0] = -t[:, :, None, None]
+        Q[..., 1] = q1
+        Q[..., 2] = q2
+        Q[..., 3] = q3
+        Q[..., 4] = q4[..., None]
+        Q[..., 5] = q5[..., None]
+        ok = ok0[:, None, None, None] & ok4[:, :, None, None] & ok2[..., None]
+        return Q.reshape(N, 8, 6), np.broadcast_to(ok, (N, 2, 2, 2)).reshape(N, 8)
+
+
+class _SRS(_Form):
+    """7 joints, axes 0-2 meet at S, axes 4-6 at W0. The elbow E (the point of axis 3 nearest
+    S) turns about the shoulder-wrist line by the swivel angle, 0 below it; per swivel angle
+    8 branches: 2 for the elbow joint, 2 for the shoulder, 2 for the wrist."""
+
+    def __init__(self, chain, S, W0):
+        super().__init__(chain)
+        a, r = self.ax, self.r
+        self.S, self.W0 = S, W0
+        self.w0_T = self.in_target(W0)
+        self.shoulder = _Euler(*a[0:3])
+        self.wrist = _Euler(*a[4:7])
+        self.sp3 = SP3(a[3], W0 - r[3], S - r[3])  # |e3 W0 - S| = |W - S|
+        self.E0 = r[3] + ((S - r[3]) @ a[3].k) * a[3].k
+        self.a = float(norm(self.E0 - S))
+        self.b = float(norm(self.E0 - W0))
+
+    def solve(self, R, p, swivel):
+        ax, r, S, W0, E0 = self.ax, self.r, self.S, self.W0, self.E0
+        N, K = len(R), len(swivel)
+        W = R @ self.w0_T + p
+        SW = W - S
+        L = norm(SW)
+        q3, ok3 = self.sp3(L)  # (N,2)
+        W3 = r[3] + rotate(ax[3], q3, W0 - r[3])  # (N,2,3): the wrist, shoulder at zero
+        n = SW / (L[:, None] + 1e-300)
+        t = (self.a**2 - self.b**2 + L * L) / (2.0 * L + 1e-300)
+        rho = np.sqrt(np.maximum(self.a**2 - t * t, 0.0))
+        u = DOWN_W - (n @ DOWN_W)[:, None] * n
+        flat = norm(u) < 1e-9  # a vertical shoulder-wrist line: x for reference
+        if flat.any():
+            u[flat] = X_W - n[flat, :1] * n[flat]
+        u /= norm(u)[:, None]
+        # The shoulder's rotation at swivel 0 maps E0 to S + t n + rho u and W3 to W; a swivel
+        # turns it about n.
+        R_ref = _frame(SW, t[:, None] * n + rho[:, None] * u)[:, None] @ _t(_frame(W3 - S, E0 - S))
+        Nn = np.zeros((N, 3, 3))
+        Nn[:, 0, 1], Nn[:, 0, 2], Nn[:, 1, 2] = -n[:, 2], n[:, 1], -n[:, 0]
+        Nn -= _t(Nn)
+        sw = swivel[:, None, None]
+        Rn = I3 + np.sin(sw) * Nn[:, None] + (1.0 - np.cos(sw)) * (Nn @ Nn)[:, None]  # (N,K,3,3)
+        Rsh = Rn[:, :, None] @ R_ref[:, None]  # (N,K,2,3,3)
+        Q = np.empty((N, K, 2, 2, 2, 7))
+        s0, s1, s2, oks = self.shoulder.angles(Rsh)  # (N,K,2,2)
+        Q[..., 0] = s0[..., None]
+        Q[..., 1] = s1[..., None]
+        Q[..., 2] = s2[..., None]
+        Q[..., 3] = q3[:, None, :, None, None]
+        R456 = _t(Rsh @ rotation(ax[3], q3)[:, None]) @ (R @ self.RMT)[:, None, None]
+        w4, w5, w6, okw = self.wrist.angles(R456)  # (N,K,2,2)
+        Q[..., 4] = w4[:, :, :, None]
+        Q[..., 5] = w5[:, :, :, None]
+        Q[..., 6] = w6[:, :, :, None]
+        ok = ok3[:, None, None, None, None] & (oks & okw)[:, :, :, None, None]
+        return Q.reshape(N, K * 8, 7), np.broadcast_to(ok, (N, K, 2, 2, 2)).reshape(N, K * 8)
+
+
+X_W = np.array([1.0, 0.0, 0.0])
+
+
+def _cross(a, b) -> np.ndarray:
+    a, b = np.broadcast_arrays(a, b)
+    out = np.empty(a.shape)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _frame(x, y) -> np.ndarray:
+    """Rotations whose columns are x and y orthonormalised, and their cross product."""
+    e1 = x / norm(x)[..., None]
+    e2 = y - dot(y, e1)[..., None] * e1
+    e2 = e2 / (norm(e2)[..., None] + 1e-300)
+    F = np.empty((*e2.shape, 3))
+    F[..., 0] = e1
+    F[..., 1] = e2
+    F[..., 2] = _cross(e1, e2)
+    return F
+
+
+def wrap_into_limits(q, lower, upper, reference) -> tuple:
+    """Each angle moved by whole turns into [lower, upper], to the turn nearest
+    ``reference`` when that is inside; returns ``(q, inside)``, ``inside`` (...) false where
+    some joint has no turn within its limits."""
+    two_pi = 2.0 * np.pi
+    q = q + two_pi * np.floor((reference - q) / two_pi + 0.5)
+    q = np.where(q > upper, q - two_pi, q)
+    q = np.where(q < lower, q + two_pi, q)
+    eps = 1e-9
+    inside = ((q >= lower - eps) & (q <= upper + eps)).all(-1)
+    return np.minimum(np.maximum(q, lower), upper), inside
+
+
+class AnalyticIK:
+    """The closed form of a chain, when its geometry has one (``form`` is None otherwise).
+
+    ``lower``/``upper`` are the joint limits in the chain's order [rad]; ``reference`` the
+    posture whose turn each angle is wrapped to (default the middle of the limits).
+    """
+
+    def __init__(self, chain: Chain, lower, upper, *, reference=None):
+        self.chain = chain
+        self.lower = np.asarray(lower, float)
+        self.upper = np.asarray(upper, float)
+        if reference is None:
+            reference = 0.5 * (self.lower + self.upper)
+        self.reference = np.asarray(reference, float)
+        self.form, self.reverse, self._solver = _detect(chain)
+
+    @property
+    def max_branches(self) -> int:
+        return 8
+
+    def solve(self, X_WT, *, swivel=None, reference=None) -> Branches:
+        """All branches for target poses X_WT (N, 4, 4) or (4, 4) of the chain's frame.
+
+        ``swivel``: the elbow's swivel angles [rad] to solve at (SRS only; default every
+        30 deg); each gives 8 branches. ``reference``: the posture whose turn each angle is
+        wrapped to (default the one given at construction).
+        """
+        if self.form is None:
+            raise ValueError("this chain has no closed form")
+        X = np.asarray(X_WT, float).reshape(-1, 4, 4)
+        R, p = X[:, :3, :3], X[:, :3, 3]
+        sw = None
+        if self.form is ClosedForm.SRS:
+            sw = np.radians(np.arange(-180.0, 180.0, 30.0)) if swivel is None else np.atleast_1d(swivel)
+            sw = np.asarray(sw, float)
+        if self.reverse:
+            RT = _t(R)
+            q, ok = self._solver.solve(RT, -(RT @ p[..., None])[..., 0], sw)
+            q = q[..., ::-1]
+        else:
+            q, ok = self._solver.solve(R, p, sw)
+        ref = self.reference if reference is None else np.asarray(reference, float)
+        q, inside = wrap_into_limits(q, self.lower, self.upper, ref)
+        swivel_b = None if sw is None else np.repeat(sw, 8)
+        return Branches(q, ok & inside & np.isfinite(q).all(-1), swivel_b)
+
+
+def _detect(chain: Chain) -> tuple:
+    """(form, reversed, solver) of the first closed form that the chain's axes allow."""
+    if chain.n == 7:
+        S, W0 = chain.meet(0, 1, 2), chain.meet(4, 5, 6)
+        if S is not None and W0 is not None:
+            r3, k3 = chain.r[3], chain.w[3]
+            E0 = r3 + ((S - r3) @ k3) * k3
+            if min(np.linalg.norm(E0 - S), np.linalg.norm(E0 - W0)) > GEOMETRY_TOL:
+                return ClosedForm.SRS, False, _SRS(chain, S, W0)
+    if chain.n != 6:
+        return None, False, None
+    for reverse, form in ((False, ClosedForm.SPHERICAL_WRIST), (True, ClosedForm.SPHERICAL_SHOULDER)):
+        ch = chain.reversed() if reverse else chain
+        W0 = ch.meet(3, 4, 5)
+        if W0 is None:
+            continue
+        P01 = ch.meet(0, 1)
+        if P01 is not None or (ch.parallel(1, 2) and not ch.parallel(0, 1)):
+            return form, reverse, _SphericalWrist(ch, W0, P01)
+    for reverse in (False, True):
+        ch = chain.reversed() if reverse else chain
+        P45 = ch.meet(4, 5)
+        if P45 is not None and ch.parallel(1, 2, 3) and not ch.parallel(0, 1):
+            return ClosedForm.THREE_PARALLEL, reverse, _ThreeParallel(ch, P45)
+    return None, False, None

@@ -1,0 +1,238 @@
+"""Pose IK: closed-form branches against an independent plant's forward kinematics, the
+detection of the closed form from the joint axes, the subproblems against their
+definitions, and the numeric fallback (Newton, then one SNOPT program per solver)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+import drake_grasp as dg
+from drake_grasp import subproblems as sp
+from drake_grasp.analytic_ik import AnalyticIK, Chain, ClosedForm, wrap_into_limits
+from drake_grasp.pose_ik import PoseIK
+from drake_grasp.robot import Station
+
+FORMS = {
+    "humanoid_right": ClosedForm.SPHERICAL_SHOULDER,
+    "humanoid_left": ClosedForm.SPHERICAL_SHOULDER,
+    "humanoid7_right": ClosedForm.SRS,
+    "ur5e": ClosedForm.THREE_PARALLEL,
+}
+
+
+class IndependentFK:
+    """The hand frame's pose by a plant of its own (no scene graph), from named q."""
+
+    def __init__(self, spec):
+        self.plant = MultibodyPlant(0.0)
+        Parser(self.plant).AddModels(str(spec.model_file))
+        self.plant.Finalize()
+        self.context = self.plant.CreateDefaultContext()
+        self.frame = self.plant.GetFrameByName(spec.hand_frame)
+        self.joints = [self.plant.GetJointByName(n) for n in spec.joint_names]
+
+    def __call__(self, q_named) -> np.ndarray:
+        for joint, v in zip(self.joints, q_named, strict=True):
+            joint.set_angle(self.context, float(v))
+        return self.frame.CalcPoseInWorld(self.context).GetAsMatrix4()
+
+
+def reachable(station, n, seed):
+    """Postures within the limits (named order) and their hand poses."""
+    rng = np.random.default_rng(seed)
+    qs = rng.uniform(
+        station.q_lower[station.q_index], station.q_upper[station.q_index], (n, len(station.q_index))
+    )
+    out = []
+    for q in qs:
+        station.set_q(station.q_full(q))
+        out.append((q, station.pose(station.robot.hand_frame)))
+    return out
+
+
+def pose_error(A, B) -> tuple:
+    """Position [m] and rotation [rad] between two 4x4 poses."""
+    R = A[:3, :3].T @ B[:3, :3]
+    angle = np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))
+    return float(np.linalg.norm(A[:3, 3] - B[:3, 3])), float(angle)
+
+
+@pytest.fixture(scope="module", params=sorted(FORMS))
+def arm(request):
+    spec = dg.get_robot(request.param)
+    station = Station(spec)
+    return request.param, station, IndependentFK(spec)
+
+
+def test_closed_form_is_detected_from_the_axes(arm):
+    name, station, _ = arm
+    assert PoseIK(station, station.robot.hand_frame).form is FORMS[name]
+
+
+def test_product_of_exponentials_matches_the_plant(arm):
+    _, station, fk = arm
+    chain = Chain.from_station(station, station.robot.hand_frame)
+    for q, _ in reachable(station, 20, seed=5):
+        assert np.abs(chain.fk(q) - fk(q)).max() < 1e-12
+        # Read backwards, the chain gives the inverse pose at the reversed angles.
+        assert np.abs(chain.reversed().fk(q[::-1]) @ fk(q) - np.eye(4)).max() < 1e-12
+
+
+def test_every_branch_reaches_the_target_within_the_limits(arm):
+    _, station, fk = arm
+    ik = PoseIK(station, station.robot.hand_frame)
+    lo, hi = station.q_lower[station.q_index], station.q_upper[station.q_index]
+    found_original = 0
+    for q, X in reachable(station, 25, seed=11):
+        branches = ik.branches(X)
+        assert branches, "a reachable target has a branch (at some swivel for seven joints)"
+        for q_full in branches:
+            qn = station.q_named(q_full)
+            assert np.all(qn >= lo) and np.all(qn <= hi)
+            dp, da = pose_error(fk(qn), X.GetAsMatrix4())
+            assert dp < 1e-6 and da < 1e-6
+        wrapped = [np.abs(np.angle(np.exp(1j * (station.q_named(b) - q)))).max() for b in branches]
+        found_original += min(wrapped) < 1e-6
+    if ik.form is not ClosedForm.SRS:  # a 7-joint arm's posture lies on its own swivel angle
+        assert found_original == 25
+
+
+def test_branch_counts_before_the_limits():
+    # A generic target: 8 distinct exact solutions for the UR5e and the 6-joint humanoid, and
+    # 8 per swivel angle for the 7-joint arm, when no joint limit applies.
+    for name in ("ur5e", "humanoid_right", "humanoid7_right"):
+        station = Station(dg.get_robot(name))
+        chain = Chain.from_station(station, station.robot.hand_frame)
+        n = chain.n
+        ik = AnalyticIK(chain, np.full(n, -np.inf), np.full(n, np.inf), reference=np.zeros(n))
+        q = np.array([0.4, -0.9, 1.1, 0.7, 0.5, -0.3, 0.2][:n])
+        b = ik.solve(chain.fk(q), swivel=[0.3])
+        assert b.valid.shape == (1, 8) and b.valid.all()
+        distinct = {tuple(np.round(np.angle(np.exp(1j * x)), 6)) for x in b.q[0]}
+        assert len(distinct) == 8
+        residual = np.abs(chain.fk(b.q[0]) - chain.fk(q)).max()
+        assert residual < 1e-9
+
+
+def test_swivel_angle_places_the_elbow():
+    station = Station(dg.get_robot("humanoid7_right"))
+    chain = Chain.from_station(station, station.robot.hand_frame)
+    ik = AnalyticIK(chain, np.full(7, -np.inf), np.full(7, np.inf), reference=np.zeros(7))  # no limits
+    checked = 0
+    for _, X in reachable(station, 10, seed=3):
+        for swivel in np.radians([-60.0, 0.0, 45.0]):
+            b = ik.solve(X.GetAsMatrix4(), swivel=[swivel])
+            assert b.valid.all()
+            # The swivel angle is the elbow elevation of every branch.
+            for qn in b.q[0]:
+                p_S, p_E, p_W = station.arm_points(station.q_full(qn))
+                assert dg.elbow_elevation(p_S, p_E, p_W).signed == pytest.approx(swivel, abs=1e-9)
+                checked += 1
+    assert checked == 10 * 3 * 8
+
+
+def test_wrap_into_limits_by_whole_turns():
+    lo, hi = np.array([-1.0, -7.0]), np.array([1.0, 7.0])
+    q, inside = wrap_into_limits(np.array([[0.5 + 2 * np.pi, 3.0], [2.0, 0.1]]), lo, hi, np.array([0.0, 6.0]))
+    assert q[0] == pytest.approx([0.5, 3.0]) and inside[0]
+    assert q[1, 1] == pytest.approx(0.1 + 2 * np.pi)  # the turn nearest the reference
+    assert not inside[1]  # 2 rad is no turn away from [-1, 1]
+
+
+def test_subproblems_against_their_definitions():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        k1, k2, h = (v / np.linalg.norm(v) for v in rng.normal(size=(3, 3)))
+        a1, a2 = sp.Axis(k1), sp.Axis(k2)
+        p = rng.normal(size=3)
+        t = rng.uniform(-np.pi, np.pi, 2)
+        q1 = sp.rotate(a1, t[0], p)
+        assert sp.rotation(a1, t[0]) @ p == pytest.approx(q1)
+        assert sp.sp1(a1, p, q1) == pytest.approx(t[0])
+        q2 = sp.rotate(a1, t[0], sp.rotate(a2, t[1], p))
+        th1, th2, exact = sp.SP2(a1, a2)(p, q2)
+        assert exact
+        for x1, x2 in zip(th1, th2, strict=True):
+            assert sp.rotate(a1, x1, sp.rotate(a2, x2, p)) == pytest.approx(q2)
+        c = rng.normal(size=3)
+        d = np.linalg.norm(q1 - c)
+        th, exact = sp.SP3(a1, p, c)(d)
+        assert exact and all(np.linalg.norm(sp.rotate(a1, x, p) - c) == pytest.approx(d) for x in th)
+        th, exact = sp.SP3(a1, p, c)(np.linalg.norm(p) + np.linalg.norm(c) + 1.0)
+        assert not exact  # farther than any rotation reaches
+        th, exact = sp.SP4(h, a1)(p, h @ q1)
+        assert exact and all(h @ sp.rotate(a1, x, p) == pytest.approx(h @ q1) for x in th)
+
+
+def _tilted_robot(tmp_path):
+    """The humanoid with the shoulder's second axis raised 1 cm off the first: no closed form
+    applies."""
+    spec = dg.get_robot("humanoid_right")
+    text = spec.model_file.read_text()
+    old = '<child link="shoulder_link2"/><origin xyz="0 0 0"'
+    assert old in text
+    path = tmp_path / "tilted.urdf"
+    path.write_text(text.replace(old, '<child link="shoulder_link2"/><origin xyz="0 0 0.01"'))
+    return dataclasses.replace(spec, model_file=path)
+
+
+def test_model_without_a_closed_form_falls_back(tmp_path):
+    spec = _tilted_robot(tmp_path)
+    station = Station(spec)
+    ik = PoseIK(station, spec.hand_frame)
+    assert ik.form is None and ik.branches(station.pose(spec.hand_frame)) == []
+    fk = IndependentFK(spec)
+    from benchmarks.ik import targets
+
+    solved = 0
+    for i, (_, X) in enumerate(targets(station, 40, seed=2)):
+        s = ik.solve(X, index=i)
+        if s.ok:
+            dp, da = pose_error(fk(station.q_named(s.q)), X.GetAsMatrix4())
+            solved += dp < 1e-3 and da < np.radians(1.0)
+            assert s.method in ("newton", "snopt") and s.fk_evaluations >= 1
+    assert solved >= 39
+
+
+@pytest.mark.parametrize("options, method", [({}, "analytic"), ({"analytic": False}, "newton")])
+def test_solutions_by_independent_forward_kinematics(arm, options, method):
+    _, station, fk = arm
+    ik = PoseIK(station, station.robot.hand_frame, **options)
+    from benchmarks.ik import targets
+
+    for i, (_, X) in enumerate(targets(station, 15, seed=4)):
+        s = ik.solve(X, index=i)
+        assert s.ok and s.method == method
+        dp, da = pose_error(fk(station.q_named(s.q)), X.GetAsMatrix4())
+        assert dp < 1e-3 and da < np.radians(1.0)
+        lo, hi = station.q_lower, station.q_upper
+        assert np.all(s.q >= lo - 1e-9) and np.all(s.q <= hi + 1e-9)
+
+
+def test_snopt_reuses_one_program_with_updated_bounds():
+    station = Station(dg.get_robot("humanoid_right"))
+    ik = PoseIK(station, station.robot.hand_frame, analytic=False, newton=False)
+    fk = IndependentFK(station.robot)
+    from benchmarks.ik import targets
+
+    program = None
+    for i, (_, X) in enumerate(targets(station, 6, seed=8)):
+        s = ik.solve(X, index=i)
+        assert s.ok and s.method == "snopt" and s.snopt_solves >= 1
+        dp, _ = pose_error(fk(station.q_named(s.q)), X.GetAsMatrix4())
+        assert dp < 1e-3
+        program = program or ik._program
+        assert ik._program is program  # built once
+        lower = program[2][0].evaluator().lower_bound()
+        assert lower == pytest.approx(X.translation() - 0.25e-3)  # the origin's box follows the target
+
+
+def test_unreachable_target_is_reported_not_raised():
+    station = Station(dg.get_robot("ur5e"))
+    ik = PoseIK(station, station.robot.hand_frame, newton_budget=20, snopt_restarts=0)
+    s = ik.solve(RigidTransform([3.0, 0.0, 0.5]))
+    assert not s.ok and s.method == "" and s.closed_form_batches == 1
