@@ -7,7 +7,7 @@ import json
 import re
 from pathlib import Path
 
-from . import candidates, ik, plans
+from . import candidates, first_plan, ik, plans
 from .common import Probe, machine, table
 
 REPO = Path(__file__).resolve().parent.parent
@@ -23,17 +23,7 @@ def goals(results: dict) -> list:
         ms = [readings[j] for i in indices if i is not None for j in (i, i + 1) if j < len(readings)]
         return f"{max(ms) / min(readings):.2f}" if ms else "-"
 
-    prod = [r for r in results["ik"] if r["method"].startswith("drake-grasp")]
-    for r in prod:
-        ok = r["success"] >= 0.995 and r["median_ms"] <= 1.5 and r["p95_ms"] <= 10
-        rows.append(
-            {
-                "goal": f"IK {r['robot']}: >= 99.5 %, median <= 1.5 ms, p95 <= 10 ms",
-                "measured": f"{100 * r['success']:.1f} %, {r['median_ms']:.2f} ms, {r['p95_ms']:.1f} ms",
-                "drift": drift(r.get("probe")),
-                "met": "yes" if ok else "no",
-            }
-        )
+    rows += ik_goals(results["ik"], drift)
     for r in results["candidates"]:
         if r["default"]:
             rows.append(
@@ -54,6 +44,20 @@ def goals(results: dict) -> list:
                     "measured": f"{r['total_s']:.2f} s",
                     "drift": drift(r.get("probe")),
                     "met": "yes" if r["total_s"] <= limit else "no",
+                }
+            )
+    for r in results.get("first_plan", []):
+        for key, limit, what in (
+            ("second_grasp_s", 0.1, "grasp only"),
+            ("second_motion_s", 0.5, "with the motion"),
+        ):
+            rows.append(
+                {
+                    "goal": f"bottle after the first plan of a process, {what} <= {limit:g} s",
+                    "measured": f"{r[key]:.2f} s (first plan {r['first_plan_s']:.2f} s, "
+                    f"imports {r['imports_s']:.2f} s)",
+                    "drift": drift(r.get("probe")),
+                    "met": "yes" if r[key] <= limit else "no",
                 }
             )
     sc = results["scaling"]["rows"]
@@ -89,6 +93,52 @@ def goals(results: dict) -> list:
     return rows
 
 
+MIN_SUCCESS = 0.999
+PEER = "TRAC-IK"
+
+
+def ik_goals(ik_rows: list, drift) -> list:
+    """Per robot: our pose IK against TRAC-IK measured in the same run (success at least
+    TRAC-IK's and at least 99.9 %, median and p95 no slower), and the numeric path alone."""
+    by = {(r["robot"], r["method"]): r for r in ik_rows}
+    rows = []
+    for robot in sorted({r["robot"] for r in ik_rows}):
+        ours, peer = by.get((robot, "drake-grasp")), by.get((robot, PEER))
+        if ours is not None and ours.get("success") is not None:
+            goal = f"IK {robot}: success >= max({PEER}'s, 99.9 %), median and p95 <= {PEER}'s"
+            mine = f"{100 * ours['success']:.1f} %, {ours['median_ms']:.2f} ms, {ours['p95_ms']:.2f} ms"
+            if peer is None or peer.get("success") is None:
+                measured, met = f"{mine} ({PEER} not measured)", False
+            else:
+                med, p95 = ours["median_ms"] / peer["median_ms"], ours["p95_ms"] / peer["p95_ms"]
+                measured = (
+                    f"{100 * ours['success']:.1f} % vs {100 * peer['success']:.1f} %; "
+                    f"median {ours['median_ms']:.2f} vs {peer['median_ms']:.2f} ms ({med:.2f}x); "
+                    f"p95 {ours['p95_ms']:.2f} vs {peer['p95_ms']:.2f} ms ({p95:.2f}x)"
+                )
+                met = ours["success"] >= max(peer["success"], MIN_SUCCESS) and med <= 1.0 and p95 <= 1.0
+            rows.append(
+                {
+                    "goal": goal,
+                    "measured": measured,
+                    "drift": drift(ours.get("probe")),
+                    "met": "yes" if met else "no",
+                }
+            )
+        numeric = by.get((robot, "drake-grasp, numeric only"))
+        if numeric is not None and numeric.get("success") is not None:
+            rows.append(
+                {
+                    "goal": f"IK {robot}, numeric only (closed form off): success >= 99.9 %",
+                    "measured": f"{100 * numeric['success']:.1f} %, {numeric['median_ms']:.2f} ms, "
+                    f"{numeric['p95_ms']:.2f} ms",
+                    "drift": drift(numeric.get("probe")),
+                    "met": "yes" if numeric["success"] >= MIN_SUCCESS else "no",
+                }
+            )
+    return rows
+
+
 def probe_line(readings: list) -> str:
     """How fast the machine itself was through the run: every time above moves with it."""
     if not readings:
@@ -108,7 +158,8 @@ def report(results: dict) -> str:
     m = results["machine"]
     parts = [
         f"Measured by `make bench` on {m.get('cpu', '?')}, {m['cpu_count']} cores, Python {m['python']}, "
-        f"Drake {m.get('drake', '?')} ({results['ik_targets']} IK targets per robot).",
+        f"Drake {m.get('drake', '?')} ({results['ik_targets']} IK targets per robot from seeds "
+        f"{', '.join(str(x) for x in results.get('ik_seeds', ()))}).",
         "",
         probe_line(results.get("probe", [])),
         "",
@@ -116,9 +167,26 @@ def report(results: dict) -> str:
         "",
         table(results["goals"], ["goal", "measured", "drift", "met"]),
         "",
-        "**IK on reachable pose targets** (success: 1 mm and 1 deg by forward kinematics, within the limits)",
+        "**IK on reachable pose targets** (success: 1 mm and 1 deg by forward kinematics, within the "
+        "limits; the methods take turns on each target)",
         "",
-        table(results["ik"], ["robot", "method", "success", "median_ms", "p95_ms", "note"]),
+        table(
+            results["ik"],
+            [
+                "robot",
+                "method",
+                "success",
+                "median_ms",
+                "p95_ms",
+                "fk_per_target",
+                "snopt_per_target",
+                "note",
+            ],
+        ),
+        "",
+        "fk_per_target and snopt_per_target: forward-kinematics evaluations (Newton steps and "
+        "checks) and SNOPT solves per target, on average: counts of the work that do not move with "
+        "the machine's load.",
         "",
         "**Candidate generation** (shape + contacts + couples, median of 5)",
         "",
@@ -143,6 +211,25 @@ def report(results: dict) -> str:
                 "ik_s",
                 "motion_s",
                 "total_s",
+            ],
+        ),
+        "",
+        "**Time to the first plan of a fresh process** (the bottle with its motion, then again "
+        "grasp only and with the motion in the same process; the median of "
+        f"{results['first_plan'][0]['runs'] if results.get('first_plan') else 0} processes)",
+        "",
+        table(
+            results.get("first_plan", []),
+            [
+                "case",
+                "python_start_s",
+                "imports_s",
+                "first_plan_s",
+                "first_setup_s",
+                "first_ik_s",
+                "second_grasp_s",
+                "second_motion_s",
+                "process_s",
             ],
         ),
         "",
@@ -173,21 +260,26 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="small sizes, to check that it runs")
     ap.add_argument("--ik-targets", type=int, default=None, help="IK targets per robot (default 1000)")
-    ap.add_argument("--no-peers", action="store_true", help="skip ikpy and pybullet")
+    ap.add_argument("--no-peers", action="store_true", help="skip TRAC-IK, ikpy and pybullet")
+    ap.add_argument(
+        "--ik-seeds", type=int, nargs="+", default=list(ik.SEEDS), help="seeds of the IK targets (shared out)"
+    )
     ap.add_argument(
         "--out", default=str(REPO / "out" / "bench"), help="folder for results.json and report.md"
     )
     ap.add_argument("--update-readme", action="store_true", help="write the report into README.md")
     a = ap.parse_args(argv)
     n = a.ik_targets or (20 if a.quick else 1000)
-    results = {"machine": machine(), "ik_targets": n}
+    results = {"machine": machine(), "ik_targets": n, "ik_seeds": a.ik_seeds}
     probe = Probe()
     print("IK", flush=True)
-    results["ik"] = ik.run(n=n, peers=not a.no_peers, probe=probe)
+    results["ik"] = ik.run(n=n, peers=not a.no_peers, probe=probe, seeds=tuple(a.ik_seeds))
     print("candidate generation", flush=True)
     results["candidates"] = candidates.run(repeat=1 if a.quick else 5, probe=probe)
     print("plans", flush=True)
     results["plans"] = plans.run_plans(repeat=1 if a.quick else 5, probe=probe)
+    print("first plan of a fresh process", flush=True)
+    results["first_plan"] = first_plan.run(repeat=1 if a.quick else 3, probe=probe)
     print("scaling", flush=True)
     results["scaling"] = plans.run_scaling(
         counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 5, probe=probe

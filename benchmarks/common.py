@@ -21,7 +21,7 @@ def machine() -> dict:
         pass
     from importlib.metadata import PackageNotFoundError, version
 
-    for pkg in ("drake", "numpy", "ikpy", "pybullet"):
+    for pkg in ("drake", "numpy", "ikpy", "pybullet", "pytracik"):
         try:
             info[pkg] = version(pkg)
         except PackageNotFoundError:

@@ -5,29 +5,55 @@ from benchmarks.__main__ import goals
 
 
 def test_ik_benchmark_judges_by_forward_kinematics():
-    rows = ik.run(n=8, robots=["humanoid_right"], peers=False)
+    rows = ik.run(n=8, robots=["humanoid_right"], peers=False, seeds=(0, 1))
     by = {r["method"]: r for r in rows}
-    assert by["drake-grasp (10 seeds)"]["success"] >= by["Drake, one seed"]["success"]
-    assert by["drake-grasp (10 seeds)"]["success"] >= 0.75
+    assert set(by) == {"drake-grasp", "drake-grasp, numeric only", "SNOPT alone"}
+    for r in rows:
+        assert r["success"] >= 0.75 and r["targets"] == 8
+        assert r["fk_per_target"] >= 1  # every answer is checked by forward kinematics
+    assert by["SNOPT alone"]["snopt_per_target"] >= 1
+    assert by["drake-grasp"]["note"] == "closed form: spherical shoulder"
+
+
+def test_missing_peers_skip_cleanly(monkeypatch):
+    import sys
+
+    for module in ("trac_ik", "ikpy", "ikpy.chain", "pybullet"):
+        monkeypatch.setitem(sys.modules, module, None)  # import fails as if not installed
+    rows = ik.run(n=3, robots=["ur5e"], peers=True, seeds=(0,))
+    peers = {r["method"]: r for r in rows if r["method"] in ("TRAC-IK", "ikpy", "pybullet")}
+    assert set(peers) == {"TRAC-IK", "ikpy", "pybullet"}
+    for r in peers.values():
+        assert "not installed" in r["note"] and "success" not in r
+
+
+def _ik_row(method, success, median, p95):
+    return {"robot": "r", "method": method, "success": success, "median_ms": median, "p95_ms": p95}
 
 
 def test_goal_table_reports_unmet_goals():
     results = {
-        "ik": [
-            {
-                "robot": "r",
-                "method": "drake-grasp (10 seeds)",
-                "success": 0.99,
-                "median_ms": 1.0,
-                "p95_ms": 5.0,
-            }
-        ],
+        "ik": [_ik_row("drake-grasp", 0.99, 1.0, 5.0), _ik_row("drake-grasp, numeric only", 0.998, 2.0, 9.0)],
         "candidates": [{"object": "o", "default": True, "total_ms": 60.0}],
         "plans": [],
         "scaling": {"rows": []},
     }
     met = {g["goal"].split(":")[0]: g["met"] for g in goals(results)}
-    assert met == {"IK r": "no", "candidates o (default settings) <= 50 ms": "no"}
+    assert met == {"IK r": "no", "IK r, numeric only (closed form off)": "no",
+                   "candidates o (default settings) <= 50 ms": "no"}  # fmt: skip
+
+
+def test_ik_goals_are_ratios_to_tracik():
+    def judged(ours, peer):
+        rows = [_ik_row("drake-grasp", *ours), _ik_row("TRAC-IK", *peer)]
+        (goal,) = [g for g in goals({"ik": rows, "candidates": [], "plans": [], "scaling": {"rows": []}})]
+        return goal["met"]
+
+    assert judged((1.0, 0.1, 0.2), (0.995, 0.3, 0.8)) == "yes"
+    assert judged((0.998, 0.1, 0.2), (0.995, 0.3, 0.8)) == "no"  # below 99.9 %
+    assert judged((0.9995, 0.1, 0.2), (1.0, 0.3, 0.8)) == "no"  # below TRAC-IK's success
+    assert judged((1.0, 0.31, 0.2), (1.0, 0.3, 0.8)) == "no"  # slower median
+    assert judged((1.0, 0.1, 0.9), (1.0, 0.3, 0.8)) == "no"  # slower p95
 
 
 def _scaling(per_candidate_ms):
