@@ -91,6 +91,8 @@ class PoseIK:
         self._lib = None
         st = station
         self.lower, self.upper = st.q_lower.copy(), st.q_upper.copy()
+        self._lo, self._hi = self.lower - 1e-9, self.upper + 1e-9
+        self._cos_tol = float(np.cos(self.angle_tol))
         home = st.q_full(st.home_q)
         self.reference = home if reference is None else np.asarray(reference, float)
         self.analytic = None
@@ -114,14 +116,19 @@ class PoseIK:
     def check(self, q_full: np.ndarray, X_WT: RigidTransform) -> bool:
         """Within the joint limits, and the frame within the tolerances of X_WT by Drake's
         forward kinematics."""
+        return self._check(np.asarray(q_full, float), X_WT.GetAsMatrix4())
+
+    def _check(self, q_full: np.ndarray, T: np.ndarray) -> bool:
+        if (q_full < self._lo).any() or (q_full > self._hi).any():
+            return False
         st = self.station
-        if np.any(q_full < self.lower - 1e-9) or np.any(q_full > self.upper + 1e-9):
-            return False
-        st.set_q(q_full)
+        st.plant.SetPositions(st.plant_context, q_full)
         X = self.frame.CalcPoseInWorld(st.plant_context)
-        if np.linalg.norm(X.translation() - X_WT.translation()) > self.position_tol:
+        d = X.translation() - T[:3, 3]
+        if d @ d > self.position_tol**2:
             return False
-        return X.rotation().inverse().multiply(X_WT.rotation()).ToAngleAxis().angle() <= self.angle_tol
+        # cos of the rotation angle between the two: (trace(R^T R_T) - 1) / 2
+        return (np.vdot(X.rotation().matrix(), T[:3, :3]) - 1.0) / 2.0 >= self._cos_tol
 
     # -- closed form -----------------------------------------------------------------------
     def branches(self, X_WT: RigidTransform, *, swivel=None) -> list:
@@ -133,13 +140,15 @@ class PoseIK:
         if swivel is None and self.form is ClosedForm.SRS:
             swivel = np.radians(np.arange(-180.0, 180.0, 10.0))
         b = self.analytic.solve(X_WT.GetAsMatrix4(), swivel=swivel)
-        qs = self._ranked(b.q[0][b.valid[0]])
-        return [q for q in qs if self.check(q, X_WT)]
+        T = X_WT.GetAsMatrix4()
+        return [q for q in self._ranked(b.q[0][b.valid[0]]) if self._check(q, T)]
 
     def _ranked(self, q_named: np.ndarray) -> list:
         st = self.station
         full = np.zeros((len(q_named), len(self.lower)))
         full[:, st.q_index] = q_named
+        if len(full) == 1:
+            return [full[0]]
         order = np.argsort(np.abs(full - self.reference).max(axis=1), kind="stable")
         return [full[i] for i in order]
 
@@ -154,7 +163,7 @@ class PoseIK:
                 continue
             for q in self._ranked(b.q[0][valid])[:4]:
                 fk += 1
-                if self.check(q, X_WT):
+                if self._check(q, T):
                     return q, fk, k
         return None, fk, len(grids)
 
@@ -217,7 +226,7 @@ class PoseIK:
                 if err < best_err:
                     best, best_err = q.copy(), err
                 if err < NEWTON_TOL**2:
-                    if self.check(q, X_WT):
+                    if self._check(q, T):
                         return q, q, used
                     break
                 history.append(err)
@@ -260,7 +269,7 @@ class PoseIK:
         for k, q0 in enumerate(seeds, start=1):
             result = self.solver.Solve(ik.prog(), q0, None)
             q = result.GetSolution(ik.q())
-            if result.is_success() and self.check(q, X_WT):
+            if result.is_success() and self._check(q, X_WT.GetAsMatrix4()):
                 return q, k, True
         return q, len(seeds), False
 
