@@ -211,6 +211,7 @@ def report(results: dict) -> str:
                 "ik_s",
                 "motion_s",
                 "total_s",
+                "solves_per_candidate",
             ],
         ),
         "",
@@ -245,13 +246,15 @@ def report(results: dict) -> str:
                 "workers",
                 "speedup",
                 "ik_ms_per_candidate",
+                "solves_per_candidate",
                 "identical",
             ],
         ),
         "",
         "ik_ms_per_candidate: the serial IK stage (hand sweeps and solves) over N; the rest of a "
         "plan, shape to set-up, does not depend on N. Planning worse than linear would show as "
-        "this growing with N.",
+        "this growing with N. solves_per_candidate (here and in the plans): the grasp IK's SNOPT "
+        "solves over the candidates, a count of its work that does not drift with the machine.",
     ]
     return "\n".join(parts)
 

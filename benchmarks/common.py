@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import platform
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -85,3 +86,28 @@ class Probe:
             times.append(time.perf_counter() - t)
         self.readings.append({"at": label, "probe_ms": float(np.median(times) * 1000)})
         return len(self.readings) - 1
+
+
+class SolveCount:
+    """SNOPT solves (``SnoptSolver.Solve`` calls) made in this process inside ``counting()``:
+    the grasp IK's work, a count that does not move with the machine's load."""
+
+    def __init__(self):
+        self.solves = 0
+
+    @contextmanager
+    def counting(self):
+        from pydrake.solvers import SnoptSolver
+
+        original = SnoptSolver.Solve
+        self.solves = 0
+
+        def solve(solver, *args, **kwargs):
+            self.solves += 1
+            return original(solver, *args, **kwargs)
+
+        SnoptSolver.Solve = solve
+        try:
+            yield self
+        finally:
+            SnoptSolver.Solve = original

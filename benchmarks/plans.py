@@ -10,19 +10,25 @@ import time
 import drake_grasp as dg
 from drake_grasp.robot import MODELS_DIR
 
+from .common import SolveCount
+
 STAGES = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "total")
 
 
 def _median_plan(make, repeat: int):
     """The plan whose total time is the median of ``repeat`` runs (this VM's timing is noisy),
-    each building its station anew, as one command-line run does."""
+    each building its station anew, as one command-line run does; and its SNOPT solves."""
     from drake_grasp import planner
+
+    count = SolveCount()
 
     def cold():
         planner._STATION.clear()
-        return make()
+        with count.counting():
+            plan = make()
+        return plan, count.solves
 
-    plans = sorted((cold() for _ in range(repeat)), key=lambda p: p.timings_s["total"])
+    plans = sorted((cold() for _ in range(repeat)), key=lambda p: p[0].timings_s["total"])
     return plans[len(plans) // 2]
 
 
@@ -36,16 +42,20 @@ def run_plans(repeat: int = 5, probe=None) -> list:
         for motion in (False, True):
             o = dg.PlanOptions(plan_motion=motion)
             if scene:
-                plan = _median_plan(
+                plan, solves = _median_plan(
                     lambda s=scene, o=o: dg.plan_scene(MODELS_DIR / "scenes" / s, options=o), repeat
                 )
             else:
-                plan = _median_plan(lambda p=obj, o=o: dg.plan_grasp(MODELS_DIR / p, options=o), repeat)
+                plan, solves = _median_plan(
+                    lambda p=obj, o=o: dg.plan_grasp(MODELS_DIR / p, options=o), repeat
+                )
             row = {
                 "case": scene or obj,
                 "motion": motion,
                 "fitting": plan.counts["fitting"],
                 "feasible": plan.counts["feasible"],
+                "ik_solves": solves,
+                "solves_per_candidate": solves / max(plan.counts["fitting"], 1),
                 "probe": at,
             }
             row.update({f"{s}_s": plan.timings_s.get(s) for s in STAGES})
@@ -72,13 +82,17 @@ def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 5, probe=None) -> 
     for n in counts:
         at = probe.read(f"scaling {n}") if probe else None
         runs, prints, ik = {1: [], workers: []}, {}, []
+        count = SolveCount()
         for _ in range(repeat):
             for w in (1, workers):  # interleaved, so that the machine's drift hits both alike
                 t = time.perf_counter()
-                plan = dg.plan_grasp(
-                    path, options=dg.PlanOptions(plan_motion=False, max_candidates=n, workers=w)
-                )
+                with count.counting():
+                    plan = dg.plan_grasp(
+                        path, options=dg.PlanOptions(plan_motion=False, max_candidates=n, workers=w)
+                    )
                 runs[w].append(time.perf_counter() - t)
+                if w == 1:
+                    solves = count.solves
                 prints[w] = _fingerprint(plan)
                 if w == 1:
                     ik.append(plan.timings_s["ik"])
@@ -91,6 +105,7 @@ def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 5, probe=None) -> 
                 "workers": workers,
                 "speedup": times[1] / times[workers],
                 "ik_ms_per_candidate": 1000 * sorted(ik)[len(ik) // 2] / n,
+                "solves_per_candidate": solves / n,
                 "identical": prints[1] == prints[workers],
                 "probe": at,
             }
