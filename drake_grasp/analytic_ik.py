@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import RevoluteJoint
 
-from .subproblems import I3, SIGNS, SP2, SP3, SP4, Axis, dot, norm, rotate, rotation, sp1
+from .subproblems import SIGNS, SP2, SP3, SP4, Axis, dot, norm, rotate, rotation, sp1
 
 GEOMETRY_TOL = 1e-6  # [m] and [rad]: axes this close meet or are parallel
 DOWN_W = np.array([0.0, 0.0, -1.0])  # swivel 0: the elbow below the shoulder-wrist line
@@ -264,8 +264,6 @@ class _SRS(_Form):
         self.wrist = _Euler(*a[4:7])
         self.sp3 = SP3(a[3], W0 - r[3], S - r[3])  # |e3 W0 - S| = |W - S|
         self.E0 = r[3] + ((S - r[3]) @ a[3].k) * a[3].k
-        self.a = float(norm(self.E0 - S))
-        self.b = float(norm(self.E0 - W0))
 
     def solve(self, R, p, swivel):
         ax, r, S, W0, E0 = self.ax, self.r, self.S, self.W0, self.E0
@@ -276,22 +274,22 @@ class _SRS(_Form):
         q3, ok3 = self.sp3(L)  # (N,2)
         W3 = r[3] + rotate(ax[3], q3, W0 - r[3])  # (N,2,3): the wrist, shoulder at zero
         n = SW / (L[:, None] + 1e-300)
-        t = (self.a**2 - self.b**2 + L * L) / (2.0 * L + 1e-300)
-        rho = np.sqrt(np.maximum(self.a**2 - t * t, 0.0))
         u = DOWN_W - (n @ DOWN_W)[:, None] * n
-        flat = norm(u) < 1e-9  # a vertical shoulder-wrist line: x for reference
+        lu = norm(u)
+        flat = lu < 1e-9  # a vertical shoulder-wrist line: x for reference
         if flat.any():
             u[flat] = X_W - n[flat, :1] * n[flat]
-        u /= norm(u)[:, None]
-        # The shoulder's rotation at swivel 0 maps E0 to S + t n + rho u and W3 to W; a swivel
-        # turns it about n.
-        R_ref = _frame(SW, t[:, None] * n + rho[:, None] * u)[:, None] @ _t(_frame(W3 - S, E0 - S))
-        Nn = np.zeros((N, 3, 3))
-        Nn[:, 0, 1], Nn[:, 0, 2], Nn[:, 1, 2] = -n[:, 2], n[:, 1], -n[:, 0]
-        Nn -= _t(Nn)
-        sw = swivel[:, None, None]
-        Rn = I3 + np.sin(sw) * Nn[:, None] + (1.0 - np.cos(sw)) * (Nn @ Nn)[:, None]  # (N,K,3,3)
-        Rsh = Rn[:, :, None] @ R_ref[:, None]  # (N,K,2,3,3)
+            lu = norm(u)
+        u /= lu[:, None]
+        # The shoulder's rotation at swivel 0 maps W3 onto W and puts E0 in the half-plane of
+        # n and u (the frame (n, u, n x u)); a swivel turns it about n.
+        F1 = np.empty((N, 3, 3))
+        F1[..., 0], F1[..., 1], F1[..., 2] = n, u, _cross(n, u)
+        R_ref = F1[:, None] @ _t(_frame(W3 - S, E0 - S))  # (N,2,3,3)
+        NR = _cross(n[:, None, :, None], R_ref, axis=-2)  # n x each column
+        NNR = _cross(n[:, None, :, None], NR, axis=-2)
+        sw = swivel[:, None, None, None]
+        Rsh = R_ref[:, None] + np.sin(sw) * NR[:, None] + (1.0 - np.cos(sw)) * NNR[:, None]  # (N,K,2,3,3)
         Q = np.empty((N, K, 2, 2, 2, 7))
         s0, s1, s2, oks = self.shoulder.angles(Rsh)  # (N,K,2,2)
         Q[..., 0] = s0[..., None]
@@ -310,13 +308,14 @@ class _SRS(_Form):
 X_W = np.array([1.0, 0.0, 0.0])
 
 
-def _cross(a, b) -> np.ndarray:
-    a, b = np.broadcast_arrays(a, b)
+def _cross(a, b, axis=-1) -> np.ndarray:
+    """a x b along ``axis`` (numpy's cross costs tens of microseconds on small arrays)."""
+    a, b = np.broadcast_arrays(np.moveaxis(a, axis, -1), np.moveaxis(b, axis, -1))
     out = np.empty(a.shape)
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
+    return np.moveaxis(out, -1, axis)
 
 
 def _frame(x, y) -> np.ndarray:
