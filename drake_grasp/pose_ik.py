@@ -1,15 +1,15 @@
 """Inverse kinematics of a full frame pose (position and orientation) of one arm.
 
-Three solvers, tried in order, every answer checked by Drake's forward kinematics and the
-joint limits before it is returned:
+Three solvers, every answer checked by Drake's forward kinematics and the joint limits
+before it is returned:
 
 1. The closed form of the arm, when its joint axes have one (:mod:`~drake_grasp.analytic_ik`):
    every branch at once; the one nearest the reference posture that passes the check wins.
-   For a 7-joint arm with a spherical shoulder and wrist, the elbow's swivel angle is
-   searched on grids of growing density.
-2. Newton steps (damped least squares) on Drake's Jacobian, clamped to the joint limits,
-   from the library postures whose frame pose is nearest the target, then the reference
-   posture, then seeded random postures; a seed that stalls is abandoned for the next.
+2. Newton steps (damped least squares) on Drake's Jacobian, bounded and clamped to the
+   joint limits, from the library postures whose frame pose is nearest the target, then the
+   reference posture, then seeded random postures; a seed that stalls is abandoned for the
+   next. For a 7-joint arm, whose closed form needs its swivel angle searched on grids of
+   growing density, these go first and the swivel grids second.
 3. SNOPT on one InverseKinematics program built once per solver: three points of the
    frame held in boxes about their targets, whose bounds are updated per target.
 
@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import SnoptSolver
@@ -152,7 +152,7 @@ class PoseIK:
         order = np.argsort(np.abs(full - self.reference).max(axis=1), kind="stable")
         return [full[i] for i in order]
 
-    def _closed_form(self, X_WT, T) -> tuple:
+    def _closed_form(self, T) -> tuple:
         """(q or None, fk evaluations, batches)."""
         grids = SWIVEL_GRIDS_DEG if self.form is ClosedForm.SRS else (None,)
         fk = 0
@@ -199,12 +199,12 @@ class PoseIK:
         while True:
             yield rng.uniform(self.lower, self.upper)
 
-    def _newton(self, X_WT, T, index) -> tuple:
+    def _newton(self, T, index) -> tuple:
         """Damped least squares from seeds in turn. Returns (q or None, best q, iterations)."""
         st = self.station
         plant, ctx, frame = st.plant, st.plant_context, self.frame
-        R_T = X_WT.rotation()
-        p_T = X_WT.translation()
+        R_T = RotationMatrix(T[:3, :3])
+        p_T = T[:3, 3]
         lo, hi = self.lower, self.upper
         eye = 1e-6 * np.eye(6)
         e = np.empty(6)
@@ -259,39 +259,47 @@ class PoseIK:
             self._program = (ik, points, bindings)
         return self._program
 
-    def _snopt(self, X_WT, seeds) -> tuple:
+    def _snopt(self, T, seeds) -> tuple:
         ik, points, bindings = self._snopt_program()
         b = 0.25 * self.position_tol  # the solver lands on the bound: constrain tighter than checked
         for p_F, binding in zip(points, bindings, strict=True):
-            p_W = X_WT.multiply(p_F)
+            p_W = T[:3, :3] @ p_F + T[:3, 3]
             binding.evaluator().set_bounds(p_W - b, p_W + b)
         q = None
         for k, q0 in enumerate(seeds, start=1):
             result = self.solver.Solve(ik.prog(), q0, None)
             q = result.GetSolution(ik.q())
-            if result.is_success() and self._check(q, X_WT.GetAsMatrix4()):
+            if result.is_success() and self._check(q, T):
                 return q, k, True
         return q, len(seeds), False
 
     # -- all together ----------------------------------------------------------------------
     def solve(self, X_WT: RigidTransform, *, index: int = 0) -> PoseSolution:
-        """A posture putting the frame at X_WT. ``index`` seeds the random restarts."""
+        """A posture putting the frame at X_WT. ``index`` seeds the random restarts.
+
+        The closed form goes first where it gives the posture outright; for a 7-joint arm,
+        whose swivel angle must be searched, Newton steps go first (fewer numpy calls) and
+        the swivel grids follow them.
+        """
         T = X_WT.GetAsMatrix4()
         fk = snopt = batches = 0
-        if self.analytic is not None:
-            q, fk, batches = self._closed_form(X_WT, T)
-            if q is not None:
-                return PoseSolution(True, q, "analytic", fk, 0, batches)
         best = None
-        if self.newton:
-            q, best, n = self._newton(X_WT, T, index)
-            fk += n + (q is not None)
+        newton_first = self.form is ClosedForm.SRS
+        for stage in ("newton", "analytic") if newton_first else ("analytic", "newton"):
+            if stage == "analytic" and self.analytic is not None:
+                q, n, batches = self._closed_form(T)
+                fk += n
+            elif stage == "newton" and self.newton:
+                q, best, n = self._newton(T, index)
+                fk += n + (q is not None)
+            else:
+                continue
             if q is not None:
-                return PoseSolution(True, q, "newton", fk, 0, batches)
+                return PoseSolution(True, q, stage, fk, 0, batches)
         seeds = [best] if best is not None else []
         rng = np.random.default_rng([self.seed, index, 1])
         seeds += [*self.nearest_seeds(T), self.reference]
         seeds += [rng.uniform(self.lower, self.upper) for _ in range(self.snopt_restarts)]
-        q, snopt, ok = self._snopt(X_WT, seeds[: self.snopt_restarts + 1])
+        q, snopt, ok = self._snopt(T, seeds[: self.snopt_restarts + 1])
         fk += snopt
         return PoseSolution(ok, q, "snopt" if ok else "", fk, snopt, batches)

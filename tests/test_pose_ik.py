@@ -198,10 +198,15 @@ def test_model_without_a_closed_form_falls_back(tmp_path):
     assert solved >= 39
 
 
-@pytest.mark.parametrize("options, method", [({}, "analytic"), ({"analytic": False}, "newton")])
+@pytest.mark.parametrize(
+    "options, method",
+    [({}, "analytic"), ({"newton": False}, "analytic"), ({"analytic": False}, "newton")],
+)
 def test_solutions_by_independent_forward_kinematics(arm, options, method):
-    _, station, fk = arm
+    name, station, fk = arm
     ik = PoseIK(station, station.robot.hand_frame, **options)
+    if FORMS[name] is ClosedForm.SRS and not options:
+        method = "newton"  # a 7-joint arm tries Newton steps before searching the swivel angle
     from benchmarks.ik import targets
 
     for i, (_, X) in enumerate(targets(station, 15, seed=4)):
