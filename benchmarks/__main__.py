@@ -168,7 +168,7 @@ def report(results: dict) -> str:
         table(results["goals"], ["goal", "measured", "drift", "met"]),
         "",
         "**IK on reachable pose targets** (success: 1 mm and 1 deg by forward kinematics, within the "
-        "limits; the methods take turns on each target)",
+        f"limits; the methods take turns in blocks of {ik.BLOCK} targets)",
         "",
         table(
             results["ik"],

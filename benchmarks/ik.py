@@ -2,8 +2,9 @@
 alone), SNOPT alone, and the peers TRAC-IK, ikpy and pybullet (the optional ``bench``
 extra), all judged by one forward-kinematics check: 1 mm and 1 deg, within the joint limits.
 
-Every method solves the same targets, drawn from several seeds; the methods take turns on
-each target, so that the machine's drift through the run moves them alike.
+Every method solves the same targets, drawn from several seeds. The methods take turns in
+blocks of a few targets (the order turning from block to block), so that the machine's drift
+through the run moves them alike while each runs warm, as in a loop of its own calls.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ SEEDS = (0, 1, 2, 3)
 TRACIK_TIMEOUT_S = 0.005
 LIMIT_ROUNDING = 1e-6  # [rad] TRAC-IK keeps joint limits in single precision
 WARM_UP = 5  # targets solved by every method before timing (one-time set-up)
+BLOCK = 20  # targets one method solves in a row
 
 
 def targets(station: Station, n: int, seed: int = 0) -> list:
@@ -206,14 +208,16 @@ def run(n: int = 1000, robots=None, peers: bool = True, probe=None, seeds=SEEDS)
         ok = dict.fromkeys(times, 0)
         fk = {m.label: [] for m in live}
         snopt = {m.label: [] for m in live}
-        for i, (_, X) in enumerate(tgts):
-            for m in live:
-                t = time.perf_counter()
-                q, nfk, nsn = m.solve(i, X)
-                times[m.label].append(time.perf_counter() - t)
-                ok[m.label] += q is not None and judge.check(np.asarray(q, float), X)
-                fk[m.label].append(nfk)
-                snopt[m.label].append(nsn)
+        for b, start in enumerate(range(0, len(tgts), BLOCK)):
+            for m in live[b % len(live) :] + live[: b % len(live)]:
+                for i in range(start, min(start + BLOCK, len(tgts))):
+                    X = tgts[i][1]
+                    t = time.perf_counter()
+                    q, nfk, nsn = m.solve(i, X)
+                    times[m.label].append(time.perf_counter() - t)
+                    ok[m.label] += q is not None and judge.check(np.asarray(q, float), X)
+                    fk[m.label].append(nfk)
+                    snopt[m.label].append(nsn)
         for close in closers:
             if close:
                 close()
