@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import RevoluteJoint
 
+from .errors import ModelError
 from .subproblems import SIGNS, SP2, SP3, SP4, Axis, dot, norm, rotate, rotation, sp1
 
 GEOMETRY_TOL = 1e-6  # [m] and [rad]: axes this close meet or are parallel
@@ -51,7 +52,7 @@ class Chain:
     @classmethod
     def from_station(cls, station, frame: str) -> Chain | None:
         """The chain from the base to ``frame`` along the robot's joints, or None when one of
-        them is not revolute."""
+        them is not revolute or the chain does not reproduce the plant's poses."""
         plant = station.plant
         context = plant.CreateDefaultContext()
         plant.SetPositions(context, np.zeros(plant.num_positions()))
@@ -63,8 +64,18 @@ class Chain:
             X_WF = joint.frame_on_parent().CalcPoseInWorld(context)
             w.append(X_WF.rotation().multiply(joint.revolute_axis()))
             r.append(X_WF.translation())
-        M = station.frame(frame).CalcPoseInWorld(context).GetAsMatrix4()
-        return cls(np.array(w), np.array(r), M)
+        target = station.frame(frame)
+        chain = cls(np.array(w), np.array(r), target.CalcPoseInWorld(context).GetAsMatrix4())
+        # The same poses as the plant's at a few postures, or the joints are not one chain in
+        # this order (or move in ways the product of exponentials does not describe).
+        rng = np.random.default_rng(0)
+        for q in rng.uniform(-np.pi, np.pi, (4, chain.n)):
+            full = np.zeros(plant.num_positions())
+            full[station.q_index] = q
+            plant.SetPositions(context, full)
+            if np.abs(chain.fk(q) - target.CalcPoseInWorld(context).GetAsMatrix4()).max() > 1e-9:
+                return None
+        return chain
 
     @property
     def n(self) -> int:
@@ -359,10 +370,6 @@ class AnalyticIK:
         self.reference = np.asarray(reference, float)
         self.form, self.reverse, self._solver = _detect(chain)
 
-    @property
-    def max_branches(self) -> int:
-        return 8
-
     def solve(self, X_WT, *, swivel=None, reference=None) -> Branches:
         """All branches for target poses X_WT (N, 4, 4) or (4, 4) of the chain's frame.
 
@@ -371,7 +378,9 @@ class AnalyticIK:
         wrapped to (default the one given at construction).
         """
         if self.form is None:
-            raise ValueError("this chain has no closed form")
+            raise ModelError(
+                "the arm has no closed form (none of: " + ", ".join(f.value for f in ClosedForm) + ")"
+            )
         X = np.asarray(X_WT, float).reshape(-1, 4, 4)
         R, p = X[:, :3, :3], X[:, :3, 3]
         sw = None

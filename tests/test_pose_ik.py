@@ -82,6 +82,15 @@ def test_product_of_exponentials_matches_the_plant(arm):
         assert np.abs(chain.reversed().fk(q[::-1]) @ fk(q) - np.eye(4)).max() < 1e-12
 
 
+def test_joints_out_of_chain_order_have_no_chain():
+    spec = dg.get_robot("humanoid_right")
+    names = list(spec.joint_names)
+    names[3], names[4] = names[4], names[3]  # elbow and forearm swapped: not the chain's order
+    station = Station(dataclasses.replace(spec, joint_names=tuple(names)))
+    assert Chain.from_station(station, spec.hand_frame) is None
+    assert PoseIK(station, spec.hand_frame).form is None
+
+
 def test_every_branch_reaches_the_target_within_the_limits(arm):
     _, station, fk = arm
     ik = PoseIK(station, station.robot.hand_frame)
@@ -116,6 +125,57 @@ def test_branch_counts_before_the_limits():
         assert len(distinct) == 8
         residual = np.abs(chain.fk(b.q[0]) - chain.fk(q)).max()
         assert residual < 1e-9
+
+
+def _offset_wrist_arm() -> Chain:
+    """An industrial arm with a shoulder offset (axes 0 and 1 do not meet), parallel axes 1
+    and 2 and a spherical wrist: the other variant of the spherical-wrist form."""
+    z, y, x = np.eye(3)[2], np.eye(3)[1], np.eye(3)[0]
+    w = np.array([z, y, y, x, y, x])
+    r = np.array(
+        [[0, 0, 0], [0.025, 0, 0.4], [0.025, 0, 0.855], [0.5, 0, 0.89], [0.5, 0, 0.89], [0.5, 0, 0.89]]
+    )
+    M = np.eye(4)
+    M[:3, 3] = [0.6, 0.0, 0.89]
+    return Chain(w, r.astype(float), M)
+
+
+def _chains():
+    ur = Chain.from_station(Station(dg.get_robot("ur5e")), "hand_frame")
+    hum = Chain.from_station(Station(dg.get_robot("humanoid_right")), "hand_frame")
+    kuka = _offset_wrist_arm()
+    return {
+        "ur5e": (ur, ClosedForm.THREE_PARALLEL, False),
+        "ur5e reversed": (ur.reversed(), ClosedForm.THREE_PARALLEL, True),
+        "humanoid": (hum, ClosedForm.SPHERICAL_SHOULDER, True),
+        "humanoid reversed": (hum.reversed(), ClosedForm.SPHERICAL_WRIST, False),
+        "offset wrist": (kuka, ClosedForm.SPHERICAL_WRIST, False),
+        "offset wrist reversed": (kuka.reversed(), ClosedForm.SPHERICAL_SHOULDER, True),
+    }
+
+
+def test_every_form_and_direction_solves_its_own_chain():
+    rng = np.random.default_rng(7)
+    for label, (chain, form, reverse) in _chains().items():
+        ik = AnalyticIK(chain, np.full(6, -np.inf), np.full(6, np.inf), reference=np.zeros(6))
+        assert (ik.form, ik.reverse) == (form, reverse), label
+        for q in rng.uniform(-np.pi, np.pi, (10, 6)):
+            b = ik.solve(chain.fk(q))
+            assert b.valid.any(), label
+            assert np.abs(chain.fk(b.q[0][b.valid[0]]) - chain.fk(q)).max() < 1e-9, label
+            closest = np.abs(np.angle(np.exp(1j * (b.q[0][b.valid[0]] - q)))).max(axis=1).min()
+            assert closest < 1e-6, label  # the posture the target came from is a branch
+
+
+def test_solving_without_a_closed_form_is_a_model_error():
+    chain = _offset_wrist_arm()
+    r = chain.r.copy()
+    r[5, 2] += 0.01  # the last axis 1 cm off the wrist centre
+    bent = Chain(chain.w, r, chain.M)
+    ik = AnalyticIK(bent, np.full(6, -np.inf), np.full(6, np.inf), reference=np.zeros(6))
+    assert ik.form is None
+    with pytest.raises(dg.ModelError, match="the arm has no closed form"):
+        ik.solve(np.eye(4))
 
 
 def test_swivel_angle_places_the_elbow():
