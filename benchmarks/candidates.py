@@ -8,7 +8,7 @@ import numpy as np
 
 from drake_grasp.contacts import sample_contacts
 from drake_grasp.couples import find_couples
-from drake_grasp.robot import MODELS_DIR
+from drake_grasp.paths import MODELS_DIR
 from drake_grasp.shape import analyze_object
 
 OBJECTS = ("bottle", "box", "ball", "mug")

@@ -61,10 +61,10 @@ class Probe:
         from pydrake.multibody.inverse_kinematics import InverseKinematics
         from pydrake.solvers import SnoptSolver
 
-        from drake_grasp.robot import Station
         from drake_grasp.robots import get_robot
+        from drake_grasp.station import StationSetup, build_station
 
-        st = Station(get_robot("humanoid_right"))
+        st = build_station(StationSetup(get_robot("humanoid_right")))
         hand = st.frame(st.robot.hand_frame)
         X = RigidTransform(RollPitchYaw(0.0, np.pi / 2, 0.0), [0.35, -0.1, 0.15])
         self._ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)

@@ -102,9 +102,9 @@ class Placement:
 
 # -- the cache -------------------------------------------------------------------------------
 def corpus_dir() -> Path:
-    from drake_grasp.robot import _cache_dir
+    from drake_grasp.paths import cache_dir
 
-    return _cache_dir() / "corpus"
+    return cache_dir() / "corpus"
 
 
 def _write_atomic(path: Path, data: bytes) -> Path:

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from drake_grasp.robot import MODELS_DIR
+from drake_grasp.paths import MODELS_DIR
 
 CHILD = r"""
 import json, sys, time

@@ -19,8 +19,8 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from drake_grasp.pose_ik import PoseIK
-from drake_grasp.robot import Station
 from drake_grasp.robots import get_robot, shipped_robots
+from drake_grasp.station import Station, StationSetup, build_station
 
 from .common import stats_ms
 
@@ -186,7 +186,7 @@ def _mean(values):
 def run(n: int = 1000, robots=None, peers: bool = True, probe=None, seeds=SEEDS) -> list:
     rows = []
     for name in robots or shipped_robots():
-        station = Station(get_robot(name))
+        station = build_station(StationSetup(get_robot(name)))
         tgts = seeded_targets(station, n, seeds)
         judge = PoseIK(station, station.robot.hand_frame, analytic=False)
         methods = [

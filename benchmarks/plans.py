@@ -8,7 +8,7 @@ import os
 import time
 
 import drake_grasp as dg
-from drake_grasp.robot import MODELS_DIR
+from drake_grasp.paths import MODELS_DIR
 
 from .common import SolveCount
 

@@ -144,7 +144,7 @@ def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> di
     """Plan every placement (``limit`` of them spread evenly, if given), then check the plans; the
     results, also written to ``out/wild.json`` and the report to ``out/wild.md``."""
     import drake_grasp as dg
-    from drake_grasp.robot import MODELS_DIR
+    from drake_grasp.paths import MODELS_DIR
 
     items = corpus.build(quick=quick)
     todo = corpus.placements(items, 2 if quick else corpus.ORIENTATIONS)

@@ -1,12 +1,16 @@
 """drake-grasp: human-like pinch grasp postures for a robot arm from the object's shape.
 
-The stages, in the order data flows: :mod:`~drake_grasp.shape` (mesh, voxels, COM),
-:mod:`~drake_grasp.contacts` (rays), :mod:`~drake_grasp.couples` (perpendicular couples),
-:mod:`~drake_grasp.hand` and :mod:`~drake_grasp.ik` (postures), :mod:`~drake_grasp.elbow` and
-:mod:`~drake_grasp.human` (elevations), :mod:`~drake_grasp.ranking`, and
-:mod:`~drake_grasp.planner`, which runs them all.
+The stages, in the order data flows (docs/method.md): :mod:`~drake_grasp.shape` (mesh,
+repair, voxels, COM), :mod:`~drake_grasp.contacts` (rays and lines), :mod:`~drake_grasp.couples`
+and :mod:`~drake_grasp.candidates` (couples that fit the hand), :mod:`~drake_grasp.station`
+(the plant), :mod:`~drake_grasp.hand` and :mod:`~drake_grasp.ik` (postures, solved by
+:mod:`~drake_grasp.evaluate`), :mod:`~drake_grasp.elbow` and :mod:`~drake_grasp.humans`
+(elevations), :mod:`~drake_grasp.criteria` and :mod:`~drake_grasp.ranking` (the choice),
+:mod:`~drake_grasp.motion` (the reaching motion); :mod:`~drake_grasp.planner` runs them all
+and returns a :class:`~drake_grasp.plan.GraspPlan`.
 """
 
+from .candidates import Candidate, Code
 from .contacts import ContactSet, sample_contacts
 from .couples import Couple, CoupleSearch, find_couples
 from .elbow import ElbowElevation, elbow_elevation
@@ -22,20 +26,26 @@ from .errors import (
     OptionsError,
     UnknownFrameError,
 )
-from .human import ElbowDown, HumanReference, ResponseSurface, SoechtingFlanders
+from .humans import HumanReference, human_model
+from .humans.elbow_down import ElbowDown
+from .humans.response_surface import ResponseSurface
+from .humans.soechting import SoechtingFlanders
 from .ik import IKOptions
-from .planner import Candidate, GraspPlan, PlanOptions, load_plan, object_pose, plan_grasp, plan_scene
+from .motion import Motion, MotionOptions, MotionPlanningError
+from .options import PlanOptions
+from .plan import GraspPlan, load_plan
+from .planner import object_pose, plan_grasp, plan_scene
 from .ranking import RankingOptions
 from .robot import RobotSpec
 from .robots import RobotFileError, check_robot, get_robot, humanoid_arm, load_robot_file, shipped_robots
-from .scene import Obstacle, Scene, SceneError, Target, load_scene
+from .scene import Obstacle, Scene, SceneError, Table, Target, load_scene
 from .shape import ObjectShape, analyze_object, load_mesh
-from .trajectory import Motion, MotionOptions, MotionPlanningError
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Candidate",
+    "Code",
     "ContactSet",
     "Couple",
     "CoupleSearch",
@@ -66,6 +76,7 @@ __all__ = [
     "Scene",
     "SceneError",
     "SoechtingFlanders",
+    "Table",
     "Target",
     "UnknownFrameError",
     "analyze_object",
@@ -73,6 +84,7 @@ __all__ = [
     "elbow_elevation",
     "find_couples",
     "get_robot",
+    "human_model",
     "humanoid_arm",
     "load_mesh",
     "load_plan",

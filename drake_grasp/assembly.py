@@ -26,7 +26,7 @@ import yaml
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from .errors import ModelError
-from .robot import _cache_dir
+from .paths import cache_dir
 
 COLLISION_FORMATS = (".obj", ".gltf", ".vtk")  # what Drake 1.51 takes for proximity
 VISUAL_FORMATS = (".obj", ".gltf", ".dae")  # what Drake's meshcat draws
@@ -62,7 +62,7 @@ def converted_mesh(path: Path) -> Path:
 
     data = path.read_bytes()
     key = hashlib.sha256(data + path.suffix.lower().encode()).hexdigest()[:32]
-    out = _cache_dir() / "meshes" / f"{key}.obj"
+    out = cache_dir() / "meshes" / f"{key}.obj"
     if out.is_file():
         return out
     try:
@@ -225,7 +225,7 @@ def prepare_urdf(
             ]
         ).encode()
     ).hexdigest()[:24]
-    out = _cache_dir() / "models" / key / path.name
+    out = cache_dir() / "models" / key / path.name
     if not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(".tmp")
@@ -352,7 +352,7 @@ def compose(
         directives.append({"add_frame": {"name": frame_name, "X_PF": {"base_frame": base, **_X(X)}}})
     text = _dump(directives)
     key = hashlib.sha256((PREPARE_VERSION + text).encode()).hexdigest()[:24]
-    out = _cache_dir() / "models" / key / f"{name}{DIRECTIVES_SUFFIX}"
+    out = cache_dir() / "models" / key / f"{name}{DIRECTIVES_SUFFIX}"
     if not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_suffix(".tmp")

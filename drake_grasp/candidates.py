@@ -13,7 +13,8 @@ small part whose COM line brings the fingers into the table is held on a higher 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -66,6 +67,7 @@ class Candidate:
     offset: float = 0.0  # [m] of the couple's line from the COM
     gravity_torque: float = 0.0  # [N m] about the closing axis, the object held at rest
     group: int | None = None  # index of the first candidate of its axis group
+    criteria: dict = field(default_factory=dict)  # value of every ranking criterion (feasible ones)
     q: np.ndarray | None = None  # [rad], in the order of the robot's joint names
     wrist_joint_angle_deg: float | None = None
     elbow_elevation_deg: float | None = None  # |phi|, the paper's theta_elbow
@@ -217,3 +219,119 @@ def spread_axes(axes: np.ndarray, priority: np.ndarray, count: int, *, priority_
         nearest = np.minimum(nearest, np.degrees(np.arccos(np.clip(np.abs(a @ a[k]), 0.0, 1.0))))
         nearest[taken] = -np.inf
     return taken
+
+
+@dataclass(frozen=True)
+class CandidateSet:
+    """A plan's couples in the world, before the IK: the candidates already decided (not
+    fitting the hand, out of reach, left out), and the axis groups the IK takes, each a tuple
+    of ``(index, base fields)`` in the order its couples are tried."""
+
+    records: list  # Candidate, or None where the IK decides
+    items: list
+    groups: int  # axis groups found (planned or not)
+
+
+def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options, weighted) -> CandidateSet:
+    """World-frame fields of every kept couple (contacts, axis, friction cone, gravity torque),
+    their axis groups (strict rule: each couple its own group), and which groups go to the IK.
+
+    The antipodal rule plans every axis group whose best couple is met near-perpendicularly
+    (within ``perpendicular_tol_deg``: the paper's couples are among them) and, of the
+    others, ``extra_axes`` spread over the directions; within a group, couples are ordered
+    by the criteria known before the IK, at most ``alternates`` of them are tried."""
+    o = options
+    mass = o.density * shape.volume
+    p_WC = X_WO.multiply(shape.p_OC)
+    bases = [_base(idx, c, X_WO, p_WC, mass) for idx, c in enumerate(kept)]
+    records = [None] * len(kept)
+
+    def reject(idx, code, why):
+        records[idx] = Candidate(feasible=False, reason=why, code=code, **bases[idx])
+
+    fit_index = [i for i, c in enumerate(kept) if c.fits]
+    if o.strict:
+        groups, left_out = [[i] for i in fit_index], []
+    else:
+        groups, left_out = _groups(bases, fit_index, o, [w for w in weighted if w.criterion.before_ik])
+    for idx in left_out:
+        why = f"not planned: only {o.extra_axes} oblique axis groups are, spread over directions (extra_axes)"
+        reject(idx, Code.NOT_PLANNED, why)
+    for members in groups:
+        for i in members:
+            bases[i]["group"] = min(members)  # the group's seed, its first couple in list order
+    items = []
+    for members in groups:
+        planned = []
+        for idx in members:
+            d = float(np.linalg.norm(bases[idx]["grasp_center"] - p_WS))
+            if d > reach:
+                reject(
+                    idx, Code.OUT_OF_REACH, f"out of reach: {d:.3f} m from the shoulder, reach {reach:.3f} m"
+                )
+            else:
+                planned.append((idx, bases[idx]))
+        for idx, _ in planned[o.alternates :]:
+            reject(idx, Code.NOT_PLANNED, f"not planned: {o.alternates} lines of its axis group come first")
+        if planned:
+            items.append(tuple(planned[: o.alternates]))
+    for idx, c in enumerate(kept):
+        if records[idx] is None and not c.fits:
+            reject(idx, *rejection(c, opening_min=opening_min, opening_max=opening_max, options=o))
+    if o.max_candidates is not None and len(items) > o.max_candidates:
+        # Evenly spread over the groups (sections in order), so that a short plan still sees
+        # every part of the object rather than its first sections only.
+        pick = set(np.round(np.linspace(0, len(items) - 1, o.max_candidates)).astype(int).tolist())
+        for k, item in enumerate(items):
+            if k not in pick:
+                for idx, _ in item:
+                    reject(idx, Code.NOT_PLANNED, "not planned (max_candidates)")
+        items = [item for k, item in enumerate(items) if k in pick]
+    return CandidateSet(
+        records=records, items=items, groups=len(groups) + len({bases[i]["group"] for i in left_out})
+    )
+
+
+def _base(idx, c, X_WO, p_WC, mass) -> dict:
+    p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
+    g = 0.5 * (p1 + p2)
+    y = X_WO.rotation().multiply(c.axis_O)
+    return dict(
+        index=idx,
+        section=c.section,
+        ray=c.ray,
+        alpha_deg=c.alpha_deg,
+        beta_deg=c.beta_deg,
+        contacts=np.vstack([p1, p2]),
+        grasp_center=g,
+        closing_axis=y,
+        width=c.width,
+        friction_cone_deg=c.cone_angles_deg,
+        offset=c.offset,
+        gravity_torque=gravity_torque(p_WC, g, y, mass),
+        group=None,
+    )
+
+
+def _groups(bases, fit_index, o, before_ik) -> tuple:
+    """Axis groups of the fitting couples, and the couples of the groups left out."""
+    from .criteria import Posture
+
+    axes = np.array([bases[i]["closing_axis"] for i in fit_index]).reshape(-1, 3)
+    pre = np.zeros(len(fit_index))
+    for w in before_ik:
+        v = [w.criterion.value(Posture(SimpleNamespace(**bases[i]), None, None)) for i in fit_index]
+        pre += w.weight * (np.abs(v) / w.scale) ** 2
+    grouped = axis_groups(axes, pre, o.merge_angle_deg)
+    cone = np.array([max(bases[fit_index[g[0]]]["friction_cone_deg"]) for g in grouped])
+    near = np.flatnonzero(cone <= o.perpendicular_tol_deg)
+    rest = np.flatnonzero(cone > o.perpendicular_tol_deg)
+    if o.extra_axes is not None and len(rest) > o.extra_axes:
+        heads = [grouped[k][0] for k in rest]
+        rest = rest[spread_axes(axes[heads], pre[heads], o.extra_axes)]
+    keep = sorted({*near.tolist(), *rest.tolist()})
+    left_out = [fit_index[i] for k in sorted(set(range(len(grouped))) - set(keep)) for i in grouped[k]]
+    for k in sorted(set(range(len(grouped))) - set(keep)):
+        for i in grouped[k]:
+            bases[fit_index[i]]["group"] = fit_index[min(grouped[k])]
+    return [[fit_index[i] for i in grouped[k]] for k in keep], left_out

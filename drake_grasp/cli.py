@@ -58,9 +58,9 @@ def _view_options(p):
 
 def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--xyz", nargs=3, type=float, metavar=("X", "Y", "Z"), help="object position [m]")
-    p.add_argument("--rpy", nargs=3, type=float, metavar=("R", "P", "Y"), default=(0.0, 0.0, 0.0),
-                   help="object roll, pitch, yaw [deg]")  # fmt: skip
-    p.add_argument("--scale", type=float, default=1.0, help="multiplies the mesh coordinates")
+    p.add_argument("--rpy", nargs=3, type=float, metavar=("R", "P", "Y"), default=None,
+                   help="object roll, pitch, yaw [deg] (default 0 0 0)")  # fmt: skip
+    p.add_argument("--scale", type=float, default=None, help="multiplies the mesh coordinates (default 1)")
     p.add_argument("--out", default=default_out, help="plan JSON to write (default: NAME.plan.json here)")
     p.add_argument("--plot", default=default_plot, help="PNG of the elbow elevation over the motion")
     p.add_argument("--no-motion", action="store_true", help="plan the grasp only, not the reaching motion")
@@ -81,6 +81,11 @@ def _plan_options(p, default_out=None, default_plot=None):
     )
     p.add_argument("--density", type=float, default=None, help="object density [kg/m^3] (default 500)")
     p.add_argument("--body", type=int, default=None, help="which body to grasp when the mesh holds several")
+    p.add_argument(
+        "--human",
+        default=None,
+        help="human model: soechting-dark (default), soechting-accurate, elbow-down, FILE",
+    )
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--workers", type=int, default=1, help="processes planning candidates in parallel")
@@ -132,10 +137,12 @@ def _summary(plan, out, plot=None) -> str:
     if b is None:
         reasons = {}
         for cand in plan.candidates:
-            key = cand.reason.split(":")[0]
-            reasons[key] = reasons.get(key, 0) + 1
+            reasons[cand.code] = reasons.get(cand.code, 0) + 1
         lines.append(
-            "best     none feasible; reasons: " + "; ".join(f"{k} ({n})" for k, n in reasons.items())
+            "best     none feasible; reasons: "
+            + "; ".join(
+                f"{k.replace('_', ' ')} ({n})" for k, n in sorted(reasons.items(), key=lambda kv: -kv[1])
+            )
         )
     else:
         lines.append(
@@ -148,6 +155,12 @@ def _summary(plan, out, plot=None) -> str:
         lines.append(
             f"         width {b.width * 1000:.1f} mm, centre ({centre}) m, Pareto set {len(plan.pareto)}"
         )
+        terms = [
+            f"{c['name']} {b.criteria[c['name']]:.{3 if c['unit'] == 'N m' else 1}f} {c['unit']}"
+            for c in plan.criteria
+            if c["name"] in b.criteria
+        ]
+        lines.append("criteria " + ", ".join(terms))
     m = plan.motion
     if m is not None:
         k = m.to_dict()["checks"]
@@ -196,6 +209,8 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         extra["friction_coefficient"] = args.mu
     if args.density is not None:
         extra["density"] = args.density
+    if args.human is not None:
+        extra["human"] = args.human
     options = PlanOptions(
         voxel_pitch=args.pitch,
         ik=IKOptions(**margins),
@@ -216,22 +231,24 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
     if plot is not None:
         _check_png(plot, inputs, args.force)
     if scene_path is not None:
-        if args.xyz is not None:
-            raise InputError("--xyz does not apply with --scene; set target.xyz in the scene file")
-        from dataclasses import replace
-
+        given = {"--xyz": (args.xyz, "xyz"), "--rpy": (args.rpy, "rpy_deg"), "--scale": (args.scale, "scale"),
+                 "--body": (args.body, "body")}  # fmt: skip
+        for flag, (value, key) in given.items():
+            if value is not None:
+                raise InputError(f"{flag} does not apply with --scene; set target.{key} in the scene file")
         from .scene import load_scene
 
         scene = load_scene(scene_path)
         if args.robot is not None:
-            scene = replace(scene, robot=args.robot, home_q=None)
+            scene = scene.with_robot(args.robot)
         plan = plan_scene(scene, options=options)
     else:
+        rpy = tuple(args.rpy) if args.rpy is not None else None
         plan = plan_grasp(
             object_path,
-            X_WO=None if args.xyz is None else _pose(args.xyz, args.rpy),
-            rpy_deg=args.rpy,
-            scale=args.scale,
+            X_WO=None if args.xyz is None else _pose(args.xyz, rpy or (0.0, 0.0, 0.0)),
+            rpy_deg=rpy if args.xyz is None else None,
+            scale=1.0 if args.scale is None else args.scale,
             robot=args.robot,
             options=options,
             body=args.body,
@@ -278,7 +295,7 @@ def _run_view(plan, args, inputs, *, wait: bool) -> None:
 
 
 def _load(path: str):
-    from .planner import load_plan
+    from .plan import load_plan
 
     return load_plan(path)
 

@@ -32,7 +32,9 @@ from .assembly import (
     urdf_root_link,
     user_directives,
 )
-from .robot import RobotSpec, find_frame, joint_indices
+from .robot import RobotSpec
+from .scene import Table
+from .station import find_frame, joint_indices
 
 DERIVED_FRAME = "drake_grasp_{}"
 R_WT = RollPitchYaw(0.0, 0.0, -np.pi / 2).ToRotationMatrix()  # body frame: x right, y forward, z up
@@ -210,6 +212,6 @@ def _workspace(st: _Scratch, draft: RobotSpec, hand_frame: str, home: dict, p_HP
     reach = np.linalg.norm(p_E - p_S) + np.linalg.norm(p_W - p_E) + np.linalg.norm(X_WH.multiply(p_HP) - p_W)
     dz = p_S[2] - OBJECT_HEIGHT
     d = float(np.sqrt(max((REACH_FRACTION * reach) ** 2 - dz * dz, 0.0)))
-    t = draft.table
+    t = Table()  # the default table: a robot file places no table
     near = t.center_xy[0] - t.size[0] / 2 + 0.10
     return (float(max(p_S[0] + d, near)), float(p_S[1]))

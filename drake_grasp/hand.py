@@ -34,7 +34,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from .robot import Station
+from .station import Station
 
 
 def _cross(a, b) -> np.ndarray:

@@ -22,9 +22,9 @@ from pydrake.solvers import SnoptSolver, SolverOptions
 from .elbow import elbow_on_circle
 from .errors import DegenerateArmError, OptionsError
 from .hand import ApproachArc, HandSweep
-from .human import HumanReference
+from .humans import HumanReference
 from .pose_ik import PoseIK  # noqa: F401  (it lived here: kept importable)
-from .robot import Station
+from .station import Station
 
 
 @dataclass(frozen=True)

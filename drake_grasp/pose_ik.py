@@ -28,7 +28,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import SnoptSolver
 
 from .analytic_ik import AnalyticIK, Chain, ClosedForm
-from .robot import Station
+from .station import Station
 
 # Swivel grids searched in turn for a 7-joint arm [deg]: 92 %, 99.5 % and all of 1000
 # random reachable targets of the shipped arm had a branch within the limits on them.

@@ -1,50 +1,51 @@
-"""Choosing the posture: criteria, scores, the Pareto set, a lexicographic rule
-(docs/method.md, "Choice").
+"""Choosing the posture: scores, the Pareto set, a lexicographic rule (docs/method.md, "Choice").
 
-A :class:`Criterion` is one number of a feasible candidate that should be small (its
-magnitude counts), with the unit it is in and the scale at which its term weighs 1. The
-ranking only loops over the criteria it is given:
+The ranking only loops over the criteria it is given (:mod:`drake_grasp.criteria`), each
+with a scale and a weight:
 
 - ``score``: the sum over criteria of ``weight * (value / scale)^2``, least wins, ties to the
   lower index;
-- ``lexicographic``: the criteria in order, each but the last compared in steps of its
-  ``tie``; the reported score is then the rank (0 = best);
-- the Pareto set: candidates no other beats on every weighted criterion at once.
-
-The paper's two criteria are theta_6 (the wrist joint) and the elevation difference; the
-default ranking adds the friction cone angle and the gravity torque about the closing axis,
-which prefer, as the paper does, contacts met head-on on a line through the COM.
+- ``lexicographic``: the criteria in order, each but the last compared in steps of
+  ``tie_deg`` (angles) and the last exactly; the reported score is then the rank (0 = best);
+- the Pareto set: candidates no other beats on every criterion at once.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import criteria as criteria_mod
 from .errors import OptionsError
 
 RULES = ("score", "lexicographic")
 
 
 @dataclass(frozen=True)
-class Criterion:
-    """One thing to keep small: ``field`` names the candidate attribute it reads."""
+class Weighted:
+    """A criterion as one ranking uses it: its scale, weight and lexicographic tie."""
 
-    name: str
-    field: str
-    unit: str
-    scale: float  # the magnitude whose term is 1
-    weight: float = 1.0
-    tie: float = 0.0  # lexicographic rule: magnitudes within this are equal
+    criterion: criteria_mod.Criterion
+    scale: float
+    weight: float
+    tie: float
 
-    def value(self, candidate) -> float:
-        return abs(float(getattr(candidate, self.field)))
+    @property
+    def name(self) -> str:
+        return self.criterion.name
+
+    @property
+    def unit(self) -> str:
+        return self.criterion.unit
+
+    def magnitude(self, candidate) -> float:
+        return abs(float(candidate.criteria[self.name]))
 
     def to_dict(self) -> dict:
         return {
             "name": self.name,
-            "field": self.field,
             "unit": self.unit,
             "scale": self.scale,
             "weight": self.weight,
@@ -54,68 +55,59 @@ class Criterion:
 
 @dataclass(frozen=True)
 class RankingOptions:
-    """How feasible postures are compared: the criteria's scales and weights, and the rule.
+    """How feasible postures are compared.
 
-    ``score``: ``(difference / elevation_scale_deg)^2 + (theta_6 / wrist_scale_deg)^2 +
-    cone_weight (cone / cone_scale_deg)^2 + torque_weight (torque / torque_scale)^2``, ties
-    broken by candidate index. ``lexicographic``: least |theta_6| first (within ``tie_deg``),
-    then least |difference| (within ``tie_deg``), then the cone angle and the torque; the
-    reported score is then the rank (0 = best). A weight of 0 leaves a criterion out.
+    ``weights`` and ``scales`` override a criterion's weight (default 1; 0 leaves it out) and
+    scale (default: the criterion's own) by name. ``tie_deg``: the lexicographic rule's step
+    for criteria in degrees.
     """
 
     rule: str = "score"
-    elevation_scale_deg: float = 10.0
-    wrist_scale_deg: float = 30.0
-    cone_scale_deg: float = 10.0
-    torque_scale: float = 0.02  # [N m]
-    cone_weight: float = 1.0
-    torque_weight: float = 1.0
+    weights: dict = field(default_factory=dict)
+    scales: dict = field(default_factory=dict)
     tie_deg: float = 1.0
 
     def __post_init__(self):
         if self.rule not in RULES:
             raise OptionsError(f"unknown ranking rule {self.rule!r}; choose from {', '.join(RULES)}")
-        scales = (self.elevation_scale_deg, self.wrist_scale_deg, self.cone_scale_deg, self.torque_scale)
-        if not all(_positive(v) for v in scales):
-            raise OptionsError("ranking scales must be positive finite numbers")
-        if not all(_non_negative(v) for v in (self.cone_weight, self.torque_weight, self.tie_deg)):
-            raise OptionsError("ranking weights and tie_deg must be non-negative finite numbers")
+        for kind, table in (("weights", self.weights), ("scales", self.scales)):
+            if not isinstance(table, dict):
+                raise OptionsError(f"ranking {kind} must map criterion names to numbers, got {table!r}")
+            for name, v in table.items():
+                criteria_mod.get(name)
+                if not _number(v) or v < 0 or (kind == "scales" and v == 0):
+                    need = "positive" if kind == "scales" else "non-negative"
+                    raise OptionsError(f"ranking {kind}[{name!r}] must be a {need} finite number, got {v!r}")
+        if not (_number(self.tie_deg) and self.tie_deg >= 0):
+            raise OptionsError(f"tie_deg must be a non-negative finite number, got {self.tie_deg!r}")
 
-    def criteria(self, *, paper_only: bool = False) -> tuple:
+    def weighted(self, *, paper_only: bool = False) -> tuple:
         """The criteria with a positive weight, in lexicographic order; ``paper_only``: the
-        paper's two (theta_6 and the elevation difference)."""
-        all_ = (
-            Criterion("theta_6", "wrist_joint_angle_deg", "deg", self.wrist_scale_deg, 1.0, self.tie_deg),
-            Criterion(
-                "elevation_difference", "elevation_difference_deg", "deg", self.elevation_scale_deg, 1.0,
-                self.tie_deg,
-            ),
-            Criterion("friction_cone", "friction_cone_max_deg", "deg", self.cone_scale_deg, self.cone_weight,
-                      self.tie_deg),
-            Criterion("gravity_torque", "gravity_torque", "N m", self.torque_scale, self.torque_weight),
-        )  # fmt: skip
-        return tuple(c for c in all_[: 2 if paper_only else None] if c.weight > 0)
+        paper's own."""
+        out = []
+        for c in criteria_mod.registered():
+            w = float(self.weights.get(c.name, 1.0))
+            if w > 0 and (c.paper or not paper_only):
+                tie = self.tie_deg if c.tie_in_degrees else 0.0
+                out.append(Weighted(c, float(self.scales.get(c.name, c.scale)), w, tie))
+        return tuple(out)
 
 
-def _positive(v) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) and v > 0
+def _number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and bool(np.isfinite(v))
 
 
-def _non_negative(v) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) and v >= 0
-
-
-def values(candidates, criteria) -> np.ndarray:
+def values(candidates, weighted) -> np.ndarray:
     """(n, m) magnitudes of each criterion for each candidate."""
-    return np.array([[c.value(cand) for c in criteria] for cand in candidates], float).reshape(
-        len(candidates), len(criteria)
+    return np.array([[w.magnitude(c) for w in weighted] for c in candidates], float).reshape(
+        len(candidates), len(weighted)
     )
 
 
-def scores(v: np.ndarray, criteria) -> np.ndarray:
+def scores(v: np.ndarray, weighted) -> np.ndarray:
     """The weighted sum of squares of each row of ``v`` (n, m)."""
-    w = np.array([c.weight for c in criteria], float)
-    s = np.array([c.scale for c in criteria], float)
+    w = np.array([c.weight for c in weighted], float)
+    s = np.array([c.scale for c in weighted], float)
     return ((v / s) ** 2 * w).sum(axis=1)
 
 
@@ -130,7 +122,7 @@ def pareto_front(v: np.ndarray) -> np.ndarray:
     return np.array(keep, dtype=int)
 
 
-def rank(v: np.ndarray, criteria, rule: str = "score") -> tuple:
+def rank(v: np.ndarray, weighted, rule: str = "score") -> tuple:
     """Scores under the rule and the index of the best (None if there are no rows).
 
     Returns ``(scores (n,), best_index)``; the best has the least score, ties going to the
@@ -140,15 +132,28 @@ def rank(v: np.ndarray, criteria, rule: str = "score") -> tuple:
     if len(v) == 0:
         return np.zeros(0), None
     if rule == "score":
-        s = scores(v, criteria)
+        s = scores(v, weighted)
     else:
-        # Each criterion but the last is compared in steps of its tie; the last exactly.
         keys = [np.arange(len(v))]
-        for k in reversed(range(len(criteria))):
-            tie = criteria[k].tie if k < len(criteria) - 1 else 0.0
+        for k in reversed(range(len(weighted))):
+            tie = weighted[k].tie if k < len(weighted) - 1 else 0.0
             keys.append(v[:, k] if tie == 0 else np.floor(v[:, k] / tie))
         order = np.lexsort(keys)
         s = np.empty(len(v))
         s[order] = np.arange(len(v), dtype=float)
     best = int(np.flatnonzero(s == s.min())[0])
     return s, best
+
+
+def rank_candidates(records: list, weighted, rule: str = "score") -> tuple:
+    """Scores and Pareto flags of the feasible candidates, and the best one's index.
+
+    Returns ``(records, best)`` with new records (the input is not changed)."""
+    feas = [i for i, c in enumerate(records) if c.feasible]
+    v = values([records[i] for i in feas], weighted)
+    s, best_k = rank(v, weighted, rule)
+    front = set(pareto_front(v).tolist()) if feas else set()
+    out = list(records)
+    for k, i in enumerate(feas):
+        out[i] = dataclasses.replace(records[i], score=float(s[k]), pareto=k in front)
+    return out, (feas[best_k] if best_k is not None else None)

@@ -38,7 +38,9 @@ import yaml
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from .errors import ModelError
-from .robot import MODELS_DIR, RobotSpec, Station
+from .paths import MODELS_DIR
+from .robot import RobotSpec
+from .station import StationSetup, build_station
 from .yamlio import Reader
 
 ROBOTS_DIR = MODELS_DIR / "robots"
@@ -379,7 +381,7 @@ def check_robot(robot, *, margin: float = 0.01, clearance: float = 0.005) -> Rob
     from . import derive
 
     spec = get_robot(robot)
-    station = Station(spec)
+    station = build_station(StationSetup(spec))
     lo, hi = station.q_lower[station.q_index], station.q_upper[station.q_index]
     outside = [
         f"{n} = {q:.4f} not in [{a:.4f}, {b:.4f}]"

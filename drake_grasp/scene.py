@@ -1,8 +1,10 @@
-"""Scenes: the target object, obstacles, table and robot, loaded from YAML into typed objects.
+"""The world a plan happens in: the target object, the obstacles, the table and the robot,
+as typed values, and scene files (YAML) read into them.
 
 A scene file (paths relative to the file)::
 
     robot: {name: humanoid_right, home: [0.35, 0.25, 0.15, 1.6, 0.0, 0.0]}
+    human: soechting-dark
     table: {size: [1.2, 1.4, 0.04], center_xy: [0.35, 0.0]}
     target: {mesh: ../objects/bottle.obj, scale: 1.0, xyz: [0.36, 0.0, 0.0], rpy_deg: [0, 0, 0]}
     obstacles:
@@ -11,8 +13,8 @@ A scene file (paths relative to the file)::
       - {name: orange, sphere: {radius: 0.04}, xyz: [0.4, -0.2, 0.04]}
       - {name: lamp, mesh: lamp.stl, scale: 0.001, xyz: [0.5, 0.3, 0.0]}
 
-Obstacle poses are of the shape's centre (box, cylinder along its z, sphere) or of the
-mesh's own frame. ``target.xyz`` defaults to resting on the table at the robot's spot.
+An obstacle's frame K is at the centre of a box, cylinder (along its z) or sphere, or at a
+mesh's own origin. ``target.xyz`` defaults to resting on the table at the robot's spot.
 """
 
 from __future__ import annotations
@@ -25,123 +27,171 @@ from pathlib import Path
 import numpy as np
 import trimesh
 import yaml
+from pydrake.geometry import Box, Cylinder, Mesh, Shape, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from .errors import InputError
-from .robot import TableSpec
-from .yamlio import Reader as _BaseReader
+from .paths import relative_to_repo, resolve_path
+from .yamlio import Reader
 
 SHAPES = ("box", "cylinder", "sphere", "mesh")
 
 
 class SceneError(InputError):
-    """A scene file that cannot be used: the message names the file, line and key."""
+    """A scene that cannot be used: the message names the file, line and key."""
+
+
+@dataclass(frozen=True)
+class Table:
+    """The table the object rests on: a box whose top face is the plane z = 0 of W. By
+    default its near edge is at x = 0.05 m, just in front of the shoulder, as for a seated
+    person."""
+
+    size: tuple = (1.2, 1.4, 0.04)  # [m]
+    center_xy: tuple = (0.65, 0.0)  # [m]
+
+    def X_WT_box(self, lowered: float = 0.0) -> RigidTransform:
+        """Pose of the table box's centre, its top ``lowered`` [m] below z = 0."""
+        return RigidTransform([self.center_xy[0], self.center_xy[1], -self.size[2] / 2 - lowered])
+
+    def to_dict(self) -> dict:
+        return {"size": list(self.size), "center_xy": list(self.center_xy)}
 
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A fixed obstacle. ``shape`` is one of SHAPES; ``params`` holds its sizes [m]:
-    box ``size`` (3,), cylinder ``radius`` and ``length``, sphere ``radius``, mesh
-    ``path`` and ``scale``."""
+    """A fixed obstacle: a Drake ``Box``, ``Cylinder``, ``Sphere`` or ``Mesh`` at X_WK."""
 
     name: str
-    shape: str
-    params: dict
-    X_WG: RigidTransform
+    shape: Shape
+    X_WK: RigidTransform
     line: int | None = field(default=None, compare=False)  # where the scene file defines it
 
-    def to_trimesh(self) -> trimesh.Trimesh:
-        """The obstacle as a mesh in the world (for overlap checks and pictures)."""
-        p = self.params
-        if self.shape == "box":
-            m = trimesh.creation.box(p["size"])
-        elif self.shape == "cylinder":
-            m = trimesh.creation.cylinder(radius=p["radius"], height=p["length"], sections=48)
-        elif self.shape == "sphere":
-            m = trimesh.creation.icosphere(subdivisions=3, radius=p["radius"])
-        else:
-            from .shape import load_obstacle_mesh
+    @property
+    def kind(self) -> str:
+        return {Box: "box", Cylinder: "cylinder", Sphere: "sphere", Mesh: "mesh"}[type(self.shape)]
 
-            m = load_obstacle_mesh(p["path"], scale=p["scale"])
-        m.apply_transform(self.X_WG.GetAsMatrix4())
+    def mesh(self) -> trimesh.Trimesh:
+        """The obstacle as a mesh in its own frame K (a mesh obstacle's repaired mesh)."""
+        s = self.shape
+        if isinstance(s, Box):
+            return trimesh.creation.box((s.width(), s.depth(), s.height()))
+        if isinstance(s, Cylinder):
+            return trimesh.creation.cylinder(radius=s.radius(), height=s.length(), sections=48)
+        if isinstance(s, Sphere):
+            return trimesh.creation.icosphere(subdivisions=3, radius=s.radius())
+        from .shape import load_obstacle_mesh
+
+        return load_obstacle_mesh(s.source().path(), scale=float(s.scale3()[0]))
+
+    def mesh_W(self) -> trimesh.Trimesh:
+        m = self.mesh()
+        m.apply_transform(self.X_WK.GetAsMatrix4())
         return m
 
     def to_dict(self) -> dict:
-        params = {k: (str(v) if isinstance(v, Path) else v) for k, v in self.params.items()}
-        if "path" in params:
-            from .robot import relative_to_repo
+        """The plan file's form; the pose keeps the key ``X_WG`` (Drake's geometry frame)."""
+        s = self.shape
+        sizes = {
+            "box": lambda: {"size": [s.width(), s.depth(), s.height()]},
+            "cylinder": lambda: {"radius": s.radius(), "length": s.length()},
+            "sphere": lambda: {"radius": s.radius()},
+            "mesh": lambda: {"path": relative_to_repo(s.source().path()), "scale": float(s.scale3()[0])},
+        }[self.kind]()
+        return {"name": self.name, "shape": self.kind, **sizes, "X_WG": self.X_WK.GetAsMatrix4().tolist()}
 
-            params["path"] = relative_to_repo(self.params["path"])
-        return {"name": self.name, "shape": self.shape, **params, "X_WG": self.X_WG.GetAsMatrix4().tolist()}
+    @classmethod
+    def from_dict(cls, d: dict) -> Obstacle:
+        kind = d["shape"]
+        shape = {
+            "box": lambda: Box(*d["size"]),
+            "cylinder": lambda: Cylinder(d["radius"], d["length"]),
+            "sphere": lambda: Sphere(d["radius"]),
+            "mesh": lambda: Mesh(str(resolve_path(d["path"])), float(d.get("scale", 1.0))),
+        }[kind]()
+        return cls(name=d["name"], shape=shape, X_WK=RigidTransform(np.asarray(d["X_WG"], float)))
 
 
 @dataclass(frozen=True)
 class Target:
+    """The object to grasp: a mesh file, its scale, which body of it, and its pose.
+
+    ``X_WO`` None: the object rests on the table at the robot's workspace spot (lowest point
+    on z = 0, bounding-box centre over the spot), turned by ``rpy_deg``.
+    """
+
     mesh: Path
     scale: float = 1.0
-    xyz: tuple | None = None  # None: resting on the table at the robot's spot
+    X_WO: RigidTransform | None = None
     rpy_deg: tuple = (0.0, 0.0, 0.0)
+    body: int | None = None
 
 
 @dataclass(frozen=True)
 class Scene:
-    """Everything the planner places in the world."""
+    """Everything the planner places in the world, and the robot and human model it uses."""
 
     target: Target
     obstacles: tuple = ()
-    robot: str = "humanoid_right"
+    table: Table = field(default_factory=Table)
+    robot: object = "humanoid_right"  # a shipped robot's name, a robot file, or a RobotSpec
     home_q: tuple | None = None  # [rad]; None: the robot's own home posture
-    table: TableSpec = field(default_factory=TableSpec)
+    human: str | None = None  # a human model's name or fitted file; None: the plan options'
     source: Path | None = None
 
-    @classmethod
-    def from_yaml(cls, path: str | os.PathLike) -> Scene:
-        return load_scene(path)
+    def with_robot(self, robot) -> Scene:
+        """The same scene for another robot (and that robot's own home posture)."""
+        return dataclasses.replace(self, robot=robot, home_q=None)
 
-
-class _Reader(_BaseReader):
-    error = None  # set below: SceneError
-
-
-def _pose(r: _Reader, m: dict, where: str) -> RigidTransform:
-    xyz = r.vector(m["xyz"], f"{where}.xyz", 3) if "xyz" in m else (0.0, 0.0, 0.0)
-    rpy = r.vector(m["rpy_deg"], f"{where}.rpy_deg", 3) if "rpy_deg" in m else (0.0, 0.0, 0.0)
-    return RigidTransform(RollPitchYaw(np.radians(rpy)), np.array(xyz))
-
-
-def _obstacle(r: _Reader, node, i: int) -> Obstacle:
-    where = f"obstacles[{i}]"
-    m = r.mapping(node, where, ("name", *SHAPES, "scale", "xyz", "rpy_deg"))
-    kinds = [k for k in SHAPES if k in m]
-    if len(kinds) != 1:
-        r.fail(node, f"{where} needs exactly one shape key of: {', '.join(SHAPES)}")
-    kind = kinds[0]
-    name = r.text(m["name"], f"{where}.name") if "name" in m else f"obstacle{i}"
-    v = m[kind]
-    if kind == "box":
-        params = {"size": r.vector(v, f"{where}.box", 3, positive=True)}
-    elif kind == "cylinder":
-        c = r.mapping(v, f"{where}.cylinder", ("radius", "length"), ("radius", "length"))
-        params = {
-            "radius": r.number(c["radius"], f"{where}.cylinder.radius", positive=True),
-            "length": r.number(c["length"], f"{where}.cylinder.length", positive=True),
+    def to_dict(self) -> dict:
+        return {
+            "source": relative_to_repo(self.source) if self.source else None,
+            "table": self.table.to_dict(),
+            "obstacles": [ob.to_dict() for ob in self.obstacles],
         }
-    elif kind == "sphere":
-        c = r.mapping(v, f"{where}.sphere", ("radius",), ("radius",))
-        params = {"radius": r.number(c["radius"], f"{where}.sphere.radius", positive=True)}
-    else:
-        params = {
-            "path": r.file(v, f"{where}.mesh"),
-            "scale": r.number(m["scale"], f"{where}.scale", positive=True) if "scale" in m else 1.0,
-        }
-    if kind != "mesh" and "scale" in m:
-        r.fail(m["scale"], f"{where}.scale applies to a mesh obstacle only")
-    return Obstacle(
-        name=name, shape=kind, params=params, X_WG=_pose(r, m, where), line=node.start_mark.line + 1
-    )
 
 
-_Reader.error = SceneError
+def pose_from(xyz=(0.0, 0.0, 0.0), rpy_deg=(0.0, 0.0, 0.0)) -> RigidTransform:
+    """X from a position [m] and roll, pitch, yaw [deg]."""
+    return RigidTransform(RollPitchYaw(np.radians(np.asarray(rpy_deg, float))), np.asarray(xyz, float))
+
+
+class _Reader(Reader):
+    error = SceneError
+
+    def pose(self, m: dict, where: str) -> RigidTransform:
+        xyz = self.vector(m["xyz"], f"{where}.xyz", 3) if "xyz" in m else (0.0, 0.0, 0.0)
+        rpy = self.vector(m["rpy_deg"], f"{where}.rpy_deg", 3) if "rpy_deg" in m else (0.0, 0.0, 0.0)
+        return pose_from(xyz, rpy)
+
+    def obstacle(self, node, i: int) -> Obstacle:
+        where = f"obstacles[{i}]"
+        m = self.mapping(node, where, ("name", *SHAPES, "scale", "xyz", "rpy_deg"))
+        kinds = [k for k in SHAPES if k in m]
+        if len(kinds) != 1:
+            self.fail(node, f"{where} needs exactly one shape key of: {', '.join(SHAPES)}")
+        kind = kinds[0]
+        name = self.text(m["name"], f"{where}.name") if "name" in m else f"obstacle{i}"
+        if name == "table":
+            self.fail(m.get("name", node), f"{where}.name 'table' is the table's own name; choose another")
+        v = m[kind]
+        if kind == "box":
+            shape = Box(*self.vector(v, f"{where}.box", 3, positive=True))
+        elif kind == "cylinder":
+            c = self.mapping(v, f"{where}.cylinder", ("radius", "length"), ("radius", "length"))
+            shape = Cylinder(
+                self.number(c["radius"], f"{where}.cylinder.radius", positive=True),
+                self.number(c["length"], f"{where}.cylinder.length", positive=True),
+            )
+        elif kind == "sphere":
+            c = self.mapping(v, f"{where}.sphere", ("radius",), ("radius",))
+            shape = Sphere(self.number(c["radius"], f"{where}.sphere.radius", positive=True))
+        else:
+            scale = self.number(m["scale"], f"{where}.scale", positive=True) if "scale" in m else 1.0
+            shape = Mesh(str(self.file(v, f"{where}.mesh")), scale)
+        if kind != "mesh" and "scale" in m:
+            self.fail(m["scale"], f"{where}.scale applies to a mesh obstacle only")
+        return Obstacle(name=name, shape=shape, X_WK=self.pose(m, where), line=node.start_mark.line + 1)
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
@@ -149,21 +199,22 @@ def load_scene(path: str | os.PathLike) -> Scene:
 
     Raises:
         SceneError: missing file, YAML syntax, unknown keys, wrong shapes or values, missing
-            mesh files, duplicate names, or an obstacle overlapping the target; the message
-            gives the file and line.
+            mesh files or duplicate names; the message gives the file and line.
     """
     path = Path(path)
     if not path.is_file():
         raise SceneError(f"scene file not found: {path}")
     r = _Reader(path)
     root = r.compose("the scene file")
-    top = r.mapping(root, "the scene", ("robot", "table", "target", "obstacles"), ("target",))
-    t = r.mapping(top["target"], "target", ("mesh", "scale", "xyz", "rpy_deg"), ("mesh",))
+    top = r.mapping(root, "the scene", ("robot", "human", "table", "target", "obstacles"), ("target",))
+    t = r.mapping(top["target"], "target", ("mesh", "scale", "body", "xyz", "rpy_deg"), ("mesh",))
+    rpy = r.vector(t["rpy_deg"], "target.rpy_deg", 3) if "rpy_deg" in t else (0.0, 0.0, 0.0)
     target = Target(
         mesh=r.file(t["mesh"], "target.mesh"),
         scale=r.number(t["scale"], "target.scale", positive=True) if "scale" in t else 1.0,
-        xyz=r.vector(t["xyz"], "target.xyz", 3) if "xyz" in t else None,
-        rpy_deg=r.vector(t["rpy_deg"], "target.rpy_deg", 3) if "rpy_deg" in t else (0.0, 0.0, 0.0),
+        X_WO=pose_from(r.vector(t["xyz"], "target.xyz", 3), rpy) if "xyz" in t else None,
+        rpy_deg=rpy,
+        body=r.whole(t["body"], "target.body") if "body" in t else None,
     )
     robot, home = "humanoid_right", None
     if "robot" in top:
@@ -177,7 +228,12 @@ def load_scene(path: str | os.PathLike) -> Scene:
             if not isinstance(hn, yaml.SequenceNode):
                 r.fail(hn, "robot.home must be a list of joint angles [rad]")
             home = tuple(r.number(v, f"robot.home[{i}]") for i, v in enumerate(hn.value))
-    table = TableSpec()
+    human = None
+    if "human" in top:
+        human = r.text(top["human"], "human")
+        if human.endswith((".json", ".yaml", ".yml")):
+            human = str(r.file(top["human"], "human"))
+    table = Table()
     if "table" in top:
         tb = r.mapping(top["table"], "table", ("size", "center_xy"))
         table = dataclasses.replace(
@@ -192,30 +248,42 @@ def load_scene(path: str | os.PathLike) -> Scene:
             r.fail(seq, "obstacles must be a list")
         names = set()
         for i, node in enumerate(seq.value):
-            ob = _obstacle(r, node, i)
+            ob = r.obstacle(node, i)
             if ob.name in names:
                 r.fail(node, f"obstacle name '{ob.name}' is used twice")
             names.add(ob.name)
-            obstacles.append((node, ob))
-    scene = Scene(
+            obstacles.append(ob)
+    return Scene(
         target=target,
-        obstacles=tuple(ob for _, ob in obstacles),
+        obstacles=tuple(obstacles),
+        table=table,
         robot=robot,
         home_q=home,
-        table=table,
+        human=human,
         source=path.resolve(),
     )
-    return scene
 
 
-def check_overlaps(scene: Scene, target_mesh_W: trimesh.Trimesh) -> None:
-    """Raise SceneError if an obstacle overlaps the placed target (or sinks into the table)."""
+def check_obstacles(scene: Scene, target_mesh_W: trimesh.Trimesh) -> None:
+    """Raise SceneError if an obstacle overlaps the placed target or sinks into the table.
+
+    Obstacles whose bounding boxes are apart from the target's are not tested further, so
+    that a scene of many obstacles stays quick; the others by containment and signed
+    distance of surface samples."""
     where = scene.source or "scene"
+    lo, hi = target_mesh_W.bounds
     for ob in scene.obstacles:
-        m = ob.to_trimesh()
+        m = ob.mesh_W()
+        line = f":{ob.line}" if ob.line else ""
+        if m.bounds[0][2] < -0.001:
+            raise SceneError(
+                f"{where}{line}: obstacle '{ob.name}' sinks {-m.bounds[0][2] * 1000:.1f} mm into the table "
+                "(its lowest point must be at z >= 0)"
+            )
+        if np.any(m.bounds[0] > hi) or np.any(m.bounds[1] < lo):
+            continue
         inside = m.contains(target_mesh_W.vertices) if m.is_watertight else np.zeros(0, bool)
         samples, _ = trimesh.sample.sample_surface(m, 400, seed=0)
         depth = trimesh.proximity.signed_distance(target_mesh_W, np.vstack([samples, m.vertices]))
         if inside.any() or (depth > 1e-6).any():
-            line = f":{ob.line}" if ob.line else ""
             raise SceneError(f"{where}{line}: obstacle '{ob.name}' overlaps the target object")

@@ -22,22 +22,14 @@ from pathlib import Path
 import numpy as np
 from pydrake.geometry import (
     Box,
-    Cylinder,
     Meshcat,
-    MeshcatVisualizer,
-    MeshcatVisualizerParams,
     Rgba,
-    Role,
-    Sphere,
 )
 from pydrake.math import RigidTransform
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.perception import BaseField, Fields, PointCloud
-from pydrake.systems.framework import DiagramBuilder
 
-from .assembly import add_robot
-from .robot import MODELS_DIR, resolve_path
-from .shape import load_mesh, load_obstacle_mesh
+from .paths import resolve_path
+from .shape import load_mesh
 
 ROOT = "/drake_grasp"
 OBJECT_RGBA = Rgba(0.85, 0.15, 0.15, 1.0)
@@ -62,21 +54,27 @@ class PlanView:
     """
 
     def __init__(self, plan, *, meshcat: Meshcat | None = None):
+        from .plan import robot_from_block
+        from .scene import Obstacle, Table
+        from .station import StationSetup, build_station
+
         self.plan = plan
         self.meshcat = meshcat or Meshcat()
-        builder = DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-        add_robot(plant, plan_robot(plan.robot))
-        plant.Finalize()
-        params = MeshcatVisualizerParams()
-        params.role = Role.kIllustration
-        params.prefix = "robot"
-        self.visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, self.meshcat, params)
-        self.plant = plant
-        self.diagram = builder.Build()
-        self.context = self.diagram.CreateDefaultContext()
-        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
-        self._index = [plant.GetJointByName(n).position_start() for n in plan.robot["joint_names"]]
+        scene = plan.scene
+        spec = robot_from_block(plan.robot, home_q=scene.get("home_q"))
+        table = Table(
+            **{k: tuple(v) for k, v in (scene.get("table") or {}).items() if k in ("size", "center_xy")}
+        )
+        obstacles = tuple(Obstacle.from_dict(ob) for ob in scene.get("obstacles", []))
+        self.table = table
+        self.obstacles = obstacles
+        self.station = build_station(StationSetup(spec, table, None, obstacles), meshcat=self.meshcat)
+        self.visualizer = self.station.visualizer
+        self.plant = self.station.plant
+        self.diagram = self.station.diagram
+        self.context = self.station.context
+        self.plant_context = self.station.plant_context
+        self._index = [self.plant.GetJointByName(n).position_start() for n in plan.robot["joint_names"]]
 
     @property
     def url(self) -> str:
@@ -88,33 +86,21 @@ class PlanView:
         self.meshcat.SetTransform(path, X)
 
     def draw_scene(self) -> None:
-        """Table, object (its mesh) and obstacles."""
-        mc = self.meshcat
-        table = self.plan.scene.get("table") or {"size": (1.2, 1.4, 0.04), "center_xy": (0.65, 0.0)}
-        size = table["size"]
-        cx, cy = table["center_xy"]
-        self._set(f"{ROOT}/table", Box(*size), RigidTransform([cx, cy, -size[2] / 2]), TABLE_RGBA)
+        """Table, object (its mesh, as planned) and obstacles."""
+        self._set(f"{ROOT}/table", Box(*self.table.size), self.table.X_WT_box(), TABLE_RGBA)
         obj = self.plan.object
         mesh = load_mesh(resolve_path(obj["path"]), scale=obj["scale"], body=obj.get("body"))
-        mc.SetTriangleMesh(
-            f"{ROOT}/object", mesh.vertices.T.astype(float), mesh.faces.T.astype(np.int32), OBJECT_RGBA
-        )
-        mc.SetTransform(f"{ROOT}/object", RigidTransform(np.array(obj["X_WO"])))
-        for ob in self.plan.scene.get("obstacles", []):
-            path = f"{ROOT}/obstacles/{ob['name']}"
-            X = RigidTransform(np.array(ob["X_WG"]))
-            if ob["shape"] == "box":
-                self._set(path, Box(*ob["size"]), X, OBSTACLE_RGBA)
-            elif ob["shape"] == "cylinder":
-                self._set(path, Cylinder(ob["radius"], ob["length"]), X, OBSTACLE_RGBA)
-            elif ob["shape"] == "sphere":
-                self._set(path, Sphere(ob["radius"]), X, OBSTACLE_RGBA)
+        self._mesh(f"{ROOT}/object", mesh, RigidTransform(np.array(obj["X_WO"])), OBJECT_RGBA)
+        for ob in self.obstacles:
+            path = f"{ROOT}/obstacles/{ob.name}"
+            if ob.kind == "mesh":
+                self._mesh(path, ob.mesh(), ob.X_WK, OBSTACLE_RGBA)
             else:
-                m = load_obstacle_mesh(resolve_path(ob["path"]), scale=ob["scale"])
-                mc.SetTriangleMesh(
-                    path, m.vertices.T.astype(float), m.faces.T.astype(np.int32), OBSTACLE_RGBA
-                )
-                mc.SetTransform(path, X)
+                self._set(path, ob.shape, ob.X_WK, OBSTACLE_RGBA)
+
+    def _mesh(self, path, mesh, X: RigidTransform, rgba: Rgba) -> None:
+        self.meshcat.SetTriangleMesh(path, mesh.vertices.T.astype(float), mesh.faces.T.astype(np.int32), rgba)
+        self.meshcat.SetTransform(path, X)
 
     def draw_voxels(self, *, visible: bool = False) -> None:
         """The filled voxels as a point cloud (one point per voxel centre)."""
@@ -230,28 +216,6 @@ class PlanView:
         if not hasattr(self, "_cached"):
             self._cached = self.plan.reanalyze()
         return self._cached
-
-
-def plan_robot(block: dict):
-    """What :func:`~drake_grasp.assembly.add_robot` needs, from a plan's robot block: the
-    model file the planner loaded (its composed directives or URDF), the package map and the
-    base weld; when that file is gone (a cleared cache), the robot file completed again."""
-    from types import SimpleNamespace
-
-    model = resolve_path(block["model_file"])
-    if not model.is_file() and block.get("robot_file"):
-        from .robots import get_robot
-
-        return get_robot(str(resolve_path(block["robot_file"])))
-    xml = block.get("package_xml")
-    return SimpleNamespace(
-        model_file=model,
-        package_xml=resolve_path(xml) if xml else MODELS_DIR / "package.xml",
-        packages=tuple((k, v) for k, v in (block.get("packages") or {}).items()),
-        source_model=block.get("source_model"),
-        base_link=block.get("base_link"),
-        base_pose=block.get("base_pose"),
-    )
 
 
 def show_plan(plan, *, meshcat: Meshcat | None = None, section: int | None = None, voxels=False) -> PlanView:

@@ -63,6 +63,13 @@ class Reader:
             )
         return v
 
+    def whole(self, node, where, *, minimum=0):
+        """A whole number at least ``minimum``."""
+        v = self.number(node, where)
+        if v != int(v) or v < minimum:
+            self.fail(node, f"{where} must be a whole number >= {minimum}, got {node.value}")
+        return int(v)
+
     def vector(self, node, where, n, *, positive=False):
         if not isinstance(node, yaml.SequenceNode) or len(node.value) != n:
             self.fail(node, f"{where} must be a list of {n} numbers")

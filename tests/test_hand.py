@@ -6,7 +6,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 import drake_grasp as dg
 from drake_grasp.hand import HandSweep, half_turn_symmetric
-from drake_grasp.robot import ObjectPlacement, Station, convex_pieces
+from drake_grasp.station import ObjectPlacement, StationSetup, build_station
 
 P = np.array([0.0, 0.0, 0.135])  # pinch point
 C = np.array([0.0, 0.0, 1.0])  # approach axis
@@ -43,8 +43,9 @@ def test_half_turn_symmetry_of_a_two_finger_hand():
 @pytest.fixture(scope="module")
 def sweep():
     mesh = dg.load_mesh(OBJECTS / "bottle.obj")
-    bottle = ObjectPlacement("bottle", tuple(convex_pieces(mesh)), RigidTransform([0.36, 0.0, 0.0]))
-    return HandSweep(Station(dg.get_robot("humanoid_right"), obj=bottle), margin=0.01, psi_step_deg=15)
+    bottle = ObjectPlacement("bottle", mesh, RigidTransform([0.36, 0.0, 0.0]))
+    station = build_station(StationSetup(dg.get_robot("humanoid_right"), object=bottle))
+    return HandSweep(station, margin=0.01, psi_step_deg=15)
 
 
 def test_shipped_hand_sweeps_one_sign_for_both(sweep):

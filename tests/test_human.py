@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import drake_grasp as dg
-from drake_grasp.human import SoechtingFlanders
+from drake_grasp.humans.soechting import SoechtingFlanders
 
 TARGET = np.array([0.0, 0.40, -0.20])  # 40 cm forward, 20 cm below the shoulder
 
@@ -17,7 +17,7 @@ def test_soechting_flanders_by_hand():
     assert arm.angles_deg["EE"] == pytest.approx(91.7085, abs=1e-3)
     assert arm.angles_deg["EY"] == pytest.approx(-0.7022, abs=1e-3)
     # Elbow = 0.3 (sin SE sin SY, sin SE cos SY, -cos SE) = (0.01943, 0.10715, -0.27954) m.
-    np.testing.assert_allclose(arm.p_TE, [0.019430, 0.107155, -0.279536], atol=1e-5)
+    np.testing.assert_allclose(arm.p_BE, [0.019430, 0.107155, -0.279536], atol=1e-5)
     # The elbow is 1.9 cm out to the right of the vertical plane through S and the target:
     # the elevation (section 6) is -5.49 deg.
     assert np.degrees(SoechtingFlanders().elevation(TARGET)) == pytest.approx(-5.4916, abs=1e-3)
@@ -34,7 +34,7 @@ def test_left_arm_mirrors():
     right, left = SoechtingFlanders(side="right"), SoechtingFlanders(side="left")
     p = np.array([0.1, 0.35, -0.15])
     mirrored = p * [-1, 1, 1]
-    np.testing.assert_allclose(left.arm(mirrored).p_TE, right.arm(p).p_TE * [-1, 1, 1], atol=1e-12)
+    np.testing.assert_allclose(left.arm(mirrored).p_BE, right.arm(p).p_BE * [-1, 1, 1], atol=1e-12)
     assert left.elevation(mirrored) == pytest.approx(-right.elevation(p))
 
 
@@ -55,7 +55,7 @@ def test_response_surface_recovers_a_quadratic_model():
     rng = np.random.default_rng(3)
     p_W = rng.uniform([-0.2, 0.2, -0.3], [0.2, 0.5, 0.1], size=(60, 3))
     true = dg.HumanReference(SoechtingFlanders(), 0.6)  # any smooth map works
-    p_E = np.array([SoechtingFlanders().arm(p).p_TE for p in p_W])
+    p_E = np.array([SoechtingFlanders().arm(p).p_BE for p in p_W])
     fit = dg.ResponseSurface.fit(np.zeros_like(p_W), p_E, p_W)
     errs = [abs(fit.elevation(p) - true.elevation(p)) for p in p_W]
     assert np.degrees(max(errs)) < 2.0

@@ -31,9 +31,9 @@ def test_every_model_loads_cleanly(path, capfd):
 
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_humanoid_frames_and_proportions(side):
-    from drake_grasp.robot import Station
+    from drake_grasp.station import StationSetup, build_station
 
-    st = Station(dg.humanoid_arm(side))
+    st = build_station(StationSetup(dg.humanoid_arm(side)))
     l1, l2 = st.arm_length()
     assert l1 == pytest.approx(0.30) and l2 == pytest.approx(0.28)
     p_S = st.pose("shoulder_center").translation()
@@ -57,10 +57,10 @@ def test_unknown_frame_lists_the_frames():
     import dataclasses
 
     spec = dataclasses.replace(dg.humanoid_arm(), hand_frame="palm_frame")
-    from drake_grasp.robot import Station
+    from drake_grasp.station import StationSetup, build_station
 
     with pytest.raises(dg.UnknownFrameError, match=r"unknown frame 'palm_frame'; frames are: .*hand_frame"):
-        Station(spec)
+        build_station(StationSetup(spec))
 
 
 @pytest.mark.parametrize("name", SHIPPED)

@@ -133,8 +133,14 @@ def test_max_candidates_spreads_over_the_axis_groups():
     o = dict(plan_motion=False)
     every = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
     few = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(max_candidates=5, **o))
-    groups = sorted({c.group for c in every.candidates if c.group is not None})
-    assert groups == sorted({c.group for c in few.candidates if c.group is not None})
+
+    def planned_groups(plan):
+        return sorted(
+            {c.group for c in plan.candidates if c.group is not None and "extra_axes" not in c.reason}
+        )
+
+    groups = planned_groups(every)
+    assert groups == planned_groups(few)
     skipped = {c.group for c in few.candidates if c.reason == "not planned (max_candidates)"}
     planned = [g for g in groups if g not in skipped]
     assert len(planned) == 5 and len(skipped) == len(groups) - 5
@@ -171,25 +177,25 @@ def _plan_dicts(plan):
 
 
 def test_a_kept_station_plans_as_a_new_one():
-    from drake_grasp import planner
+    from drake_grasp.evaluate import EVALUATOR
 
     o = dg.PlanOptions(plan_motion=False, max_candidates=12)
-    planner._STATION.clear()
+    EVALUATOR._idle = None
     fresh = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
-    station = planner._STATION[0][2]
+    station = EVALUATOR._idle[2]
     kept = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
-    assert planner._STATION[0][2] is station  # served from the cache, and returned to it
+    assert EVALUATOR._idle[2] is station  # served from the cache, and returned to it
     assert _plan_dicts(kept) == _plan_dicts(fresh)
     # Each of these changes what the station is built from: a kept station must not serve.
     changes = [
         dict(options=dataclasses.replace(o, ik=dg.IKOptions(collision_margin=0.02))),
-        dict(options=o, table=dg.robot.TableSpec(size=(1.2, 1.4, 0.04), center_xy=(0.7, 0.0))),
+        dict(options=o, table=dg.Table(size=(1.2, 1.4, 0.04), center_xy=(0.7, 0.0))),
         dict(options=o, home_q=(0.1, 0.2, 0.0, 2.3, 0.0, 0.0)),
         dict(options=o, X_WO=RigidTransform([0.38, 0.02, 0.0])),
     ]
     for change in changes:
         after = dg.plan_grasp(OBJECTS / "bottle.obj", **change)
-        planner._STATION.clear()
+        EVALUATOR._idle = None
         new = dg.plan_grasp(OBJECTS / "bottle.obj", **change)
         assert _plan_dicts(after) == _plan_dicts(new), change
 

@@ -14,7 +14,7 @@ import drake_grasp as dg
 from drake_grasp import subproblems as sp
 from drake_grasp.analytic_ik import AnalyticIK, Chain, ClosedForm, wrap_into_limits
 from drake_grasp.pose_ik import PoseIK
-from drake_grasp.robot import Station
+from drake_grasp.station import StationSetup, build_station
 
 FORMS = {
     "humanoid_right": ClosedForm.SPHERICAL_SHOULDER,
@@ -64,7 +64,7 @@ def pose_error(A, B) -> tuple:
 @pytest.fixture(scope="module", params=sorted(FORMS))
 def arm(request):
     spec = dg.get_robot(request.param)
-    station = Station(spec)
+    station = build_station(StationSetup(spec))
     return request.param, station, IndependentFK(spec)
 
 
@@ -86,7 +86,7 @@ def test_joints_out_of_chain_order_have_no_chain():
     spec = dg.get_robot("humanoid_right")
     names = list(spec.joint_names)
     names[3], names[4] = names[4], names[3]  # elbow and forearm swapped: not the chain's order
-    station = Station(dataclasses.replace(spec, joint_names=tuple(names)))
+    station = build_station(StationSetup(dataclasses.replace(spec, joint_names=tuple(names))))
     assert Chain.from_station(station, spec.hand_frame) is None
     assert PoseIK(station, spec.hand_frame).form is None
 
@@ -114,7 +114,7 @@ def test_branch_counts_before_the_limits():
     # A generic target: 8 distinct exact solutions for the UR5e and the 6-joint humanoid, and
     # 8 per swivel angle for the 7-joint arm, when no joint limit applies.
     for name in ("ur5e", "humanoid_right", "humanoid7_right"):
-        station = Station(dg.get_robot(name))
+        station = build_station(StationSetup(dg.get_robot(name)))
         chain = Chain.from_station(station, station.robot.hand_frame)
         n = chain.n
         ik = AnalyticIK(chain, np.full(n, -np.inf), np.full(n, np.inf), reference=np.zeros(n))
@@ -141,8 +141,8 @@ def _offset_wrist_arm() -> Chain:
 
 
 def _chains():
-    ur = Chain.from_station(Station(dg.get_robot("ur5e")), "hand_frame")
-    hum = Chain.from_station(Station(dg.get_robot("humanoid_right")), "hand_frame")
+    ur = Chain.from_station(build_station(StationSetup(dg.get_robot("ur5e"))), "hand_frame")
+    hum = Chain.from_station(build_station(StationSetup(dg.get_robot("humanoid_right"))), "hand_frame")
     kuka = _offset_wrist_arm()
     return {
         "ur5e": (ur, ClosedForm.THREE_PARALLEL, False),
@@ -179,7 +179,7 @@ def test_solving_without_a_closed_form_is_a_model_error():
 
 
 def test_swivel_angle_places_the_elbow():
-    station = Station(dg.get_robot("humanoid7_right"))
+    station = build_station(StationSetup(dg.get_robot("humanoid7_right")))
     chain = Chain.from_station(station, station.robot.hand_frame)
     ik = AnalyticIK(chain, np.full(7, -np.inf), np.full(7, np.inf), reference=np.zeros(7))  # no limits
     checked = 0
@@ -242,7 +242,7 @@ def _tilted_robot(tmp_path):
 
 def test_model_without_a_closed_form_falls_back(tmp_path):
     spec = _tilted_robot(tmp_path)
-    station = Station(spec)
+    station = build_station(StationSetup(spec))
     ik = PoseIK(station, spec.hand_frame)
     assert ik.form is None and ik.branches(station.pose(spec.hand_frame)) == []
     fk = IndependentFK(spec)
@@ -279,7 +279,7 @@ def test_solutions_by_independent_forward_kinematics(arm, options, method):
 
 
 def test_snopt_reuses_one_program_with_updated_bounds():
-    station = Station(dg.get_robot("humanoid_right"))
+    station = build_station(StationSetup(dg.get_robot("humanoid_right")))
     ik = PoseIK(station, station.robot.hand_frame, analytic=False, newton=False)
     fk = IndependentFK(station.robot)
     from benchmarks.ik import targets
@@ -297,7 +297,7 @@ def test_snopt_reuses_one_program_with_updated_bounds():
 
 
 def test_unreachable_target_is_reported_not_raised():
-    station = Station(dg.get_robot("ur5e"))
+    station = build_station(StationSetup(dg.get_robot("ur5e")))
     ik = PoseIK(station, station.robot.hand_frame, newton_budget=20, snopt_restarts=0)
     s = ik.solve(RigidTransform([3.0, 0.0, 0.5]))
     assert not s.ok and s.method == "" and s.closed_form_batches == 1

@@ -4,36 +4,38 @@ import numpy as np
 import pytest
 
 import drake_grasp as dg
+from drake_grasp import criteria
 from drake_grasp.ranking import RankingOptions, pareto_front, rank, scores, values
 
-PAPER = RankingOptions().criteria(paper_only=True)
+PAPER = RankingOptions().weighted(paper_only=True)
+ALL = RankingOptions().weighted()
 
 
 def _cands(**columns):
     n = len(next(iter(columns.values())))
-    return [SimpleNamespace(**{k: v[i] for k, v in columns.items()}) for i in range(n)]
+    return [SimpleNamespace(criteria={k: v[i] for k, v in columns.items()}) for i in range(n)]
 
 
 def test_score_formula():
-    crit = RankingOptions().criteria()
-    assert [c.name for c in crit] == ["theta_6", "elevation_difference", "friction_cone", "gravity_torque"]
+    assert [w.name for w in ALL] == ["theta_6", "elevation_difference", "friction_cone", "gravity_torque"]
+    assert [w.name for w in PAPER] == ["theta_6", "elevation_difference"]
     c = _cands(
-        wrist_joint_angle_deg=[30.0, 0.0],
-        elevation_difference_deg=[10.0, -5.0],
-        friction_cone_max_deg=[0.0, 10.0],
+        theta_6=[30.0, 0.0],
+        elevation_difference=[10.0, -5.0],
+        friction_cone=[0.0, 10.0],
         gravity_torque=[0.0, -0.02],
     )
-    np.testing.assert_allclose(scores(values(c, crit), crit), [2.0, 0.25 + 1.0 + 1.0])
+    np.testing.assert_allclose(scores(values(c, ALL), ALL), [2.0, 0.25 + 1.0 + 1.0])
     # The paper's rule: theta_6 and the difference only.
     np.testing.assert_allclose(scores(values(c, PAPER), PAPER), [2.0, 0.25])
 
 
 def test_weights_and_scales_change_the_terms():
-    o = RankingOptions(cone_weight=2.0, cone_scale_deg=5.0, torque_weight=0.0)
-    crit = o.criteria()
-    assert [c.name for c in crit] == ["theta_6", "elevation_difference", "friction_cone"]
-    c = _cands(wrist_joint_angle_deg=[0.0], elevation_difference_deg=[0.0], friction_cone_max_deg=[5.0])
-    assert scores(values(c, crit), crit)[0] == pytest.approx(2.0)
+    o = RankingOptions(weights={"friction_cone": 2.0, "gravity_torque": 0.0}, scales={"friction_cone": 5.0})
+    w = o.weighted()
+    assert [c.name for c in w] == ["theta_6", "elevation_difference", "friction_cone"]
+    c = _cands(theta_6=[0.0], elevation_difference=[0.0], friction_cone=[5.0])
+    assert scores(values(c, w), w)[0] == pytest.approx(2.0)
 
 
 def test_rank_picks_the_minimum_and_breaks_ties_by_index():
@@ -64,25 +66,43 @@ def test_empty():
     assert best is None and len(s) == 0
 
 
-@pytest.mark.parametrize("criterion", RankingOptions().criteria(), ids=lambda c: c.name)
-def test_every_criterion_prefers_the_smaller_magnitude(criterion):
+@pytest.mark.parametrize("criterion", criteria.registered(), ids=lambda c: c.name)
+def test_every_criterion(criterion):
+    # Registered with a unit and a positive scale, and found by name.
+    assert criterion.unit in ("deg", "N m") and criterion.scale > 0
+    assert criteria.get(criterion.name) is criterion
     # Two candidates equal in everything but this criterion: the smaller magnitude wins under
-    # both rules, whatever the sign, and a larger scale makes the term smaller.
-    crit = RankingOptions().criteria()
-    base = {c.field: 0.0 for c in crit}
+    # both rules, whatever the sign, and its term is (value / scale)^2.
+    w = RankingOptions().weighted()
+    base = {c.name: 0.0 for c in w}
     small, large = dict(base), dict(base)
-    small[criterion.field] = -0.5 * criterion.scale
-    large[criterion.field] = 2.0 * criterion.scale
-    v = values([SimpleNamespace(**large), SimpleNamespace(**small)], crit)
+    small[criterion.name] = -0.5 * criterion.scale
+    large[criterion.name] = 2.0 * criterion.scale
+    v = values([SimpleNamespace(criteria=large), SimpleNamespace(criteria=small)], w)
     for rule in ("score", "lexicographic"):
-        assert rank(v, crit, rule)[1] == 1
-    assert scores(v, crit)[1] == pytest.approx(0.25 * criterion.weight)
-    assert criterion.unit in ("deg", "N m")
+        assert rank(v, w, rule)[1] == 1
+    assert scores(v, w)[1] == pytest.approx(0.25)
+    # Its weight 0 leaves it out.
+    assert criterion.name not in [x.name for x in RankingOptions(weights={criterion.name: 0.0}).weighted()]
+
+
+@pytest.mark.parametrize("name", [c.name for c in criteria.registered()])
+def test_every_criterion_is_recorded_for_every_feasible_candidate(name, bottle_plan):
+    feasible = bottle_plan.feasible
+    assert feasible and all(name in c.criteria for c in feasible)
+    assert name in [c["name"] for c in bottle_plan.criteria]
 
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"rule": "best"}, {"wrist_scale_deg": 0}, {"torque_scale": -1.0}, {"cone_weight": float("nan")}],
+    [
+        {"rule": "best"},
+        {"scales": {"theta_6": 0}},
+        {"weights": {"gravity_torque": -1.0}},
+        {"weights": {"friction_cone": float("nan")}},
+        {"weights": {"no_such": 1.0}},
+        {"tie_deg": "1"},
+    ],
 )
 def test_bad_options(kwargs):
     with pytest.raises(dg.OptionsError):

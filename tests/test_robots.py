@@ -89,13 +89,12 @@ def test_each_robot_grasps_the_bottle(name):
 
 
 def test_left_and_right_arms_mirror_each_other():
-    from drake_grasp.ik import GraspIK
-    from drake_grasp.planner import _human
-    from drake_grasp.robot import ObjectPlacement, Station, convex_pieces
+    from drake_grasp.evaluate import PlanSetup, build
+    from drake_grasp.station import ObjectPlacement, StationSetup, build_station
 
     mirror = np.array([1.0, -1.0, 1.0])
     specs = [dg.get_robot(n) for n in ("humanoid_right", "humanoid_left")]
-    stations = [Station(s) for s in specs]
+    stations = [build_station(StationSetup(s)) for s in specs]
     # Mirrored joint axes: the same joint angles give the mirror posture.
     rng = np.random.default_rng(3)
     for q in rng.uniform(stations[0].q_lower, stations[0].q_upper, (20, 6)):
@@ -115,15 +114,14 @@ def test_left_and_right_arms_mirror_each_other():
 
     # The mirror of a grasp is solved by the mirror posture, with the elevations negated.
     r = right.best
-    pieces = tuple(convex_pieces(dg.load_mesh(OBJECTS / "bottle.obj")))
+    mesh = dg.load_mesh(OBJECTS / "bottle.obj")
     answers = []
     for spec, side in zip(specs, (1.0, -1.0), strict=True):
         g, y = r.grasp_center, r.closing_axis
         if side < 0:
             g, y = g * mirror, y * mirror
-        bottle = ObjectPlacement("bottle", pieces, RigidTransform([0.36, 0.06 * side, 0]))
-        st = Station(spec, obj=bottle)
-        solver = GraspIK(st, _human(o, spec, sum(st.arm_length())), o.ik)
+        bottle = ObjectPlacement("bottle", mesh, RigidTransform([0.36, 0.06 * side, 0]))
+        st, solver = build(PlanSetup(StationSetup(spec, object=bottle), o.ik, o.human))
         sol = solver.solve(g, y, index=r.index)
         assert sol.feasible, sol.reason
         p_S, p_E, p_W = st.arm_points(st.q_full(sol.q))

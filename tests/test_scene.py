@@ -21,7 +21,7 @@ def test_at_least_three_scenes_ship_and_load():
     for path in SCENES:
         scene = dg.load_scene(path)
         assert scene.target.mesh.is_file()
-    shapes = {ob.shape for p in SCENES for ob in dg.load_scene(p).obstacles}
+    shapes = {ob.kind for p in SCENES for ob in dg.load_scene(p).obstacles}
     assert {"box", "cylinder", "sphere", "mesh"} <= shapes
 
 
@@ -40,11 +40,14 @@ def test_scene_fields(tmp_path):
     s = dg.load_scene(p)
     assert s.home_q == (0.0, 0.2, 0.0, 2.3, 0.0, 0.0)
     assert s.table.size == (1.0, 1.0, 0.05)
-    assert s.target.xyz == (0.4, 0.0, 0.0) and s.target.rpy_deg == (0.0, 0.0, 30.0)
+    np.testing.assert_allclose(s.target.X_WO.translation(), [0.4, 0.0, 0.0])
+    assert s.target.rpy_deg == (0.0, 0.0, 30.0)
     block, can = s.obstacles
-    assert block.params["size"] == (0.1, 0.1, 0.1)
-    np.testing.assert_allclose(block.X_WG.translation(), [0.2, 0.3, 0.05])
-    assert can.params == {"radius": 0.03, "length": 0.1}
+    assert (
+        block.kind == "box" and (block.shape.width(), block.shape.depth(), block.shape.height()) == (0.1,) * 3
+    )
+    np.testing.assert_allclose(block.X_WK.translation(), [0.2, 0.3, 0.05])
+    assert can.kind == "cylinder" and (can.shape.radius(), can.shape.length()) == (0.03, 0.1)
 
 
 @pytest.mark.parametrize(

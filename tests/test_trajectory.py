@@ -160,14 +160,15 @@ def test_cli_scene_and_plot(tmp_path, capsys):
 
 def test_a_motion_that_does_not_move():
     """A path with nowhere to go has zero duration and samples, not an error."""
-    from drake_grasp.robot import Station
-    from drake_grasp.trajectory import MotionPlanner
+    from drake_grasp.motion import MotionOptions, checks, timing
+    from drake_grasp.station import StationSetup, build_station
 
-    station = Station(dg.humanoid_arm())
-    planner = MotionPlanner(station, lambda p: 0.0)
+    station = build_station(StationSetup(dg.humanoid_arm()))
+    o = MotionOptions()
     q = station.q_full(station.home_q)
-    path, s_of_t, duration = planner.time_scale(np.array([q, q, q]))
+    v, a = np.ones(len(q)), np.ones(len(q))
+    path, s_of_t, duration = timing.time_scale(station.plant, np.array([q, q, q]), v, a, o)
     assert duration == 0.0
-    t, qs = planner.sample(path, s_of_t, duration, 0.0)
+    t, qs = checks.sample(checks.StepBound(station), path, s_of_t, duration, 0.0, o)
     np.testing.assert_allclose(t, [0.0, 0.0])
     np.testing.assert_allclose(qs, [q, q])

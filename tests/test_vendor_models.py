@@ -16,7 +16,7 @@ from test_cli import _verify
 
 import drake_grasp as dg
 from drake_grasp.cli import main
-from drake_grasp.robot import Station
+from drake_grasp.station import StationSetup, build_station
 
 ROBOTS = REPO / "models" / "robots"
 HUMANOID = (ROBOTS / "humanoid_right.yaml").read_text()
@@ -118,7 +118,7 @@ def test_derived_centres_equal_the_known_ones(tmp_path, name):
         text = text.replace(line, "")
     spec = dg.load_robot_file(_robot(tmp_path, text))
     assert {"shoulder", "elbow", "wrist"} <= set(spec.derived)
-    st = Station(spec)
+    st = build_station(StationSetup(spec))
     rng = np.random.default_rng(1)
     for q in rng.uniform(st.q_lower, st.q_upper, (10, len(st.q_lower))):
         st.set_q(q)
@@ -173,7 +173,7 @@ def test_gripper_composition_puts_the_pinch_point_at_flange_times_pose(tmp_path)
         "gripper: {hand: pinch, parent: tool0, xyz: [0.01, -0.02, 0.03], rpy_deg: [0, 0, 30]}",
     )
     spec = dg.load_robot_file(_robot(tmp_path, text))
-    st = Station(spec)
+    st = build_station(StationSetup(spec))
     arm = MultibodyPlant(0.0)
     parser = Parser(arm)
     for name, folder in spec.packages:
@@ -200,7 +200,7 @@ def test_gripper_composition_puts_the_pinch_point_at_flange_times_pose(tmp_path)
 @zoo
 def test_panda_as_shipped_prepared_frozen_and_filtered(capfd):
     spec = dg.get_robot("panda")
-    st = Station(spec)
+    st = build_station(StationSetup(spec))
     # The finger joints are frozen open: 7 positions, the rubber tips 80 mm apart less their
     # 0.02 mm inset, found by link and named in the prepared copy.
     assert st.plant.num_positions() == 7
@@ -315,15 +315,17 @@ def _check_pinch(data):
 
 
 def test_a_plan_with_a_grasp_but_no_motion_exits_4(tmp_path, capsys, monkeypatch):
-    from drake_grasp import trajectory
+    from drake_grasp import motion
 
     def refuse(self, q_home, q_grasp):
-        raise trajectory.MotionPlanningError(
+        raise motion.MotionPlanningError(
             "the hand cannot back off 3 cm along its approach axis: 5 mm out, "
-            "a collision stops it (hand/palm and table at 2.0 mm)"
+            "a collision stops it (hand/palm and table at 2.0 mm)",
+            motion.MotionPlanningError.COLLISION,
+            stretch=motion.MotionPlanningError.APPROACH,
         )
 
-    monkeypatch.setattr(trajectory.MotionPlanner, "plan", refuse)
+    monkeypatch.setattr(motion.MotionPlanner, "plan", refuse)
     out = tmp_path / "bottle.plan.json"
     assert main(["plan", str(OBJECTS / "bottle.obj"), "--out", str(out), "--quiet"]) == 4
     text = capsys.readouterr().out

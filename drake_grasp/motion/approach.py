@@ -1,0 +1,89 @@
+"""The straight stretch: the hand backs off along its approach axis, orientation fixed, by IK
+at waypoints a few millimetres apart; its first waypoint is the pre-grasp."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import Solve
+
+from .errors import MotionPlanningError
+
+
+def approach_path(station, hand, p_HP, c_H, q_grasp, o) -> tuple:
+    """Joint waypoints from the pre-grasp (first) to the grasp (last), hand on a line.
+
+    The hand backs off ``pregrasp_distance``; where the IK fails farther out than
+    ``min_pregrasp_distance``, the back-off stops at the last waypoint solved (a shorter
+    pre-grasp), else :class:`MotionPlanningError` says why (reach, joint limits, collision).
+    Returns ``(waypoints, shortened)``, the latter ``(distance, why)`` or None.
+    """
+    st = station
+    st.set_q(q_grasp)
+    X_WH = hand.CalcPoseInWorld(st.plant_context)
+    approach = X_WH.rotation().multiply(c_H)
+    p_grasp = X_WH.multiply(p_HP)
+    n = int(np.ceil(o.pregrasp_distance / o.approach_step))
+    path = [np.asarray(q_grasp, float)]
+    for k in range(1, n + 1):
+        out = o.pregrasp_distance * k / n
+        p = p_grasp - approach * out
+        ik = _line_ik(st, hand, p_HP, p, X_WH, o, limits=True)
+        ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(path[-1])), path[-1], ik.q())
+        result = Solve(ik.prog(), path[-1])
+        if result.is_success() and st.min_distance(result.GetSolution(ik.q()))[0] < o.margin - o.margin_slack:
+            # A redundant arm can drift into itself or the scene: keep the margin explicitly.
+            ik.AddMinimumDistanceLowerBoundConstraint(o.margin, o.influence_distance)
+            result = Solve(ik.prog(), path[-1])
+        if not result.is_success():
+            done = o.pregrasp_distance * (k - 1) / n
+            kind, why = why_not(st, hand, p_HP, p, X_WH, path[-1], o)
+            if done >= o.min_pregrasp_distance - 1e-9:
+                return np.array(path[::-1]), (done, why)
+            raise MotionPlanningError(
+                f"the hand cannot back off {o.min_pregrasp_distance * 100:.0f} cm along its approach "
+                f"axis: {out * 1000:.0f} mm out, {why}",
+                kind,
+                stretch=MotionPlanningError.APPROACH,
+            )
+        path.append(result.GetSolution(ik.q()))
+    return np.array(path[::-1]), None
+
+
+def _line_ik(st, hand, p_HP, p, X_WH, o, *, limits: bool):
+    b = o.line_position_bound
+    ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=limits)
+    ik.AddPositionConstraint(hand, p_HP, st.plant.world_frame(), p - b, p + b)
+    ik.AddOrientationConstraint(
+        st.plant.world_frame(), X_WH.rotation(), hand, RotationMatrix(), np.radians(o.line_angle_bound_deg)
+    )
+    return ik
+
+
+def why_not(st, hand, p_HP, p, X_WH, q_seed, o) -> tuple:
+    """Why the hand pose at p cannot be held: ``(kind, words)``: out of reach, a joint
+    limit or a collision (solved once more without the joint limits to tell)."""
+    free = _line_ik(st, hand, p_HP, p, X_WH, o, limits=False)
+    free.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(q_seed)), q_seed, free.q())
+    result = Solve(free.prog(), q_seed)
+    if not result.is_success():
+        return MotionPlanningError.REACH, "the hand pose is out of the arm's reach"
+    q = result.GetSolution(free.q())
+    over = [
+        n
+        for n, i in zip(st.robot.joint_names, st.q_index, strict=True)
+        if not st.q_lower[i] - 1e-6 <= q[i] <= st.q_upper[i] + 1e-6
+    ]
+    if over:
+        return (
+            MotionPlanningError.LIMITS,
+            f"the joint limits stop it ({', '.join(over)} would leave its range)",
+        )
+    d, pair = st.min_distance(q)
+    if pair is not None and d < o.margin:
+        return (
+            MotionPlanningError.COLLISION,
+            f"a collision stops it ({pair[0]} and {pair[1]} at {d * 1000:.1f} mm)",
+        )
+    return MotionPlanningError.OPTIMIZER, "the solver found no posture (near the joint limits or a collision)"

@@ -1,0 +1,71 @@
+"""Settings of the reaching motion: every number the motion uses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import OptionsError
+
+
+@dataclass(frozen=True)
+class MotionOptions:
+    """Settings of the reaching motion (lengths [m], angles [deg] where named)."""
+
+    # The straight stretch.
+    pregrasp_distance: float = 0.10  # back-off along the approach axis
+    min_pregrasp_distance: float = 0.03  # a shorter back-off is accepted down to this
+    approach_step: float = 0.005  # IK waypoint spacing on the straight stretch
+    line_position_bound: float = 0.0002  # pinch point box half-size of each waypoint's IK
+    line_angle_bound_deg: float = 0.2  # hand orientation tolerance of each waypoint's IK
+    # Home to the pre-grasp.
+    num_control_points: int = 10
+    initial_duration: float = 2.0  # [s] of the B-spline before it is optimized
+    min_duration: float = 0.2  # [s]
+    max_duration: float = 20.0  # [s]
+    collision_samples: int = 30  # path points where the optimizer enforces the margin
+    collision_refinements: tuple = (1, 2, 4)  # collision_samples times these, until dense check passes
+    major_iterations_limit: int = 150  # of the collision-constrained solve (a failure stops there)
+    influence_distance: float = 0.01  # of the distance constraint, beyond its bound
+    path_samples: int = 100  # of the optimized B-spline, the waypoints timed
+    # Margins.
+    margin: float = 0.01  # kept by the optimizer and the straight stretch
+    margin_slack: float = 0.001  # a waypoint or the pre-grasp this far inside the margin still passes
+    end_slack: float = 0.0005  # the transfer's bound stays this far below the end postures' clearance
+    check_clearance: float = 0.0  # the dense check requires at least this distance
+    query_distance: float = 0.05  # distance queries look this far
+    # Timing.
+    velocity_scale: float = 0.5  # fraction of the model's joint velocity limits
+    default_velocity: float = 1.0  # [rad/s] for joints the model gives no limit
+    max_acceleration: float = 3.0  # [rad/s^2] per joint
+    toppra_max_error: float = 1e-3
+    toppra_max_iterations: int = 100
+    toppra_max_segment: float = 0.02
+    toppra_min_points: int = 50
+    # Dense sampling.
+    sample_period: float = 0.02  # [s] before refinement
+    max_joint_step_deg: float = 1.0
+    max_point_step: float = 0.005  # no point of the arm moves more between samples
+
+    def __post_init__(self):
+        checks = {
+            "pregrasp_distance": self.pregrasp_distance > 0,
+            "approach_step": 0 < self.approach_step <= self.pregrasp_distance,
+            "min_pregrasp_distance": 0 < self.min_pregrasp_distance <= self.pregrasp_distance,
+            "velocity_scale": 0 < self.velocity_scale <= 1,
+            "max_acceleration": self.max_acceleration > 0,
+            "num_control_points": self.num_control_points >= 4,
+            "collision_samples": self.collision_samples >= 2,
+            "collision_refinements": len(self.collision_refinements) >= 1
+            and all(int(k) >= 1 for k in self.collision_refinements),
+            "margin": self.margin >= 0,
+            "max_joint_step_deg": self.max_joint_step_deg > 0,
+            "max_point_step": self.max_point_step > 0,
+            "min_duration": 0 < self.min_duration < self.max_duration,
+            "path_samples": self.path_samples >= 2,
+            "sample_period": self.sample_period > 0,
+        }
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise OptionsError(
+                "motion options out of range: " + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad)
+            )

@@ -1,0 +1,115 @@
+"""Every setting of a plan (docs/method.md gives the defaults' reasons)."""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import OptionsError
+from .humans import check_name
+from .ik import IKOptions
+from .motion import MotionOptions
+from .ranking import RankingOptions
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Every setting of a plan. Lengths in metres, angles in degrees where the name says so."""
+
+    voxel_pitch: float | None = None  # [m]; None: 1/40 of the largest extent in [1, 5] mm
+    alpha_step_deg: float = 10.0
+    beta_step_deg: float = 5.0
+    perpendicular_tol_deg: float = 5.0
+    refine_contacts: bool = True  # mesh-refined contacts; False: the paper's voxel exits
+    hand_clearance: float = 0.005  # [m] kept free in the finger gap
+    merge_angle_deg: float = 5.0
+    strict: bool = False  # the paper's rule: perpendicular COM rays, and its two ranking criteria
+    max_cone_deg: float | None = 5.0  # strict rule: reject couples this far off the mesh normals; None: off
+    friction_coefficient: float = 0.5  # Coulomb mu of the antipodal rule (cone half-angle atan mu)
+    line_offsets: int = 2  # antipodal rule: lines beside each COM line, on each side
+    line_offset_step: float | None = None  # [m] between those lines; None: two voxel pitches
+    alternates: int = 4  # lines of one axis group tried when the hand cannot be placed
+    extra_axes: int | None = 16  # antipodal rule: axis groups beyond the near-perpendicular ones; None: all
+    density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
+    human: str = "soechting-dark"  # a registered human model, or a fitted model's file
+    human_upper_arm: float = 0.30  # [m]
+    human_forearm: float = 0.30  # [m]
+    ik: IKOptions = field(default_factory=IKOptions)
+    ranking: RankingOptions = field(default_factory=RankingOptions)
+    max_candidates: int | None = None  # plan only N axis groups, evenly spread over them
+    plan_motion: bool = True  # also plan the reaching motion to the best grasp
+    motion: MotionOptions = field(default_factory=MotionOptions)
+    motion_attempts: int = 8  # candidates tried, best first, before giving up on a motion
+    progress: bool = False  # tqdm bar over candidates
+    workers: int = 1  # processes planning candidates in parallel (each with its own plant)
+    block_size: int = 8  # candidates per block: warm starts stay within a block
+
+    def __post_init__(self):
+        check_types(self)
+        positive = ("alpha_step_deg", "beta_step_deg", "hand_clearance", "friction_coefficient", "density",
+                    "human_upper_arm", "human_forearm")  # fmt: skip
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise OptionsError(f"{name} must be positive, got {getattr(self, name)!r}")
+        at_least = {"alternates": 1, "line_offsets": 0, "extra_axes": 0, "max_candidates": 1, "workers": 1,
+                    "block_size": 1, "motion_attempts": 1}  # fmt: skip
+        for name, low in at_least.items():
+            v = getattr(self, name)
+            if v is not None and v < low:
+                raise OptionsError(f"{name} must be at least {low}, got {v}")
+        if not 0 <= self.perpendicular_tol_deg < 90:
+            raise OptionsError(f"perpendicular_tol_deg must be in [0, 90), got {self.perpendicular_tol_deg}")
+        check_name(self.human)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("progress")
+        d.pop("workers")  # how many processes ran does not change the answer
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> PlanOptions:
+        d = dict(d)
+        ik = IKOptions(**d.pop("ik", {}))
+        ranking = RankingOptions(**d.pop("ranking", {}))
+        motion = MotionOptions(**d.pop("motion", {}))
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(ik=ik, ranking=ranking, motion=motion, **{k: v for k, v in d.items() if k in known})
+
+
+def check_types(options) -> None:
+    """Raise OptionsError for a field of a settings dataclass whose value is not of its
+    annotated kind: numbers are int or float (never bool or str) and finite, flags are bool,
+    whole numbers are int, text is str; ``| None`` admits None. Nested settings are checked
+    by their own classes."""
+    hints = typing.get_type_hints(type(options))
+    for f in dataclasses.fields(options):
+        v = getattr(options, f.name)
+        kind = hints[f.name]
+        allows_none = type(None) in typing.get_args(kind)
+        base = [a for a in typing.get_args(kind) if a is not type(None)] or [kind]
+        base = base[0]
+        where = f"{type(options).__name__}.{f.name}"
+        if v is None and allows_none:
+            continue
+        if base is float:
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, int | float | np.integer | np.floating)
+                or not np.isfinite(v)
+            ):
+                raise OptionsError(f"{where} must be a finite number, got {v!r}")
+        elif base is int:
+            if isinstance(v, bool) or not isinstance(v, int | np.integer):
+                raise OptionsError(f"{where} must be a whole number, got {v!r}")
+        elif base is bool:
+            if not isinstance(v, bool | np.bool_):
+                raise OptionsError(f"{where} must be True or False, got {v!r}")
+        elif base is str:
+            if not isinstance(v, str):
+                raise OptionsError(f"{where} must be a string, got {v!r}")
+        elif dataclasses.is_dataclass(base) and not isinstance(v, base):
+            raise OptionsError(f"{where} must be a {base.__name__}, got {type(v).__name__}")
