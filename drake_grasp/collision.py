@@ -91,7 +91,12 @@ def environment_shapes(table, obj, obstacles=(), *, support_offset: float = 0.0)
     return out
 
 
-def register_environment(plant, environment) -> None:
-    """Register every fixed geometry of :func:`environment_shapes` on the plant's world body."""
-    for name, X_WG, shape, _ in environment:
-        plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, ProximityProperties())
+def register_environment(plant, environment) -> list:
+    """Register every fixed geometry of :func:`environment_shapes` on the plant's world body;
+    returns the ids of the object's pieces."""
+    objects = []
+    for name, X_WG, shape, is_object in environment:
+        gid = plant.RegisterCollisionGeometry(plant.world_body(), X_WG, shape, name, ProximityProperties())
+        if is_object:
+            objects.append(gid)
+    return objects

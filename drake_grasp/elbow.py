@@ -1,4 +1,4 @@
-"""Elbow elevation of an arm posture (METHOD.md section 6, paper eq. 1)."""
+"""Elbow elevation of an arm posture (docs/method.md, "Elbow elevation"; paper eq. 1)."""
 
 from __future__ import annotations
 
@@ -36,21 +36,21 @@ def _point(name: str, p) -> np.ndarray:
     return a
 
 
-def elbow_elevation(p_S, p_E, p_W, *, down=DOWN_W) -> ElbowElevation:
-    """Elevation of the elbow E about the shoulder-wrist line S-W.
+def elbow_elevation(p_S, p_E, p_R, *, down=DOWN_W) -> ElbowElevation:
+    """Elevation of the elbow E about the shoulder-wrist line S-R.
 
-    With n = unit(W - S) and the down direction g: u = unit(g - (g.n) n) is the elbow-down
+    With n = unit(R - S) and the down direction g: u = unit(g - (g.n) n) is the elbow-down
     reference and v = unit((E - S) - ((E - S).n) n) the actual elbow direction, both in the
     plane normal to n; ``phi = atan2(n . (u x v), u . v)``. phi = 0 when the elbow hangs in
-    the vertical plane through S-W, below the line; |phi| = pi when it points straight up.
+    the vertical plane through S-R, below the line; |phi| = pi when it points straight up.
 
     Raises:
-        DegenerateArmError: S-W is vertical (no elbow-down reference), or E lies on S-W.
+        DegenerateArmError: S-R is vertical (no elbow-down reference), or E lies on S-R.
     """
-    p_S, p_E, p_W = _point("p_S", p_S), _point("p_E", p_E), _point("p_W", p_W)
+    p_S, p_E, p_R = _point("p_S", p_S), _point("p_E", p_E), _point("p_R", p_R)
     g = _point("down", down)
     g = g / np.linalg.norm(g)
-    sw = p_W - p_S
+    sw = p_R - p_S
     length = np.linalg.norm(sw)
     if length < STRAIGHT_TOL:
         raise DegenerateArmError("the wrist is at the shoulder: the elbow elevation is undefined")
@@ -68,16 +68,16 @@ def elbow_elevation(p_S, p_E, p_W, *, down=DOWN_W) -> ElbowElevation:
     return ElbowElevation(signed=phi, unsigned=abs(phi))
 
 
-def elbow_on_circle(p_S, p_W, phi: float, l_upper: float, l_fore: float, *, down=DOWN_W) -> np.ndarray:
+def elbow_on_circle(p_S, p_R, phi: float, l_upper: float, l_fore: float, *, down=DOWN_W) -> np.ndarray:
     """The elbow point with elevation phi for an arm of the given segment lengths.
 
     The inverse of :func:`elbow_elevation` for a fixed shoulder and wrist: the elbow lies on
-    the circle of points at ``l_upper`` from S and ``l_fore`` from W. If the wrist is out of
+    the circle of points at ``l_upper`` from S and ``l_fore`` from R. If the wrist is out of
     reach the circle shrinks to the point on the line (arm straight toward the wrist).
     """
-    p_S, p_W = np.asarray(p_S, float), np.asarray(p_W, float)
+    p_S, p_R = np.asarray(p_S, float), np.asarray(p_R, float)
     g = np.asarray(down, float) / np.linalg.norm(down)
-    sw = p_W - p_S
+    sw = p_R - p_S
     d = np.linalg.norm(sw)
     n = sw / d
     a = np.clip((l_upper**2 - l_fore**2 + d**2) / (2 * d), -l_upper, l_upper)

@@ -34,6 +34,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
+from .collision import register_environment
 from .station import Station
 
 
@@ -193,7 +194,8 @@ class SweepResult:
 
 
 class HandSweep:
-    """A floating copy of the hand's collision geometry among the table and the object."""
+    """A floating copy of the hand's collision geometry (on its link L) among the table, the
+    object and the obstacles."""
 
     def __init__(
         self, station: Station, *, margin: float, psi_step_deg: float = 20.0, pad_inset: float = 0.001
@@ -203,15 +205,15 @@ class HandSweep:
         self.psi = np.radians(np.arange(0.0, 360.0, psi_step_deg))
         self.step = np.radians(psi_step_deg)
         hand_frame = station.frame(r.hand_frame)
-        self.X_HB = hand_frame.GetFixedPoseInBodyFrame().inverse()  # body pose in H
-        self.X_BH = hand_frame.GetFixedPoseInBodyFrame()
+        self.X_HL = hand_frame.GetFixedPoseInBodyFrame().inverse()  # pose of the hand link L in H
+        self.X_LH = hand_frame.GetFixedPoseInBodyFrame()
         a = np.asarray(r.closing_axis_H, float)
         c = np.asarray(r.approach_axis_H, float)
-        self.B_H = np.column_stack([a, c, np.cross(a, c)]) / np.linalg.norm(a)
+        self.R_HA = np.column_stack([a, c, np.cross(a, c)]) / np.linalg.norm(a)
         self.p_HP = np.asarray(r.p_HP, float)
-        R_HB, p_HB = self.X_HB.rotation().matrix(), self.X_HB.translation()
-        self._K = self.B_H.T @ R_HB  # hand body rotation from the (closing, approach, third) columns
-        self._k = self.B_H.T @ (p_HB - self.p_HP)
+        R_HL, p_HL = self.X_HL.rotation().matrix(), self.X_HL.translation()
+        self._K = self.R_HA.T @ R_HL  # hand body rotation from the (closing, approach, third) columns
+        self._k = self.R_HA.T @ (p_HL - self.p_HP)
 
         sp = station.plant
         inspector = station.scene_graph.model_inspector()
@@ -220,41 +222,39 @@ class HandSweep:
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         self.body = plant.AddRigidBody("floating_hand", SpatialInertia.SolidBoxWithMass(1.0, 0.1, 0.1, 0.1))
-        pads, objects = [], []
+        pads = []
         hand_geometry = []  # (shape, X_HG, is_pad): the hand's own geometry in its frame H
         points, owners = [], []  # hull points of the hand's geometry in the hand body frame
         ctx = sp.CreateDefaultContext()
         for b in bodies:
             # Pose of body b relative to the hand body (fixed: they are welded).
-            X_hb = hand_body.EvalPoseInWorld(ctx).inverse().multiply(b.EvalPoseInWorld(ctx))
+            X_Lb = hand_body.EvalPoseInWorld(ctx).inverse().multiply(b.EvalPoseInWorld(ctx))
             fid = sp.GetBodyFrameIdOrThrow(b.index())
             for gid in inspector.GetGeometries(fid, Role.kProximity):
                 name = inspector.GetName(gid).split("::")[-1]
-                X_hG = X_hb.multiply(inspector.GetPoseInFrame(gid))
+                X_LG = X_Lb.multiply(inspector.GetPoseInFrame(gid))
                 pad = gid in station.pad_geometry_ids
-                hand_geometry.append((inspector.GetShape(gid), self.X_HB.multiply(X_hG), pad))
-                pts = X_hG.multiply(_points(inspector.GetShape(gid)).T).T
+                hand_geometry.append((inspector.GetShape(gid), self.X_HL.multiply(X_LG), pad))
+                pts = X_LG.multiply(_points(inspector.GetShape(gid)).T).T
                 points.append(pts)
                 owners += [f"{b.name()}/{name}"] * len(pts)
                 new = plant.RegisterCollisionGeometry(
-                    self.body, X_hG, inspector.GetShape(gid), f"{b.name()}/{name}", ProximityProperties()
+                    self.body, X_LG, inspector.GetShape(gid), f"{b.name()}/{name}", ProximityProperties()
                 )
                 if pad:
                     pads.append(new)
         self._points_B = np.vstack(points)
         self._owners = owners
         self._table = None  # (lo_xy, hi_xy, top_z): checked in numpy, not by the scene graph
+        rest = []
         for name, X_WG, shape, is_obj in station.environment:
             if name == "table" and isinstance(shape, Box):
                 half = 0.5 * np.array([shape.width(), shape.depth()])
                 xy, top = X_WG.translation()[:2], X_WG.translation()[2] + 0.5 * shape.height()
                 self._table = (xy - half, xy + half, float(top))
-                continue
-            gid = plant.RegisterCollisionGeometry(
-                plant.world_body(), X_WG, shape, name, ProximityProperties()
-            )
-            if is_obj:
-                objects.append(gid)
+            else:
+                rest.append((name, X_WG, shape, is_obj))
+        objects = register_environment(plant, rest)
         plant.Finalize()
         if pads and objects:
             scene_graph.collision_filter_manager().Apply(
@@ -267,7 +267,7 @@ class HandSweep:
         self._slide_reach = float(np.max(np.linalg.norm(self._slides - self._slides[0], axis=1)))
         # (sign -1, psi) is the hand turned half a turn about its approach axis through the
         # pinch point; when that leaves its geometry unchanged, one sign's sweep serves both.
-        self.symmetric = half_turn_symmetric(hand_geometry, self.p_HP, self.B_H[:, 1])
+        self.symmetric = half_turn_symmetric(hand_geometry, self.p_HP, self.R_HA[:, 1])
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
@@ -278,8 +278,8 @@ class HandSweep:
     ) -> RigidTransform:
         """Hand pose with the contact line through g, closing axis along sign * y, rotation
         psi, and the line crossing the pad face at ``slide`` (a, t) [m] from the pinch point."""
-        R_WB, p_WB = self._body_poses(self._rim(g, y, sign, basis), np.array([psi]), slide)
-        return RigidTransform(RotationMatrix(R_WB[0]), p_WB[0]).multiply(self.X_BH)
+        R_WL, p_WL = self._body_poses(self._rim(g, y, sign, basis), np.array([psi]), slide)
+        return RigidTransform(RotationMatrix(R_WL[0]), p_WL[0]).multiply(self.X_LH)
 
     def _rim(self, g, y, sign, basis=None) -> tuple:
         """What the hand poses about one couple share: g, the closing axis and the unit
@@ -292,8 +292,8 @@ class HandSweep:
         """Rotations (n, 3, 3) and positions (n, 3) of the hand body at each psi (n,), with
         the hand point ``p_HP + a c_H + t e_H`` of ``slide = (a, t)`` on the couple's line at g.
 
-        The hand frame's columns in W are (closing, approach, third) times B_H^T; its body
-        pose follows by X_HB, folded into the constants K and k (plain numpy: this runs tens
+        The hand frame's columns in W are (closing, approach, third) times R_HA^T; its body
+        pose follows by X_HL, folded into the constants K and k (plain numpy: this runs tens
         of thousands of times)."""
         g, close, e1, e2, f1, f2 = rim
         cos, sin = np.cos(psi)[:, None], np.sin(psi)[:, None]
@@ -302,9 +302,9 @@ class HandSweep:
         k = self._k - np.array([0.0, slide[0], slide[1]])
         return M @ self._K, g + M @ k
 
-    def _blocked(self, R_WB: np.ndarray, p_WB: np.ndarray):
-        """The distance pairs closer than the margin with the hand body at (R_WB, p_WB)."""
-        self.plant.SetFreeBodyPose(self.plant_context, self.body, RigidTransform(RotationMatrix(R_WB), p_WB))
+    def _blocked(self, R_WL: np.ndarray, p_WL: np.ndarray):
+        """The distance pairs closer than the margin with the hand body at (R_WL, p_WL)."""
+        self.plant.SetFreeBodyPose(self.plant_context, self.body, RigidTransform(RotationMatrix(R_WL), p_WL))
         query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
         return query, [
             d
@@ -320,9 +320,9 @@ class HandSweep:
     def blocking_pairs(self, X_WH: RigidTransform) -> list:
         """``(hand geometry, scene geometry, distance [m])`` of every pair closer than the
         margin with the hand at X_WH."""
-        X_WB = X_WH.multiply(self.X_HB)
-        out = self._pairs(*self._blocked(X_WB.rotation().matrix(), X_WB.translation()))
-        gap, k = self._table_gaps(X_WB.rotation().matrix()[None], X_WB.translation()[None])
+        X_WL = X_WH.multiply(self.X_HL)
+        out = self._pairs(*self._blocked(X_WL.rotation().matrix(), X_WL.translation()))
+        gap, k = self._table_gaps(X_WL.rotation().matrix()[None], X_WL.translation()[None])
         if gap[0] < self.margin:
             out.append((self._owners[k[0]], "table", float(gap[0])))
         return out
@@ -341,16 +341,16 @@ class HandSweep:
                 out.append((names["hand"], names["scene"], float(d.distance)))
         return out
 
-    def _table_gaps(self, R_WB: np.ndarray, p_WB: np.ndarray) -> tuple:
+    def _table_gaps(self, R_WL: np.ndarray, p_WL: np.ndarray) -> tuple:
         """Height above the table top of the lowest hand point over the table, for each hand
         body pose (n, 3, 3), (n, 3); +inf where no point is over it. Returns ``(gaps, which)``
         with the index of that point. The table is a box whose top is the support surface: a
         hand point over its footprint keeps the margin when it is that high above the top."""
-        n = len(p_WB)
+        n = len(p_WL)
         if self._table is None:
             return np.full(n, np.inf), np.zeros(n, int)
         lo, hi, top = self._table
-        w = np.matmul(R_WB, self._points_B.T).transpose(0, 2, 1) + p_WB[:, None, :]
+        w = np.matmul(R_WL, self._points_B.T).transpose(0, 2, 1) + p_WL[:, None, :]
         over = np.all((w[..., :2] >= lo - self.margin) & (w[..., :2] <= hi + self.margin), axis=-1)
         z = np.where(over, w[..., 2] - top, np.inf)
         k = np.argmin(z, axis=1)

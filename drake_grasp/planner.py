@@ -127,8 +127,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
     )
     evaluator = evaluator or EVALUATOR
     with evaluator.checkout(setup) as (station, solver):
-        if o.plan_motion:
-            _check_home(station)
+        if o.plan_motion:  # grasp-only planning does not need the home posture
+            station.check_home(InvalidPoseError)
         weighted = o.ranking.weighted(paper_only=o.strict)
         p_WS = station.pose(spec.shoulder_frame).translation()
         cset = prepare(kept, shape, X_WO, opening_min=spec.opening_min, opening_max=spec.opening_max,
@@ -282,18 +282,6 @@ def _check_width(kept, spec, o: PlanOptions) -> None:
             f"the object is too wide for the hand: its narrowest grasp couple is "
             f"{narrowest * 1000:.1f} mm, the fingers open {spec.opening_max * 1000:.0f} mm "
             f"({(spec.opening_max - o.hand_clearance) * 1000:.0f} mm with clearance)"
-        )
-
-
-def _check_home(station) -> None:
-    """The home posture the motion starts from: within the joint limits, and not in collision."""
-    home = station.home_q
-    if not np.all((home >= station.q_lower - 1e-9) & (home <= station.q_upper + 1e-9)):
-        raise InvalidPoseError("the home posture is outside the joint limits")
-    d, pair = station.min_distance(station.q_full(home), real=True)
-    if d < 0:
-        raise InvalidPoseError(
-            f"the home posture is in collision: {pair[0]} and {pair[1]} at {d * 1000:.1f} mm"
         )
 
 

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform
 
 from .errors import ModelError
 from .paths import MODELS_DIR
@@ -125,13 +125,7 @@ def _model_file(r: Reader, node, packages: dict, where: str) -> Path:
 
 
 def _pose(r: Reader, node, where: str) -> RigidTransform:
-    return _xyz_rpy(r, r.mapping(node, where, ("xyz", "rpy_deg")), where)
-
-
-def _xyz_rpy(r: Reader, bp: dict, where: str) -> RigidTransform:
-    xyz = r.vector(bp["xyz"], f"{where}.xyz", 3) if "xyz" in bp else (0.0, 0.0, 0.0)
-    rpy = r.vector(bp["rpy_deg"], f"{where}.rpy_deg", 3) if "rpy_deg" in bp else (0.0, 0.0, 0.0)
-    return RigidTransform(RollPitchYaw(np.radians(rpy)), np.array(xyz))
+    return r.pose(r.mapping(node, where, ("xyz", "rpy_deg")), where)
 
 
 def _hand_block(r: Reader, node) -> dict:
@@ -231,7 +225,7 @@ def load_robot_file(path: str | os.PathLike) -> RobotSpec:
                 f"unknown hand {name!r}; shipped hands are: {', '.join(hands)} (or give a hand file)",
             )
         info = load_hand_file(hand_file)
-        X_PG = _xyz_rpy(r, g, "gripper")
+        X_PG = r.pose(g, "gripper")
         gripper = {**info, "parent": r.text(g["parent"], "gripper.parent"), "X_PG": X_PG}
         frames = {**info["frames"], **frames}
         hand = {**info["hand"], **hand}
@@ -382,14 +376,7 @@ def check_robot(robot, *, margin: float = 0.01, clearance: float = 0.005) -> Rob
 
     spec = get_robot(robot)
     station = build_station(StationSetup(spec))
-    lo, hi = station.q_lower[station.q_index], station.q_upper[station.q_index]
-    outside = [
-        f"{n} = {q:.4f} not in [{a:.4f}, {b:.4f}]"
-        for n, q, a, b in zip(spec.joint_names, spec.home_q, lo, hi, strict=True)
-        if not a - 1e-9 <= q <= b + 1e-9
-    ]
-    if outside:
-        raise ModelError(f"the home posture is outside the joint limits: {'; '.join(outside)}")
+    d, pair = station.check_home()
     plant = station.plant
     chain = []
     for n in spec.joint_names:
@@ -412,12 +399,6 @@ def check_robot(robot, *, margin: float = 0.01, clearance: float = 0.005) -> Rob
         name = getattr(spec, f"{role}_frame")
         f = st.frame(name)
         frames[role] = (name, f.body().name(), f.CalcPoseInWorld(st.plant_context).translation().copy())
-    d, pair = st.min_distance(st.q_full(st.home_q), max_distance=0.05)
-    if d < 0:
-        raise ModelError(
-            f"the home posture is in collision: {pair[0]} and {pair[1]} at {d * 1000:.1f} mm; "
-            "choose another home, or disable that pair (an SRDF's disable_collisions, srdf: FILE)"
-        )
     palm, palm_geometry = derive.pinch_to_palm(station.hand, spec.p_HP)
     radius = min((station.pad_gap - clearance) / 2, palm - margin)
     return RobotReport(

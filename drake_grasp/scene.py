@@ -159,11 +159,6 @@ def pose_from(xyz=(0.0, 0.0, 0.0), rpy_deg=(0.0, 0.0, 0.0)) -> RigidTransform:
 class _Reader(Reader):
     error = SceneError
 
-    def pose(self, m: dict, where: str) -> RigidTransform:
-        xyz = self.vector(m["xyz"], f"{where}.xyz", 3) if "xyz" in m else (0.0, 0.0, 0.0)
-        rpy = self.vector(m["rpy_deg"], f"{where}.rpy_deg", 3) if "rpy_deg" in m else (0.0, 0.0, 0.0)
-        return pose_from(xyz, rpy)
-
     def obstacle(self, node, i: int) -> Obstacle:
         where = f"obstacles[{i}]"
         m = self.mapping(node, where, ("name", *SHAPES, "scale", "xyz", "rpy_deg"))

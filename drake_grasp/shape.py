@@ -1,4 +1,4 @@
-"""Object meshes, their voxel grid and centre of mass (METHOD.md section 1, paper 3.1)."""
+"""Object meshes, their voxel grid and centre of mass (docs/method.md, "Shape"; paper 3.1)."""
 
 from __future__ import annotations
 

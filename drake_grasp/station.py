@@ -335,6 +335,26 @@ class Station:
             return name
         return f"{body.name()}/{name}"
 
+    def check_home(self, error=ModelError) -> tuple:
+        """Raise ``error`` unless the home posture is within the joint limits and free of
+        collisions (the real table, not its lowered box); returns its clearance and pair."""
+        r = self.robot
+        lo, hi = self.q_lower[self.q_index], self.q_upper[self.q_index]
+        outside = [
+            f"{n} = {q:.4f} not in [{a:.4f}, {b:.4f}]"
+            for n, q, a, b in zip(r.joint_names, r.home_q, lo, hi, strict=True)
+            if not a - 1e-9 <= q <= b + 1e-9
+        ]
+        if outside:
+            raise error(f"the home posture is outside the joint limits: {'; '.join(outside)}")
+        d, pair = self.min_distance(self.q_full(self.home_q), real=True)
+        if d < 0:
+            raise error(
+                f"the home posture is in collision: {pair[0]} and {pair[1]} at {d * 1000:.1f} mm; "
+                "choose another home, or disable that pair (an SRDF's disable_collisions, srdf: FILE)"
+            )
+        return d, pair
+
     @functools.cached_property
     def reach(self) -> float:
         """How far from the shoulder centre the pinch point can be [m]: the upper arm and

@@ -107,9 +107,9 @@ class PlanView:
         shape, _ = self._analysis()
         X_WO = RigidTransform(np.array(self.plan.object["X_WO"]))
         centres = shape.voxels.centers_O()
-        p_W = (X_WO.rotation().matrix() @ centres.T) + X_WO.translation()[:, None]
-        cloud = PointCloud(p_W.shape[1], Fields(BaseField.kXYZs))
-        cloud.mutable_xyzs()[:] = p_W
+        p_WV = (X_WO.rotation().matrix() @ centres.T) + X_WO.translation()[:, None]
+        cloud = PointCloud(p_WV.shape[1], Fields(BaseField.kXYZs))
+        cloud.mutable_xyzs()[:] = p_WV
         self.meshcat.SetObject(f"{ROOT}/voxels", cloud, shape.pitch, Rgba(0.9, 0.5, 0.1, 1.0))
         self.meshcat.SetProperty(f"{ROOT}/voxels", "visible", visible)
 

@@ -75,6 +75,14 @@ class Reader:
             self.fail(node, f"{where} must be a list of {n} numbers")
         return tuple(self.number(v, f"{where}[{i}]", positive=positive) for i, v in enumerate(node.value))
 
+    def pose(self, m: dict, where: str):
+        """X from the keys ``xyz`` [m] and ``rpy_deg`` [deg] of a mapping (each 0 if absent)."""
+        from pydrake.math import RigidTransform, RollPitchYaw
+
+        xyz = self.vector(m["xyz"], f"{where}.xyz", 3) if "xyz" in m else (0.0, 0.0, 0.0)
+        rpy = self.vector(m["rpy_deg"], f"{where}.rpy_deg", 3) if "rpy_deg" in m else (0.0, 0.0, 0.0)
+        return RigidTransform(RollPitchYaw(np.radians(rpy)), np.array(xyz))
+
     def text(self, node, where):
         if not isinstance(node, yaml.ScalarNode) or not node.value:
             self.fail(node, f"{where} must be a non-empty string")

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from conftest import REPO
 
 import drake_grasp as dg
 from drake_grasp.humans.soechting import SoechtingFlanders
@@ -64,3 +65,60 @@ def test_response_surface_recovers_a_quadratic_model():
 def test_unknown_coefficients():
     with pytest.raises(dg.OptionsError, match="unknown coefficient set 'nope'"):
         SoechtingFlanders(coefficients="nope")
+
+
+MODELS = [*dg.humans.names(), "fitted"]
+
+
+def _model(name, tmp_path, side="right"):
+    """A registered model, or (``fitted``) a response surface fitted, saved and read back."""
+    if name != "fitted":
+        return dg.human_model(name, side=side)
+    rng = np.random.default_rng(3)
+    p_BR = rng.uniform([-0.2, 0.2, -0.3], [0.2, 0.5, 0.1], size=(60, 3))
+    p_BE = np.array([SoechtingFlanders().arm(p).p_BE for p in p_BR])
+    path = dg.ResponseSurface.fit(np.zeros_like(p_BR), p_BE, p_BR).save(tmp_path / "fitted.json")
+    return dg.human_model(str(path), side=side)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_every_human_model(name, tmp_path):
+    right, left = _model(name, tmp_path), _model(name, tmp_path, side="left")
+    rng = np.random.default_rng(0)
+    for p in rng.uniform([-0.15, 0.25, -0.25], [0.15, 0.45, 0.05], size=(10, 3)):
+        e = right.elevation(p)
+        assert np.isfinite(e) and -np.pi <= e <= np.pi
+        # A left arm is the mirror image: the mirrored target gives the negated elevation.
+        assert left.elevation(p * [-1, 1, 1]) == pytest.approx(-e, abs=1e-9)
+        assert right.extrapolating(p) in (True, False)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_every_human_model_plans(name, tmp_path):
+    model = name if name != "fitted" else str(_model_file(tmp_path))
+    o = dg.PlanOptions(plan_motion=False, human=model, max_candidates=4)
+    plan = dg.plan_grasp(REPO / "models" / "objects" / "box.obj", options=o)
+    assert plan.options["human"] == model
+    for c in plan.feasible:
+        # The recorded human elevation is the model's, for the robot's wrist at human size.
+        assert np.isfinite(c.human_elbow_elevation_deg)
+
+
+def _model_file(tmp_path):
+    _model("fitted", tmp_path)
+    return tmp_path / "fitted.json"
+
+
+def test_fitted_model_round_trip(tmp_path):
+    fitted = _model("fitted", tmp_path)
+    again = dg.ResponseSurface.load(tmp_path / "fitted.json")
+    p = np.array([0.05, 0.35, -0.1])
+    assert again.elevation(p) == pytest.approx(fitted.elevation(p))
+    assert again.extrapolating([0.0, 0.9, 0.0])
+
+
+def test_unknown_human_model():
+    with pytest.raises(dg.OptionsError, match=r"unknown human model 'nobody'; choose from elbow-down"):
+        dg.PlanOptions(human="nobody")
+    with pytest.raises(dg.OptionsError, match="human model file not found"):
+        dg.human_model("/no/such/model.json")
