@@ -155,7 +155,26 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
         notes = _notes(shape, solver, station, records, best)
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - t0
-    counts = {
+    return GraspPlan(
+        object=object_block(t, shape, X_WO, o, pieces),
+        robot=robot_block(spec),
+        options={**o.to_dict(), "voxel_pitch": shape.pitch},
+        candidates=tuple(records),
+        best_index=best,
+        counts=_counts(contacts, search, kept, cset, records),
+        timings_s={k: round(v, 4) for k, v in timings.items()},
+        notes=tuple(notes),
+        scene={**scene.to_dict(), "home_q": list(spec.home_q)},
+        motion=motion,
+        motion_error=motion_error,
+        criteria=tuple(w.to_dict() for w in weighted),
+    )
+
+
+# -- stages -------------------------------------------------------------------------------------
+def _counts(contacts, search, kept, cset, records) -> dict:
+    """Rays, couples by what became of them, axis groups, feasible candidates."""
+    return {
         "rays": int(contacts.hit.size),
         "rays_hit": int(contacts.hit.sum()),
         "perpendicular_rays": int(search.perpendicular.sum()),
@@ -169,23 +188,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
         "axis_groups": cset.groups,
         "feasible": sum(c.feasible for c in records),
     }
-    return GraspPlan(
-        object=object_block(t, shape, X_WO, o, pieces),
-        robot=robot_block(spec),
-        options={**o.to_dict(), "voxel_pitch": shape.pitch},
-        candidates=tuple(records),
-        best_index=best,
-        counts=counts,
-        timings_s={k: round(v, 4) for k, v in timings.items()},
-        notes=tuple(notes),
-        scene={**scene.to_dict(), "home_q": list(spec.home_q)},
-        motion=motion,
-        motion_error=motion_error,
-        criteria=tuple(w.to_dict() for w in weighted),
-    )
 
 
-# -- stages -------------------------------------------------------------------------------------
 def _solve(evaluator, setup, station, solver, cset, o: PlanOptions) -> list:
     """The IK of every axis group (blocks of ``block_size``), with a progress bar if asked."""
     records = list(cset.records)

@@ -82,13 +82,15 @@ def plot_elbow_response(plan, path: str | os.PathLike) -> Path:
 
 
 def plot_candidates(plan, path: str | os.PathLike) -> Path:
-    """Every feasible candidate as a point of theta_6 against the elevation difference, with
-    the Pareto set joined and the chosen one marked."""
+    """Left: every feasible candidate as a point of theta_6 against the elevation difference
+    (the paper's two criteria), the Pareto set and the chosen one marked. Right: each ranking
+    criterion's term of the score, ``weight (value / scale)^2``, for every feasible candidate,
+    the chosen one marked."""
     feas = plan.feasible
     if not feas:
         raise OptionsError("the plan has no feasible candidate to plot")
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.0, 4.5), dpi=120)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11.0, 4.5), dpi=120, gridspec_kw={"width_ratios": [3, 2]})
     w = np.array([c.wrist_joint_angle_deg for c in feas])
     d = np.array([c.elevation_difference_deg for c in feas])
     s = np.array([c.score for c in feas])
@@ -99,22 +101,15 @@ def plot_candidates(plan, path: str | os.PathLike) -> Path:
         ax.plot(
             [c.wrist_joint_angle_deg for c in front],
             [c.elevation_difference_deg for c in front],
-            "o--",
+            "o",
             mfc="none",
             ms=11,
             color="tab:red",
             label="Pareto set",
         )
     b = plan.best
-    ax.plot(
-        b.wrist_joint_angle_deg,
-        b.elevation_difference_deg,
-        "*",
-        ms=18,
-        color="tab:blue",
-        mec="k",
-        label="chosen",
-    )
+    ax.plot(b.wrist_joint_angle_deg, b.elevation_difference_deg, "*", ms=18, color="tab:blue", mec="k",
+            label="chosen")  # fmt: skip
     ax.axhline(0, color="0.6", lw=0.8)
     ax.axvline(0, color="0.6", lw=0.8)
     ax.set_xlabel("wrist joint angle theta_6 [deg]")
@@ -122,6 +117,20 @@ def plot_candidates(plan, path: str | os.PathLike) -> Path:
     ax.set_title(f"{len(feas)} feasible of {len(plan.candidates)} candidates", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+    rng = np.random.default_rng(0)
+    for k, crit in enumerate(plan.criteria):
+        terms = np.array([crit["weight"] * (c.criteria[crit["name"]] / crit["scale"]) ** 2 for c in feas])
+        x = k + rng.uniform(-0.15, 0.15, len(terms))
+        bx.plot(x, terms, "o", ms=4, color="0.55", alpha=0.7)
+        chosen = crit["weight"] * (b.criteria[crit["name"]] / crit["scale"]) ** 2
+        bx.plot(k, chosen, "*", ms=14, color="tab:blue", mec="k")
+    bx.set_xticks(range(len(plan.criteria)))
+    bx.set_xticklabels([f"{c['name']}\n(/{c['scale']:g} {c['unit']})" for c in plan.criteria], fontsize=7)
+    bx.set_ylabel("term of the score")
+    bx.set_yscale("symlog", linthresh=0.01)
+    bx.set_ylim(bottom=0.0)
+    bx.set_title("The score, criterion by criterion (chosen starred)", fontsize=10)
+    bx.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return _save(fig, plt, path)
 
