@@ -99,6 +99,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
     t = scene.target
     shape = analyze_object(t.mesh, scale=t.scale, pitch=o.voxel_pitch, body=t.body)
     X_WO = t.X_WO or object_pose(shape.mesh_O, rpy_deg=t.rpy_deg, spot_xy=spec.workspace_xy)
+    if shape.others_O is not None:  # the file's other bodies stay where they are, as obstacles
+        scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, other_bodies(shape.others_O, X_WO)))
     _check_placement(scene, shape, X_WO)
     timings["shape"] = time.perf_counter() - t0
 
@@ -262,6 +264,24 @@ def _notes(shape, solver, station, records, best) -> list:
         if solver.human.extrapolating(X_WB.inverse().multiply(p_WR)):
             notes.append("the best wrist position lies outside the human model's fitted range")
     return notes
+
+
+def other_bodies(others_O, X_WO: RigidTransform):
+    """An obstacle of the bodies of a file other than the one grasped, kept as a mesh file in
+    the cache (by content) so that the plan file and its views can name it."""
+    from pydrake.geometry import Mesh
+
+    from .collision import mesh_digest
+    from .paths import cache_dir
+    from .scene import Obstacle
+
+    path = cache_dir() / "bodies" / f"{mesh_digest(others_O).hex()[:32]}.obj"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp.obj")
+        others_O.export(tmp)
+        tmp.replace(path)
+    return Obstacle(name="other_bodies", shape=Mesh(str(path), 1.0), X_WK=X_WO)
 
 
 # -- checks -----------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import trimesh
@@ -80,10 +81,19 @@ class RepairReport:
         }
 
 
+class Repaired(NamedTuple):
+    """What :func:`repair_mesh` returns: the mended mesh, what was done, and (when one body
+    of several was kept) the other bodies as one mesh, else None."""
+
+    mesh: trimesh.Trimesh
+    report: RepairReport
+    others: trimesh.Trimesh | None = None
+
+
 def repair_mesh(
     mesh: trimesh.Trimesh, *, body: int | None = None, keep_all_bodies: bool = False, name: str = "the mesh"
-) -> tuple:
-    """Mend a mesh (see the module's description); returns ``(mesh, RepairReport)``.
+) -> Repaired:
+    """Mend a mesh (see the module's description); returns a :class:`Repaired`.
 
     The input is not modified. ``body`` picks one of several separate bodies (numbered by
     decreasing size); ``keep_all_bodies`` keeps them all (for obstacles).
@@ -112,7 +122,7 @@ def repair_mesh(
     flipped = int(np.count_nonzero(np.any(m.faces != before, axis=1)))
     inverted = _face_outward(m)
     filled = _fill_small_holes(m, HOLE_FRACTION * float(m.extents.max()))
-    m, count, kept = _one_body(m, body, keep_all_bodies, name)
+    m, count, kept, others = _one_body(m, body, keep_all_bodies, name)
     report = RepairReport(
         merged_vertices=merged,
         degenerate_faces=degenerate,
@@ -124,7 +134,7 @@ def repair_mesh(
         body=kept,
         watertight=bool(m.is_watertight),
     )
-    return m, report
+    return Repaired(m, report, others)
 
 
 def _components(m: trimesh.Trimesh) -> list:
@@ -235,18 +245,19 @@ def _diameter(points: np.ndarray) -> float:
 
 
 def _one_body(m: trimesh.Trimesh, body: int | None, keep_all: bool, name: str) -> tuple:
-    """Group shells into bodies and keep one; returns ``(mesh, body count, kept index)``."""
+    """Group shells into bodies and keep one; returns ``(mesh, body count, kept index, the
+    other bodies or None)``."""
     shells = _components(m)
     if len(shells) == 1:
         if body not in (None, 0):
             raise OptionsError(f"body {body} was asked for, but {name} holds one body (body 0)")
-        return m, 1, None
+        return m, 1, None, None
     tol = TOUCH_FRACTION * float(m.extents.max())
     groups = _touching(m, shells, tol)
     if len(groups) == 1 or keep_all:
         if body not in (None, 0) and len(groups) == 1:
             raise OptionsError(f"body {body} was asked for, but {name} holds one body (body 0)")
-        return m, len(groups), None
+        return m, len(groups), None, None
     # Number bodies by decreasing area, the largest first.
     areas = [float(m.area_faces[g].sum()) for g in groups]
     groups = [groups[k] for k in np.argsort(areas)[::-1]]
@@ -261,7 +272,10 @@ def _one_body(m: trimesh.Trimesh, body: int | None, keep_all: bool, name: str) -
         raise OptionsError(f"body {body} does not exist: {name} holds bodies 0 to {len(groups) - 1}")
     kept = m.submesh([groups[body]], append=True, repair=False)
     kept.remove_unreferenced_vertices()
-    return kept, len(groups), body
+    rest = [g for k, g in enumerate(groups) if k != body]
+    others = m.submesh([np.concatenate(rest)], append=True, repair=False)
+    others.remove_unreferenced_vertices()
+    return kept, len(groups), body, others
 
 
 def _describe(m: trimesh.Trimesh, faces: np.ndarray, k: int) -> str:

@@ -60,6 +60,7 @@ class ObjectShape:
     watertight: bool
     repairs: RepairReport = field(default_factory=RepairReport)
     body: int | None = None  # which body of the file, when it holds several
+    others_O: trimesh.Trimesh | None = None  # the file's other bodies then (obstacles), in O
 
     @property
     def volume(self) -> float:
@@ -97,12 +98,14 @@ def read_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
 def load_object(path: str | os.PathLike, *, scale: float = 1.0, body: int | None = None) -> tuple:
     """Read, repair (:func:`drake_grasp.repair.repair_mesh`) and scale an object mesh.
 
-    Returns ``(mesh, RepairReport)``.
+    Returns a :class:`~drake_grasp.repair.Repaired` (mesh, report, the other bodies).
     """
     _check_scale(scale)
-    mesh, report = repair_mesh(read_mesh(path), body=body, name=str(path))
-    mesh.apply_scale(scale)
-    return mesh, report
+    repaired = repair_mesh(read_mesh(path), body=body, name=str(path))
+    repaired.mesh.apply_scale(scale)
+    if repaired.others is not None:
+        repaired.others.apply_scale(scale)
+    return repaired
 
 
 def load_mesh(path: str | os.PathLike, *, scale: float = 1.0, body: int | None = None) -> trimesh.Trimesh:
@@ -114,13 +117,13 @@ def load_mesh(path: str | os.PathLike, *, scale: float = 1.0, body: int | None =
             separate bodies and no ``body`` is given.
         OptionsError: the scale is not a positive finite number.
     """
-    return load_object(path, scale=scale, body=body)[0]
+    return load_object(path, scale=scale, body=body).mesh
 
 
 def load_obstacle_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimesh.Trimesh:
     """A scene obstacle's mesh, repaired; several bodies are kept (an obstacle may have many)."""
     _check_scale(scale)
-    mesh, _ = repair_mesh(read_mesh(path), keep_all_bodies=True, name=str(path))
+    mesh = repair_mesh(read_mesh(path), keep_all_bodies=True, name=str(path)).mesh
     mesh.apply_scale(scale)
     return mesh
 
@@ -219,15 +222,17 @@ def analyze_object(
     if mesh is None:
         if path is None:
             raise MeshLoadError("give an object file or a mesh")
-        mesh_O, report = load_object(path, scale=scale, body=body)
+        mesh_O, report, others_O = load_object(path, scale=scale, body=body)
     else:
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise MeshLoadError("the mesh holds no triangles")
         if not np.isfinite(mesh.vertices).all():
             raise MeshLoadError("the mesh has vertices with NaN or infinite coordinates")
         _check_scale(scale)
-        mesh_O, report = repair_mesh(mesh, body=body)
+        mesh_O, report, others_O = repair_mesh(mesh, body=body)
         mesh_O.apply_scale(scale)
+        if others_O is not None:
+            others_O.apply_scale(scale)
     size = float(mesh_O.extents.max())
     if size > MAX_OBJECT_SIZE:
         hint = " (did you mean --scale 0.001, scale=0.001 in Python? the mesh may be in millimetres)"
@@ -250,6 +255,7 @@ def analyze_object(
         watertight=bool(mesh_O.is_watertight),
         repairs=report,
         body=report.body,
+        others_O=others_O,
     )
 
 
