@@ -167,7 +167,8 @@ def test_gravity_torque_is_zero_through_the_com_and_grows_with_the_offset():
     y = np.array([0.0, 1.0, 0.0])
     assert dg.candidates.gravity_torque(g, g, y, m) == pytest.approx(0.0)
     # 1 cm beside the COM along x, closing axis along y: |tau| = m g 0.01.
-    assert abs(dg.candidates.gravity_torque(g + np.array([0.01, 0, 0]), g, y, m)) == pytest.approx(m * 9.81 * 0.01)
+    tau = dg.candidates.gravity_torque(g + np.array([0.01, 0, 0]), g, y, m)
+    assert abs(tau) == pytest.approx(m * 9.81 * 0.01)
     # Offset along gravity (straight above the COM): no torque about a horizontal axis.
     assert dg.candidates.gravity_torque(g + np.array([0, 0, 0.01]), g, y, m) == pytest.approx(0.0)
 
