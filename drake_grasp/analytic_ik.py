@@ -120,7 +120,9 @@ class Branches:
 
     q: np.ndarray  # (N, B, n) joint angles in the chain's order, wrapped into the limits [rad]
     valid: np.ndarray  # (N, B) exact and within the joint limits
-    swivel: np.ndarray | None = None  # (B,) swivel angle of each branch (SRS only) [rad]
+    swivel: np.ndarray | None = None  # (B,) or (N, B) swivel angle of each branch (SRS only) [rad]
+    exact: np.ndarray | None = None  # (N, B) exact, within the limits or not
+    excess: np.ndarray | None = None  # (N, B) how far outside the limits [rad] (0 inside)
 
 
 def _t(R):
@@ -278,7 +280,7 @@ class _SRS(_Form):
 
     def solve(self, R, p, swivel):
         ax, r, S, W0, E0 = self.ax, self.r, self.S, self.W0, self.E0
-        N, K = len(R), len(swivel)
+        N, K = len(R), swivel.shape[-1]
         W = R @ self.w0_T + p
         SW = W - S
         L = norm(SW)
@@ -299,7 +301,7 @@ class _SRS(_Form):
         R_ref = F1[:, None] @ _t(_frame(W3 - S, E0 - S))  # (N,2,3,3)
         NR = _cross(n[:, None, :, None], R_ref, axis=-2)  # n x each column
         NNR = _cross(n[:, None, :, None], NR, axis=-2)
-        sw = swivel[:, None, None, None]
+        sw = swivel[..., None, None, None]  # (K,) for every target or (N, K) each its own
         Rsh = R_ref[:, None] + np.sin(sw) * NR[:, None] + (1.0 - np.cos(sw)) * NNR[:, None]  # (N,K,2,3,3)
         Q = np.empty((N, K, 2, 2, 2, 7))
         s0, s1, s2, oks = self.shoulder.angles(Rsh)  # (N,K,2,2)
@@ -374,7 +376,8 @@ class AnalyticIK:
         """All branches for target poses X_WT (N, 4, 4) or (4, 4) of the chain's frame.
 
         ``swivel``: the elbow's swivel angles [rad] to solve at (SRS only; default every
-        30 deg); each gives 8 branches. ``reference``: the posture whose turn each angle is
+        30 deg), (K,) for every target or (N, K) for each its own; each gives 8 branches.
+        ``reference``: the posture whose turn each angle is
         wrapped to (default the one given at construction).
         """
         if self.form is None:
@@ -394,9 +397,14 @@ class AnalyticIK:
         else:
             q, ok = self._solver.solve(R, p, sw)
         ref = self.reference if reference is None else np.asarray(reference, float)
-        q, inside = wrap_into_limits(q, self.lower, self.upper, ref)
-        swivel_b = None if sw is None else np.repeat(sw, 8)
-        return Branches(q, ok & inside & np.isfinite(q).all(-1), swivel_b)
+        wrapped, inside = wrap_into_limits(q, self.lower, self.upper, ref)
+        # How far each branch lies outside the limits, on the turn wrapping chose [rad].
+        excess = np.nan_to_num(np.abs(q - wrapped), nan=np.inf)
+        excess = np.minimum(excess, 2.0 * np.pi - excess).max(-1)
+        q = wrapped
+        swivel_b = None if sw is None else np.repeat(sw, 8, axis=-1)
+        exact = ok & np.isfinite(q).all(-1)
+        return Branches(q, exact & inside, swivel_b, exact, np.where(inside, 0.0, excess))
 
 
 def _detect(chain: Chain) -> tuple:

@@ -21,7 +21,7 @@ from pydrake.solvers import SnoptSolver, SolverOptions
 
 from .elbow import elbow_on_circle
 from .errors import DegenerateArmError, OptionsError
-from .hand import ApproachArc, HandSweep
+from .hand import ApproachArc, HandSweep, SweepResult
 from .human import HumanReference
 from .pose_ik import PoseIK  # noqa: F401  (it lived here: kept importable)
 from .robot import Station
@@ -50,6 +50,10 @@ class IKOptions:
     verify_angle_tol_deg: float = 1.0
     verify_distance_slack: float = 0.001  # [m] below the margin still accepted
     major_iterations_limit: int = 40
+    # Arms with a closed form: every branch of a grid of hand poses, checked best first.
+    closed_form: bool = True  # False: the SNOPT program for every arm
+    branch_checks: int = 12  # verifications per grid stage before the couple is given up
+    polish: bool = True  # one SNOPT solve from the verified branch (the program's tolerances)
 
     def __post_init__(self):
         checks = {
@@ -66,6 +70,7 @@ class IKOptions:
             "elbow_target_tol": self.elbow_target_tol >= 0,
             "elbow_scale_deg": self.elbow_scale_deg > 0,
             "wrist_scale_deg": self.wrist_scale_deg > 0,
+            "branch_checks": self.branch_checks >= 1,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -99,12 +104,20 @@ class IKSolution:
     reason: str
     verification: Verification | None
     attempts: int
-    solves: int
+    solves: int  # SNOPT solves
     sign: int = 0  # which way the hand's closing axis points along the couple axis
+    fk_evaluations: int = 0  # postures checked by Drake's forward kinematics (verifications)
+    closed_form_batches: int = 0  # calls of the arm's closed form (each a batch of hand poses)
+    method: str = "snopt"  # or "closed form"
 
 
 class GraspIK:
-    """Builds and solves the IK program of each candidate on one station."""
+    """The grasp IK of each candidate on one station: on the closed-form branches of an arm
+    that has them (:mod:`~drake_grasp.grasp_branches`), else one SNOPT program per candidate.
+
+    ``counts`` adds up the work done (verifications, closed-form batches, SNOPT solves,
+    hand queries): numbers that do not move with the machine's load.
+    """
 
     def __init__(self, station: Station, human: HumanReference, options: IKOptions | None = None):
         self.station = station
@@ -140,6 +153,12 @@ class GraspIK:
         X_WT = station.pose(r.body_frame)
         self.R_TW = X_WT.rotation().inverse()
         self.p_WT = X_WT.translation().copy()
+        self.counts = {"verifications": 0, "batches": 0, "snopt": 0, "hand_queries": 0}
+        self.branches = None
+        if self.options.closed_form:
+            from .grasp_branches import GraspBranches
+
+            self.branches = GraspBranches.build(self)
 
     # -- human prediction ------------------------------------------------------------------
     def human_elevation(self, p_WW: np.ndarray) -> float:
@@ -193,6 +212,7 @@ class GraspIK:
         else:
             ik, prog = self._program(g, y, arc, elbow_target, collisions=collisions)
         result = self.solver.Solve(prog, q0, self.solver_options)
+        self.counts["snopt"] += 1
         return result.is_success(), result.GetSolution(ik.q()), result.get_optimal_cost()
 
     def elbow_target(self, q_full: np.ndarray) -> np.ndarray | None:
@@ -207,6 +227,7 @@ class GraspIK:
     def verify(self, q_full: np.ndarray, g: np.ndarray, y: np.ndarray) -> Verification:
         o = self.options
         st = self.station
+        self.counts["verifications"] += 1
         st.set_q(q_full)
         X_WH = self.hand.CalcPoseInWorld(st.plant_context)
         perr = self.pad_face_error(X_WH, g)
@@ -273,7 +294,10 @@ class GraspIK:
     def solve(self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None) -> IKSolution:
         """Solve the candidate with grasp centre g and closing axis y (world).
 
-        ``arcs`` are the collision-free approach arcs of the hand (default: swept here).
+        An arm with a closed form searches its branches over every rotation about the
+        closing axis (:meth:`GraspBranches.solve`; ``arcs``, ``index`` and ``warm`` are not
+        needed there: the hand's collisions are part of each posture's verification).
+        Otherwise ``arcs`` are the collision-free approach arcs of the hand (default: swept here).
         Each of the first ``max_arcs`` in the order of :meth:`order_arcs` (by default the
         two signs of the first approach) is tried from up to ``restarts`` seeds until a
         verified posture is found; the elbow cost is then re-targeted up to
@@ -287,6 +311,11 @@ class GraspIK:
         o = self.options
         g = np.asarray(g, float)
         y = np.asarray(y, float) / np.linalg.norm(y)
+        if self.branches is not None:
+            sol = self.branches.solve(g, y)
+            self.counts["batches"] += sol.closed_form_batches
+            return sol
+        before = self.counts["verifications"]
         if arcs is None:
             arcs = self.sweep(g, y).arcs
         arcs = self.order_arcs(g, arcs)
@@ -323,12 +352,15 @@ class GraspIK:
                 break
         if best is not None:
             _, q, check, sign = best
-            return IKSolution(True, self.station.q_named(q), "", check, attempts, solves, sign)
+            fk = self.counts["verifications"] - before
+            return IKSolution(True, self.station.q_named(q), "", check, attempts, solves, sign, fk)
         if last is not None:
             reason = f"no verified posture from {attempts} seeds; last answer: {last.reason}"
         else:
             reason = f"IK found no posture from {attempts} seeds (out of reach or joint limits)"
-        return IKSolution(False, None, reason, last, attempts, solves)
+        return IKSolution(
+            False, None, reason, last, attempts, solves, 0, self.counts["verifications"] - before
+        )
 
     def order_arcs(self, g, arcs) -> list:
         """Arcs whose approach points along the reach (shoulder to grasp) first, then wider.
@@ -340,5 +372,13 @@ class GraspIK:
         u = (g - p_S) / np.linalg.norm(g - p_S)
         return sorted(arcs, key=lambda a: (-round(float(a.approach_W @ u), 3), -a.half_width, -a.sign))
 
-    def sweep(self, g, y):
+    def sweep(self, g, y) -> SweepResult:
+        """Whether the hand alone can be placed at the couple: its collision-free arcs.
+
+        For an arm with a closed form only the first free rotation is looked for (its
+        branches are searched over every rotation anyway, see :meth:`solve`), so the result
+        has one arc, or none with what blocks the hand, as the full sweep would say;
+        otherwise the full :meth:`HandSweep.sweep`."""
+        if self.branches is not None:
+            return self.branches.hand_free(np.asarray(g, float), np.asarray(y, float) / np.linalg.norm(y))
         return self._sweep.sweep(g, y)

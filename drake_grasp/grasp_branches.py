@@ -1,0 +1,542 @@
+"""The grasp IK on closed-form branches, for arms whose joint axes have a closed form.
+
+A couple fixes the grasp centre g and the closing axis +-y; the hand's rotation psi about
+y, the point of the pad face the couple's line crosses (a, t) and, for a 7-joint arm, the
+elbow's swivel angle are free. Every hand pose of a grid over them is solved at once by the
+arm's closed form (:mod:`~drake_grasp.analytic_ik`), all branches; those within the joint
+limits are scored by the costs the per-candidate SNOPT program minimises (theta_6, the
+elbow toward the human-predicted elbow for the posture's own wrist, the pad-face point
+toward the declared pinch point), exactly, since each branch gives its own wrist. The
+branches are then checked best first, by Drake's forward kinematics, the joint limits and
+the station's distance query, until one passes; a 1-D refinement of psi (and of the
+swivel) on that branch follows. The grid goes from the declared pinch point to the rest of
+the pad face only when the first finds nothing.
+
+Frames: W world, H the hand frame, B the hand's body, A the pad-face frame (closing,
+approach, third axes at the pinch point), T the body frame at the shoulder.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Box
+from pydrake.multibody.tree import RevoluteJoint
+
+from .analytic_ik import AnalyticIK, Chain, ClosedForm
+from .hand import ApproachArc, SweepResult, perpendicular_basis
+from .human import DOWN_T, SOECHTING_FLANDERS, ElbowDown, SoechtingFlanders
+from .subproblems import Axis, rotate, rotation
+
+DOWN_W = np.array([0.0, 0.0, -1.0])
+SWIVEL_OFFSETS_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)  # about the human-predicted elbow (7 joints)
+UNDEFINED = 1e6  # the cost of a posture whose elbow elevation is undefined
+NEAR_MISS = 0.004  # [m] below the collision margin: SNOPT may clear it within its tolerances
+LIMIT_SLACK = 0.25  # [rad] a branch this near the joint limits is tried at other pad-face points
+
+
+class ArmPoints:
+    """Shoulder, elbow and wrist centres as products of exponentials of the joints that move
+    them, batched over postures (joint angles in the robot's joint order)."""
+
+    def __init__(self, station):
+        plant, r = station.plant, station.robot
+        ctx = plant.CreateDefaultContext()
+        plant.SetPositions(ctx, np.zeros(plant.num_positions()))
+        self.axes, self.r = [], []
+        for name in r.joint_names:
+            joint = plant.GetJointByName(name)
+            if not isinstance(joint, RevoluteJoint):
+                raise ValueError(f"joint {name!r} is not revolute")
+            X_WF = joint.frame_on_parent().CalcPoseInWorld(ctx)
+            self.axes.append(Axis(X_WF.rotation().multiply(joint.revolute_axis())))
+            self.r.append(X_WF.translation())
+        self.frames, self.k, self.p0 = [], [], []
+        for name in (r.shoulder_frame, r.elbow_frame, r.wrist_frame):
+            frame = station.frame(name)
+            body = frame.body().index()
+            movers = [
+                i
+                for i, n in enumerate(r.joint_names)
+                if body in plant.GetBodiesKinematicallyAffectedBy([plant.GetJointByName(n).index()])
+            ]
+            if movers != list(range(len(movers))):
+                raise ValueError(f"frame {name!r} is not moved by a prefix of the joints")
+            self.frames.append(frame)
+            self.k.append(len(movers))
+            self.p0.append(frame.CalcPoseInWorld(ctx).translation())
+        rng = np.random.default_rng(1)
+        for q in rng.uniform(-np.pi, np.pi, (3, len(r.joint_names))):
+            full = np.zeros(plant.num_positions())
+            full[station.q_index] = q
+            plant.SetPositions(ctx, full)
+            for frame, p in zip(self.frames, self(q[None]), strict=True):
+                if np.abs(frame.CalcPoseInWorld(ctx).translation() - p[0]).max() > 1e-9:
+                    raise ValueError(f"frame {frame.name()!r} does not follow the joints' exponentials")
+
+    def joints(self, q: np.ndarray) -> np.ndarray:
+        """Where each joint's axis point lies (M, n, 3) at postures q (M, n)."""
+        M, n = q.shape
+        out = np.empty((M, n, 3))
+        R = np.broadcast_to(np.eye(3), (M, 3, 3))
+        t = np.zeros((M, 3))
+        for i in range(n):
+            out[:, i] = R @ self.r[i] + t
+            Ri = rotation(self.axes[i], q[:, i])
+            t = np.einsum("mij,mj->mi", R, self.r[i] - Ri @ self.r[i]) + t
+            R = R @ Ri
+        return out
+
+    def __call__(self, q: np.ndarray) -> tuple:
+        """``(p_S, p_E, p_W)``, each (M, 3), at postures q (M, n)."""
+        out = []
+        for k, p0 in zip(self.k, self.p0, strict=True):
+            p = np.broadcast_to(p0, (len(q), 3))
+            for i in reversed(range(k)):
+                p = self.r[i] + rotate(self.axes[i], q[:, i], p - self.r[i])
+            out.append(p)
+        return tuple(out)
+
+
+def elevations(p_S, p_E, p_W, down=DOWN_W) -> np.ndarray:
+    """Signed elbow elevations (M,) [rad] of the rows of p_S, p_E, p_W (M, 3), as
+    :func:`~drake_grasp.elbow.elbow_elevation` defines them; NaN where undefined."""
+    n = p_W - p_S
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    u = down - (n @ down)[:, None] * n
+    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    se = p_E - p_S
+    v = se - (se * n).sum(1)[:, None] * n
+    lu, lv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
+    v = v / lv[:, None]
+    phi = np.arctan2((n * np.cross(u, v)).sum(1), (u * v).sum(1))
+    return np.where((lu > 1e-6) & (lv > 1e-9), phi, np.nan)
+
+
+def human_elevations(human, p_TW: np.ndarray) -> np.ndarray:
+    """The human model's signed elevations (M,) [rad] for robot wrists p_TW (M, 3) in T;
+    NaN where undefined. The shipped models are evaluated in one batch, any other model
+    point by point."""
+    model = human.model
+    P = human.scale * np.asarray(p_TW, float)
+    if isinstance(model, ElbowDown):
+        return np.zeros(len(P))
+    if not isinstance(model, SoechtingFlanders):
+        out = np.full(len(P), np.nan)
+        for i, p in enumerate(P):
+            try:
+                out[i] = model.elevation(p)
+            except ArithmeticError:
+                pass
+        return out
+    mirror = -1.0 if model.side == "left" else 1.0
+    x, y, z = mirror * P[:, 0], P[:, 1], P[:, 2]
+    r_cm = 100.0 * np.sqrt(x * x + y * y + z * z)
+    chi = np.degrees(np.arctan2(x, y))
+    psi = np.degrees(np.arctan2(z, np.hypot(x, y)))
+    c = SOECHTING_FLANDERS[model.coefficients]
+    se, sy = (np.radians(a + b * r_cm + cc * chi + d * psi) for a, b, cc, d in (c["SE"], c["SY"]))
+    E = model.upper_arm * np.column_stack(
+        [mirror * np.sin(se) * np.sin(sy), np.sin(se) * np.cos(sy), -np.cos(se)]
+    )
+    return elevations(np.zeros_like(P), E, P, DOWN_T)
+
+
+def elbows_on_circle(p_S, p_W, phi, l_upper: float, l_fore: float, down=DOWN_W) -> np.ndarray:
+    """The elbow points (M, 3) with elevations phi (M,), as
+    :func:`~drake_grasp.elbow.elbow_on_circle` gives them, batched."""
+    sw = p_W - p_S
+    d = np.linalg.norm(sw, axis=1)
+    n = sw / d[:, None]
+    a = np.clip((l_upper**2 - l_fore**2 + d**2) / (2 * d), -l_upper, l_upper)
+    r = np.sqrt(np.maximum(l_upper**2 - a**2, 0.0))
+    u = down - (n @ down)[:, None] * n
+    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    w = np.cross(n, u)
+    return p_S + a[:, None] * n + r[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * w)
+
+
+@dataclass(frozen=True)
+class Branches:
+    """The branches within the joint limits of a batch of hand poses, with their costs."""
+
+    q: np.ndarray  # (M, n) joint angles, the robot's joint order [rad]
+    cost: np.ndarray  # (M,) the SNOPT program's objective at q
+    pose: np.ndarray  # (M,) index of the hand pose of each branch
+    kind: np.ndarray  # (M,) which of the closed form's 8 sign choices (elbow up or down, ...)
+    swivel: np.ndarray | None  # (M,) [rad], 7-joint arms
+    exact: int  # branches that reach the pose (within the limits or not)
+    R: np.ndarray  # (N, 3, 3) the hand poses, R_WH
+    p: np.ndarray  # (N, 3) p_WH [m]
+    near: np.ndarray  # hand poses with a branch within LIMIT_SLACK of the limits
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Hand poses: closing-axis sign, rotation psi [rad] and pad-face point (a, t) [m]."""
+
+    sign: np.ndarray  # (N,)
+    psi: np.ndarray  # (N,)
+    slide: np.ndarray  # (N, 2)
+
+    @classmethod
+    def product(cls, signs, psi, slides) -> Grid:
+        s, p, k = np.meshgrid(
+            np.asarray(signs, float), np.asarray(psi, float), np.arange(len(slides)), indexing="ij"
+        )
+        return cls(s.ravel(), p.ravel(), np.asarray(slides, float)[k.ravel()])
+
+    def __len__(self) -> int:
+        return len(self.psi)
+
+
+class GraspBranches:
+    """The closed-form grasp IK of one :class:`~drake_grasp.ik.GraspIK` (its station, human
+    model, options and hand sweep). :meth:`build` returns None for an arm without a closed
+    form of its hand frame."""
+
+    def __init__(self, gik, analytic: AnalyticIK, points: ArmPoints):
+        self.gik = gik
+        st = gik.station
+        o = gik.options
+        self.ik, self.points = analytic, points
+        self.srs = analytic.form is ClosedForm.SRS
+        self.wrist_col = int(np.flatnonzero(st.q_index == st.wrist_index)[0])
+        a, c = gik.a_H, gik.c_H
+        c = c - (c @ a) * a
+        c = c / np.linalg.norm(c)
+        self.B_H = np.column_stack([a, c, np.cross(a, c)])  # (closing, approach, third) in H
+        self.p_HP = gik.p_HP
+        hs = gik._sweep
+        self.X_HB = hs.X_HB
+        self.R_HB, self.p_HB = self.X_HB.rotation().matrix(), self.X_HB.translation()
+        self.pinch = hs.pad_face.samples()[0]
+        self.slides = hs.pad_face.samples()
+        self.w6 = 1.0 / np.radians(o.wrist_scale_deg) ** 2
+        self.w_elbow = 1.0 / np.radians(o.elbow_scale_deg) ** 2
+        self.c_slide = 1.0 / o.slide_scale**2
+        self.psi = np.radians(np.arange(0.0, 360.0, o.psi_step_deg))
+        self.step = np.radians(o.psi_step_deg)
+        self.hand_bodies = {b.name() for b in st.plant.GetBodiesWeldedTo(gik.hand.body())}
+        self.table = None  # (lo, hi) corners of the (lowered) table box [m]
+        for name, X_WG, shape, _ in st.environment:
+            if name == "table" and isinstance(shape, Box):
+                half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+                self.table = (X_WG.translation() - half, X_WG.translation() + half)
+
+    @classmethod
+    def build(cls, gik) -> GraspBranches | None:
+        st = gik.station
+        chain = Chain.from_station(st, st.robot.hand_frame)
+        if chain is None:
+            return None
+        idx = st.q_index
+        reference = st.home_q.copy()
+        reference[np.flatnonzero(idx == st.wrist_index)] = 0.0  # theta_6's turn nearest zero
+        analytic = AnalyticIK(chain, st.q_lower[idx], st.q_upper[idx], reference=reference)
+        if analytic.form is None:
+            return None
+        try:
+            points = ArmPoints(st)
+        except ValueError:
+            return None
+        return cls(gik, analytic, points)
+
+    # -- hand poses ------------------------------------------------------------------------
+    def hand_poses(self, g, y, grid: Grid) -> tuple:
+        """Rotations (N, 3, 3) and positions (N, 3) of H in W: the closing axis along
+        sign * y, the approach at psi from :func:`~drake_grasp.hand.perpendicular_basis`,
+        and the couple's line through g crossing the pad face at (a, t)."""
+        e1, e2 = perpendicular_basis(y)
+        close = grid.sign[:, None] * y
+        cos, sin = np.cos(grid.psi)[:, None], np.sin(grid.psi)[:, None]
+        approach = cos * e1 + sin * e2
+        third = np.cross(close, approach)
+        M = np.stack([close, approach, third], axis=-1)  # (N, 3, 3): columns in W
+        R = M @ self.B_H.T
+        p_HQ = self.p_HP + grid.slide @ self.B_H[:, 1:].T
+        return R, g - np.einsum("nij,nj->ni", R, p_HQ)
+
+    def table_gaps(self, R_WH, p_WH) -> np.ndarray:
+        """Height above the (lowered) table of the hand's lowest point at each pose [m]."""
+        return self.gik._sweep._table_gaps(R_WH @ self.R_HB, p_WH + R_WH @ self.p_HB)[0]
+
+    # -- branches --------------------------------------------------------------------------
+    def branches(self, g, y, grid: Grid, swivel=None) -> Branches:
+        """Every branch within the joint limits of every hand pose of the grid, scored.
+
+        ``swivel`` (N, K) [rad]: a 7-joint arm's swivel angles per pose (default: the
+        human-predicted elbow and ``SWIVEL_OFFSETS_DEG`` about it)."""
+        gik = self.gik
+        R, p = self.hand_poses(g, y, grid)
+        X = np.zeros((len(grid), 4, 4))
+        X[:, :3, :3], X[:, :3, 3], X[:, 3, 3] = R, p, 1.0
+        if self.srs and swivel is None:
+            p_W = R @ self.ik._solver.w0_T + p  # the wrist centre, fixed by the hand pose
+            gamma = human_elevations(gik.human, (p_W - gik.p_WT) @ gik.R_TW.matrix().T)
+            swivel = np.nan_to_num(gamma)[:, None] + np.radians(SWIVEL_OFFSETS_DEG)
+        b = self.ik.solve(X, swivel=swivel)
+        pose, which = np.nonzero(b.valid)
+        q = b.q[pose, which]
+        sw = None if b.swivel is None else np.broadcast_to(b.swivel, b.valid.shape)[pose, which]
+        cost = self.cost(q, grid.slide[pose])
+        near = np.flatnonzero((b.exact & (b.excess <= LIMIT_SLACK)).any(-1))
+        return Branches(q, cost, pose, which % 8, sw, int(b.exact.sum()), R, p, near)
+
+    def cost(self, q: np.ndarray, slide: np.ndarray) -> np.ndarray:
+        """What the ranking will say of postures q (M, n) whose couple's line crosses the pad
+        face at ``slide`` (M, 2): ``(theta_6 / wrist_scale)^2 + (difference /
+        elbow_scale)^2``, the difference between the human-predicted elevation for the
+        posture's own wrist and the posture's elbow elevation (both unsigned, as ranked),
+        plus the SNOPT program's pad-face cost toward the pinch point. A posture whose
+        elevation is undefined costs ``UNDEFINED`` (the planner would reject it)."""
+        gik = self.gik
+        cost = self.w6 * q[:, self.wrist_col] ** 2 + self.c_slide * ((slide - self.pinch) ** 2).sum(1)
+        if len(q):
+            p_S, p_E, p_W = self.points(q)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                gamma = human_elevations(gik.human, (p_W - gik.p_WT) @ gik.R_TW.matrix().T)
+                diff = np.abs(gamma) - np.abs(elevations(p_S, p_E, p_W))
+            cost = cost + np.where(np.isfinite(diff), self.w_elbow * diff**2, UNDEFINED)
+        return cost
+
+    # -- one couple ------------------------------------------------------------------------
+    def solve(self, g, y):
+        """The least-cost verified branch of the couple (g, y), polished, as an
+        :class:`~drake_grasp.ik.IKSolution`.
+
+        First the declared pinch point at every rotation and both signs; when no branch
+        passes, the rest of the pad face at the rotations where a branch came within
+        ``LIMIT_SLACK`` of the joint limits (a pad-face point moves the hand by millimetres:
+        it cannot bring a far-off branch within them). When none passes either, the
+        least-cost branch that missed the margin by at most ``NEAR_MISS`` is given to the
+        SNOPT program with the distance constraint, which may use the program's tolerances
+        on the pad face and the closing axis to clear it."""
+        o = self.gik.options
+        g, y = np.asarray(g, float), np.asarray(y, float)
+        work = {"batches": 0, "fk": 0, "snopt": 0}
+        exact = within = 0
+        first = miss = None  # the best-cost branch's verification; (cost, q, sign, psi, slide)
+        grid, near = Grid.product((1, -1), self.psi, self.slides[:1]), None
+        for stage in range(2):
+            if stage == 1:
+                if not len(near) or len(self.slides) < 2:
+                    break
+                m = len(self.slides) - 1
+                grid = Grid(
+                    np.repeat(grid.sign[near], m),
+                    np.repeat(grid.psi[near], m),
+                    np.tile(self.slides[1:], (len(near), 1)),
+                )
+            br = self.branches(g, y, grid)
+            near = br.near
+            work["batches"] += 1
+            exact += br.exact
+            within += len(br.q)
+            i, check, j = self._first_verified(g, y, br, o.branch_checks, work)
+            if j is not None and (miss is None or br.cost[j] < miss[0]):
+                k = int(br.pose[j])
+                miss = (br.cost[j], br.q[j], int(grid.sign[k]), float(grid.psi[k]), grid.slide[k])
+            if i is not None:
+                k = int(br.pose[i])
+                q, sign = br.q[i].copy(), int(grid.sign[k])
+                if o.polish:
+                    q, check = self._polish(g, y, sign, float(grid.psi[k]), q, grid.slide[k], check, work)
+                return self._solution(True, q, "", check, sign, work)
+            first = first or check
+        if o.polish and miss is not None:
+            found = self._polish(g, y, *miss[2:4], miss[1], miss[4], None, work, collisions=True)
+            if found[1] is not None:
+                return self._solution(True, found[0], "", found[1], miss[2], work)
+        poses = 2 * len(self.psi)
+        if first is not None:
+            reason = (
+                f"no verified posture: none of the {work['fk']} best of {within} closed-form postures "
+                f"within the joint limits is clear; the best: {first.reason}"
+            )
+        elif within:
+            reason = (
+                f"no verified posture: the hand comes within the table margin at every one of the {within} "
+                "closed-form postures within the joint limits"
+            )
+        elif exact:
+            reason = (
+                f"joint limits: all {exact} closed-form postures that hold the couple (both signs, every "
+                f"{np.degrees(self.step):g} deg about its axis) are outside the joint limits"
+            )
+        else:
+            reason = f"unreachable: no arm posture holds the couple at any of {poses} hand poses"
+        return self._solution(False, None, reason, first, 0, work)
+
+    @staticmethod
+    def _solution(feasible, q, reason, check, sign, work):
+        from .ik import IKSolution
+
+        fk, snopt, batches = work["fk"], work["snopt"], work["batches"]
+        return IKSolution(feasible, q, reason, check, fk, snopt, sign, fk, batches, "closed form")
+
+    def _polish(self, g, y, sign: int, psi: float, q, slide, check, work: dict, *, collisions=False) -> tuple:
+        """SNOPT from a branch, as the SNOPT path's elbow rounds: the grasp program with the
+        elbow target for the posture's own wrist, re-targeted up to ``elbow_rounds`` times,
+        the approach within a grid step of the branch's rotation (and the distance
+        constraint when ``collisions``). Returns ``(q, verification)`` of the verified
+        posture of least :meth:`cost` met, the branch's own when ``check`` (its
+        verification) is given; ``(None, None)`` when nothing was verified."""
+        gik, o = self.gik, self.gik.options
+        e1, e2 = perpendicular_basis(y)
+        arc = ApproachArc(sign, psi, self.step, np.cos(psi) * e1 + np.sin(psi) * e2, tuple(self.pinch))
+        best = (self.cost(q[None], np.asarray(slide, float)[None])[0] if check else np.inf, q, check)
+        q_full, previous = gik.station.q_full(q), None
+        for _ in range(o.elbow_rounds):
+            target = gik.elbow_target(q_full)
+            if target is None or (
+                previous is not None and np.linalg.norm(target - previous) < o.elbow_target_tol
+            ):
+                break
+            previous = target
+            work["snopt"] += 1
+            ok, q_full, _ = gik._solve(g, y, arc, target, q_full, collisions=collisions)
+            if not ok:
+                break
+            named = gik.station.q_named(q_full)
+            cost = self.cost(named[None], self._slide_of(named, g)[None])[0]
+            if cost < best[0]:
+                work["fk"] += 1
+                check1 = gik.verify(q_full, g, y)
+                if check1.ok:
+                    best = (cost, named, check1)
+        return (None, None) if best[2] is None else (best[1].copy(), best[2])
+
+    def _slide_of(self, q, g) -> np.ndarray:
+        """Where the couple's line crosses the pad face at posture q (named order) [m]."""
+        gik = self.gik
+        gik.station.set_q(gik.station.q_full(q))
+        return gik.pad_point(gik.hand.CalcPoseInWorld(gik.station.plant_context), g)[1:]
+
+    def _hand_blocked(self, pair) -> bool:
+        """Whether a closest pair is the hand against the scene (then every branch of that
+        hand pose collides)."""
+        if pair is None:
+            return False
+        bodies = [n.split("/")[0] if "/" in n else None for n in pair]
+        return (bodies[0] in self.hand_bodies and bodies[1] is None) or (
+            bodies[1] in self.hand_bodies and bodies[0] is None
+        )
+
+    def _first_verified(self, g, y, br: Branches, max_checks: int | None, work: dict) -> tuple:
+        """``(i, verification, miss)``: the least-cost branch that passes
+        :meth:`GraspIK.verify` (at most ``max_checks`` checked, None: all) and its
+        verification, or ``(None, verification of the first checked or None, miss)`` when
+        none passes; ``miss`` is the least-cost branch checked that missed the collision
+        margin by at most ``NEAR_MISS`` and nothing else (or None).
+
+        Not checked: hand poses whose hand is closer to the table than the margin, and the
+        other branches of a hand pose whose hand met the scene. Checked last: branches with a
+        joint inside the table, and, once a kind of branch (elbow up or down, ...) met the
+        scene or the arm itself, that kind until every other kind has failed as often (an
+        elbow-down arm in the pedestal stays there at the next rotations)."""
+        gik = self.gik
+        if not len(br.q):
+            return None, None, None
+        miss = None
+        clear = self.table_gaps(br.R, br.p) >= gik.options.collision_margin
+        blocked = set()
+        failed = np.zeros(8, int)
+        first, checks = None, 0
+        sunk = self._in_table(br.q)
+        order = [int(i) for i in np.lexsort((br.cost, sunk)) if clear[br.pose[i]]]
+        while order and (max_checks is None or checks < max_checks):
+            least = min(failed[br.kind[i]] for i in order)
+            i = next(i for i in order if failed[br.kind[i]] <= least)
+            order.remove(i)
+            k = int(br.pose[i])
+            if k in blocked:
+                continue
+            checks += 1
+            work["fk"] += 1
+            check = gik.verify(gik.station.q_full(br.q[i]), g, y)
+            if check.ok:
+                return i, check, None
+            first = first or check
+            if miss is None and self._near_miss(check):
+                miss = i
+            if self._hand_blocked(check.closest_pair):
+                blocked.add(k)
+            else:
+                failed[br.kind[i]] += 1
+        return None, first, miss
+
+    def _near_miss(self, check) -> bool:
+        """Whether a failed verification missed only the collision margin, by at most
+        ``NEAR_MISS``."""
+        o = self.gik.options
+        short = o.collision_margin - check.min_distance
+        return (
+            check.within_limits and check.position_error <= o.verify_position_tol and 0 < short <= NEAR_MISS
+        )
+
+    def _in_table(self, q: np.ndarray) -> np.ndarray:
+        """Whether some joint's axis point lies inside the table box, per posture (M,)."""
+        if self.table is None or not len(q):
+            return np.zeros(len(q), bool)
+        lo, hi = self.table
+        p = self.points.joints(q)[:, 1:]
+        return ((p >= lo) & (p <= hi)).all(-1).any(-1)
+
+    # -- the hand alone --------------------------------------------------------------------
+    def hand_free(self, g, y) -> SweepResult:
+        """Whether the hand alone is free at some rotation and pad-face point of the hand
+        sweep's grid (the same samples as :meth:`HandSweep.sweep`), found lazily: the
+        result's one arc is the first free rotation met; with none, ``blocked_by`` names
+        the nearest pair of each scene geometry met, as the sweep does."""
+        hs, margin = self.gik._sweep, self.gik.options.collision_margin
+        g, y = np.asarray(g, float), np.asarray(y, float)
+        basis = perpendicular_basis(y)
+        slides = self.slides
+        reach = float(np.max(np.linalg.norm(slides - slides[0], axis=1)))
+        nearest = {}
+
+        def free(sign, psi, slide) -> float:
+            """How far the hand misses the margin at that pose [m] (0: free)."""
+            X = hs.X_WH(g, y, sign, psi, basis, tuple(slide))
+            self.gik.counts["hand_queries"] += 1
+            pairs = hs.blocking_pairs(X)
+            for hand, scene, d in pairs:
+                if scene not in nearest or d < nearest[scene][1]:
+                    nearest[scene] = (hand, d)
+            return max(0.0, margin - min((d for _, _, d in pairs), default=margin))
+
+        for sign in (1,) if hs.symmetric else (1, -1):
+            grid = Grid.product((sign,), self.psi, slides[:1])
+            gaps = self.table_gaps(*self.hand_poses(g, y, grid))
+            short = np.maximum(0.0, margin - gaps)
+            for k in np.argsort(-gaps, kind="stable"):
+                if short[k] == 0.0:
+                    short[k] = free(sign, self.psi[k], slides[0])
+                    if short[k] == 0.0:
+                        return self._arc(sign, self.psi[k], slides[0], basis)
+            for k in np.flatnonzero(short <= reach):
+                rest = Grid.product((sign,), self.psi[k : k + 1], slides[1:])
+                gaps = self.table_gaps(*self.hand_poses(g, y, rest))
+                for j in np.flatnonzero(gaps >= margin):
+                    if free(sign, self.psi[k], slides[1 + j]) == 0.0:
+                        return self._arc(sign, self.psi[k], slides[1 + j], basis)
+        if not nearest or "table" not in nearest:
+            # The table pairs skipped by the numpy check: name the nearest one.
+            grid = Grid.product((1,), self.psi, slides[:1])
+            R, p = self.hand_poses(g, y, grid)
+            X = hs.X_WH(g, y, 1, float(self.psi[np.argmin(self.table_gaps(R, p))]), basis, tuple(slides[0]))
+            for hand, scene, d in hs.blocking_pairs(X):
+                if scene == "table":
+                    nearest.setdefault(scene, (hand, d))
+        order = sorted(nearest.items(), key=lambda kv: kv[1][1])
+        return SweepResult(
+            (), tuple(f"{hand} and {scene} at {d * 1000:.1f} mm" for scene, (hand, d) in order)
+        )
+
+    def _arc(self, sign, psi, slide, basis) -> SweepResult:
+        e1, e2 = basis
+        arc = ApproachArc(int(sign), float(psi), self.step / 2, np.cos(psi) * e1 + np.sin(psi) * e2,
+                          (float(slide[0]), float(slide[1])))  # fmt: skip
+        return SweepResult((arc,), ())
