@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.geometry import Box
 from pydrake.multibody.tree import RevoluteJoint
 
-from .analytic_ik import AnalyticIK, Chain, ClosedForm
+from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
 from .hand import ApproachArc, SweepResult, perpendicular_basis
 from .human import DOWN_T, SOECHTING_FLANDERS, ElbowDown, SoechtingFlanders
 from .subproblems import Axis, rotate, rotation
@@ -110,7 +110,7 @@ def elevations(p_S, p_E, p_W, down=DOWN_W) -> np.ndarray:
     v = se - (se * n).sum(1)[:, None] * n
     lu, lv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
     v = v / lv[:, None]
-    phi = np.arctan2((n * np.cross(u, v)).sum(1), (u * v).sum(1))
+    phi = np.arctan2((n * _cross(u, v)).sum(1), (u * v).sum(1))
     return np.where((lu > 1e-6) & (lv > 1e-9), phi, np.nan)
 
 
@@ -153,7 +153,7 @@ def elbows_on_circle(p_S, p_W, phi, l_upper: float, l_fore: float, down=DOWN_W) 
     r = np.sqrt(np.maximum(l_upper**2 - a**2, 0.0))
     u = down - (n @ down)[:, None] * n
     u = u / np.linalg.norm(u, axis=1, keepdims=True)
-    w = np.cross(n, u)
+    w = _cross(n, u)
     return p_S + a[:, None] * n + r[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * w)
 
 
@@ -206,7 +206,7 @@ class GraspBranches:
         a, c = gik.a_H, gik.c_H
         c = c - (c @ a) * a
         c = c / np.linalg.norm(c)
-        self.B_H = np.column_stack([a, c, np.cross(a, c)])  # (closing, approach, third) in H
+        self.B_H = np.column_stack([a, c, _cross(a, c)])  # (closing, approach, third) in H
         self.p_HP = gik.p_HP
         hs = gik._sweep
         self.X_HB = hs.X_HB
@@ -218,7 +218,17 @@ class GraspBranches:
         self.c_slide = 1.0 / o.slide_scale**2
         self.psi = np.radians(np.arange(0.0, 360.0, o.psi_step_deg))
         self.step = np.radians(o.psi_step_deg)
-        self.hand_bodies = {b.name() for b in st.plant.GetBodiesWeldedTo(gik.hand.body())}
+        inspector = st.scene_graph.model_inspector()
+        self.hand_ids = {
+            gid
+            for b in st.plant.GetBodiesWeldedTo(gik.hand.body())
+            for gid in inspector.GetGeometries(st.plant.GetBodyFrameIdOrThrow(b.index()))
+        }
+        self.scene_ids = set(inspector.GetGeometries(inspector.world_frame_id()))
+        self._query = (
+            st.scene_graph.get_query_output_port(),
+            st.scene_graph.GetMyContextFromRoot(st.context),
+        )
         self.table = None  # (lo, hi) corners of the (lowered) table box [m]
         for name, X_WG, shape, _ in st.environment:
             if name == "table" and isinstance(shape, Box):
@@ -252,7 +262,7 @@ class GraspBranches:
         close = grid.sign[:, None] * y
         cos, sin = np.cos(grid.psi)[:, None], np.sin(grid.psi)[:, None]
         approach = cos * e1 + sin * e2
-        third = np.cross(close, approach)
+        third = _cross(close, approach)
         M = np.stack([close, approach, third], axis=-1)  # (N, 3, 3): columns in W
         R = M @ self.B_H.T
         p_HQ = self.p_HP + grid.slide @ self.B_H[:, 1:].T
@@ -414,16 +424,6 @@ class GraspBranches:
         gik.station.set_q(gik.station.q_full(q))
         return gik.pad_point(gik.hand.CalcPoseInWorld(gik.station.plant_context), g)[1:]
 
-    def _hand_blocked(self, pair) -> bool:
-        """Whether a closest pair is the hand against the scene (then every branch of that
-        hand pose collides)."""
-        if pair is None:
-            return False
-        bodies = [n.split("/")[0] if "/" in n else None for n in pair]
-        return (bodies[0] in self.hand_bodies and bodies[1] is None) or (
-            bodies[1] in self.hand_bodies and bodies[0] is None
-        )
-
     def _first_verified(self, g, y, br: Branches, max_checks: int | None, work: dict) -> tuple:
         """``(i, verification, miss)``: the least-cost branch that passes
         :meth:`GraspIK.verify` (at most ``max_checks`` checked, None: all) and its
@@ -444,8 +444,10 @@ class GraspBranches:
         blocked = set()
         failed = np.zeros(8, int)
         first, checks = None, 0
-        sunk = self._in_table(br.q)
-        order = [int(i) for i in np.lexsort((br.cost, sunk)) if clear[br.pose[i]]]
+        order = np.array([i for i in np.argsort(br.cost, kind="stable") if clear[br.pose[i]]], int)
+        if max_checks is not None:
+            order = order[: 4 * max_checks]  # enough to choose the checked ones from
+        order = order[np.argsort(self._in_table(br.q[order]), kind="stable")].tolist()
         while order and (max_checks is None or checks < max_checks):
             least = min(failed[br.kind[i]] for i in order)
             i = next(i for i in order if failed[br.kind[i]] <= least)
@@ -454,27 +456,39 @@ class GraspBranches:
             if k in blocked:
                 continue
             checks += 1
-            work["fk"] += 1
-            check = gik.verify(gik.station.q_full(br.q[i]), g, y)
-            if check.ok:
-                return i, check, None
-            first = first or check
-            if miss is None and self._near_miss(check):
+            q_full = gik.station.q_full(br.q[i])
+            short, hand = self._shortfall(q_full)
+            if short <= 0.0 or first is None:
+                work["fk"] += 1
+                check = gik.verify(q_full, g, y)
+                if check.ok:
+                    return i, check, None
+                first = first or check
+            if miss is None and 0.0 < short <= NEAR_MISS:
                 miss = i
-            if self._hand_blocked(check.closest_pair):
+            if hand:
                 blocked.add(k)
             else:
                 failed[br.kind[i]] += 1
         return None, first, miss
 
-    def _near_miss(self, check) -> bool:
-        """Whether a failed verification missed only the collision margin, by at most
-        ``NEAR_MISS``."""
+    def _shortfall(self, q_full) -> tuple:
+        """``(short, hand)``: by how much [m] the closest checked pair at the posture misses
+        the collision margin the verification keeps (0 when it keeps it), and whether that
+        pair is the hand against the scene. One distance query, no names: the cheap check
+        before :meth:`GraspIK.verify`."""
         o = self.gik.options
-        short = o.collision_margin - check.min_distance
-        return (
-            check.within_limits and check.position_error <= o.verify_position_tol and 0 < short <= NEAR_MISS
-        )
+        keep = o.collision_margin - o.verify_distance_slack
+        self.gik.station.set_q(q_full)
+        self.gik.counts["distance_queries"] += 1
+        port, ctx = self._query
+        pairs = port.Eval(ctx).ComputeSignedDistancePairwiseClosestPoints(keep)
+        close = [d for d in pairs if d.distance < keep]
+        if not close:
+            return 0.0, False
+        d = min(close, key=lambda d: d.distance)
+        ids = {d.id_A, d.id_B}
+        return keep - d.distance, bool(ids & self.hand_ids and ids & self.scene_ids)
 
     def _in_table(self, q: np.ndarray) -> np.ndarray:
         """Whether some joint's axis point lies inside the table box, per posture (M,)."""

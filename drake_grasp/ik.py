@@ -53,7 +53,7 @@ class IKOptions:
     # Arms with a closed form: every branch of a grid of hand poses, checked best first.
     closed_form: bool = True  # False: the SNOPT program for every arm
     branch_checks: int = 12  # verifications per grid stage before the couple is given up
-    polish: bool = True  # one SNOPT solve from the verified branch (the program's tolerances)
+    polish: bool = True  # SNOPT from the verified branch (it may use the program's tolerances)
 
     def __post_init__(self):
         checks = {
@@ -153,7 +153,7 @@ class GraspIK:
         X_WT = station.pose(r.body_frame)
         self.R_TW = X_WT.rotation().inverse()
         self.p_WT = X_WT.translation().copy()
-        self.counts = {"verifications": 0, "batches": 0, "snopt": 0, "hand_queries": 0}
+        self.counts = {"verifications": 0, "batches": 0, "snopt": 0, "hand_queries": 0, "distance_queries": 0}
         self.branches = None
         if self.options.closed_form:
             from .grasp_branches import GraspBranches
