@@ -102,15 +102,17 @@ class ArmPoints:
 def elevations(p_S, p_E, p_W, down=DOWN_W) -> np.ndarray:
     """Signed elbow elevations (M,) [rad] of the rows of p_S, p_E, p_W (M, 3), as
     :func:`~drake_grasp.elbow.elbow_elevation` defines them; NaN where undefined."""
-    n = p_W - p_S
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    u = down - (n @ down)[:, None] * n
-    u = u / np.linalg.norm(u, axis=1, keepdims=True)
-    se = p_E - p_S
-    v = se - (se * n).sum(1)[:, None] * n
-    lu, lv = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
-    v = v / lv[:, None]
-    phi = np.arctan2((n * _cross(u, v)).sum(1), (u * v).sum(1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = p_W - p_S
+        n = n / np.linalg.norm(n, axis=1, keepdims=True)
+        u = down - (n @ down)[:, None] * n
+        lu = np.linalg.norm(u, axis=1)
+        u = u / lu[:, None]
+        se = p_E - p_S
+        v = se - (se * n).sum(1)[:, None] * n
+        lv = np.linalg.norm(v, axis=1)
+        v = v / lv[:, None]
+        phi = np.arctan2((n * _cross(u, v)).sum(1), (u * v).sum(1))
     return np.where((lu > 1e-6) & (lv > 1e-9), phi, np.nan)
 
 
@@ -445,8 +447,6 @@ class GraspBranches:
         failed = np.zeros(8, int)
         first, checks = None, 0
         order = np.array([i for i in np.argsort(br.cost, kind="stable") if clear[br.pose[i]]], int)
-        if max_checks is not None:
-            order = order[: 4 * max_checks]  # enough to choose the checked ones from
         order = order[np.argsort(self._in_table(br.q[order]), kind="stable")].tolist()
         while order and (max_checks is None or checks < max_checks):
             least = min(failed[br.kind[i]] for i in order)
@@ -502,23 +502,19 @@ class GraspBranches:
     def hand_free(self, g, y) -> SweepResult:
         """Whether the hand alone is free at some rotation and pad-face point of the hand
         sweep's grid (the same samples as :meth:`HandSweep.sweep`), found lazily: the
-        result's one arc is the first free rotation met; with none, ``blocked_by`` names
-        the nearest pair of each scene geometry met, as the sweep does."""
+        result's one arc is the first free rotation met; with none, ``blocked_by`` is the
+        sweep's own."""
         hs, margin = self.gik._sweep, self.gik.options.collision_margin
         g, y = np.asarray(g, float), np.asarray(y, float)
         basis = perpendicular_basis(y)
         slides = self.slides
         reach = float(np.max(np.linalg.norm(slides - slides[0], axis=1)))
-        nearest = {}
 
         def free(sign, psi, slide) -> float:
             """How far the hand misses the margin at that pose [m] (0: free)."""
             X = hs.X_WH(g, y, sign, psi, basis, tuple(slide))
             self.gik.counts["hand_queries"] += 1
             pairs = hs.blocking_pairs(X)
-            for hand, scene, d in pairs:
-                if scene not in nearest or d < nearest[scene][1]:
-                    nearest[scene] = (hand, d)
             return max(0.0, margin - min((d for _, _, d in pairs), default=margin))
 
         for sign in (1,) if hs.symmetric else (1, -1):
@@ -536,18 +532,8 @@ class GraspBranches:
                 for j in np.flatnonzero(gaps >= margin):
                     if free(sign, self.psi[k], slides[1 + j]) == 0.0:
                         return self._arc(sign, self.psi[k], slides[1 + j], basis)
-        if not nearest or "table" not in nearest:
-            # The table pairs skipped by the numpy check: name the nearest one.
-            grid = Grid.product((1,), self.psi, slides[:1])
-            R, p = self.hand_poses(g, y, grid)
-            X = hs.X_WH(g, y, 1, float(self.psi[np.argmin(self.table_gaps(R, p))]), basis, tuple(slides[0]))
-            for hand, scene, d in hs.blocking_pairs(X):
-                if scene == "table":
-                    nearest.setdefault(scene, (hand, d))
-        order = sorted(nearest.items(), key=lambda kv: kv[1][1])
-        return SweepResult(
-            (), tuple(f"{hand} and {scene} at {d * 1000:.1f} mm" for scene, (hand, d) in order)
-        )
+        # Blocked: what is in the way, in the sweep's own words.
+        return SweepResult((), hs._blockers(g, y, ()))
 
     def _arc(self, sign, psi, slide, basis) -> SweepResult:
         e1, e2 = basis

@@ -1,0 +1,172 @@
+"""The grasp IK on closed-form branches: its pieces against the per-point functions and
+Drake, its answers by an independent plant, and the SNOPT path for arms without one."""
+
+import numpy as np
+import pytest
+from conftest import OBJECTS, REPO, pads_hold
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+import drake_grasp as dg
+from drake_grasp import planner
+from drake_grasp.elbow import elbow_elevation, elbow_on_circle
+from drake_grasp.grasp_branches import Grid, elbows_on_circle, elevations, human_elevations
+from drake_grasp.human import ElbowDown, HumanReference, SoechtingFlanders
+from drake_grasp.ik import IKOptions
+
+GRASP = dg.PlanOptions(plan_motion=False)
+SNOPT = dg.PlanOptions(plan_motion=False, ik=IKOptions(closed_form=False))
+
+
+def _solver(robot="humanoid_right", options=GRASP):
+    """The station and grasp IK of a bottle plan (the planner keeps the last ones)."""
+    plan = dg.plan_grasp(OBJECTS / "bottle.obj", robot=robot, options=options)
+    station, solver = planner._STATION[0][2:4]
+    return plan, station, solver
+
+
+def _independent(plan):
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
+    parser.AddModels(str(REPO / plan.robot["model_file"]))
+    plant.Finalize()
+    return plant, plant.CreateDefaultContext()
+
+
+def test_batched_elevations_and_elbows_are_the_per_point_ones():
+    rng = np.random.default_rng(3)
+    S, E, W = rng.normal(size=(3, 20, 3))
+    phi = elevations(S, E, W)
+    for k in range(20):
+        assert phi[k] == pytest.approx(elbow_elevation(S[k], E[k], W[k]).signed, abs=1e-12)
+    target = elbows_on_circle(S, W, phi, 0.3, 0.28)
+    for k in range(20):
+        np.testing.assert_allclose(target[k], elbow_on_circle(S[k], W[k], phi[k], 0.3, 0.28), atol=1e-12)
+    # A vertical shoulder-wrist line has no elevation: NaN, not a number made up.
+    assert np.isnan(elevations(np.zeros((1, 3)), np.array([[0.1, 0, -0.1]]), np.array([[0, 0, -0.5]])))[0]
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+@pytest.mark.parametrize("coefficients", ["dark", "accurate"])
+def test_batched_human_model_is_the_model(side, coefficients):
+    human = HumanReference(SoechtingFlanders(coefficients=coefficients, side=side), 0.55)
+    P = np.random.default_rng(4).uniform([-0.4, 0.05, -0.4], [0.4, 0.5, 0.3], (30, 3))
+    got = human_elevations(human, P)
+    assert np.allclose(got, [human.elevation(p) for p in P], atol=1e-12)
+    assert not human_elevations(HumanReference(ElbowDown(), 0.55), P).any()
+
+
+def test_arm_points_and_hand_poses_agree_with_drake_and_the_sweep():
+    plan, st, gik = _solver()
+    B = gik.branches
+    rng = np.random.default_rng(5)
+    q = rng.uniform(st.q_lower, st.q_upper, (4, len(st.q_lower)))
+    for qk, (S, E, W) in zip(q, zip(*B.points(q), strict=True), strict=True):
+        for p, ref in zip((S, E, W), st.arm_points(st.q_full(qk)), strict=True):
+            np.testing.assert_allclose(p, ref, atol=1e-9)
+    c = plan.best
+    grid = Grid(np.array([1.0, -1.0]), np.radians([30.0, 200.0]), np.array([[0.0, 0.0], [0.004, -0.002]]))
+    R, p = B.hand_poses(c.grasp_center, c.closing_axis, grid)
+    for k in range(2):
+        X = gik._sweep.X_WH(
+            c.grasp_center, c.closing_axis, int(grid.sign[k]), grid.psi[k], slide=grid.slide[k]
+        )
+        np.testing.assert_allclose(R[k], X.rotation().matrix(), atol=1e-12)
+        np.testing.assert_allclose(p[k], X.translation(), atol=1e-12)
+
+
+@pytest.mark.parametrize("robot", ["humanoid_right", "humanoid7_right", "ur5e"])
+def test_closed_form_answers_check_out_by_an_independent_plant(robot):
+    plan, st, gik = _solver(robot)
+    assert gik.branches is not None and plan.feasible
+    plant, ctx = _independent(plan)
+    frames, a_H = plan.robot["frames"], np.array(plan.robot["closing_axis_in_hand"])
+    p_HP = np.array(plan.robot["pinch_point"])
+    lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    for c in plan.feasible:
+        q = np.zeros(plant.num_positions())
+        for name, v in zip(plan.robot["joint_names"], c.q, strict=True):
+            q[plant.GetJointByName(name).position_start()] = v
+        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+        plant.SetPositions(ctx, q)
+        X_WH = plant.GetFrameByName(frames["hand"]).CalcPoseInWorld(ctx)
+        assert abs((X_WH.inverse().multiply(c.grasp_center) - p_HP) @ a_H) < 0.001
+        axis = X_WH.rotation().multiply(a_H)
+        assert np.degrees(np.arccos(min(1.0, abs(axis @ c.closing_axis)))) < 1.0
+        assert not pads_hold(plan, c)
+        # The collision margin (1 cm, less the verification's slack) by the station's query.
+        assert st.min_distance(st.q_full(c.q), real=False)[0] >= 0.009
+
+
+def test_the_bottle_keeps_its_best_couple_and_score():
+    closed = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
+    snopt = dg.plan_grasp(OBJECTS / "bottle.obj", options=SNOPT)
+    assert closed.best_index == snopt.best_index
+    # The same to the solvers' precision (1e-4 is 0.01 deg of elevation here), or better.
+    assert closed.best.score <= snopt.best.score + 1e-4
+    assert closed.counts["feasible"] >= snopt.counts["feasible"]
+
+
+def test_an_arm_without_a_closed_form_keeps_the_snopt_program():
+    from importlib import metadata
+
+    try:
+        metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (the dev extra installs it)")
+    plan, _st, gik = _solver("panda")
+    assert gik.branches is None
+    assert gik.counts["batches"] == 0 and gik.counts["snopt"] > 0
+    assert plan.best is not None and not pads_hold(plan, plan.best)
+    sweep = gik.sweep(plan.best.grasp_center, plan.best.closing_axis)
+    assert len(sweep.arcs) >= 2  # the full hand sweep, every free arc
+
+
+def test_closed_form_off_is_the_snopt_path():
+    _, _, gik = _solver(options=SNOPT)
+    assert gik.branches is None and gik.counts["snopt"] > 0 and gik.counts["batches"] == 0
+
+
+def test_the_hand_check_agrees_with_the_full_sweep():
+    _, _st, gik = _solver()
+    rng = np.random.default_rng(6)
+    y = rng.normal(size=(12, 3))
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    # Beside the bottle: couples high above the table (free), at its top (blocked by it) and
+    # just above it; and inside the bottle (blocked by it).
+    for g in ([0.5, 0.25, 0.15], [0.5, 0.25, 0.0], [0.5, 0.25, 0.012], [0.36, 0.0, 0.05]):
+        g = np.array(g)
+        for yk in y:
+            lazy, full = gik.sweep(g, yk), gik._sweep.sweep(g, yk)
+            assert bool(lazy.arcs) == bool(full.arcs)
+            if lazy.arcs:
+                arc = lazy.arcs[0]
+                X = gik._sweep.X_WH(g, yk, arc.sign, arc.psi_center, slide=arc.slide)
+                assert not gik._sweep.blocking(X)
+            else:
+                assert lazy.blocked_by == full.blocked_by
+
+
+def test_out_of_reach_and_joint_limits_are_told_apart():
+    _, st, gik = _solver()
+    far = gik.solve(np.array([1.6, 0.0, 0.2]), np.array([0.0, 1.0, 0.0]))
+    assert not far.feasible and far.verification is None
+    assert far.reason.startswith("unreachable: no arm posture holds the couple")
+    assert far.closed_form_batches == 1 and far.solves == 0
+    # Behind the right shoulder and across, held upright: the arm reaches it only with joints
+    # past their limits.
+    p_S = st.pose(st.robot.shoulder_frame).translation()
+    behind = gik.solve(p_S + np.array([-0.3, -0.2, 0.0]), np.array([0.0, 0.0, 1.0]))
+    assert not behind.feasible and behind.verification is None
+    assert behind.reason.startswith("joint limits: all ")
+    assert "outside the joint limits" in behind.reason
+
+
+def test_solutions_count_their_work():
+    plan, _st, gik = _solver()
+    c = plan.best
+    sol = gik.solve(c.grasp_center, c.closing_axis)
+    assert sol.feasible and sol.method == "closed form"
+    assert sol.closed_form_batches >= 1 and sol.fk_evaluations >= 1
+    np.testing.assert_allclose(sol.q, c.q, atol=1e-12)  # deterministic: the plan's own answer
