@@ -88,3 +88,34 @@ def elbow_on_circle(p_S, p_R, phi: float, l_upper: float, l_fore: float, *, down
     u /= np.linalg.norm(u)
     w = np.cross(n, u)  # phi = +90 deg direction: n . (u x w) = 1
     return p_S + a * n + r * (np.cos(phi) * u + np.sin(phi) * w)
+
+
+def elevations(p_S, p_E, p_R, down=DOWN_W) -> np.ndarray:
+    """Signed elbow elevations (M,) [rad] of the rows of p_S, p_E, p_R (M, 3), as
+    :func:`elbow_elevation` defines them; NaN where undefined."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = p_R - p_S
+        n = n / np.linalg.norm(n, axis=1, keepdims=True)
+        u = down - (n @ down)[:, None] * n
+        lu = np.linalg.norm(u, axis=1)
+        u = u / lu[:, None]
+        se = p_E - p_S
+        v = se - (se * n).sum(1)[:, None] * n
+        lv = np.linalg.norm(v, axis=1)
+        v = v / lv[:, None]
+        phi = np.arctan2((n * np.cross(u, v)).sum(1), (u * v).sum(1))
+    return np.where((lu > 1e-6) & (lv > 1e-9), phi, np.nan)
+
+
+def elbows_on_circle(p_S, p_R, phi, l_upper: float, l_fore: float, down=DOWN_W) -> np.ndarray:
+    """The elbow points (M, 3) with elevations phi (M,), as
+    :func:`elbow_on_circle` gives them, batched."""
+    sw = p_R - p_S
+    d = np.linalg.norm(sw, axis=1)
+    n = sw / d[:, None]
+    a = np.clip((l_upper**2 - l_fore**2 + d**2) / (2 * d), -l_upper, l_upper)
+    r = np.sqrt(np.maximum(l_upper**2 - a**2, 0.0))
+    u = down - (n @ down)[:, None] * n
+    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    w = np.cross(n, u)
+    return p_S + a[:, None] * n + r[:, None] * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * w)

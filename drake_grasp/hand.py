@@ -322,7 +322,7 @@ class HandSweep:
         margin with the hand at X_WH."""
         X_WL = X_WH.multiply(self.X_HL)
         out = self._pairs(*self._blocked(X_WL.rotation().matrix(), X_WL.translation()))
-        gap, k = self._table_gaps(X_WL.rotation().matrix()[None], X_WL.translation()[None])
+        gap, k = self.table_gaps(X_WL.rotation().matrix()[None], X_WL.translation()[None])
         if gap[0] < self.margin:
             out.append((self._owners[k[0]], "table", float(gap[0])))
         return out
@@ -341,7 +341,7 @@ class HandSweep:
                 out.append((names["hand"], names["scene"], float(d.distance)))
         return out
 
-    def _table_gaps(self, R_WL: np.ndarray, p_WL: np.ndarray) -> tuple:
+    def table_gaps(self, R_WL: np.ndarray, p_WL: np.ndarray) -> tuple:
         """Height above the table top of the lowest hand point over the table, for each hand
         body pose (n, 3, 3), (n, 3); +inf where no point is over it. Returns ``(gaps, which)``
         with the index of that point. The table is a box whose top is the support surface: a
@@ -382,7 +382,7 @@ class HandSweep:
         by_sign = [sorted((a for a in arcs if a.sign == s), key=lambda a: -a.half_width) for s in (1, -1)]
         arcs = [a for pair in zip(*by_sign, strict=False) for a in pair]
         arcs += by_sign[0][len(by_sign[1]) :] + by_sign[1][len(by_sign[0]) :]
-        return SweepResult(tuple(arcs), self._blockers(g, y, arcs))
+        return SweepResult(tuple(arcs), self.blockers(g, y, arcs))
 
     def _free_slide(self, rim, psi: float):
         """The first pad-face point (a, t) at which the hand at rotation psi is free, or None."""
@@ -398,7 +398,7 @@ class HandSweep:
         out = [None] * len(psi)
         short = np.zeros(len(psi))  # how far the hand at the pinch point misses the margin [m]
         R, p = self._grid(rim, psi, self._slides[:1])
-        gaps = self._table_gaps(R, p)[0]
+        gaps = self.table_gaps(R, p)[0]
         for i in range(len(psi)):
             short[i] = max(0.0, self.margin - gaps[i])
             if short[i] == 0.0:
@@ -413,7 +413,7 @@ class HandSweep:
         stage = self._slides[1:]
         m = len(stage)
         R, p = self._grid(rim, psi[todo], stage)
-        clear = (self._table_gaps(R, p)[0] >= self.margin).reshape(len(todo), m)
+        clear = (self.table_gaps(R, p)[0] >= self.margin).reshape(len(todo), m)
         for row, i in enumerate(todo):
             for j in np.flatnonzero(clear[row]):
                 if not self._blocked(R[row * m + j], p[row * m + j])[1]:
@@ -434,7 +434,7 @@ class HandSweep:
         p = (g + np.matmul(M, k.T).transpose(0, 2, 1)).reshape(n * m, 3)
         return R, p
 
-    def _blockers(self, g, y, arcs) -> tuple:
+    def blockers(self, g, y, arcs) -> tuple:
         """When no rotation is free: what is in the way, from a few rotations, the nearest
         pair of each scene geometry first ("hand/palm and table at -3.2 mm")."""
         if arcs:
@@ -445,7 +445,7 @@ class HandSweep:
             rim = self._rim(g, y, sign, basis)
             R, p = self._body_poses(rim, self.psi[:: max(1, len(self.psi) // 4)])
             found = []
-            gaps, which = self._table_gaps(R, p)
+            gaps, which = self.table_gaps(R, p)
             for Rk, pk, gap, k in zip(R, p, gaps, which, strict=True):
                 if gap < self.margin:
                     found.append((self._owners[k], "table", float(gap)))

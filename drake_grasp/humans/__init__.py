@@ -36,6 +36,22 @@ class HumanModel(Protocol):
         """Whether p_BR lies outside the range the model was fitted on."""
 
 
+def elevations(model, p_BR: np.ndarray) -> np.ndarray:
+    """The model's signed elevations (M,) [rad] for targets (M, 3): its own batched
+    ``elevations`` when it has one, else point by point; NaN where undefined."""
+    P = np.atleast_2d(np.asarray(p_BR, float))
+    batch = getattr(model, "elevations", None)
+    if batch is not None:
+        return np.asarray(batch(P), float)
+    out = np.full(len(P), np.nan)
+    for i, p in enumerate(P):
+        try:
+            out[i] = model.elevation(p)
+        except ArithmeticError:
+            pass
+    return out
+
+
 _FACTORIES: dict = {}  # name -> factory(side=, upper_arm=, forearm=) -> HumanModel
 _LOADERS: dict = {}  # file suffix -> loader(path, side=) -> HumanModel
 
@@ -114,6 +130,10 @@ class HumanReference:
     def elevation(self, p_BR_robot) -> float:
         """Predicted signed elevation [rad] for the robot's wrist at p_BR_robot [m]."""
         return float(self.model.elevation(self.scale * np.asarray(p_BR_robot, float)))
+
+    def elevations(self, p_BR_robot: np.ndarray) -> np.ndarray:
+        """Predicted signed elevations (M,) [rad] for robot wrists (M, 3); NaN where undefined."""
+        return elevations(self.model, self.scale * np.asarray(p_BR_robot, float))
 
     def extrapolating(self, p_BR_robot) -> bool:
         check = getattr(self.model, "extrapolating", None)

@@ -14,6 +14,11 @@ class ElbowDown:
     def elevation(self, p_BR) -> float:
         return 0.0
 
+    def elevations(self, p_BR):
+        import numpy as np
+
+        return np.zeros(len(np.atleast_2d(p_BR)))
+
     def extrapolating(self, p_BR) -> bool:
         return False
 

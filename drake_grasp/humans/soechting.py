@@ -85,6 +85,23 @@ class SoechtingFlanders:
         """The elevation of the shoulder (origin), the predicted elbow and the target."""
         return elbow_elevation(np.zeros(3), self.arm(p_BR).p_BE, p_BR, down=DOWN_B).signed
 
+    def elevations(self, p_BR: np.ndarray) -> np.ndarray:
+        """:meth:`elevation` of many targets (M, 3) at once; NaN where it is undefined."""
+        from ..elbow import elevations
+
+        P = np.atleast_2d(np.asarray(p_BR, float))
+        mirror = -1.0 if self.side == "left" else 1.0
+        x, y, z = mirror * P[:, 0], P[:, 1], P[:, 2]
+        r_cm = 100.0 * np.sqrt(x * x + y * y + z * z)
+        chi = np.degrees(np.arctan2(x, y))
+        psi = np.degrees(np.arctan2(z, np.hypot(x, y)))
+        c = SOECHTING_FLANDERS[self.coefficients]
+        se, sy = (np.radians(a + b * r_cm + cc * chi + d * psi) for a, b, cc, d in (c["SE"], c["SY"]))
+        E = self.upper_arm * np.column_stack(
+            [mirror * np.sin(se) * np.sin(sy), np.sin(se) * np.cos(sy), -np.cos(se)]
+        )
+        return elevations(np.zeros_like(P), E, P, DOWN_B)
+
     def extrapolating(self, p_BR) -> bool:
         """True outside the fitted range: beyond reach, very near, or behind the shoulder."""
         p = np.asarray(p_BR, float)
