@@ -230,6 +230,22 @@ class CandidateSet:
     records: list  # Candidate, or None where the IK decides
     items: list
     groups: int  # axis groups found (planned or not)
+    members: dict = None  # group -> its couples' (index, base fields), in the order they are tried
+
+    def second_look(self, records) -> list:
+        """The axis groups again with the couples left out of the first look (``extra_axes``,
+        ``alternates``, or after the group's planned couple failed), in their order; for when
+        no planned couple is feasible."""
+        out = []
+        for members in (self.members or {}).values():
+            rest = tuple(
+                (i, b)
+                for i, b in members
+                if records[i].code == Code.NOT_PLANNED and "max_candidates" not in records[i].reason
+            )
+            if rest:
+                out.append(rest)
+        return out
 
 
 def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options, weighted) -> CandidateSet:
@@ -243,7 +259,7 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
     o = options
     mass = o.density * shape.volume
     p_WC = X_WO.multiply(shape.p_OC)
-    bases = [_base(idx, c, X_WO, p_WC, mass) for idx, c in enumerate(kept)]
+    bases = _bases(kept, X_WO, p_WC, mass)
     records = [None] * len(kept)
 
     def reject(idx, code, why):
@@ -261,6 +277,9 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
         for i in members:
             bases[i]["group"] = min(members)  # the group's seed, its first couple in list order
     items = []
+    order = {}
+    for members in [*groups, *_left_out_groups(left_out, bases)]:
+        order[bases[members[0]]["group"]] = [(i, bases[i]) for i in members]
     for members in groups:
         planned = []
         for idx in members:
@@ -288,29 +307,49 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
                     reject(idx, Code.NOT_PLANNED, "not planned (max_candidates)")
         items = [item for k, item in enumerate(items) if k in pick]
     return CandidateSet(
-        records=records, items=items, groups=len(groups) + len({bases[i]["group"] for i in left_out})
+        records=records,
+        items=items,
+        groups=len(groups) + len({bases[i]["group"] for i in left_out}),
+        members=order,
     )
 
 
-def _base(idx, c, X_WO, p_WC, mass) -> dict:
-    p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
+def _left_out_groups(left_out, bases) -> list:
+    """The left-out couples as groups (lists of indices, in order)."""
+    groups = {}
+    for i in left_out:
+        groups.setdefault(bases[i]["group"], []).append(i)
+    return list(groups.values())
+
+
+def _bases(kept, X_WO, p_WC, mass) -> list:
+    """The world-frame fields of every couple (one numpy pass: there are thousands)."""
+    if not kept:
+        return []
+    R, p = X_WO.rotation().matrix(), X_WO.translation()
+    p1 = np.array([c.p1_O for c in kept]) @ R.T + p
+    p2 = np.array([c.p2_O for c in kept]) @ R.T + p
     g = 0.5 * (p1 + p2)
-    y = X_WO.rotation().multiply(c.axis_O)
-    return dict(
-        index=idx,
-        section=c.section,
-        ray=c.ray,
-        alpha_deg=c.alpha_deg,
-        beta_deg=c.beta_deg,
-        contacts=np.vstack([p1, p2]),
-        grasp_center=g,
-        closing_axis=y,
-        width=c.width,
-        friction_cone_deg=c.cone_angles_deg,
-        offset=c.offset,
-        gravity_torque=gravity_torque(p_WC, g, y, mass),
-        group=None,
-    )
+    y = np.array([c.axis_O for c in kept]) @ R.T
+    tau = np.einsum("ij,ij->i", np.cross(p_WC - g, mass * GRAVITY_W), y)
+    return [
+        dict(
+            index=idx,
+            section=c.section,
+            ray=c.ray,
+            alpha_deg=c.alpha_deg,
+            beta_deg=c.beta_deg,
+            contacts=np.vstack([p1[idx], p2[idx]]),
+            grasp_center=g[idx],
+            closing_axis=y[idx],
+            width=c.width,
+            friction_cone_deg=c.cone_angles_deg,
+            offset=c.offset,
+            gravity_torque=float(tau[idx]),
+            group=None,
+        )
+        for idx, c in enumerate(kept)
+    ]
 
 
 def _groups(bases, fit_index, o, before_ik) -> tuple:

@@ -13,7 +13,12 @@ from pydrake.geometry import Box, Convex, InMemoryMesh, Mesh, ProximityPropertie
 
 from .paths import cache_dir
 
-COACD_SETTINGS = "threshold=0.04 seed=1 max_convex_hull=24"
+# CoACD's search trimmed (its defaults took a minute on a dented 5,000-face solid; these take
+# a few seconds, with pieces of nearly the same volume: measured on the shipped mug and the
+# corpus's star-shaped solids). The mesh is repaired and closed before it gets here.
+COACD = dict(threshold=0.04, seed=1, max_convex_hull=24, mcts_iterations=20, mcts_max_depth=2, resolution=500,
+             preprocess_mode="off")  # fmt: skip
+COACD_SETTINGS = " ".join(f"{k}={v}" for k, v in sorted(COACD.items()))
 
 
 def mesh_digest(mesh: trimesh.Trimesh) -> bytes:
@@ -44,7 +49,7 @@ def convex_pieces(mesh: trimesh.Trimesh) -> list:
         with np.load(cache) as data:
             return [trimesh.Trimesh(data[f"v{k}"], data[f"f{k}"]) for k in range(int(data["n"]))]
     coacd.set_log_level("error")
-    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), threshold=0.04, seed=1, max_convex_hull=24)
+    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), **COACD)
     pieces = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
     arrays = {f"v{k}": p.vertices for k, p in enumerate(pieces)}
     arrays.update({f"f{k}": p.faces for k, p in enumerate(pieces)})

@@ -65,14 +65,15 @@ def build(setup: PlanSetup) -> tuple:
 
 
 # -- solving ----------------------------------------------------------------------------------
-def solve_block(station, solver: GraspIK, block) -> list:
+def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> list:
     """IK of a block of axis groups (lists of ``(index, base fields)``), each warm-started
     from the block's previous answer.
 
     Each group's couples are tried in order until the hand can be placed at one (its sweep
-    finds a free rotation); that one is solved and the group's later couples are not. Warm
-    starts never cross a block boundary, so the answers do not depend on how the blocks are
-    shared among processes. Returns the Candidates of every couple of the block.
+    finds a free rotation); that one is solved and the group's later couples are not, unless
+    ``keep_going``: then they are, until one is feasible. Warm starts never cross a block
+    boundary, so the answers do not depend on how the blocks are shared among processes.
+    Returns the Candidates of every couple of the block.
     """
     out = []
     warm = None
@@ -90,6 +91,8 @@ def solve_block(station, solver: GraspIK, block) -> list:
             out.append(cand)
             if cand.feasible:
                 warm = station.q_full(cand.q)
+            elif keep_going:
+                continue
             for _, later_base in group[n + 1 :]:
                 why = f"not planned: #{idx} of its axis group was"
                 out.append(Candidate(feasible=False, reason=why, code=Code.NOT_PLANNED, **later_base))
@@ -169,22 +172,24 @@ class Evaluator:
             with self._idle_lock:
                 self._idle = (setup.key, _stamps(_model_files(setup, built[0])), *built)
 
-    def solve(self, setup: PlanSetup, station, solver, blocks, *, workers: int, take) -> None:
+    def solve(
+        self, setup: PlanSetup, station, solver, blocks, *, workers: int, take, keep_going=False
+    ) -> None:
         """Solve every block, handing each block's Candidates to ``take`` as they come."""
         if workers <= 1 or len(blocks) <= 1:
             for block in blocks:
-                take(solve_block(station, solver, block))
+                take(solve_block(station, solver, block, keep_going))
             return
         with self._pool_lock:  # one plan at a time uses the worker pool and its counter
             pool = self._pool_for(setup, workers)
             with pool.counter.get_lock():
                 pool.counter.value = 0
-            futures = [pool.executor.submit(_worker_run, blocks) for _ in range(pool.workers - 1)]
+            futures = [pool.executor.submit(_worker_run, blocks, keep_going) for _ in range(pool.workers - 1)]
             from threadpoolctl import threadpool_limits
 
             with threadpool_limits(1):
                 for k in _claim(pool.counter, len(blocks)):
-                    take(solve_block(station, solver, blocks[k]))
+                    take(solve_block(station, solver, blocks[k], keep_going))
             for f in futures:
                 for results in f.result():
                     take(results)
@@ -245,9 +250,12 @@ def _worker_init(setup: PlanSetup, counter) -> None:
     _WORKER.update(station=station, solver=solver, counter=counter)
 
 
-def _worker_run(blocks) -> list:
+def _worker_run(blocks, keep_going) -> list:
     w = _WORKER
-    return [solve_block(w["station"], w["solver"], blocks[k]) for k in _claim(w["counter"], len(blocks))]
+    return [
+        solve_block(w["station"], w["solver"], blocks[k], keep_going)
+        for k in _claim(w["counter"], len(blocks))
+    ]
 
 
 def _claim(counter, n: int):

@@ -33,6 +33,7 @@ class PlanOptions:
     line_offset_step: float | None = None  # [m] between those lines; None: two voxel pitches
     alternates: int = 4  # lines of one axis group tried when the hand cannot be placed
     extra_axes: int | None = 16  # antipodal rule: axis groups beyond the near-perpendicular ones; None: all
+    second_look: bool = True  # when no planned couple is feasible, plan every axis group and line
     density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
     human: str = "soechting-dark"  # a registered human model, or a fitted model's file
     human_upper_arm: float = 0.30  # [m]

@@ -138,7 +138,10 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
         timings["setup"] = time.perf_counter() - ts
 
         ti = time.perf_counter()
-        records = _solve(evaluator, setup, station, solver, cset, o)
+        records = _solve(evaluator, setup, station, solver, cset.items, list(cset.records), o)
+        second = cset.second_look(records) if o.second_look and not any(r.feasible for r in records) else []
+        if second:  # no planned couple is feasible: plan the rest, every axis group and line
+            records = _solve(evaluator, setup, station, solver, second, records, o, keep_going=True)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
@@ -155,6 +158,10 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
             records, best, motion, motion_error = _plan_motion(station, solver, records, best, weighted, o)
             timings["motion"] = time.perf_counter() - tm
         notes = _notes(shape, solver, station, records, best)
+        if second:
+            notes.append(
+                f"no planned couple was feasible: {len(second)} axis groups were planned again, every line"
+            )
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - t0
     return GraspPlan(
@@ -192,15 +199,15 @@ def _counts(contacts, search, kept, cset, records) -> dict:
     }
 
 
-def _solve(evaluator, setup, station, solver, cset, o: PlanOptions) -> list:
-    """The IK of every axis group (blocks of ``block_size``), with a progress bar if asked."""
-    records = list(cset.records)
-    blocks = [cset.items[k : k + o.block_size] for k in range(0, len(cset.items), o.block_size)]
+def _solve(evaluator, setup, station, solver, items, records, o: PlanOptions, keep_going=False) -> list:
+    """The IK of axis groups (in blocks of ``block_size``) into ``records``, with a progress
+    bar if asked."""
+    blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
     bar = None
-    if o.progress and cset.items:
+    if o.progress and items:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(cset.items), desc="candidates", unit="cand")
+        bar = tqdm(total=len(items), desc="candidates" if not keep_going else "second look", unit="cand")
 
     def take(results):
         for cand in results:
@@ -209,7 +216,7 @@ def _solve(evaluator, setup, station, solver, cset, o: PlanOptions) -> list:
             bar.update(len({c.group for c in results}))
 
     try:
-        evaluator.solve(setup, station, solver, blocks, workers=o.workers, take=take)
+        evaluator.solve(setup, station, solver, blocks, workers=o.workers, take=take, keep_going=keep_going)
     finally:
         if bar is not None:
             bar.close()
