@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="write the plan's figures (PNG) to a folder")
     plot.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     plot.add_argument("--out", required=True, help="folder for the PNGs")
+    from .batch_cli import register
+
+    register(sub)  # batch, sweep: each sets its handler
     return p
 
 
@@ -294,6 +297,8 @@ def main(argv=None) -> int:
     from .errors import GraspPlanningError
 
     try:
+        if hasattr(args, "handler"):
+            return args.handler(args)
         if args.command == "demo":
             return _run_plan(args, None, DEMO_SCENE)
         if args.command == "view":

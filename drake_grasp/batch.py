@@ -1,0 +1,404 @@
+"""Plan a manifest's rows on a Dask cluster into one results table, resumably.
+
+Each row is one task: the worker plans it (:func:`plan_row`) and sends back its table row and
+the plan as JSON; this process writes the plan to ``DIR/plans/ROW.plan.json`` (to a temporary
+name, then renamed) and appends the row to ``DIR/results.csv``, flushed to disk before the
+next, so that an interrupt, a kill or a dead worker loses no finished row. A rerun reads the
+table and plans only the rows it does not hold with the same inputs (the row's key).
+``DIR/results.parquet`` is the same table, rewritten from the CSV as rows finish and at the
+end. Worker processes live for the whole batch: each keeps its plant, scene graph and IK for
+the next row of the same setup (the planner's own cache) and the voxelized objects it has
+seen, so the rows of one object at many orientations voxelize it once per worker.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from .batch_table import NAMES, STAGES, BatchError, Journal
+from .candidates import Code
+from .errors import GraspPlanningError
+from .manifest import Row
+from .robot import REPO_ROOT, relative_to_repo
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_NONE, EXIT_NO_MOTION = 0, 1, 2, 3, 4
+VERIFIER_ENV = "DRAKE_GRASP_VERIFIER"
+# The codes of candidates that reached the hand sweep or the IK: a failed plan's reason class.
+REACHED_IK = (Code.HAND_BLOCKED, Code.NO_POSTURE, Code.UNVERIFIED, Code.ELBOW_UNDEFINED, Code.NO_MOTION)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch run did; ``records`` are the table rows of the manifest's rows, in order."""
+
+    out: Path
+    records: tuple  # of dict, one per manifest row (keys: NAMES)
+    planned: int  # rows planned by this run
+    skipped: int  # rows the table already held with the same inputs
+    wall_s: float
+    workers: int  # worker processes or threads of the cluster (0: nothing to plan)
+
+
+def verifier() -> Path | None:
+    """The independent plan checker: ``$DRAKE_GRASP_VERIFIER``, else
+    ``../shared/tools/verify_plan.py`` beside the repository; None when neither is a file."""
+    given = os.environ.get(VERIFIER_ENV)
+    path = Path(given) if given else REPO_ROOT.parent / "shared" / "tools" / "verify_plan.py"
+    return path if path.is_file() else None
+
+
+# -- in the worker ---------------------------------------------------------------------------
+_SHAPES: dict = {}  # this process's voxelized objects: (file, stamp, scale, pitch, body) -> shape
+_SHAPES_KEPT = 8
+
+
+def _shape(row: Row) -> tuple:
+    """The row's voxelized object, kept for later rows of the same file, scale and pitch;
+    and the seconds it took (0 when kept from an earlier row)."""
+    from .shape import analyze_object
+
+    st = row.object.stat()
+    key = (str(row.object), st.st_size, st.st_mtime_ns, row.scale, row.pitch, row.body)
+    if key in _SHAPES:
+        return _SHAPES[key], 0.0
+    t = time.perf_counter()
+    shape = analyze_object(row.object, scale=row.scale, pitch=row.pitch, body=row.body)
+    seconds = time.perf_counter() - t
+    while len(_SHAPES) >= _SHAPES_KEPT:
+        _SHAPES.pop(next(iter(_SHAPES)))
+    _SHAPES[key] = shape
+    return shape, seconds
+
+
+def plan_options(row: Row):
+    """The row's PlanOptions, as the command line makes them from the same options."""
+    from .ik import IKOptions
+    from .planner import PlanOptions
+    from .ranking import RankingOptions
+    from .trajectory import MotionOptions
+
+    margins = (("collision_margin", row.margin), ("table_margin", row.table_margin))
+    extra = (("friction_coefficient", row.mu), ("density", row.density))
+    return PlanOptions(
+        voxel_pitch=row.pitch,
+        ik=IKOptions(**{k: v for k, v in margins if v is not None}),
+        motion=MotionOptions() if row.margin is None else MotionOptions(margin=row.margin),
+        ranking=RankingOptions(rule=row.rule),
+        strict=row.strict,
+        plan_motion=row.motion,
+        **{k: v for k, v in extra if v is not None},
+    )
+
+
+def plan(row: Row):
+    """The GraspPlan of one row (raises what the planner raises)."""
+    import dataclasses
+
+    from .planner import plan_grasp, plan_scene
+
+    options = plan_options(row)
+    if row.scene is not None:
+        from .scene import load_scene
+
+        scene = load_scene(row.scene)
+        if row.rpy_deg is not None:
+            scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, rpy_deg=row.rpy_deg))
+        if row.robot is not None:
+            scene = dataclasses.replace(scene, robot=row.robot, home_q=None)
+        return plan_scene(scene, options=options)
+    shape, t_shape = _shape(row)
+    p = plan_grasp(
+        row.object,
+        rpy_deg=row.rpy_deg or (0.0, 0.0, 0.0),
+        X_WO=None if row.xyz is None else _pose(row),
+        scale=row.scale,
+        robot=row.robot,
+        options=options,
+        shape=shape,
+        body=row.body,
+    )
+    # The shape stage ran before the plan (or for an earlier row): its time as the plan's own.
+    t = dict(p.timings_s)
+    t["total"] = round(t["total"] - t["shape"] + t_shape, 4)
+    t["shape"] = round(t_shape, 4)
+    return dataclasses.replace(p, timings_s=t)
+
+
+def _pose(row: Row):
+    from .planner import object_pose
+
+    return object_pose(None, xyz=row.xyz, rpy_deg=row.rpy_deg or (0.0, 0.0, 0.0))
+
+
+def reason_class(plan, exit_code: int) -> str:
+    """Why a plan ended as it did, as a code: ``feasible`` for a grasp, ``no_motion`` for a
+    grasp without a reaching motion; when none is feasible, the commonest code among the
+    candidates that reached the hand sweep or the IK (else among all), ties in Code order."""
+    if exit_code == EXIT_OK:
+        return Code.FEASIBLE
+    if exit_code == EXIT_NO_MOTION:
+        return Code.NO_MOTION
+    codes = Counter(c.code for c in plan.candidates)
+    reached = Counter({k: n for k, n in codes.items() if k in REACHED_IK})
+    pool = reached or codes
+    if not pool:
+        return "no_candidates"
+    return min(pool, key=lambda k: (-pool[k], Code.ALL.index(k) if k in Code.ALL else len(Code.ALL)))
+
+
+def _rpy_of(plan) -> tuple:
+    import numpy as np
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    R = RotationMatrix(np.asarray(plan.object["X_WO"], float)[:3, :3])
+    return tuple(round(float(a), 2) + 0.0 for a in np.degrees(RollPitchYaw(R).vector()))
+
+
+def base_record(row: Row) -> dict:
+    """The table row's columns known before planning."""
+    rec = dict.fromkeys(NAMES)
+    rpy = row.rpy_deg or ((0.0, 0.0, 0.0) if row.object is not None else (None, None, None))
+    rec.update(
+        row=row.id,
+        object=relative_to_repo(row.object) if row.object is not None else None,
+        scene=relative_to_repo(row.scene) if row.scene is not None else None,
+        scale=row.scale if row.object is not None else None,
+        orientation=row.orientation,
+        roll_deg=rpy[0],
+        pitch_deg=rpy[1],
+        yaw_deg=rpy[2],
+        robot=row.robot_name,
+        motion=row.motion,
+        key=row.key(),
+        verified="-",
+    )
+    return rec
+
+
+def plan_row(row: Row, *, verify: bool = False, checker: str | None = None) -> tuple:
+    """Plan one row: ``(record, plan_json)``, the table row and the plan as JSON text (None
+    when the row raised before a plan was made). Never raises for a row that fails: the
+    record holds its exit code (as the command line's), the error and its class."""
+    from threadpoolctl import threadpool_limits
+
+    t0 = time.perf_counter()
+    rec = base_record(row)
+    rec.update(worker=f"{socket.gethostname()}:{os.getpid()}", started=time.time())
+    text = None
+    try:
+        with threadpool_limits(1):  # one row per core: numpy's own threads only compete
+            p = plan(row)
+    except GraspPlanningError as exc:
+        rec.update(exit=EXIT_INPUT, reason_class=type(exc).__name__, error=str(exc))
+    except Exception as exc:  # a failure nobody foresaw: recorded, the batch goes on
+        rec.update(exit=EXIT_INTERNAL, reason_class=type(exc).__name__, error=f"{type(exc).__name__}: {exc}")
+    else:
+        text = json.dumps(p.to_dict(), indent=1)
+        rec.update(_plan_columns(p))
+        if rec["roll_deg"] is None:
+            rec["roll_deg"], rec["pitch_deg"], rec["yaw_deg"] = _rpy_of(p)
+        if rec["best_index"] is not None:
+            rec["verified"] = "not checked"
+            if verify and checker:
+                t = time.perf_counter()
+                rec["verified"], rec["check"] = _check(checker, text, row.id)
+                rec["verify_s"] = time.perf_counter() - t
+    rec["wall_s"] = time.perf_counter() - t0
+    return rec, text
+
+
+def _plan_columns(p) -> dict:
+    b = p.best
+    if b is None:
+        code = EXIT_NONE
+    elif p.options.get("plan_motion") and p.motion is None:
+        code = EXIT_NO_MOTION
+    else:
+        code = EXIT_OK
+    t = p.timings_s
+    out = {
+        "exit": code,
+        "reason_class": reason_class(p, code),
+        "error": p.motion_error if code == EXIT_NO_MOTION else None,
+        "best_index": p.best_index,
+        "candidates": len(p.candidates),
+        "fitting": p.counts["fitting"],
+        "feasible": p.counts["feasible"],
+        "plan_s": t["total"],
+        **{f"{s}_s": t.get(s) for s in STAGES},
+    }
+    if b is not None:
+        out.update(
+            best_score=b.score,
+            theta_6_deg=b.wrist_joint_angle_deg,
+            difference_deg=b.elevation_difference_deg,
+            friction_cone_deg=b.friction_cone_max_deg,
+        )
+    return out
+
+
+def _check(checker: str, text: str, name: str) -> tuple:
+    """The independent checker on a plan: ``("yes" | "no", its last line)``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{name}.plan.json"
+        path.write_text(text)
+        res = subprocess.run(
+            [sys.executable, checker, str(path), "--repo", str(REPO_ROOT)], capture_output=True, text=True
+        )
+    # Its verdict is its last line of output; Drake's parser warnings go to stderr.
+    lines = res.stdout.strip().splitlines() or res.stderr.strip().splitlines()
+    last = lines[-1] if lines else f"no output (exit {res.returncode})"
+    return ("yes" if res.returncode == 0 and last.startswith("verified:") else "no"), last
+
+
+# -- the client ------------------------------------------------------------------------------
+@contextlib.contextmanager
+def cluster_client(*, workers: int | None = None, scheduler: str | None = None):
+    """A Dask client: of the cluster at ``scheduler``, else of a local cluster of ``workers``
+    processes (default: one per core), one thread each. Closed on exit."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
+        with client:
+            yield client
+        return
+    n = workers or os.cpu_count() or 1
+    if n < 1:
+        raise BatchError(f"--workers must be at least 1, got {n}")
+    with (
+        LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
+
+
+def _threads(client) -> int:
+    return sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+
+
+def _failed_task(row: Row, exc: BaseException) -> dict:
+    """The record of a row whose task itself failed (its worker died more than Dask allows)."""
+    rec = base_record(row)
+    rec.update(exit=EXIT_INTERNAL, reason_class=type(exc).__name__, error=f"{type(exc).__name__}: {exc}")
+    return rec
+
+
+def run_batch(
+    rows,
+    out,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+    verify: bool = False,
+    retry_failed: bool = False,
+    progress: bool = False,
+) -> BatchResult:
+    """Plan every row not yet in ``out``'s table, on a Dask cluster; the table rows of all.
+
+    Args:
+        rows: :class:`~drake_grasp.manifest.Row` s (ids unique), e.g. from ``load_manifest``.
+        out: the output folder (plans in ``plans/``, ``results.csv``, ``results.parquet``).
+        workers: processes of the local cluster (default: one per core).
+        scheduler: address of an existing Dask scheduler instead (its workers must read the
+            rows' input files and import drake_grasp).
+        client: an existing ``distributed.Client`` instead of either.
+        verify: run the independent plan checker on each plan with a grasp, in the worker.
+        retry_failed: plan again rows recorded with exit 1 (a failure nobody foresaw).
+        progress: a progress bar with rate and ETA.
+    """
+    from tqdm.auto import tqdm
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise BatchError(f"--out {out} is a file; give a folder")
+    (out / "plans").mkdir(parents=True, exist_ok=True)
+    journal = Journal(out)
+
+    def done(row):
+        rec = journal.latest.get(row.id)
+        return rec is not None and rec["key"] == row.key() and not (retry_failed and rec["exit"] == 1)
+
+    todo = [r for r in rows if not done(r)]
+    checker = str(verifier()) if verify and verifier() else None
+    bar = tqdm(total=len(rows), initial=len(rows) - len(todo), unit="row", desc="plans", disable=not progress)
+    n_workers = 0
+    try:
+        if todo:
+            with contextlib.ExitStack() as stack:
+                if client is None:
+                    client = stack.enter_context(cluster_client(workers=workers, scheduler=scheduler))
+                n_workers = _threads(client)
+                _execute(client, todo, journal, bar, verify=verify, checker=checker)
+    finally:
+        bar.close()
+        journal.close()
+    return BatchResult(
+        out=out,
+        records=tuple(journal.latest[r.id] for r in rows if r.id in journal.latest),
+        planned=len(todo),
+        skipped=len(rows) - len(todo),
+        wall_s=time.perf_counter() - t0,
+        workers=n_workers,
+    )
+
+
+def _execute(client, todo, journal, bar, *, verify, checker) -> None:
+    import uuid
+
+    from distributed import as_completed
+
+    run = uuid.uuid4().hex[:8]
+    by_key = {}
+    futures = []
+    for row in todo:  # manifest order: a worker sees the rows of one setup in a run
+        key = f"plan-{row.id}-{run}"
+        f = client.submit(plan_row, row, verify=verify, checker=checker, pure=False, key=key)
+        by_key[f.key] = row
+        futures.append(f)
+    ok = 0
+    try:
+        for f in as_completed(futures):
+            row = by_key[f.key]
+            try:
+                rec, text = f.result()
+            except Exception as exc:  # a KilledWorker: the row is recorded, the batch goes on
+                rec, text = _failed_task(row, exc), None
+            path = journal.out / "plans" / f"{row.id}.plan.json"
+            if text is not None:
+                tmp = path.with_suffix(".json.tmp")
+                tmp.write_text(text)
+                os.replace(tmp, path)
+                rec["plan_file"] = f"plans/{path.name}"
+            else:
+                path.unlink(missing_ok=True)  # an earlier run's plan of a row that now fails
+            journal.append(rec)
+            f.release()
+            ok += rec["exit"] == EXIT_OK
+            bar.update(1)
+            bar.set_postfix_str(f"grasp {ok}", refresh=False)
+    except BaseException:
+        client.cancel(futures)
+        raise
