@@ -267,6 +267,7 @@ def _check(checker: str, text: str, name: str) -> tuple:
 def cluster_client(*, workers: int | None = None, scheduler: str | None = None):
     """A Dask client: of the cluster at ``scheduler``, else of a local cluster of ``workers``
     processes (default: one per core), one thread each. Closed on exit."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -280,16 +281,17 @@ def cluster_client(*, workers: int | None = None, scheduler: str | None = None):
     n = workers or os.cpu_count() or 1
     if n < 1:
         raise BatchError(f"--workers must be at least 1, got {n}")
-    with (
-        LocalCluster(
+    # A worker holds only the row it plans (no queue of the next ones): a worker that dies
+    # takes no other row's attempt with it, and a free worker takes the next row at once.
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+        cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
             silence_logs=logging.ERROR,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+        )
+    with cluster, Client(cluster) as client:
         yield client
 
 
@@ -365,7 +367,9 @@ def run_batch(
     )
 
 
-def _execute(client, todo, journal, bar, *, verify, checker) -> None:
+def _execute(client, todo, journal, bar, *, verify, checker, task=None) -> None:
+    """Submit every row (``task``: what a worker runs on one, :func:`plan_row`), and record
+    each as it finishes, whatever order they finish in."""
     import uuid
 
     from distributed import as_completed
@@ -375,7 +379,7 @@ def _execute(client, todo, journal, bar, *, verify, checker) -> None:
     futures = []
     for row in todo:  # manifest order: a worker sees the rows of one setup in a run
         key = f"plan-{row.id}-{run}"
-        f = client.submit(plan_row, row, verify=verify, checker=checker, pure=False, key=key)
+        f = client.submit(task or plan_row, row, verify=verify, checker=checker, pure=False, key=key)
         by_key[f.key] = row
         futures.append(f)
     ok = 0

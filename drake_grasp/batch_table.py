@@ -20,7 +20,7 @@ COLUMNS = (
     ("theta_6_deg", float), ("difference_deg", float), ("friction_cone_deg", float),
     ("candidates", int), ("fitting", int), ("feasible", int), ("verified", str), ("check", str),
     ("plan_s", float), *((f"{s}_s", float) for s in STAGES), ("verify_s", float), ("wall_s", float),
-    ("plan_file", str), ("key", str), ("worker", str), ("started", float),
+    ("plan_file", str), ("worker", str), ("started", float), ("key", str),
 )  # fmt: skip
 NAMES = tuple(name for name, _ in COLUMNS)
 # Columns that describe the run, not the answer: they differ between executors and runs.
@@ -73,7 +73,7 @@ class Journal:
             kinds = dict(COLUMNS)
             for cells in reader:
                 if len(cells) != len(NAMES) or not cells[-1]:
-                    continue  # torn by a kill
+                    continue  # torn by a kill (every record ends in its key)
                 try:
                     rec = {n: _value(c, kinds[n]) for n, c in zip(NAMES, cells, strict=True)}
                 except ValueError:
