@@ -7,7 +7,7 @@ import json
 import re
 from pathlib import Path
 
-from . import candidates, first_plan, ik, plans, wild
+from . import batch, candidates, first_plan, ik, plans, wild
 from .common import Probe, machine, table
 
 REPO = Path(__file__).resolve().parent.parent
@@ -154,6 +154,17 @@ def probe_line(readings: list) -> str:
     )
 
 
+def _batch_goals(results: dict) -> list:
+    readings = [r["probe_ms"] for r in results.get("probe", [])]
+    res = results["batch"]
+
+    def drift(i):
+        ms = [readings[j] for j in (i, i + 1) if i is not None and j < len(readings)]
+        return f"{max(ms) / min(readings):.2f}" if ms else "-"
+
+    return batch.goal_rows(res, drift)
+
+
 def report(results: dict) -> str:
     m = results["machine"]
     parts = [
@@ -256,6 +267,20 @@ def report(results: dict) -> str:
         "this growing with N. solves_per_candidate (here and in the plans): the grasp IK's SNOPT "
         "solves over the candidates, a count of its work that does not drift with the machine.",
     ]
+    if "batch" in results:
+        b = results["batch"]
+        parts += [
+            "",
+            f"**Batches** (`python -m benchmarks.batch`: the box and the bottle at seeded orientations, "
+            f"{b['rows'][0]['rows']} rows, grasp only; every process warmed by one plan first, cluster "
+            "start-up in start_s)",
+            "",
+            table(b["rows"], batch.COLUMNS),
+            "",
+            f"Mean plan {1000 * b['mean_plan_s']:.0f} ms in the loop; per row outside the worker's task "
+            f"(scheduling, sending the row and its plan, writing both) {1000 * b['overhead_s']:.1f} ms. "
+            f"The in-process candidate pool of 2 ran at {b['pool_speedup']:.2f}x the loop.",
+        ]
     return "\n".join(parts)
 
 
@@ -288,12 +313,15 @@ def main(argv=None) -> int:
     results["scaling"] = plans.run_scaling(
         counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 5, probe=probe
     )
+    print("batch", flush=True)
+    results["batch"] = batch.run(n=10 if a.quick else 100, probe=probe)
     probe.read("end")
     results["probe"] = probe.readings
     if not a.no_wild:  # its own plans and checks; its goals join the table, its report follows
         print("objects in the wild", flush=True)
         results["wild"] = wild.run(quick=a.quick, out=Path(a.out))
     results["goals"] = goals(results) + (wild.goal_rows(results["wild"]) if "wild" in results else [])
+    results["goals"] += _batch_goals(results)
     text = report(results)
     if "wild" in results:
         text += "\n\n" + wild.report(results["wild"], full=False)

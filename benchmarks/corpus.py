@@ -359,6 +359,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.corpus", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the quick benchmark's items only")
     ap.add_argument("--list", action="store_true", help="print every item: name, kind, size, --scale, file")
+    ap.add_argument("--manifest", default=None, help="write every placement as a batch manifest (CSV)")
     a = ap.parse_args(argv)
     try:
         items = build(quick=a.quick)
@@ -369,8 +370,26 @@ def main(argv=None) -> int:
         for it in items:
             size = f"{it.extent_m * 1000:5.1f} mm"
             print(f"{it.name:<20} {it.kind:<12} {size}  --scale {it.scale:<9g} {it.path}")
+    if a.manifest:
+        n = write_manifest(placements(items, 2 if a.quick else ORIENTATIONS), Path(a.manifest))
+        print(f"corpus: {n} placements in {a.manifest} (drake-grasp batch {a.manifest} --out DIR)")
     print(f"corpus: {len(items)} items in {corpus_dir()}")
     return 0
+
+
+def write_manifest(todo: list, path: Path) -> int:
+    """The placements as a ``drake-grasp batch`` manifest: the wild benchmark's plans (grasp
+    only, default robot) as one batch, resumable and on any Dask cluster."""
+    import csv
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["id", "object", "scale", "rpy_deg", "motion"])
+        for p in todo:
+            w.writerow([f"{p.item.name}-{p.index}", p.item.path, f"{p.item.scale:g}",
+                        " ".join(f"{a:g}" for a in p.rpy_deg), "false"])  # fmt: skip
+    return len(todo)
 
 
 if __name__ == "__main__":

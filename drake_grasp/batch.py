@@ -204,10 +204,12 @@ def plan_row(row: Row, *, verify: bool = False, checker: str | None = None) -> t
     except Exception as exc:  # a failure nobody foresaw: recorded, the batch goes on
         rec.update(exit=EXIT_INTERNAL, reason_class=type(exc).__name__, error=f"{type(exc).__name__}: {exc}")
     else:
-        text = json.dumps(p.to_dict(), indent=1)
+        text = json.dumps(p.to_dict(), separators=(",", ":"))  # a third of the time of indented JSON
         rec.update(_plan_columns(p))
-        if rec["roll_deg"] is None:
+        if rec["roll_deg"] is None:  # a scene's own target rotation
             rec["roll_deg"], rec["pitch_deg"], rec["yaw_deg"] = _rpy_of(p)
+        if row.robot is None and row.scene is not None:  # a scene's own robot
+            rec["robot"] = p.robot["name"]
         if rec["best_index"] is not None:
             rec["verified"] = "not checked"
             if verify and checker:

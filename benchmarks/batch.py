@@ -1,0 +1,205 @@
+"""Batches: throughput (plans per minute) of ``drake-grasp batch`` on a local Dask cluster of
+1 and 2 worker processes, against a plain Python loop over ``plan_grasp`` (serial, and with
+the planner's in-process candidate pool of 2 processes); the scheduler's overhead per row and
+the memory of each worker.
+
+The rows: the box and the bottle at 50 seeded random orientations each, grasp only. Every
+configuration plans the same rows, in processes warmed by one plan first (imports, solver
+libraries), so that the times compare the planning, not the start-up, which is reported
+apart. ``python -m benchmarks.batch [--rows N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import drake_grasp as dg
+from drake_grasp import batch
+from drake_grasp.manifest import make_rows
+from drake_grasp.robot import MODELS_DIR
+
+OBJECTS = ("box", "bottle")
+GOAL_SPEEDUP, GOAL_OVERHEAD = 1.8, 0.05
+
+
+def rows_for(n: int) -> tuple:
+    """``n`` rows: the shipped objects in turn, each at its share of seeded orientations."""
+    per = [n // len(OBJECTS) + (k < n % len(OBJECTS)) for k in range(len(OBJECTS))]
+    out = []
+    for name, count in zip(OBJECTS, per, strict=True):
+        if count:
+            out += make_rows({"object": str(MODELS_DIR / "objects" / f"{name}.obj"), "orientations": count,
+                              "motion": False})  # fmt: skip
+    return tuple(out)
+
+
+def _warm() -> int:
+    """One plan in this process (imports, solver libraries, Embree); its process id."""
+    dg.plan_grasp(MODELS_DIR / "objects" / "box.obj", options=dg.PlanOptions(plan_motion=False))
+    return os.getpid()
+
+
+def _rss_mb() -> float:
+    import psutil
+
+    return psutil.Process().memory_info().rss / 2**20
+
+
+def plain_loop(rows, folder: Path, *, workers: int = 1) -> dict:
+    """What a user would write: plan_grasp over the rows, each plan saved."""
+    folder.mkdir(parents=True, exist_ok=True)
+    best, plan_s = {}, []
+    t = time.perf_counter()
+    for row in rows:
+        p = dg.plan_grasp(
+            row.object, rpy_deg=row.rpy_deg, options=dg.PlanOptions(plan_motion=False, workers=workers)
+        )
+        p.to_json(folder / f"{row.id}.plan.json")
+        best[row.id] = p.best_index
+        plan_s.append(p.timings_s["total"])
+    return {"wall_s": time.perf_counter() - t, "best": best, "plan_s": plan_s}
+
+
+def dask_batch(rows, folder: Path, workers: int) -> dict:
+    """The rows as one batch on a local cluster of ``workers`` processes, warmed first."""
+    t = time.perf_counter()
+    with batch.cluster_client(workers=workers) as client:  # as the command line makes it
+        start_s = time.perf_counter() - t
+        t = time.perf_counter()
+        client.run(_warm)
+        warm_s = time.perf_counter() - t
+        res = batch.run_batch(rows, folder, client=client)
+        rss = list(client.run(_rss_mb).values())
+    recs = res.records
+    # Per row outside the task: scheduling, sending the row and its plan, writing plan and table.
+    inside = float(np.sum([r["wall_s"] for r in recs]))
+    return {
+        "wall_s": res.wall_s,
+        "start_s": start_s,
+        "warm_s": warm_s,
+        "best": {r["row"]: r["best_index"] for r in recs},
+        "task_s": inside,
+        "plan_s": [r["plan_s"] for r in recs],
+        "rss_mb": rss,
+    }
+
+
+def run(*, n: int = 100, probe=None) -> dict:
+    """Every configuration on the same ``n`` rows; rows of results and the judged numbers."""
+    rows = rows_for(n)
+    tmp = Path(tempfile.mkdtemp(prefix="bench-batch-"))
+    try:
+        _warm()
+        at = probe.read("batch") if probe else None
+        print(f"  batch: {len(rows)} rows, plain loop", flush=True)
+        loop = plain_loop(rows, tmp / "loop")
+        print(f"  batch: loop {loop['wall_s']:.1f} s; in-process pool of 2", flush=True)
+        pool = plain_loop(rows, tmp / "pool", workers=2)
+        print(f"  batch: pool {pool['wall_s']:.1f} s; Dask, 1 worker", flush=True)
+        one = dask_batch(rows, tmp / "dask1", 1)
+        print(f"  batch: 1 worker {one['wall_s']:.1f} s; Dask, 2 workers", flush=True)
+        two = dask_batch(rows, tmp / "dask2", 2)
+        print(f"  batch: 2 workers {two['wall_s']:.1f} s", flush=True)
+        after = probe.read("batch end") if probe else None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    n = len(rows)
+    mean_plan = float(np.mean(loop["plan_s"]))
+
+    def row(name, r, workers, note):
+        return {
+            "executor": name,
+            "workers": workers,
+            "rows": n,
+            "wall_s": r["wall_s"],
+            "plans_per_min": 60 * n / r["wall_s"],
+            "speedup": loop["wall_s"] / r["wall_s"],
+            "start_s": r.get("start_s"),
+            "rss_mb_per_worker": float(np.mean(r["rss_mb"])) if r.get("rss_mb") else None,
+            "identical": r["best"] == loop["best"],
+            "note": note,
+        }
+
+    table = [
+        row("plain loop over plan_grasp", loop, 1, "one process, each plan saved"),
+        row("plain loop, in-process pool", pool, 2, "PlanOptions(workers=2): candidates in 2 processes"),
+        row("drake-grasp batch (Dask)", one, 1, "local cluster, 1 process"),
+        row("drake-grasp batch (Dask)", two, 2, "local cluster, 2 processes"),
+    ]
+    overhead = (one["wall_s"] - one["task_s"]) / n  # per row, outside the worker's task
+    return {
+        "rows": table,
+        "speedup_2_vs_1": one["wall_s"] / two["wall_s"],
+        "overhead_s": overhead,
+        "overhead_vs_loop_s": (one["wall_s"] - loop["wall_s"]) / n,
+        "mean_plan_s": mean_plan,
+        "mean_task_s": one["task_s"] / n,
+        "pool_speedup": loop["wall_s"] / pool["wall_s"],
+        "probe": at,
+        "probe_after": after,
+    }
+
+
+def goal_rows(res: dict, drift=lambda *_: "-") -> list:
+    n = res["rows"][0]["rows"]
+    s, o = res["speedup_2_vs_1"], res["overhead_s"] / res["mean_task_s"]
+    same = all(r["identical"] for r in res["rows"])
+    return [
+        {
+            "goal": f"batch: >= {GOAL_SPEEDUP}x on 2 workers over 1 ({n} rows)",
+            "measured": f"{s:.2f}x ({60 * n / (res['rows'][2]['wall_s']):.0f} -> "
+            f"{res['rows'][3]['plans_per_min']:.0f} plans/min)",
+            "drift": drift(res.get("probe")),
+            "met": "yes" if s >= GOAL_SPEEDUP else "no",
+        },
+        {
+            "goal": "batch: scheduler overhead <= 5 % of a plan (1 worker, per row outside its task)",
+            "measured": f"{1000 * res['overhead_s']:.1f} ms per row, {100 * o:.1f} % of "
+            f"{1000 * res['mean_task_s']:.0f} ms",
+            "drift": drift(res.get("probe")),
+            "met": "yes" if o <= GOAL_OVERHEAD else "no",
+        },
+        {
+            "goal": "batch: the same best grasps from every executor and worker count",
+            "measured": ", ".join(str(r["identical"]) for r in res["rows"]),
+            "met": "yes" if same else "no",
+        },
+    ]
+
+
+COLUMNS = ["executor", "workers", "rows", "wall_s", "plans_per_min", "speedup", "start_s",
+           "rss_mb_per_worker", "identical", "note"]  # fmt: skip
+
+
+def main(argv=None) -> int:
+    from .common import table
+
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.batch", description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", type=int, default=100, help="rows per configuration (default 100)")
+    ap.add_argument("--json", default=None, help="also write the results to this JSON file")
+    a = ap.parse_args(argv)
+    res = run(n=a.rows)
+    print()
+    print(table(res["rows"], COLUMNS))
+    print()
+    print(table(goal_rows(res), ["goal", "measured", "met"]))
+    print(
+        f"\nmean plan {1000 * res['mean_plan_s']:.0f} ms (loop), task {1000 * res['mean_task_s']:.0f} ms "
+        f"(1 worker); 1 worker against the loop: {1000 * res['overhead_vs_loop_s']:+.1f} ms per row; "
+        f"in-process pool of 2: {res['pool_speedup']:.2f}x the loop"
+    )
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
