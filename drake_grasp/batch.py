@@ -17,10 +17,12 @@ import contextlib
 import json
 import logging
 import os
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -285,14 +287,22 @@ def cluster_client(*, workers: int | None = None, scheduler: str | None = None):
         raise BatchError(f"--workers must be at least 1, got {n}")
     # A worker holds only the row it plans (no queue of the next ones): a worker that dies
     # takes no other row's attempt with it, and a free worker takes the next row at once.
-    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+    # Ctrl-C is this process's to handle (it closes the table and the cluster): the worker
+    # processes start with SIGINT ignored, else each prints its own traceback.
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
     with cluster, Client(cluster) as client:
         yield client
 

@@ -109,7 +109,8 @@ def _run(args, rows, out: Path, *, sweep: bool) -> int:
     if res.planned:
         rate = 60 * res.planned / res.wall_s
         print(
-            f"batch    {len(rows)} rows: {res.planned} planned on {res.workers} workers ({where}) in "
+            f"batch    {len(rows)} rows: {res.planned} planned on {res.workers} "
+            f"worker{'s' if res.workers != 1 else ''} ({where}) in "
             f"{res.wall_s:.1f} s, {rate:.1f} plans/min; {res.skipped} finished before"
         )
     else:
