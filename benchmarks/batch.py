@@ -57,7 +57,7 @@ def plain_loop(rows, folder: Path, *, workers: int = 1) -> dict:
     """What a user would write: plan_grasp over the rows, each plan saved."""
     folder.mkdir(parents=True, exist_ok=True)
     best, plan_s = {}, []
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     for row in rows:
         p = dg.plan_grasp(
             row.object, rpy_deg=row.rpy_deg, options=dg.PlanOptions(plan_motion=False, workers=workers)
@@ -65,7 +65,8 @@ def plain_loop(rows, folder: Path, *, workers: int = 1) -> dict:
         p.to_json(folder / f"{row.id}.plan.json")
         best[row.id] = p.best_index
         plan_s.append(p.timings_s["total"])
-    return {"wall_s": time.perf_counter() - t, "best": best, "plan_s": plan_s}
+    cpu = time.process_time() - cpu if workers == 1 else None  # the pool's processes not counted
+    return {"wall_s": time.perf_counter() - t, "best": best, "plan_s": plan_s, "cpu_s": cpu}
 
 
 def dask_batch(rows, folder: Path, workers: int) -> dict:
@@ -89,7 +90,17 @@ def dask_batch(rows, folder: Path, workers: int) -> dict:
         "task_s": inside,
         "plan_s": [r["plan_s"] for r in recs],
         "rss_mb": rss,
+        "cpu_s": float(np.sum([r["cpu_s"] for r in recs])),
     }
+
+
+def _loaded(fn, *args, **kwargs) -> dict:
+    """``fn``'s result with the machine's 1-minute load average at its end (this run's own
+    processes included): the machine is shared, and a load above the worker count means
+    other work took cores from this one."""
+    res = fn(*args, **kwargs)
+    res["load"] = round(os.getloadavg()[0], 2)
+    return res
 
 
 def run(*, n: int = 100, probe=None) -> dict:
@@ -100,13 +111,13 @@ def run(*, n: int = 100, probe=None) -> dict:
         _warm()
         at = probe.read("batch") if probe else None
         print(f"  batch: {len(rows)} rows, plain loop", flush=True)
-        loop = plain_loop(rows, tmp / "loop")
+        loop = _loaded(plain_loop, rows, tmp / "loop")
         print(f"  batch: loop {loop['wall_s']:.1f} s; in-process pool of 2", flush=True)
-        pool = plain_loop(rows, tmp / "pool", workers=2)
+        pool = _loaded(plain_loop, rows, tmp / "pool", workers=2)
         print(f"  batch: pool {pool['wall_s']:.1f} s; Dask, 1 worker", flush=True)
-        one = dask_batch(rows, tmp / "dask1", 1)
+        one = _loaded(dask_batch, rows, tmp / "dask1", 1)
         print(f"  batch: 1 worker {one['wall_s']:.1f} s; Dask, 2 workers", flush=True)
-        two = dask_batch(rows, tmp / "dask2", 2)
+        two = _loaded(dask_batch, rows, tmp / "dask2", 2)
         print(f"  batch: 2 workers {two['wall_s']:.1f} s", flush=True)
         after = probe.read("batch end") if probe else None
     finally:
@@ -125,6 +136,8 @@ def run(*, n: int = 100, probe=None) -> dict:
             "start_s": r.get("start_s"),
             "rss_mb_per_worker": float(np.mean(r["rss_mb"])) if r.get("rss_mb") else None,
             "identical": r["best"] == loop["best"],
+            "cpu_s_per_row": r["cpu_s"] / n if r.get("cpu_s") is not None else None,
+            "load": r.get("load"),
             "note": note,
         }
 
@@ -175,8 +188,8 @@ def goal_rows(res: dict, drift=lambda *_: "-") -> list:
     ]
 
 
-COLUMNS = ["executor", "workers", "rows", "wall_s", "plans_per_min", "speedup", "start_s",
-           "rss_mb_per_worker", "identical", "note"]  # fmt: skip
+COLUMNS = ["executor", "workers", "rows", "wall_s", "plans_per_min", "speedup", "cpu_s_per_row", "load",
+           "start_s", "rss_mb_per_worker", "identical", "note"]  # fmt: skip
 
 
 def main(argv=None) -> int:

@@ -194,7 +194,7 @@ def plan_row(row: Row, *, verify: bool = False, checker: str | None = None) -> t
     record holds its exit code (as the command line's), the error and its class."""
     from threadpoolctl import threadpool_limits
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     rec = base_record(row)
     rec.update(worker=f"{socket.gethostname()}:{os.getpid()}", started=time.time())
     text = None
@@ -219,6 +219,7 @@ def plan_row(row: Row, *, verify: bool = False, checker: str | None = None) -> t
                 rec["verified"], rec["check"] = _check(checker, text, row.id)
                 rec["verify_s"] = time.perf_counter() - t
     rec["wall_s"] = time.perf_counter() - t0
+    rec["cpu_s"] = time.process_time() - cpu0  # this process's CPU time: the row's cost on any machine
     return rec, text
 
 

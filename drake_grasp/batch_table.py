@@ -20,11 +20,11 @@ COLUMNS = (
     ("theta_6_deg", float), ("difference_deg", float), ("friction_cone_deg", float),
     ("candidates", int), ("fitting", int), ("feasible", int), ("verified", str), ("check", str),
     ("plan_s", float), *((f"{s}_s", float) for s in STAGES), ("verify_s", float), ("wall_s", float),
-    ("plan_file", str), ("worker", str), ("started", float), ("key", str),
+    ("cpu_s", float), ("plan_file", str), ("worker", str), ("started", float), ("key", str),
 )  # fmt: skip
 NAMES = tuple(name for name, _ in COLUMNS)
 # Columns that describe the run, not the answer: they differ between executors and runs.
-RUN_COLUMNS = ("plan_s", *(f"{s}_s" for s in STAGES), "verify_s", "wall_s", "worker", "started")
+RUN_COLUMNS = ("plan_s", *(f"{s}_s" for s in STAGES), "verify_s", "wall_s", "cpu_s", "worker", "started")
 
 
 class BatchError(InputError):
