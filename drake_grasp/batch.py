@@ -63,23 +63,30 @@ def verifier() -> Path | None:
 # -- in the worker ---------------------------------------------------------------------------
 _SHAPES: dict = {}  # this process's voxelized objects: (file, stamp, scale, pitch, body) -> shape
 _SHAPES_KEPT = 8
+_SHAPES_LOCK = threading.Lock()  # a worker of a cluster may run rows in several threads
 
 
 def _shape(row: Row) -> tuple:
     """The row's voxelized object, kept for later rows of the same file, scale and pitch;
     and the seconds it took (0 when kept from an earlier row)."""
+    from .errors import MeshLoadError
     from .shape import analyze_object
 
-    st = row.object.stat()
+    try:
+        st = row.object.stat()
+    except OSError as exc:  # removed since the manifest was read, or not shared with this worker
+        raise MeshLoadError(f"object file not found: {row.object}") from exc
     key = (str(row.object), st.st_size, st.st_mtime_ns, row.scale, row.pitch, row.body)
-    if key in _SHAPES:
-        return _SHAPES[key], 0.0
+    with _SHAPES_LOCK:
+        if key in _SHAPES:
+            return _SHAPES[key], 0.0
     t = time.perf_counter()
     shape = analyze_object(row.object, scale=row.scale, pitch=row.pitch, body=row.body)
     seconds = time.perf_counter() - t
-    while len(_SHAPES) >= _SHAPES_KEPT:
-        _SHAPES.pop(next(iter(_SHAPES)))
-    _SHAPES[key] = shape
+    with _SHAPES_LOCK:
+        while len(_SHAPES) >= _SHAPES_KEPT:
+            _SHAPES.pop(next(iter(_SHAPES)))
+        _SHAPES[key] = shape
     return shape, seconds
 
 
@@ -188,10 +195,11 @@ def base_record(row: Row) -> dict:
     return rec
 
 
-def plan_row(row: Row, *, verify: bool = False, checker: str | None = None) -> tuple:
+def plan_row(row: Row, *, verify: bool = False, checker: str | None = None, keep: bool = True) -> tuple:
     """Plan one row: ``(record, plan_json)``, the table row and the plan as JSON text (None
-    when the row raised before a plan was made). Never raises for a row that fails: the
-    record holds its exit code (as the command line's), the error and its class."""
+    when the row raised before a plan was made, or ``keep`` is False). Never raises for a
+    row that fails: the record holds its exit code (as the command line's), the error and
+    its class."""
     from threadpoolctl import threadpool_limits
 
     t0, cpu0 = time.perf_counter(), time.process_time()
@@ -218,6 +226,8 @@ def plan_row(row: Row, *, verify: bool = False, checker: str | None = None) -> t
                 t = time.perf_counter()
                 rec["verified"], rec["check"] = _check(checker, text, row.id)
                 rec["verify_s"] = time.perf_counter() - t
+    if not keep:
+        text = None
     rec["wall_s"] = time.perf_counter() - t0
     rec["cpu_s"] = time.process_time() - cpu0  # this process's CPU time: the row's cost on any machine
     return rec, text
@@ -328,6 +338,7 @@ def run_batch(
     client=None,
     verify: bool = False,
     retry_failed: bool = False,
+    keep_plans: bool = True,
     progress: bool = False,
 ) -> BatchResult:
     """Plan every row not yet in ``out``'s table, on a Dask cluster; the table rows of all.
@@ -341,6 +352,8 @@ def run_batch(
         client: an existing ``distributed.Client`` instead of either.
         verify: run the independent plan checker on each plan with a grasp, in the worker.
         retry_failed: plan again rows recorded with exit 1 (a failure nobody foresaw).
+        keep_plans: write each plan to ``plans/ROW.plan.json`` (False: the table only; a
+            plan of the box is 2.5 MB, most of it the rejected candidates).
         progress: a progress bar with rate and ETA.
     """
     from tqdm.auto import tqdm
@@ -366,7 +379,7 @@ def run_batch(
                 if client is None:
                     client = stack.enter_context(cluster_client(workers=workers, scheduler=scheduler))
                 n_workers = _threads(client)
-                _execute(client, todo, journal, bar, verify=verify, checker=checker)
+                _execute(client, todo, journal, bar, verify=verify, checker=checker, keep=keep_plans)
     finally:
         bar.close()
         journal.close()
@@ -380,7 +393,7 @@ def run_batch(
     )
 
 
-def _execute(client, todo, journal, bar, *, verify, checker, task=None) -> None:
+def _execute(client, todo, journal, bar, *, verify, checker, keep=True, task=None) -> None:
     """Submit every row (``task``: what a worker runs on one, :func:`plan_row`), and record
     each as it finishes, whatever order they finish in."""
     import uuid
@@ -392,7 +405,9 @@ def _execute(client, todo, journal, bar, *, verify, checker, task=None) -> None:
     futures = []
     for row in todo:  # manifest order: a worker sees the rows of one setup in a run
         key = f"plan-{row.id}-{run}"
-        f = client.submit(task or plan_row, row, verify=verify, checker=checker, pure=False, key=key)
+        f = client.submit(
+            task or plan_row, row, verify=verify, checker=checker, keep=keep, pure=False, key=key
+        )
         by_key[f.key] = row
         futures.append(f)
     ok = 0

@@ -47,6 +47,7 @@ def _run_options(p) -> None:
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler instead")
     p.add_argument("--verify", action="store_true", help="run the independent plan checker on each grasp")
     p.add_argument("--retry-failed", action="store_true", help="plan again rows that failed with exit 1")
+    p.add_argument("--no-plans", action="store_true", help="write the table only, no plan files")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -92,6 +93,7 @@ def _run(args, rows, out: Path, *, sweep: bool) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             verify=args.verify,
+            keep_plans=not args.no_plans,
             retry_failed=args.retry_failed,
             progress=not args.quiet and sys.stderr.isatty(),
         )

@@ -169,13 +169,17 @@ def test_rerun_skips_finished_rows_and_replans_changed_ones(batch_run, client, t
 
 
 def test_answers_do_not_depend_on_the_number_of_workers(batch_run, client, tmp_path):
-    """The same rows on one worker of the running cluster give the same table but for times."""
+    """The same rows on one worker of the running cluster (warm from the rows before) give
+    the same table but for times; without plan files, as --no-plans."""
     _, _, manifest, first = batch_run
     rows = load_manifest(manifest)
     one = next(iter(client.scheduler_info()["workers"]))
-    res = batch.run_batch(rows, tmp_path / "one", client=_pinned(client, one))
+    res = batch.run_batch(rows, tmp_path / "one", client=_pinned(client, one), keep_plans=False)
     assert res.planned == 5
-    skip = (*RUN_COLUMNS, "verified", "check")  # the first run checked its grasps, this one does not
+    assert not list((tmp_path / "one" / "plans").iterdir())  # the table only
+    assert all(r["plan_file"] is None for r in _table(tmp_path / "one").values())
+    # The first run checked its grasps and wrote plans; this one does neither.
+    skip = (*RUN_COLUMNS, "verified", "check", "plan_file")
 
     def answers(table):
         return {k: {c: v for c, v in r.items() if c not in skip} for k, r in table.items()}
