@@ -282,7 +282,6 @@ def _check(checker: str, text: str, name: str) -> tuple:
 def cluster_client(*, workers: int | None = None, scheduler: str | None = None):
     """A Dask client: of the cluster at ``scheduler``, else of a local cluster of ``workers``
     processes (default: one per core), one thread each. Closed on exit."""
-    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -296,21 +295,18 @@ def cluster_client(*, workers: int | None = None, scheduler: str | None = None):
     n = workers or os.cpu_count() or 1
     if n < 1:
         raise BatchError(f"--workers must be at least 1, got {n}")
-    # A worker holds only the row it plans (no queue of the next ones): a worker that dies
-    # takes no other row's attempt with it, and a free worker takes the next row at once.
     # Ctrl-C is this process's to handle (it closes the table and the cluster): the worker
     # processes start with SIGINT ignored, else each prints its own traceback.
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
@@ -394,26 +390,37 @@ def run_batch(
 
 
 def _execute(client, todo, journal, bar, *, verify, checker, keep=True, task=None) -> None:
-    """Submit every row (``task``: what a worker runs on one, :func:`plan_row`), and record
-    each as it finishes, whatever order they finish in."""
+    """Plan every row (``task``: what a worker runs on one, :func:`plan_row`) and record each
+    as it finishes, whatever order they finish in.
+
+    Rows go out in manifest order (a worker sees the rows of one setup in a run), no more at
+    a time than the cluster has threads: a worker holds only the row it plans, so a worker
+    that dies takes no other row's attempt with it, and the scheduler holds no thousands of
+    tasks for a long manifest."""
     import uuid
 
     from distributed import as_completed
 
     run = uuid.uuid4().hex[:8]
+    rows = iter(todo)
     by_key = {}
-    futures = []
-    for row in todo:  # manifest order: a worker sees the rows of one setup in a run
-        key = f"plan-{row.id}-{run}"
-        f = client.submit(
-            task or plan_row, row, verify=verify, checker=checker, keep=keep, pure=False, key=key
-        )
-        by_key[f.key] = row
-        futures.append(f)
+    done = as_completed()
+
+    def submit() -> None:
+        row = next(rows, None)
+        if row is not None:
+            f = client.submit(task or plan_row, row, verify=verify, checker=checker, keep=keep, pure=False,
+                              key=f"plan-{row.id}-{run}")  # fmt: skip
+            by_key[f.key] = (row, f)
+            done.add(f)
+
+    for _ in range(max(1, _threads(client))):
+        submit()
     ok = 0
     try:
-        for f in as_completed(futures):
-            row = by_key[f.key]
+        for f in done:
+            row, _ = by_key.pop(f.key)
+            submit()  # the next row, before this one's plan is written
             try:
                 rec, text = f.result()
             except Exception as exc:  # a KilledWorker: the row is recorded, the batch goes on
@@ -432,5 +439,5 @@ def _execute(client, todo, journal, bar, *, verify, checker, keep=True, task=Non
             bar.update(1)
             bar.set_postfix_str(f"grasp {ok}", refresh=False)
     except BaseException:
-        client.cancel(futures)
+        client.cancel([f for _, f in by_key.values()])
         raise

@@ -52,8 +52,7 @@ def client():
     import dask
     from distributed import Client, LocalCluster
 
-    config = {"distributed.scheduler.allowed-failures": 1, "distributed.scheduler.worker-saturation": 1.0}
-    with dask.config.set(config):
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):  # a crashing row fails fast
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
     with cluster, Client(cluster) as c:
         yield c
