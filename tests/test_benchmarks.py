@@ -81,3 +81,24 @@ def test_scaling_goals():
     assert falling["parallel >= 1.7x faster for >= 100 candidates"] == "yes"
     growing = judged([(25, 5.0), (100, 5.5), (321, 6.0)])  # superlinear: each costs more
     assert growing["plan time at most linear in the number of candidates"] == "no"
+
+
+def _batch(speedup, overhead_ms, task_ms=800.0, same=True):
+    rows = [
+        {"rows": 100, "wall_s": w, "plans_per_min": 6000 / w, "identical": same}
+        for w in (80.0, 100.0, 100.0, 100.0 / speedup)
+    ]
+    return {"rows": rows, "speedup_2_vs_1": speedup, "overhead_s": overhead_ms / 1000,
+            "mean_task_s": task_ms / 1000}  # fmt: skip
+
+
+def test_batch_goals():
+    from benchmarks import batch
+
+    def met(res):
+        return [g["met"] for g in batch.goal_rows(res)]
+
+    assert met(_batch(1.85, 20.0)) == ["yes", "yes", "yes"]
+    assert met(_batch(1.7, 20.0)) == ["no", "yes", "yes"]
+    assert met(_batch(1.9, 48.0)) == ["yes", "no", "yes"]  # 6 % of an 800 ms row
+    assert met(_batch(1.9, 20.0, same=False)) == ["yes", "yes", "no"]
