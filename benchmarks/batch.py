@@ -6,7 +6,8 @@ the memory of each worker.
 The rows: the box and the bottle at 50 seeded random orientations each, grasp only. Every
 configuration plans the same rows, in processes warmed by one plan first (imports, solver
 libraries), so that the times compare the planning, not the start-up, which is reported
-apart. ``python -m benchmarks.batch [--rows N]``.
+apart; they take turns in blocks of rows, the order turning per block, since the machine
+is shared and its speed drifts. ``python -m benchmarks.batch [--rows N] [--blocks K]``.
 """
 
 from __future__ import annotations
@@ -69,63 +70,84 @@ def plain_loop(rows, folder: Path, *, workers: int = 1) -> dict:
     return {"wall_s": time.perf_counter() - t, "best": best, "plan_s": plan_s, "cpu_s": cpu}
 
 
-def dask_batch(rows, folder: Path, workers: int) -> dict:
-    """The rows as one batch on a local cluster of ``workers`` processes, warmed first."""
-    t = time.perf_counter()
-    with batch.cluster_client(workers=workers) as client:  # as the command line makes it
-        start_s = time.perf_counter() - t
-        t = time.perf_counter()
-        client.run(_warm)
-        warm_s = time.perf_counter() - t
-        res = batch.run_batch(rows, folder, client=client)
-        rss = list(client.run(_rss_mb).values())
-    recs = res.records
-    # Per row outside the task: scheduling, sending the row and its plan, writing plan and table.
-    inside = float(np.sum([r["wall_s"] for r in recs]))
+def dask_batch(client, rows, folder: Path) -> dict:
+    """The rows as one batch on a running cluster (as the command line runs them)."""
+    res = batch.run_batch(rows, folder, client=client)
+    recs = [r for r in res.records if r["row"] in {row.id for row in rows}]
     return {
         "wall_s": res.wall_s,
-        "start_s": start_s,
-        "warm_s": warm_s,
         "best": {r["row"]: r["best_index"] for r in recs},
-        "task_s": inside,
+        "task_s": float(np.sum([r["wall_s"] for r in recs])),  # inside the workers' tasks
         "plan_s": [r["plan_s"] for r in recs],
-        "rss_mb": rss,
         "cpu_s": float(np.sum([r["cpu_s"] for r in recs])),
     }
 
 
-def _loaded(fn, *args, **kwargs) -> dict:
-    """``fn``'s result with the machine's 1-minute load average at its end (this run's own
-    processes included): the machine is shared, and a load above the worker count means
-    other work took cores from this one."""
-    res = fn(*args, **kwargs)
-    res["load"] = round(os.getloadavg()[0], 2)
-    return res
+def _cluster(workers: int) -> tuple:
+    """A local cluster as the command line makes it, warmed by one plan in each worker; the
+    context, its client and the seconds it took to start and to warm."""
+    t = time.perf_counter()
+    ctx = batch.cluster_client(workers=workers)
+    client = ctx.__enter__()
+    start_s = time.perf_counter() - t
+    t = time.perf_counter()
+    client.run(_warm)
+    return ctx, client, start_s, time.perf_counter() - t
 
 
-def run(*, n: int = 100, probe=None) -> dict:
-    """Every configuration on the same ``n`` rows; rows of results and the judged numbers."""
+def _add(total: dict, part: dict) -> None:
+    for k, v in part.items():
+        if isinstance(v, dict):
+            total.setdefault(k, {}).update(v)
+        elif isinstance(v, list):
+            total.setdefault(k, []).extend(v)
+        elif v is None or total.get(k, 0) is None:
+            total[k] = None
+        else:
+            total[k] = total.get(k, 0) + v
+
+
+def run(*, n: int = 100, blocks: int = 2, probe=None) -> dict:
+    """Every configuration on the same ``n`` rows, taking turns in ``blocks`` blocks of rows
+    (the order turning per block) so that the shared machine's drift hits all alike; both
+    clusters are started first and live through the run. Result rows and judged numbers."""
     rows = rows_for(n)
     tmp = Path(tempfile.mkdtemp(prefix="bench-batch-"))
+    clusters = {}
+    totals = {name: {} for name in ("loop", "pool", "dask1", "dask2")}
+    loads = {name: [] for name in totals}
     try:
         _warm()
+        for w in (1, 2):
+            clusters[w] = _cluster(w)
         at = probe.read("batch") if probe else None
-        print(f"  batch: {len(rows)} rows, plain loop", flush=True)
-        loop = _loaded(plain_loop, rows, tmp / "loop")
-        print(f"  batch: loop {loop['wall_s']:.1f} s; in-process pool of 2", flush=True)
-        pool = _loaded(plain_loop, rows, tmp / "pool", workers=2)
-        print(f"  batch: pool {pool['wall_s']:.1f} s; Dask, 1 worker", flush=True)
-        one = _loaded(dask_batch, rows, tmp / "dask1", 1)
-        print(f"  batch: 1 worker {one['wall_s']:.1f} s; Dask, 2 workers", flush=True)
-        two = _loaded(dask_batch, rows, tmp / "dask2", 2)
-        print(f"  batch: 2 workers {two['wall_s']:.1f} s", flush=True)
+        runs = {
+            "loop": lambda b, k: plain_loop(b, tmp / f"loop{k}"),
+            "pool": lambda b, k: plain_loop(b, tmp / f"pool{k}", workers=2),
+            "dask1": lambda b, k: dask_batch(clusters[1][1], b, tmp / "dask1"),
+            "dask2": lambda b, k: dask_batch(clusters[2][1], b, tmp / "dask2"),
+        }
+        size = -(-len(rows) // blocks)
+        for k in range(blocks):
+            block = rows[k * size : (k + 1) * size]
+            order = list(runs) if k % 2 == 0 else list(reversed(runs))
+            for name in order:
+                _add(totals[name], runs[name](block, k))
+                loads[name].append(os.getloadavg()[0])
+            print(f"  batch: block {k + 1}/{blocks}: " + ", ".join(
+                f"{name} {totals[name]['wall_s']:.1f} s" for name in runs), flush=True)  # fmt: skip
+        rss = {w: list(c[1].run(_rss_mb).values()) for w, c in clusters.items()}
         after = probe.read("batch end") if probe else None
     finally:
+        for c in clusters.values():
+            c[0].__exit__(None, None, None)
         shutil.rmtree(tmp, ignore_errors=True)
     n = len(rows)
-    mean_plan = float(np.mean(loop["plan_s"]))
+    loop, pool, one, two = (totals[k] for k in ("loop", "pool", "dask1", "dask2"))
 
-    def row(name, r, workers, note):
+    def row(name, key, workers, note):
+        r = totals[key]
+        w = {"dask1": 1, "dask2": 2}.get(key)
         return {
             "executor": name,
             "workers": workers,
@@ -133,27 +155,27 @@ def run(*, n: int = 100, probe=None) -> dict:
             "wall_s": r["wall_s"],
             "plans_per_min": 60 * n / r["wall_s"],
             "speedup": loop["wall_s"] / r["wall_s"],
-            "start_s": r.get("start_s"),
-            "rss_mb_per_worker": float(np.mean(r["rss_mb"])) if r.get("rss_mb") else None,
-            "identical": r["best"] == loop["best"],
             "cpu_s_per_row": r["cpu_s"] / n if r.get("cpu_s") is not None else None,
-            "load": r.get("load"),
+            "load": round(float(np.mean(loads[key])), 2),
+            "start_s": clusters[w][2] + clusters[w][3] if w else None,
+            "rss_mb_per_worker": float(np.mean(rss[w])) if w else None,
+            "identical": r["best"] == loop["best"],
             "note": note,
         }
 
     table = [
-        row("plain loop over plan_grasp", loop, 1, "one process, each plan saved"),
-        row("plain loop, in-process pool", pool, 2, "PlanOptions(workers=2): candidates in 2 processes"),
-        row("drake-grasp batch (Dask)", one, 1, "local cluster, 1 process"),
-        row("drake-grasp batch (Dask)", two, 2, "local cluster, 2 processes"),
+        row("plain loop over plan_grasp", "loop", 1, "one process, each plan saved"),
+        row("plain loop, in-process pool", "pool", 2, "PlanOptions(workers=2): candidates in 2 processes"),
+        row("drake-grasp batch (Dask)", "dask1", 1, "local cluster, 1 process"),
+        row("drake-grasp batch (Dask)", "dask2", 2, "local cluster, 2 processes"),
     ]
-    overhead = (one["wall_s"] - one["task_s"]) / n  # per row, outside the worker's task
     return {
         "rows": table,
+        "blocks": blocks,
         "speedup_2_vs_1": one["wall_s"] / two["wall_s"],
-        "overhead_s": overhead,
+        "overhead_s": (one["wall_s"] - one["task_s"]) / n,  # per row, outside the worker's task
         "overhead_vs_loop_s": (one["wall_s"] - loop["wall_s"]) / n,
-        "mean_plan_s": mean_plan,
+        "mean_plan_s": float(np.mean(loop["plan_s"])),
         "mean_task_s": one["task_s"] / n,
         "pool_speedup": loop["wall_s"] / pool["wall_s"],
         "probe": at,
@@ -197,9 +219,10 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.batch", description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=100, help="rows per configuration (default 100)")
+    ap.add_argument("--blocks", type=int, default=2, help="blocks the configurations take turns in")
     ap.add_argument("--json", default=None, help="also write the results to this JSON file")
     a = ap.parse_args(argv)
-    res = run(n=a.rows)
+    res = run(n=a.rows, blocks=a.blocks)
     print()
     print(table(res["rows"], COLUMNS))
     print()
