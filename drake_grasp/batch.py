@@ -69,8 +69,8 @@ _SHAPES_LOCK = threading.Lock()  # a worker of a cluster may run rows in several
 def _shape(row: Row) -> tuple:
     """The row's voxelized object, kept for later rows of the same file, scale and pitch;
     and the seconds it took (0 when kept from an earlier row)."""
+    from . import analyze_object
     from .errors import MeshLoadError
-    from .shape import analyze_object
 
     try:
         st = row.object.stat()
@@ -92,10 +92,7 @@ def _shape(row: Row) -> tuple:
 
 def plan_options(row: Row):
     """The row's PlanOptions, as the command line makes them from the same options."""
-    from .ik import IKOptions
-    from .planner import PlanOptions
-    from .ranking import RankingOptions
-    from .trajectory import MotionOptions
+    from . import IKOptions, MotionOptions, PlanOptions, RankingOptions  # the package's public names
 
     margins = (("collision_margin", row.margin), ("table_margin", row.table_margin))
     extra = (("friction_coefficient", row.mu), ("density", row.density))
@@ -114,11 +111,11 @@ def plan(row: Row):
     """The GraspPlan of one row (raises what the planner raises)."""
     import dataclasses
 
-    from .planner import plan_grasp, plan_scene
+    from . import plan_grasp, plan_scene
 
     options = plan_options(row)
     if row.scene is not None:
-        from .scene import load_scene
+        from . import load_scene
 
         scene = load_scene(row.scene)
         if row.rpy_deg is not None:
@@ -145,7 +142,7 @@ def plan(row: Row):
 
 
 def _pose(row: Row):
-    from .planner import object_pose
+    from . import object_pose
 
     return object_pose(None, xyz=row.xyz, rpy_deg=row.rpy_deg or (0.0, 0.0, 0.0))
 
