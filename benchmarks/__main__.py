@@ -273,7 +273,8 @@ def report(results: dict) -> str:
             "",
             f"**Batches** (`python -m benchmarks.batch`: the box and the bottle at seeded orientations, "
             f"{b['rows'][0]['rows']} rows, grasp only; every process warmed by one plan first, cluster "
-            "start-up in start_s)",
+            f"start-up in start_s; the executors take turns in {b.get('blocks', 1)} blocks of rows; load: "
+            "the machine's 1-minute load average, this run included)",
             "",
             table(b["rows"], batch.COLUMNS),
             "",
