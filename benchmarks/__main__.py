@@ -61,17 +61,7 @@ def goals(results: dict) -> list:
                 }
             )
     sc = results["scaling"]["rows"]
-    big = [r for r in sc if r["candidates"] >= 100]
-    if big:
-        worst = min(r["speedup"] for r in big)
-        rows.append(
-            {
-                "goal": f"parallel >= 1.7x faster for >= 100 candidates ({big[0]['workers']} workers)",
-                "measured": f"{worst:.2f}x at worst",
-                "drift": drift(*(r.get("probe") for r in big)),
-                "met": "yes" if worst >= 1.7 else "no",
-            }
-        )
+    if sc:
         per = [r["ik_ms_per_candidate"] for r in sc]
         rows.append(
             {
@@ -85,7 +75,7 @@ def goals(results: dict) -> list:
         )
         rows.append(
             {
-                "goal": "identical answers serial and parallel",
+                "goal": "identical answers from run to run",
                 "measured": ", ".join(str(r["identical"]) for r in sc),
                 "met": "yes" if all(r["identical"] for r in sc) else "no",
             }
@@ -245,17 +235,13 @@ def report(results: dict) -> str:
             ],
         ),
         "",
-        "**Scaling** (the ball, N of its 321 candidates spread evenly, median of 5; "
-        "workers kept between plans)",
+        "**Scaling** (the ball, N of its axis groups spread evenly, median of 5)",
         "",
         table(
             results["scaling"]["rows"],
             [
                 "candidates",
-                "serial_s",
-                "parallel_s",
-                "workers",
-                "speedup",
+                "plan_s",
                 "ik_ms_per_candidate",
                 "solves_per_candidate",
                 "identical",

@@ -1,6 +1,6 @@
 """Batches: throughput (plans per minute) of ``drake-grasp batch`` on a local Dask cluster of
-1 and 2 worker processes, against a plain Python loop over ``plan_grasp`` (serial, and with
-the planner's in-process candidate pool of 2 processes); the scheduler's overhead per row and
+1 and 2 worker processes, against a plain Python loop over ``plan_grasp``; the scheduler's
+overhead per row and
 the memory of each worker.
 
 The rows: the box and the bottle at 50 seeded random orientations each, grasp only. Every
@@ -25,7 +25,7 @@ import numpy as np
 import drake_grasp as dg
 from drake_grasp import batch
 from drake_grasp.manifest import make_rows
-from drake_grasp.robot import MODELS_DIR
+from drake_grasp.paths import MODELS_DIR
 
 OBJECTS = ("box", "bottle")
 GOAL_SPEEDUP, GOAL_OVERHEAD = 1.8, 0.05
@@ -54,19 +54,17 @@ def _rss_mb() -> float:
     return psutil.Process().memory_info().rss / 2**20
 
 
-def plain_loop(rows, folder: Path, *, workers: int = 1) -> dict:
+def plain_loop(rows, folder: Path) -> dict:
     """What a user would write: plan_grasp over the rows, each plan saved."""
     folder.mkdir(parents=True, exist_ok=True)
     best, plan_s = {}, []
     t, cpu = time.perf_counter(), time.process_time()
     for row in rows:
-        p = dg.plan_grasp(
-            row.object, rpy_deg=row.rpy_deg, options=dg.PlanOptions(plan_motion=False, workers=workers)
-        )
+        p = dg.plan_grasp(row.object, rpy_deg=row.rpy_deg, options=dg.PlanOptions(plan_motion=False))
         p.to_json(folder / f"{row.id}.plan.json")
         best[row.id] = p.best_index
         plan_s.append(p.timings_s["total"])
-    cpu = time.process_time() - cpu if workers == 1 else None  # the pool's processes not counted
+    cpu = time.process_time() - cpu
     return {"wall_s": time.perf_counter() - t, "best": best, "plan_s": plan_s, "cpu_s": cpu}
 
 
@@ -114,7 +112,7 @@ def run(*, n: int = 100, blocks: int = 2, probe=None) -> dict:
     rows = rows_for(n)
     tmp = Path(tempfile.mkdtemp(prefix="bench-batch-"))
     clusters = {}
-    totals = {name: {} for name in ("loop", "pool", "dask1", "dask2")}
+    totals = {name: {} for name in ("loop", "dask1", "dask2")}
     loads = {name: [] for name in totals}
     try:
         _warm()
@@ -123,7 +121,6 @@ def run(*, n: int = 100, blocks: int = 2, probe=None) -> dict:
         at = probe.read("batch") if probe else None
         runs = {
             "loop": lambda b, k: plain_loop(b, tmp / f"loop{k}"),
-            "pool": lambda b, k: plain_loop(b, tmp / f"pool{k}", workers=2),
             "dask1": lambda b, k: dask_batch(clusters[1][1], b, tmp / "dask1"),
             "dask2": lambda b, k: dask_batch(clusters[2][1], b, tmp / "dask2"),
         }
@@ -143,7 +140,7 @@ def run(*, n: int = 100, blocks: int = 2, probe=None) -> dict:
             c[0].__exit__(None, None, None)
         shutil.rmtree(tmp, ignore_errors=True)
     n = len(rows)
-    loop, pool, one, two = (totals[k] for k in ("loop", "pool", "dask1", "dask2"))
+    loop, one, two = (totals[k] for k in ("loop", "dask1", "dask2"))
 
     def row(name, key, workers, note):
         r = totals[key]
@@ -165,7 +162,6 @@ def run(*, n: int = 100, blocks: int = 2, probe=None) -> dict:
 
     table = [
         row("plain loop over plan_grasp", "loop", 1, "one process, each plan saved"),
-        row("plain loop, in-process pool", "pool", 2, "PlanOptions(workers=2): candidates in 2 processes"),
         row("drake-grasp batch (Dask)", "dask1", 1, "local cluster, 1 process"),
         row("drake-grasp batch (Dask)", "dask2", 2, "local cluster, 2 processes"),
     ]
@@ -177,7 +173,6 @@ def run(*, n: int = 100, blocks: int = 2, probe=None) -> dict:
         "overhead_vs_loop_s": (one["wall_s"] - loop["wall_s"]) / n,
         "mean_plan_s": float(np.mean(loop["plan_s"])),
         "mean_task_s": one["task_s"] / n,
-        "pool_speedup": loop["wall_s"] / pool["wall_s"],
         "probe": at,
         "probe_after": after,
     }
@@ -190,8 +185,8 @@ def goal_rows(res: dict, drift=lambda *_: "-") -> list:
     return [
         {
             "goal": f"batch: >= {GOAL_SPEEDUP}x on 2 workers over 1 ({n} rows)",
-            "measured": f"{s:.2f}x ({60 * n / (res['rows'][2]['wall_s']):.0f} -> "
-            f"{res['rows'][3]['plans_per_min']:.0f} plans/min)",
+            "measured": f"{s:.2f}x ({60 * n / (res['rows'][1]['wall_s']):.0f} -> "
+            f"{res['rows'][2]['plans_per_min']:.0f} plans/min)",
             "drift": drift(res.get("probe")),
             "met": "yes" if s >= GOAL_SPEEDUP else "no",
         },
@@ -229,8 +224,7 @@ def main(argv=None) -> int:
     print(table(goal_rows(res), ["goal", "measured", "met"]))
     print(
         f"\nmean plan {1000 * res['mean_plan_s']:.0f} ms (loop), task {1000 * res['mean_task_s']:.0f} ms "
-        f"(1 worker); 1 worker against the loop: {1000 * res['overhead_vs_loop_s']:+.1f} ms per row; "
-        f"in-process pool of 2: {res['pool_speedup']:.2f}x the loop"
+        f"(1 worker); 1 worker against the loop: {1000 * res['overhead_vs_loop_s']:+.1f} ms per row"
     )
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1))

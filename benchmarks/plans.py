@@ -4,7 +4,6 @@ time with the number of candidates, serial and in parallel processes."""
 from __future__ import annotations
 
 import json
-import os
 import time
 
 import drake_grasp as dg
@@ -72,46 +71,31 @@ def _fingerprint(plan) -> str:
 
 
 def run_scaling(counts=(25, 50, 100, 200, 321), repeat: int = 5, probe=None) -> dict:
-    """Plan time against the number of candidates (N of the ball's 321, spread evenly),
-    serial and with one worker process per core (median of ``repeat``, the two interleaved;
-    the worker pool lives between plans of the same setup, as in a loop of plans); and
-    whether the answers are identical."""
+    """Plan time against the number of axis groups planned (N of the ball's, spread
+    evenly), median of ``repeat``; and whether two runs give identical answers."""
     path = MODELS_DIR / "objects" / "ball.obj"
-    workers = max(2, min(os.cpu_count() or 2, 4))
     rows = []
     for n in counts:
         at = probe.read(f"scaling {n}") if probe else None
-        runs, prints, ik = {1: [], workers: []}, {}, []
+        runs, prints, ik = [], set(), []
         count = SolveCount()
         for _ in range(repeat):
-            for w in (1, workers):  # interleaved, so that the machine's drift hits both alike
-                t = time.perf_counter()
-                with count.counting():
-                    plan = dg.plan_grasp(
-                        path, options=dg.PlanOptions(plan_motion=False, max_candidates=n, workers=w)
-                    )
-                runs[w].append(time.perf_counter() - t)
-                if w == 1:
-                    solves = count.solves
-                prints[w] = _fingerprint(plan)
-                if w == 1:
-                    ik.append(plan.timings_s["ik"])
-        times = {w: sorted(r)[len(r) // 2] for w, r in runs.items()}
+            t = time.perf_counter()
+            with count.counting():
+                plan = dg.plan_grasp(path, options=dg.PlanOptions(plan_motion=False, max_candidates=n))
+            runs.append(time.perf_counter() - t)
+            solves = count.solves
+            prints.add(_fingerprint(plan))
+            ik.append(plan.timings_s["ik"])
         rows.append(
             {
                 "candidates": n,
-                "serial_s": times[1],
-                "parallel_s": times[workers],
-                "workers": workers,
-                "speedup": times[1] / times[workers],
+                "plan_s": sorted(runs)[len(runs) // 2],
                 "ik_ms_per_candidate": 1000 * sorted(ik)[len(ik) // 2] / n,
                 "solves_per_candidate": solves / n,
-                "identical": prints[1] == prints[workers],
+                "identical": len(prints) == 1,
                 "probe": at,
             }
         )
-        print(
-            f"  scaling {n:>4} candidates: serial {times[1]:.2f} s, {workers} workers {times[workers]:.2f} s",
-            flush=True,
-        )
+        print(f"  scaling {n:>4} candidates: {rows[-1]['plan_s']:.2f} s", flush=True)
     return {"rows": rows}

@@ -32,7 +32,7 @@ from .batch_table import NAMES, STAGES, BatchError, Journal
 from .candidates import Code
 from .errors import GraspPlanningError
 from .manifest import Row
-from .robot import REPO_ROOT, relative_to_repo
+from .paths import REPO_ROOT, relative_to_repo
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_NONE, EXIT_NO_MOTION = 0, 1, 2, 3, 4
 VERIFIER_ENV = "DRAKE_GRASP_VERIFIER"
@@ -61,35 +61,6 @@ def verifier() -> Path | None:
 
 
 # -- in the worker ---------------------------------------------------------------------------
-_SHAPES: dict = {}  # this process's voxelized objects: (file, stamp, scale, pitch, body) -> shape
-_SHAPES_KEPT = 8
-_SHAPES_LOCK = threading.Lock()  # a worker of a cluster may run rows in several threads
-
-
-def _shape(row: Row) -> tuple:
-    """The row's voxelized object, kept for later rows of the same file, scale and pitch;
-    and the seconds it took (0 when kept from an earlier row)."""
-    from . import analyze_object
-    from .errors import MeshLoadError
-
-    try:
-        st = row.object.stat()
-    except OSError as exc:  # removed since the manifest was read, or not shared with this worker
-        raise MeshLoadError(f"object file not found: {row.object}") from exc
-    key = (str(row.object), st.st_size, st.st_mtime_ns, row.scale, row.pitch, row.body)
-    with _SHAPES_LOCK:
-        if key in _SHAPES:
-            return _SHAPES[key], 0.0
-    t = time.perf_counter()
-    shape = analyze_object(row.object, scale=row.scale, pitch=row.pitch, body=row.body)
-    seconds = time.perf_counter() - t
-    with _SHAPES_LOCK:
-        while len(_SHAPES) >= _SHAPES_KEPT:
-            _SHAPES.pop(next(iter(_SHAPES)))
-        _SHAPES[key] = shape
-    return shape, seconds
-
-
 def plan_options(row: Row):
     """The row's PlanOptions, as the command line makes them from the same options."""
     from . import IKOptions, MotionOptions, PlanOptions, RankingOptions  # the package's public names
@@ -119,26 +90,32 @@ def plan(row: Row):
 
         scene = load_scene(row.scene)
         if row.rpy_deg is not None:
-            scene = dataclasses.replace(scene, target=dataclasses.replace(scene.target, rpy_deg=row.rpy_deg))
+            scene = dataclasses.replace(scene, target=_turned(scene.target, row.rpy_deg))
         if row.robot is not None:
-            scene = dataclasses.replace(scene, robot=row.robot, home_q=None)
+            scene = scene.with_robot(row.robot)
         return plan_scene(scene, options=options)
-    shape, t_shape = _shape(row)
-    p = plan_grasp(
+    return plan_grasp(
         row.object,
-        rpy_deg=row.rpy_deg or (0.0, 0.0, 0.0),
+        rpy_deg=(row.rpy_deg or (0.0, 0.0, 0.0)) if row.xyz is None else None,
         X_WO=None if row.xyz is None else _pose(row),
         scale=row.scale,
         robot=row.robot,
         options=options,
-        shape=shape,
         body=row.body,
     )
-    # The shape stage ran before the plan (or for an earlier row): its time as the plan's own.
-    t = dict(p.timings_s)
-    t["total"] = round(t["total"] - t["shape"] + t_shape, 4)
-    t["shape"] = round(t_shape, 4)
-    return dataclasses.replace(p, timings_s=t)
+
+
+def _turned(target, rpy_deg):
+    """A scene's target turned by ``rpy_deg``: at its own position if it has one, else resting."""
+    import dataclasses
+
+    from .scene import pose_from
+
+    if target.X_WO is None:
+        return dataclasses.replace(target, rpy_deg=tuple(rpy_deg))
+    return dataclasses.replace(
+        target, X_WO=pose_from(target.X_WO.translation(), rpy_deg), rpy_deg=tuple(rpy_deg)
+    )
 
 
 def _pose(row: Row):

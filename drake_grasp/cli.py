@@ -91,7 +91,6 @@ def _plan_options(p, default_out=None, default_plot=None):
     )
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--workers", type=int, default=1, help="processes planning candidates in parallel")
     p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
     _view_options(p)
 
@@ -222,7 +221,6 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         strict=args.strict,
         **extra,
         plan_motion=not args.no_motion,
-        workers=args.workers,
         progress=not args.quiet and sys.stderr.isatty(),
     )
     # Without --out the plan is written beside the caller, named after the input.

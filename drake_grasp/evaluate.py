@@ -1,5 +1,5 @@
 """The IK stage: candidates solved on a station (docs/method.md, "IK"), and an
-:class:`Evaluator` that keeps stations and worker processes between plans.
+:class:`Evaluator` that keeps stations between plans.
 
 A plan's IK is built from a :class:`PlanSetup`: the station's setup, the IK options and the
 human model. Its key is a digest of all of them, so a loop of plans of the same setup builds
@@ -144,14 +144,11 @@ def solve_one(station, solver: GraspIK, base: dict, arcs, warm) -> Candidate:
 class Evaluator:
     """Solves the IK stage of plans, keeping between plans of the same setup the station and
     its IK (at most one idle, checked out for the length of a plan, so threads never share
-    one) and the worker processes (``workers > 1``: forked, each with its own plant, since
-    Drake's programs are not shareable)."""
+    one). Parallel planning is over plans, not within one (``drake-grasp batch``)."""
 
     def __init__(self):
         self._idle = None  # (key, stamps, station, solver)
         self._idle_lock = threading.Lock()
-        self._pool = None
-        self._pool_lock = threading.Lock()
 
     @contextlib.contextmanager
     def checkout(self, setup: PlanSetup):
@@ -172,101 +169,8 @@ class Evaluator:
             with self._idle_lock:
                 self._idle = (setup.key, _stamps(_model_files(setup, built[0])), *built)
 
-    def solve(
-        self, setup: PlanSetup, station, solver, blocks, *, workers: int, take, keep_going=False
-    ) -> None:
-        """Solve every block, handing each block's Candidates to ``take`` as they come."""
-        if workers <= 1 or len(blocks) <= 1:
-            for block in blocks:
-                take(solve_block(station, solver, block, keep_going))
-            return
-        with self._pool_lock:  # one plan at a time uses the worker pool and its counter
-            pool = self._pool_for(setup, workers)
-            with pool.counter.get_lock():
-                pool.counter.value = 0
-            futures = [pool.executor.submit(_worker_run, blocks, keep_going) for _ in range(pool.workers - 1)]
-            from threadpoolctl import threadpool_limits
-
-            with threadpool_limits(1):
-                for k in _claim(pool.counter, len(blocks)):
-                    take(solve_block(station, solver, blocks[k], keep_going))
-            for f in futures:
-                for results in f.result():
-                    take(results)
-
-    def _pool_for(self, setup: PlanSetup, workers: int):
-        import atexit
-
-        key = setup.key + str(workers).encode()
-        if self._pool is not None and self._pool.key == key:
-            return self._pool
-        if self._pool is not None:
-            self._pool.close()
-        else:
-            atexit.register(self.close)
-        self._pool = _Pool(key, setup, workers)
-        return self._pool
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.close()
-            self._pool = None
-
 
 EVALUATOR = Evaluator()  # the one plan_grasp uses by default
-
-
-class _Pool:
-    """Worker processes kept between plans of the same setup; this process works too, and
-    every process takes the next unsolved block from a shared counter."""
-
-    def __init__(self, key: bytes, setup: PlanSetup, workers: int):
-        import concurrent.futures as cf
-        import multiprocessing
-
-        ctx = multiprocessing.get_context("fork")
-        self.key = key
-        self.counter = ctx.Value("i", 0)
-        self.workers = workers
-        self.executor = cf.ProcessPoolExecutor(
-            workers - 1, mp_context=ctx, initializer=_worker_init, initargs=(setup, self.counter)
-        )
-
-    def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
-
-
-_WORKER: dict = {}
-
-
-def _worker_init(setup: PlanSetup, counter) -> None:
-    """Each worker process builds its own plant, scene graph and IK, and keeps numpy's BLAS
-    to one thread: two workers with two threads each on two cores ran 25 % slower than one
-    thread each."""
-    from threadpoolctl import threadpool_limits
-
-    _WORKER["limits"] = threadpool_limits(1)
-    station, solver = build(setup)
-    _WORKER.update(station=station, solver=solver, counter=counter)
-
-
-def _worker_run(blocks, keep_going) -> list:
-    w = _WORKER
-    return [
-        solve_block(w["station"], w["solver"], blocks[k], keep_going)
-        for k in _claim(w["counter"], len(blocks))
-    ]
-
-
-def _claim(counter, n: int):
-    """Indices of blocks, each claimed by exactly one process."""
-    while True:
-        with counter.get_lock():
-            k = counter.value
-            counter.value += 1
-        if k >= n:
-            return
-        yield k
 
 
 def _model_files(setup: PlanSetup, station) -> set:

@@ -45,7 +45,6 @@ class PlanOptions:
     motion: MotionOptions = field(default_factory=MotionOptions)
     motion_attempts: int = 8  # candidates tried, best first, before giving up on a motion
     progress: bool = False  # tqdm bar over candidates
-    workers: int = 1  # processes planning candidates in parallel (each with its own plant)
     block_size: int = 8  # candidates per block: warm starts stay within a block
 
     def __post_init__(self):
@@ -55,7 +54,7 @@ class PlanOptions:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise OptionsError(f"{name} must be positive, got {getattr(self, name)!r}")
-        at_least = {"alternates": 1, "line_offsets": 0, "extra_axes": 0, "max_candidates": 1, "workers": 1,
+        at_least = {"alternates": 1, "line_offsets": 0, "extra_axes": 0, "max_candidates": 1,
                     "block_size": 1, "motion_attempts": 1}  # fmt: skip
         for name, low in at_least.items():
             v = getattr(self, name)
@@ -68,7 +67,6 @@ class PlanOptions:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d.pop("progress")
-        d.pop("workers")  # how many processes ran does not change the answer
         return d
 
     @classmethod

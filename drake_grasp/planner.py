@@ -17,14 +17,14 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from . import couples as couples_mod
 from .candidates import Code, prepare, search_couples
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError
-from .evaluate import EVALUATOR, PlanSetup
+from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
 from .options import PlanOptions
 from .plan import GraspPlan, object_block, robot_block
 from .ranking import rank_candidates
 from .robots import get_robot
 from .scene import Scene, Table, Target, check_obstacles, load_scene
-from .shape import analyze_object
+from .shape import shape_of_file
 from .station import ObjectPlacement, StationSetup
 
 
@@ -97,7 +97,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
     timings = {}
     t0 = time.perf_counter()
     t = scene.target
-    shape = analyze_object(t.mesh, scale=t.scale, pitch=o.voxel_pitch, body=t.body)
+    shape = shape_of_file(t.mesh, scale=t.scale, pitch=o.voxel_pitch, body=t.body)
     X_WO = t.X_WO or object_pose(shape.mesh_O, rpy_deg=t.rpy_deg, spot_xy=spec.workspace_xy)
     if shape.others_O is not None:  # the file's other bodies stay where they are, as obstacles
         scene = dataclasses.replace(scene, obstacles=(*scene.obstacles, other_bodies(shape.others_O, X_WO)))
@@ -138,10 +138,10 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
         timings["setup"] = time.perf_counter() - ts
 
         ti = time.perf_counter()
-        records = _solve(evaluator, setup, station, solver, cset.items, list(cset.records), o)
+        records = _solve(station, solver, cset.items, list(cset.records), o)
         second = cset.second_look(records) if o.second_look and not any(r.feasible for r in records) else []
         if second:  # no planned couple is feasible: plan the rest, every axis group and line
-            records = _solve(evaluator, setup, station, solver, second, records, o, keep_going=True)
+            records = _solve(station, solver, second, records, o, keep_going=True)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
@@ -199,7 +199,7 @@ def _counts(contacts, search, kept, cset, records) -> dict:
     }
 
 
-def _solve(evaluator, setup, station, solver, items, records, o: PlanOptions, keep_going=False) -> list:
+def _solve(station, solver, items, records, o: PlanOptions, keep_going=False) -> list:
     """The IK of axis groups (in blocks of ``block_size``) into ``records``, with a progress
     bar if asked."""
     blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
@@ -216,7 +216,8 @@ def _solve(evaluator, setup, station, solver, items, records, o: PlanOptions, ke
             bar.update(len({c.group for c in results}))
 
     try:
-        evaluator.solve(setup, station, solver, blocks, workers=o.workers, take=take, keep_going=keep_going)
+        for block in blocks:
+            take(solve_block(station, solver, block, keep_going))
     finally:
         if bar is not None:
             bar.close()

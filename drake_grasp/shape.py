@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -267,3 +268,28 @@ def _pitch(pitch) -> float:
     if not np.isfinite(h):
         raise OptionsError(f"voxel pitch must be finite, got {pitch!r}")
     return h
+
+
+_KEPT: dict = {}  # the last voxelized files: (path, size, mtime, scale, pitch, body) -> ObjectShape
+_KEPT_COUNT = 8
+_KEPT_LOCK = threading.Lock()
+
+
+def shape_of_file(path: str | os.PathLike, *, scale: float = 1.0, pitch=None, body=None) -> ObjectShape:
+    """:func:`analyze_object` of a file, kept for the next plans of the same file (unchanged
+    on disk), scale, pitch and body: a loop over orientations or robots voxelizes it once."""
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        return analyze_object(path, scale=scale, pitch=pitch, body=body)  # says what is wrong
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, repr(scale), repr(pitch), body)
+    with _KEPT_LOCK:
+        if key in _KEPT:
+            return _KEPT[key]
+    shape = analyze_object(path, scale=scale, pitch=pitch, body=body)
+    with _KEPT_LOCK:
+        while len(_KEPT) >= _KEPT_COUNT:
+            _KEPT.pop(next(iter(_KEPT)))
+        _KEPT[key] = shape
+    return shape

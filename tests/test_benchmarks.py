@@ -60,10 +60,7 @@ def _scaling(per_candidate_ms):
     rows = [
         {
             "candidates": n,
-            "serial_s": 0.1 + ms * n / 1000,
-            "parallel_s": (0.1 + ms * n / 1000) / 1.8,
-            "workers": 2,
-            "speedup": 1.8,
+            "plan_s": 0.1 + ms * n / 1000,
             "ik_ms_per_candidate": ms,
             "identical": True,
         }
@@ -78,7 +75,6 @@ def test_scaling_goals():
 
     falling = judged([(25, 7.0), (100, 6.5), (321, 5.0)])
     assert falling["plan time at most linear in the number of candidates"] == "yes"
-    assert falling["parallel >= 1.7x faster for >= 100 candidates"] == "yes"
     growing = judged([(25, 5.0), (100, 5.5), (321, 6.0)])  # superlinear: each costs more
     assert growing["plan time at most linear in the number of candidates"] == "no"
 
@@ -86,7 +82,7 @@ def test_scaling_goals():
 def _batch(speedup, overhead_ms, task_ms=800.0, same=True):
     rows = [
         {"rows": 100, "wall_s": w, "plans_per_min": 6000 / w, "identical": same}
-        for w in (80.0, 100.0, 100.0, 100.0 / speedup)
+        for w in (100.0, 100.0, 100.0 / speedup)
     ]
     return {"rows": rows, "speedup_2_vs_1": speedup, "overhead_s": overhead_ms / 1000,
             "mean_task_s": task_ms / 1000}  # fmt: skip

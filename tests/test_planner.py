@@ -157,19 +157,14 @@ def test_stage_api_alone():
     assert all(c.fits for c in search.fitting)
 
 
-def test_serial_and_parallel_plans_are_identical():
+def test_a_plan_is_repeatable():
     o = dict(plan_motion=False, max_candidates=24)
-    serial = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
+    first = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
     again = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
-    parallel = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(workers=2, **o))
-
-    def same(a, b):
-        return json.dumps([c.to_dict() for c in a.candidates]) == json.dumps(
-            [c.to_dict() for c in b.candidates]
-        )
-
-    assert same(serial, again) and same(serial, parallel)
-    assert serial.best_index == parallel.best_index is not None
+    assert json.dumps([c.to_dict() for c in first.candidates]) == json.dumps(
+        [c.to_dict() for c in again.candidates]
+    )
+    assert first.best_index == again.best_index is not None
 
 
 def _plan_dicts(plan):
