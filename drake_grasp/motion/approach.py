@@ -9,15 +9,20 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
 from .errors import MotionPlanningError
+from .human import smoothstep, wrap
 
 
-def approach_path(station, hand, p_HP, c_H, q_grasp, o) -> tuple:
+def approach_path(station, hand, p_HP, c_H, q_grasp, o, follower=None) -> tuple:
     """Joint waypoints from the pre-grasp (first) to the grasp (last), hand on a line.
 
     The hand backs off ``pregrasp_distance``; where the IK fails farther out than
     ``min_pregrasp_distance``, the back-off stops at the last waypoint solved (a shorter
     pre-grasp), else :class:`MotionPlanningError` says why (reach, joint limits, collision).
-    Returns ``(waypoints, shortened)``, the latter ``(distance, why)`` or None.
+    With a ``follower`` (:class:`~.human.ElbowFollower`; for an arm whose elbow can turn with
+    the hand's pose held), each waypoint's elbow is also pulled toward the human elevation,
+    the grasp's own difference fading over the back-off.
+    Returns ``(waypoints, shortened, held)``: ``shortened`` is ``(distance, why)`` or None,
+    ``held`` the number of waypoints at which the margin had to be imposed.
     """
     st = station
     st.set_q(q_grasp)
@@ -26,21 +31,31 @@ def approach_path(station, hand, p_HP, c_H, q_grasp, o) -> tuple:
     p_grasp = X_WH.multiply(p_HP)
     n = int(np.ceil(o.pregrasp_distance / o.approach_step))
     path = [np.asarray(q_grasp, float)]
+    held = 0
+    offset = 0.0
+    if follower is not None:
+        phi, gamma = follower.elevations(path[0])
+        offset = 0.0 if phi is None or gamma is None else wrap(phi - gamma)
     for k in range(1, n + 1):
         out = o.pregrasp_distance * k / n
         p = p_grasp - approach * out
         ik = _line_ik(st, hand, p_HP, p, X_WH, o, limits=True)
         ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(path[-1])), path[-1], ik.q())
+        if follower is not None:
+            # The hand keeps its orientation: the wrist centre moves with it.
+            follower.add_elbow_cost(ik, path[-1], -approach * (o.pregrasp_distance / n),
+                                    offset * (1.0 - smoothstep(k / n)))  # fmt: skip
         result = Solve(ik.prog(), path[-1])
         if result.is_success() and st.min_distance(result.GetSolution(ik.q()))[0] < o.margin - o.margin_slack:
             # A redundant arm can drift into itself or the scene: keep the margin explicitly.
             ik.AddMinimumDistanceLowerBoundConstraint(o.margin, o.influence_distance)
             result = Solve(ik.prog(), path[-1])
+            held += 1
         if not result.is_success():
             done = o.pregrasp_distance * (k - 1) / n
             kind, why = why_not(st, hand, p_HP, p, X_WH, path[-1], o)
             if done >= o.min_pregrasp_distance - 1e-9:
-                return np.array(path[::-1]), (done, why)
+                return np.array(path[::-1]), (done, why), held
             raise MotionPlanningError(
                 f"the hand cannot back off {o.min_pregrasp_distance * 100:.0f} cm along its approach "
                 f"axis: {out * 1000:.0f} mm out, {why}",
@@ -48,7 +63,7 @@ def approach_path(station, hand, p_HP, c_H, q_grasp, o) -> tuple:
                 stretch=MotionPlanningError.APPROACH,
             )
         path.append(result.GetSolution(ik.q()))
-    return np.array(path[::-1]), None
+    return np.array(path[::-1]), None, held
 
 
 def _line_ik(st, hand, p_HP, p, X_WH, o, *, limits: bool):

@@ -27,6 +27,18 @@ class MotionOptions:
     major_iterations_limit: int = 150  # of the collision-constrained solve (a failure stops there)
     influence_distance: float = 0.01  # of the distance constraint, beyond its bound
     path_samples: int = 100  # of the optimized B-spline, the waypoints timed
+    # The elbow along the motion (near the human model's elevation for the current wrist).
+    human_follow: bool = True  # re-solve the transfer with the elbow toward the human elevation
+    human_waypoints: int = 30  # postures re-solved along the transfer's wrist path
+    human_blend: float = 0.25  # fraction of the transfer over which the target leaves the home's
+    # elevation and joins the pre-grasp's (fixed postures)
+    human_wrist_bound: float = 0.001  # [m] the wrist centre's box about its point of the path
+    human_joint_weight: float = 0.1  # [1/rad^2] of the joints' pull toward the path's posture
+    human_bisections: int = 5  # halvings of the elevation where the margin holds the elbow off
+    human_home: bool = False  # start from the home with its elbow turned to the human elevation
+    human_home_tol_deg: float = 1.0  # a home this near the human elevation is kept as it is
+    human_home_clearance: float = 0.02  # [m] the human home keeps this from everything
+    human_goal_deg: float = 5.0  # an RMS difference above this is explained in the plan
     # Margins.
     margin: float = 0.01  # kept by the optimizer and the straight stretch
     margin_slack: float = 0.001  # a waypoint or the pre-grasp this far inside the margin still passes
@@ -41,6 +53,7 @@ class MotionOptions:
     toppra_max_iterations: int = 100
     toppra_max_segment: float = 0.02
     toppra_min_points: int = 50
+    max_timed_duration: float = 60.0  # [s] a stretch timed longer than this is refused
     # Dense sampling.
     sample_period: float = 0.02  # [s] before refinement
     max_joint_step_deg: float = 1.0
@@ -63,6 +76,15 @@ class MotionOptions:
             "min_duration": 0 < self.min_duration < self.max_duration,
             "path_samples": self.path_samples >= 2,
             "sample_period": self.sample_period > 0,
+            "max_timed_duration": self.max_timed_duration > 0,
+            "human_waypoints": self.human_waypoints >= 2,
+            "human_blend": 0 < self.human_blend <= 0.5,
+            "human_wrist_bound": self.human_wrist_bound > 0,
+            "human_bisections": self.human_bisections >= 0,
+            "human_joint_weight": self.human_joint_weight > 0,
+            "human_home_tol_deg": self.human_home_tol_deg >= 0,
+            "human_home_clearance": self.human_home_clearance >= 0,
+            "human_goal_deg": self.human_goal_deg > 0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:

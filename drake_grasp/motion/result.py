@@ -6,6 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .human import Likeness
+
+
+def _likeness(d):
+    return None if d is None else Likeness.from_dict(d)
+
 
 @dataclass(frozen=True)
 class Motion:
@@ -27,6 +33,10 @@ class Motion:
     acceleration_limit: np.ndarray  # [rad/s^2] used
     pregrasp_distance: float = 0.10  # [m] the back-off used (shorter than asked when blocked)
     shortened_because: str | None = None  # why the back-off is shorter than asked
+    human_elbow_elevation_signed_deg: np.ndarray | None = None  # (n,) human model, signed
+    human_likeness: Likeness | None = None  # RMS and worst difference along the samples
+    start: str = "home"  # "home", or "human home": the home with its elbow turned to the human's
+    start_why: str | None = None  # why the human home was not used, when it was asked for
 
     @property
     def duration(self) -> float:
@@ -56,6 +66,12 @@ class Motion:
             "acceleration_limit": self.acceleration_limit.tolist(),
             "pregrasp_distance": self.pregrasp_distance,
             "shortened_because": self.shortened_because,
+            "human_elbow_elevation_signed_deg": None
+            if self.human_elbow_elevation_signed_deg is None
+            else clean(self.human_elbow_elevation_signed_deg),
+            "human_likeness": None if self.human_likeness is None else self.human_likeness.to_dict(),
+            "start": self.start,
+            "start_why": self.start_why,
         }
 
     @classmethod
@@ -81,4 +97,10 @@ class Motion:
             acceleration_limit=np.asarray(d["acceleration_limit"], float),
             pregrasp_distance=float(d.get("pregrasp_distance", 0.10)),
             shortened_because=d.get("shortened_because"),
+            human_elbow_elevation_signed_deg=None
+            if d.get("human_elbow_elevation_signed_deg") is None
+            else arr(d["human_elbow_elevation_signed_deg"]),
+            human_likeness=_likeness(d.get("human_likeness")),
+            start=d.get("start", "home"),
+            start_why=d.get("start_why"),
         )

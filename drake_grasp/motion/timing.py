@@ -19,9 +19,14 @@ def time_scale(plant, waypoints: np.ndarray, v_max, a_max, o) -> tuple:
     if len(d) < 2:
         # Nothing to move: a constant path, and s(t) = 0.
         return PiecewisePolynomial(wp[0]), PiecewisePolynomial(np.zeros(1)), 0.0
-    path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-        d, wp.T, np.zeros(wp.shape[1]), np.zeros(wp.shape[1])
-    )
+    if len(d) >= 4:
+        # Not-a-knot ends: a path whose derivative vanishes at an end (zero end slopes) can
+        # leave TOPPRA crawling over its last grid interval for days.
+        path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(d, wp.T, False)
+    else:
+        path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
+            d, wp.T, np.zeros(wp.shape[1]), np.zeros(wp.shape[1])
+        )
     grid_options = CalcGridPointsOptions()
     grid_options.max_err = o.toppra_max_error
     grid_options.max_iter = o.toppra_max_iterations
@@ -37,4 +42,10 @@ def time_scale(plant, waypoints: np.ndarray, v_max, a_max, o) -> tuple:
             "TOPPRA found no timing within the joint velocity and acceleration limits",
             MotionPlanningError.TIMING,
         )
-    return path, s_of_t, float(s_of_t.end_time())
+    duration = float(s_of_t.end_time())
+    if not duration <= o.max_timed_duration:
+        raise MotionPlanningError(
+            f"TOPPRA's timing takes {duration:.3g} s, more than {o.max_timed_duration:g} s",
+            MotionPlanningError.TIMING,
+        )
+    return path, s_of_t, duration
