@@ -145,11 +145,17 @@ def _summary(plan, out, plot=None) -> str:
             )
         )
     else:
+        fixed = (plan.robot.get("elevation") or {}).get("fixed", False)
         lines.append(
             f"best     #{plan.best_index}: theta_6 {b.wrist_joint_angle_deg:.1f} deg, elbow elevation "
             f"{b.elbow_elevation_deg:.1f} deg (signed {b.elbow_elevation_signed_deg:.1f}), human "
-            f"{b.human_elbow_elevation_deg:.1f} deg, difference {b.elevation_difference_deg:.1f} deg, "
-            f"score {b.score:.4f}"
+            f"{b.human_elbow_elevation_deg:.1f} deg, "
+            + (
+                "difference not ranked (the arm's geometry fixes the elevation), "
+                if fixed
+                else f"difference {b.elevation_difference_deg:.1f} deg, "
+            )
+            + f"score {b.score:.4f}"
         )
         centre = ", ".join(f"{v:.3f}" for v in b.grasp_center)
         lines.append(
@@ -161,6 +167,14 @@ def _summary(plan, out, plot=None) -> str:
             if c["name"] in b.criteria
         ]
         lines.append("criteria " + ", ".join(terms))
+        r = plan.elevation_range
+        if r is not None:
+            lines.append(
+                f"reach    elbow elevation {r.lo_deg:.1f} to {r.hi_deg:.1f} deg at this grasp (signed "
+                f"{r.signed_lo_deg:.1f} to {r.signed_hi_deg:.1f}), least difference "
+                f"{r.best_difference_deg:.1f} deg; {r.postures} collision-free postures over "
+                f"{r.hand_poses} hand rotations ({r.method})"
+            )
     m = plan.motion
     if m is not None:
         k = m.to_dict()["checks"]
@@ -173,16 +187,25 @@ def _summary(plan, out, plot=None) -> str:
                 else "clearance > 50 mm"
             )
         )
+    like = None if m is None else m.human_likeness
+    if like is not None:
+        lines.append(
+            f"human    elbow RMS {like.rms_deg:.1f} deg, worst {like.worst_deg:.1f} deg at "
+            f"{like.worst_time:.2f} s from the human model's, over {like.samples} samples (transfer "
+            f"{like.transfer_rms_deg:.1f}, straight stretch {like.approach_rms_deg:.1f}); start: {m.start}"
+        )
+        for why in like.reasons:
+            lines.append(f"         {why}")
     if m is not None and m.shortened_because:
         lines.append(
             f"         pre-grasp backed off {m.pregrasp_distance * 1000:.0f} mm only: {m.shortened_because}"
         )
     if plan.motion_error:
         lines.append(f"motion   none: {plan.motion_error} (exit {EXIT_NO_MOTION})")
-    stages = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion")
+    stages = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "elevation_range")
     lines.append(
         "time     "
-        + ", ".join(f"{s} {t[s] * 1000:.0f} ms" for s in stages if s in t)
+        + ", ".join(f"{s.replace('elevation_range', 'reach')} {t[s] * 1000:.0f} ms" for s in stages if s in t)
         + f"; total {t['total']:.2f} s"
     )
     for n in plan.notes:

@@ -158,6 +158,79 @@ def check_centres(st, names, declared: dict) -> dict:
     return out
 
 
+# -- the elbow's plane -----------------------------------------------------------------------------
+PLANE_ANGLE_TOL = 1e-3  # [rad] axes this close are parallel or square
+PLANE_TOL = 0.001  # [m] a point this close to the plane lies in it
+
+
+@dataclass(frozen=True)
+class ElbowPlane:
+    """The shoulder, elbow and wrist centres stay in one plane that contains the first joint's
+    axis, in every posture: the other joints that move them turn about axes normal to it (the
+    UR family's three parallel axes), so the plane only turns about that first axis.
+
+    The elbow then cannot leave the plane: when the first axis is vertical, the plane is the
+    vertical plane through the shoulder and the wrist and the elevation is 0 (elbow down) or
+    180 deg (elbow up); otherwise it is set by the wrist's position, one value for each side.
+    """
+
+    joint: str  # the first joint: the plane contains its axis
+    axis_W: np.ndarray  # that axis's direction
+    normal_W: np.ndarray  # the plane's normal at the posture it was read at
+    moving: tuple  # the joints that move the centres within the plane
+    vertical: bool  # the first axis is vertical: the elevation is 0 or 180 deg
+
+    def describe(self) -> str:
+        values = "0 (elbow down) or 180 deg (elbow up)" if self.vertical else "set by the wrist's position"
+        return (
+            f"the shoulder, elbow and wrist stay in a plane through the axis of {self.joint} "
+            f"({', '.join(self.moving)} turn normal to it): the elbow elevation is {values}"
+        )
+
+
+def elbow_plane(st, names, centres: dict, postures) -> ElbowPlane | None:
+    """The plane the centres never leave (see :class:`ElbowPlane`), or None when the elbow can
+    turn out of it. ``centres`` maps shoulder, elbow and wrist to frame names; the joints'
+    geometry is read at each of ``postures`` (plant positions), which must all agree, so that
+    an axis that meets a centre at one posture only does not pass."""
+    found = None
+    for q in postures:
+        st.plant.SetPositions(st.plant_context, q)
+        plane = _elbow_plane_here(st, names, centres)
+        if plane is None:
+            return None
+        found = found or plane
+    return found
+
+
+def _elbow_plane_here(st, names, centres: dict) -> ElbowPlane | None:
+    plant = st.plant
+    axes = joint_axes(st, names)
+    first = axes[0]
+    points = {}
+    for role in ("shoulder", "elbow", "wrist"):
+        frame = st.frame(centres[role])
+        points[role] = (frame.CalcPoseInWorld(st.plant_context).translation().copy(), frame.body().index())
+    moving = []
+    for i, axis in enumerate(axes[1:], start=1):
+        moved = plant.GetBodiesKinematicallyAffectedBy([plant.GetJointByName(axis.joint).index()])
+        if any(body in moved and axis.distance(p) > PLANE_TOL for p, body in points.values()):
+            moving.append(i)
+    if not moving:
+        return None
+    u = axes[moving[0]].u_W
+    if any(np.linalg.norm(np.cross(axes[i].u_W, u)) > PLANE_ANGLE_TOL for i in moving):
+        return None  # the centres move along more than one direction of turn
+    if abs(float(first.u_W @ u)) > PLANE_ANGLE_TOL:
+        return None  # the first axis does not lie in the plane normal to the others
+    p_S = points["shoulder"][0]
+    offsets = [abs(float((p - p_S) @ u)) for p, _ in points.values()] + [abs(float((first.p_W - p_S) @ u))]
+    if max(offsets) > PLANE_TOL:
+        return None
+    vertical = abs(float(first.u_W[2])) > np.cos(PLANE_ANGLE_TOL)
+    return ElbowPlane(first.joint, first.u_W.copy(), u.copy(), tuple(axes[i].joint for i in moving), vertical)
+
+
 # -- shapes -------------------------------------------------------------------------------------
 def shape_points(shape) -> np.ndarray:
     """Points whose convex hull is (or closely bounds) the shape, in its own frame."""

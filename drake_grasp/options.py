@@ -43,6 +43,7 @@ class PlanOptions:
     plan_motion: bool = True  # also plan the reaching motion to the best grasp
     motion: MotionOptions = field(default_factory=MotionOptions)
     motion_attempts: int = 8  # candidates tried, best first, before giving up on a motion
+    elevation_range: bool = True  # report the elbow elevations the arm reaches at the chosen grasp
     progress: bool = False  # tqdm bar over candidates
     workers: int = 1  # processes planning candidates in parallel (each with its own plant)
     block_size: int = 8  # candidates per block: warm starts stay within a block

@@ -19,6 +19,7 @@ from .candidates import Candidate
 from .errors import OptionsError
 from .motion import Motion
 from .paths import relative_to_repo, resolve_path
+from .reach import ElevationRange
 
 SCHEMA_VERSION = 2
 GENERATOR = "drake-grasp"
@@ -41,6 +42,7 @@ class GraspPlan:
     motion: Motion | None = None  # the reaching motion to the best grasp
     motion_error: str | None = None  # why there is none, when the best had to be given up
     criteria: tuple = ()  # the ranking's criteria: name, unit, scale, weight, tie
+    elevation_range: ElevationRange | None = None  # the elevations the arm reaches at the best grasp
 
     @property
     def best(self) -> Candidate | None:
@@ -91,6 +93,7 @@ class GraspPlan:
             "scene": self.scene,
             "trajectory": None if self.motion is None else self.motion.to_dict(),
             "motion_error": self.motion_error,
+            "elevation_range": None if self.elevation_range is None else self.elevation_range.to_dict(),
         }
 
     def to_json(self, path: str | os.PathLike) -> Path:
@@ -121,6 +124,9 @@ class GraspPlan:
             motion=None if d.get("trajectory") is None else Motion.from_dict(d["trajectory"]),
             motion_error=d.get("motion_error"),
             criteria=tuple(d.get("criteria", ())),
+            elevation_range=None
+            if d.get("elevation_range") is None
+            else ElevationRange.from_dict(d["elevation_range"]),
         )
 
 

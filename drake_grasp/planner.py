@@ -22,6 +22,7 @@ from .motion import MotionPlanner, MotionPlanningError
 from .options import PlanOptions
 from .plan import GraspPlan, object_block, robot_block
 from .ranking import rank_candidates
+from .reach import elevation_range
 from .robots import get_robot
 from .scene import Scene, Table, Target, check_obstacles, load_scene
 from .shape import analyze_object
@@ -129,7 +130,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
     with evaluator.checkout(setup) as (station, solver):
         if o.plan_motion:  # grasp-only planning does not need the home posture
             station.check_home(InvalidPoseError)
-        weighted = o.ranking.weighted(paper_only=o.strict)
+        plane = station.elbow_plane  # an arm whose geometry fixes its elbow's elevation
+        weighted = o.ranking.weighted(paper_only=o.strict, elevation_fixed=plane is not None)
         p_WS = station.pose(spec.shoulder_frame).translation()
         cset = prepare(kept, shape, X_WO, opening_min=spec.opening_min, opening_max=spec.opening_max,
                        p_WS=p_WS, reach=station.reach, options=o, weighted=weighted)  # fmt: skip
@@ -152,12 +154,22 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
             tm = time.perf_counter()
             records, best, motion, motion_error = _plan_motion(station, solver, records, best, weighted, o)
             timings["motion"] = time.perf_counter() - tm
-        notes = _notes(shape, solver, station, records, best)
+        reach = None
+        if o.elevation_range and best is not None:
+            te = time.perf_counter()
+            reach = elevation_range(
+                station,
+                solver.human_elevation,
+                records[best],
+                margin=o.ik.collision_margin - o.ik.verify_distance_slack,
+            )
+            timings["elevation_range"] = time.perf_counter() - te
+        notes = _notes(shape, solver, station, records, best, weighted)
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - t0
     return GraspPlan(
         object=object_block(t, shape, X_WO, o, pieces),
-        robot=robot_block(spec),
+        robot={**robot_block(spec), "elevation": elevation_block(plane)},
         options={**o.to_dict(), "voxel_pitch": shape.pitch},
         candidates=tuple(records),
         best_index=best,
@@ -168,6 +180,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
         motion=motion,
         motion_error=motion_error,
         criteria=tuple(w.to_dict() for w in weighted),
+        elevation_range=reach,
     )
 
 
@@ -250,8 +263,27 @@ def _plan_motion(station, solver, records, best, weighted, o: PlanOptions) -> tu
     return records, best, None, f"no reaching motion for the {tried} best candidates ({counts})"
 
 
-def _notes(shape, solver, station, records, best) -> list:
+def elevation_block(plane) -> dict:
+    """The plan's word on the arm's elbow: whether its geometry fixes the elevation, and why."""
+    if plane is None:
+        return {"fixed": False}
+    return {
+        "fixed": True,
+        "plane_joint": plane.joint,
+        "moving_joints": list(plane.moving),
+        "values_deg": [0.0, 180.0] if plane.vertical else None,
+        "why": plane.describe(),
+    }
+
+
+def _notes(shape, solver, station, records, best, weighted) -> list:
     notes = []
+    if station.elbow_plane is not None:
+        names = ", ".join(w.name for w in weighted)
+        notes.append(
+            f"{station.elbow_plane.describe()}; the difference from the human model cannot be chosen, so "
+            f"the ranking uses {names} instead"
+        )
     if shape.repairs.actions:
         notes.append("the mesh was repaired: " + ", ".join(shape.repairs.actions))
     if not shape.watertight:

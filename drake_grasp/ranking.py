@@ -81,13 +81,18 @@ class RankingOptions:
         if not (_number(self.tie_deg) and self.tie_deg >= 0):
             raise OptionsError(f"tie_deg must be a non-negative finite number, got {self.tie_deg!r}")
 
-    def weighted(self, *, paper_only: bool = False) -> tuple:
+    def weighted(self, *, paper_only: bool = False, elevation_fixed: bool = False) -> tuple:
         """The criteria with a positive weight, in lexicographic order; ``paper_only``: the
-        paper's own."""
+        paper's own. ``elevation_fixed``: for an arm whose geometry fixes its elbow's
+        elevation, the criteria for such arms (``arms="fixed"``, counted as the paper's) in
+        place of those for arms that can choose it (``arms="free"``)."""
         out = []
+        kind = "fixed" if elevation_fixed else "free"
         for c in criteria_mod.registered():
             w = float(self.weights.get(c.name, 1.0))
-            if w > 0 and (c.paper or not paper_only):
+            if c.arms not in ("any", kind):
+                continue
+            if w > 0 and (c.paper or c.arms == "fixed" or not paper_only):
                 tie = self.tie_deg if c.tie_in_degrees else 0.0
                 out.append(Weighted(c, float(self.scales.get(c.name, c.scale)), w, tie))
         return tuple(out)

@@ -321,6 +321,8 @@ class RobotReport:
     clearance: float = 0.005  # [m] kept free in the finger gap
     centre_offsets: tuple = ()  # (role, distance from its nearest joint axis [m], that joint)
     parser_warnings: str = ""
+    elbow_plane: str | None = None  # why the geometry fixes the elbow's elevation (None: it does not)
+    home_elevation: tuple | None = None  # (robot's, human model's) signed elevation at home [deg]
 
     def lines(self) -> list:
         s = self.spec
@@ -358,6 +360,16 @@ class RobotReport:
             f"{self.home_clearance * 1000:.1f} mm{pair}" if np.isfinite(self.home_clearance) else "> 50 mm"
         )
         out.append(f"home     {[round(v, 4) for v in s.home_q]} rad, clearance {clear}")
+        if self.home_elevation is not None:
+            robot_deg, human_deg = self.home_elevation
+            out.append(
+                f"         elbow elevation {robot_deg:.1f} deg at home, the human model's (soechting-dark) "
+                f"{human_deg:.1f} deg for that wrist"
+            )
+        if self.elbow_plane is None:
+            out.append("elbow    not fixed by the joint geometry: its elevation varies with the posture")
+        else:
+            out.append(f"elbow    fixed: {self.elbow_plane}; ranked by elbow-down instead of the human model")
         if self.parser_warnings:
             out.append(f"note     {self.parser_warnings}")
         return out
@@ -400,6 +412,8 @@ def check_robot(robot, *, margin: float = 0.01, clearance: float = 0.005) -> Rob
         f = st.frame(name)
         frames[role] = (name, f.body().name(), f.CalcPoseInWorld(st.plant_context).translation().copy())
     palm, palm_geometry = derive.pinch_to_palm(station.hand, spec.p_HP)
+    plane = station.elbow_plane
+    home_elevation = _home_elevation(station)
     radius = min((station.pad_gap - clearance) / 2, palm - margin)
     return RobotReport(
         spec=spec,
@@ -416,7 +430,27 @@ def check_robot(robot, *, margin: float = 0.01, clearance: float = 0.005) -> Rob
         clearance=clearance,
         centre_offsets=tuple((k, d, j) for k, (d, j) in station.centre_offsets.items()),
         parser_warnings=station.parser_warnings,
+        elbow_plane=None if plane is None else plane.describe(),
+        home_elevation=home_elevation,
     )
+
+
+def _home_elevation(station) -> tuple | None:
+    """The robot's and the default human model's signed elevation [deg] at home (None where
+    either is undefined)."""
+    from .elbow import elbow_elevation
+    from .errors import DegenerateArmError
+    from .evaluate import human_reference
+
+    human = human_reference(station, "soechting-dark", 0.30, 0.30)
+    p_S, p_E, p_R = station.arm_points(station.q_full(station.home_q))
+    X_BW = station.pose(station.robot.body_frame).inverse()
+    try:
+        phi = elbow_elevation(p_S, p_E, p_R).signed_deg
+        gamma = float(np.degrees(human.elevation(X_BW.multiply(p_R))))
+    except DegenerateArmError:
+        return None
+    return phi, gamma
 
 
 def get_robot(name_or_spec=None) -> RobotSpec:

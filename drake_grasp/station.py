@@ -356,6 +356,28 @@ class Station:
         return d, pair
 
     @functools.cached_property
+    def elbow_plane(self):
+        """A :class:`~drake_grasp.derive.ElbowPlane` when the arm's geometry keeps its
+        shoulder, elbow and wrist in a plane through its first joint's axis (the elbow
+        elevation is then fixed: 0 or 180 deg for a vertical first axis), else None. Read at
+        the home posture and three seeded random postures; the home posture is set after."""
+        from . import derive
+
+        r = self.robot
+        rng = np.random.default_rng(0)
+        postures = [
+            self.q_full(self.home_q),
+            *rng.uniform(self.q_lower, self.q_upper, (3, len(self.q_lower))),
+        ]
+        centres = {k: getattr(r, f"{k}_frame") for k in ("shoulder", "elbow", "wrist")}
+        try:
+            return derive.elbow_plane(self, r.joint_names, centres, postures)
+        except ModelError:
+            return None  # a joint that is not revolute: no plane is read
+        finally:
+            self.set_q(postures[0])
+
+    @functools.cached_property
     def reach(self) -> float:
         """How far from the shoulder centre the pinch point can be [m]: the upper arm and
         forearm, and the largest wrist-to-pinch distance over the home and 64 seeded random

@@ -26,6 +26,16 @@ def bottle_plan():
     return dg.plan_grasp(OBJECTS / "bottle.obj")
 
 
+@pytest.fixture(scope="session")
+def ur5e_plan():
+    """The bottle by the UR5e (whose geometry fixes its elevation), grasp only, 8 axis groups."""
+    import drake_grasp as dg
+
+    return dg.plan_grasp(
+        OBJECTS / "bottle.obj", robot="ur5e", options=dg.PlanOptions(plan_motion=False, max_candidates=8)
+    )
+
+
 def pads_hold(plan, candidate, tol=1e-3):
     """Whether both contacts of a candidate lie between the robot's two finger pads, by an
     independent plant: inside the gap along the pad-to-pad line, and within both pads' faces

@@ -9,6 +9,7 @@ from drake_grasp.ranking import RankingOptions, pareto_front, rank, scores, valu
 
 PAPER = RankingOptions().weighted(paper_only=True)
 ALL = RankingOptions().weighted()
+FIXED = RankingOptions().weighted(elevation_fixed=True)  # an arm whose geometry fixes its elevation
 
 
 def _cands(**columns):
@@ -19,6 +20,12 @@ def _cands(**columns):
 def test_score_formula():
     assert [w.name for w in ALL] == ["theta_6", "elevation_difference", "friction_cone", "gravity_torque"]
     assert [w.name for w in PAPER] == ["theta_6", "elevation_difference"]
+    # An arm that cannot choose its elevation is ranked elbow-down instead, in the strict rule too.
+    assert [w.name for w in FIXED] == ["theta_6", "elbow_down", "friction_cone", "gravity_torque"]
+    assert [w.name for w in RankingOptions().weighted(paper_only=True, elevation_fixed=True)] == [
+        "theta_6",
+        "elbow_down",
+    ]
     c = _cands(
         theta_6=[30.0, 0.0],
         elevation_difference=[10.0, -5.0],
@@ -72,8 +79,10 @@ def test_every_criterion(criterion):
     assert criterion.unit in ("deg", "N m") and criterion.scale > 0
     assert criteria.get(criterion.name) is criterion
     # Two candidates equal in everything but this criterion: the smaller magnitude wins under
-    # both rules, whatever the sign, and its term is (value / scale)^2.
-    w = RankingOptions().weighted()
+    # both rules, whatever the sign, and its term is (value / scale)^2 (among the criteria of
+    # the arms it ranks).
+    fixed = criterion.arms == "fixed"
+    w = RankingOptions().weighted(elevation_fixed=fixed)
     base = {c.name: 0.0 for c in w}
     small, large = dict(base), dict(base)
     small[criterion.name] = -0.5 * criterion.scale
@@ -83,14 +92,16 @@ def test_every_criterion(criterion):
         assert rank(v, w, rule)[1] == 1
     assert scores(v, w)[1] == pytest.approx(0.25)
     # Its weight 0 leaves it out.
-    assert criterion.name not in [x.name for x in RankingOptions(weights={criterion.name: 0.0}).weighted()]
+    left = RankingOptions(weights={criterion.name: 0.0}).weighted(elevation_fixed=fixed)
+    assert criterion.name not in [x.name for x in left]
 
 
-@pytest.mark.parametrize("name", [c.name for c in criteria.registered()])
-def test_every_criterion_is_recorded_for_every_feasible_candidate(name, bottle_plan):
-    feasible = bottle_plan.feasible
-    assert feasible and all(name in c.criteria for c in feasible)
-    assert name in [c["name"] for c in bottle_plan.criteria]
+@pytest.mark.parametrize("criterion", criteria.registered(), ids=lambda c: c.name)
+def test_every_criterion_is_recorded_for_every_feasible_candidate(criterion, bottle_plan, ur5e_plan):
+    plan = ur5e_plan if criterion.arms == "fixed" else bottle_plan
+    feasible = plan.feasible
+    assert feasible and all(criterion.name in c.criteria for c in feasible)
+    assert criterion.name in [c["name"] for c in plan.criteria]
 
 
 @pytest.mark.parametrize(

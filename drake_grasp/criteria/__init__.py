@@ -6,6 +6,10 @@ place in the lexicographic order, and a ``value`` read from a :class:`Posture`. 
 in a module of this package and registers itself with :func:`register`; the ranking, the
 plan file, the plots and the summary only loop over :func:`registered`. ``paper`` marks the
 paper's own two (theta_6 and the elevation difference), the only ones of the strict rule.
+``arms`` says which arms a criterion ranks: ``"free"`` those whose elbow can turn (the
+elevation difference), ``"fixed"`` those whose geometry fixes the elbow's elevation (the
+elbow-down preference, standing in for the difference there, in the strict rule too), ``"any"``
+all.
 
 Adding a criterion is one module here (found and imported by this package) and its test.
 """
@@ -42,6 +46,7 @@ class Criterion:
     paper: bool = False  # one of the paper's two criteria
     tie_in_degrees: bool = False  # the lexicographic rule compares it in steps of tie_deg
     before_ik: bool = False  # known from the couple alone (it orders a couple's alternatives)
+    arms: str = "any"  # "free": arms that can choose their elevation; "fixed": arms that cannot
 
     def value(self, posture: Posture) -> float:
         raise NotImplementedError

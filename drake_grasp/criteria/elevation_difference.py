@@ -13,5 +13,7 @@ class ElevationDifference(Criterion):
 
 
 register(
-    ElevationDifference("elevation_difference", "deg", scale=10.0, order=1, paper=True, tie_in_degrees=True)
+    ElevationDifference(
+        "elevation_difference", "deg", scale=10.0, order=1, paper=True, tie_in_degrees=True, arms="free"
+    )
 )

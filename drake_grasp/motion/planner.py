@@ -41,8 +41,10 @@ class MotionPlanner:
         self.a_max = np.full(plant.num_velocities(), o.max_acceleration)
         self.bound = checks.StepBound(station)
         self.follower = ElbowFollower(station, human_elevation, o)
-        # With the hand's pose held, an arm of more than six joints can still turn its elbow.
+        # With the hand's pose held, an arm of more than six joints can still turn its elbow;
+        # one whose geometry keeps the elbow in a plane through its first axis never can.
         self.redundant = plant.num_positions() > 6
+        self.plane = station.elbow_plane
 
     def plan(self, q_home: np.ndarray, q_grasp: np.ndarray) -> Motion:
         """The reaching motion from q_home to q_grasp (plant order).
@@ -59,11 +61,14 @@ class MotionPlanner:
             )
         home_why = None
         turned = False
-        if o.human_home:
+        if o.human_home and self.plane is not None:
+            home_why = "the arm's geometry fixes its elbow's elevation"
+        elif o.human_home:
             q_turned, home_why = human_home(self.follower, q_home)
             turned = q_turned is not q_home
             q_home = q_turned
-        follower = self.follower if (o.human_follow and self.redundant) else None
+        follow = o.human_follow and self.plane is None
+        follower = self.follower if (follow and self.redundant) else None
         approach, shortened, held = approach_path(st, self.hand, self.p_HP, self.c_H, q_grasp, o, follower)
         q_pre = approach[0]
         # The optimizer can only end where it keeps its margin: check the straight stretch and
@@ -86,7 +91,7 @@ class MotionPlanner:
         for factor in o.collision_refinements:
             transfer = transfer_path(st, q_home, q_pre, self.v_max, o, o.collision_samples * int(factor))
             tries = [(transfer, None)]
-            if o.human_follow:
+            if follow:
                 tries.insert(0, self.follower.follow(transfer))
             for path, report in tries:
                 context = {"report": report, "unfollowed": unfollowed, "home_why": home_why,
@@ -167,6 +172,8 @@ class MotionPlanner:
         if not like.rms_deg > goal:
             return ()
         d = differences_deg(el_s, hu_s)
+        if self.plane is not None:
+            return (f"{self.plane.describe()}: no motion can follow the human elevation",)
         out = []
         if abs(d[0]) > goal:
             out.append(
