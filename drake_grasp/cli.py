@@ -45,6 +45,29 @@ def _parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="write the plan's figures (PNG) to a folder")
     plot.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     plot.add_argument("--out", required=True, help="folder for the PNGs")
+    fit = sub.add_parser(
+        "fit-human", help="fit a human elbow model (Kim, Kim and Park's response surface) to arms"
+    )
+    fit.add_argument(
+        "samples",
+        help="CSV: a header naming shoulder_x,shoulder_y,shoulder_z,elbow_x,...,wrist_z, then one arm per "
+        "line, in metres in the body frame (x lateral, to the right for a right arm; y forward; z up)",
+    )
+    fit.add_argument("--out", default=None, help="model file to write, .json (default: SAMPLES.human.json)")
+    fit.add_argument(
+        "--side", choices=("right", "left"), default="right", help="the recorded arm (default right)"
+    )
+    fit.add_argument("--force", action="store_true", help="replace --out even if it is not a human model")
+    show = sub.add_parser("plot-human", help="plot human models' elbow elevation over the workspace (PNG)")
+    show.add_argument(
+        "--human",
+        action="append",
+        default=None,
+        help="a model name or fitted file; repeat for more (default: all)",
+    )
+    show.add_argument("--out", required=True, help="PNG to write")
+    show.add_argument("--side", choices=("right", "left"), default="right", help="the arm (default right)")
+    show.add_argument("--force", action="store_true", help="replace --out even if it is not a PNG")
     return p
 
 
@@ -84,7 +107,8 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument(
         "--human",
         default=None,
-        help="human model: soechting-dark (default), soechting-accurate, elbow-down, FILE",
+        help="human model: soechting-dark (default), soechting-accurate, elbow-down, or a FILE.json "
+        "written by 'drake-grasp fit-human'",
     )
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -317,6 +341,56 @@ def _run_view(plan, args, inputs, *, wait: bool) -> None:
             pass
 
 
+def _run_fit_human(args) -> int:
+    from .errors import InputError
+    from .humans.response_surface import FORMAT, ResponseSurface
+    from .humans.samples import read_samples
+
+    samples = Path(args.samples)
+    out = Path(args.out) if args.out else samples.with_name(f"{samples.stem}.human.json")
+    if out.suffix.lower() != ".json":
+        raise InputError(f"--out {out} must end in .json (models are read by their suffix)")
+    if samples.exists() and out.exists() and out.resolve() == samples.resolve():
+        raise InputError(f"--out {out} is the samples file; choose another path")
+    if out.exists() and not args.force:
+        try:
+            ours = json.loads(out.read_text()).get("format") == FORMAT
+        except (ValueError, UnicodeDecodeError, AttributeError):
+            ours = False
+        if not ours:
+            raise InputError(
+                f"--out {out} exists and is not a drake-grasp human model; use --force to replace it"
+            )
+    arms = read_samples(samples)
+    model = ResponseSurface.fit(arms.p_BS, arms.p_BE, arms.p_BR, side=args.side)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    model.save(out)
+    span = ", ".join(f"{a} {lo:.2f} to {hi:.2f}" for a, lo, hi in zip("xyz", model.lo, model.hi, strict=True))
+    print(
+        f"samples  {arms.count} {args.side} arms from {samples} (lines {arms.lines[0]} to {arms.lines[-1]}); "
+        f"upper arm {arms.upper_arm:.3f} m, forearm {arms.forearm:.3f} m (medians)"
+    )
+    print(f"fit      second-order response surface, residual RMS {model.rms_deg:.2f} deg; wrist {span} m")
+    print(f"wrote    {out}")
+    print(f"use      drake-grasp plan OBJECT --human {out}")
+    return EXIT_OK
+
+
+def _run_plot_human(args) -> int:
+    from .errors import InputError
+    from .humans import names
+    from .plots import plot_human_models
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise InputError(f"--out {out} must end in .png")
+    if out.exists() and not args.force and out.read_bytes()[:8] != b"\x89PNG\r\n\x1a\n":
+        raise InputError(f"--out {out} exists and is not a PNG; use --force to replace it")
+    models = args.human or list(names())
+    print(f"wrote    {plot_human_models(models, out, side=args.side)}")
+    return EXIT_OK
+
+
 def _load(path: str):
     from .plan import load_plan
 
@@ -353,6 +427,10 @@ def main(argv=None) -> int:
             print("\n".join(check_robot(args.robot).lines()))
             print("ok       the robot file is valid")
             return EXIT_OK
+        if args.command == "fit-human":
+            return _run_fit_human(args)
+        if args.command == "plot-human":
+            return _run_plot_human(args)
         if args.command == "plot":
             from .plots import plot_all
 

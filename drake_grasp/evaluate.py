@@ -52,9 +52,11 @@ class PlanSetup:
 
 
 def human_reference(station, name: str, upper_arm: float, forearm: float) -> HumanReference:
-    """The human model for a station's arm (mirrored for a left arm), at human size."""
+    """The human model for a station's arm (mirrored for a left arm), at human size: a fitted
+    model's own arm length (its recorded person's) in place of ``upper_arm + forearm``."""
     model = human_model(name, side=station.robot.side, upper_arm=upper_arm, forearm=forearm)
-    return HumanReference(model, sum(station.arm_length()), upper_arm + forearm)
+    length = getattr(model, "arm_length", None) or upper_arm + forearm
+    return HumanReference(model, sum(station.arm_length()), length)
 
 
 def build(setup: PlanSetup) -> tuple:

@@ -196,3 +196,74 @@ def _save(fig, plt, path) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+HEIGHTS_B = (-0.30, -0.15, 0.0)  # [m] wrist heights below and at the shoulder, human size
+
+
+def plot_human_models(models, path: str | os.PathLike, *, side: str = "right", heights=HEIGHTS_B) -> Path:
+    """The models' predicted elbow elevation over the workspace in front of the shoulder, as a
+    PNG: one row per model (a registered name or a fitted file), one column per wrist height,
+    each a map over the lateral and forward position (B, human size, 0.60 m arm) coloured by the
+    signed elevation, with the region the model extrapolates hatched."""
+    from .errors import DegenerateArmError
+    from .humans import human_model
+
+    models = list(models)
+    if not models:
+        raise OptionsError("name at least one human model to plot")
+    built = [human_model(m, side=side) for m in models]
+    plt = _pyplot()
+    x = np.linspace(-0.35, 0.35, 43) * (1.0 if side == "right" else -1.0)
+    y = np.linspace(0.05, 0.60, 34)
+    fig, axes = plt.subplots(
+        len(models), len(heights), figsize=(3.3 * len(heights) + 1.2, 2.8 * len(models) + 0.6), dpi=110,
+        squeeze=False, sharex=True, sharey=True,
+    )  # fmt: skip
+    maps = {}
+    for row, model in enumerate(built):
+        for col, z in enumerate(heights):
+            e = np.full((len(y), len(x)), np.nan)
+            out = np.zeros_like(e, bool)
+            for i, yy in enumerate(y):
+                for j, xx in enumerate(x):
+                    p = np.array([xx, yy, z])
+                    if np.linalg.norm(p) > 0.60:
+                        continue  # beyond the arm's reach
+                    try:
+                        e[i, j] = np.degrees(model.elevation(p))
+                    except DegenerateArmError:
+                        continue
+                    out[i, j] = model.extrapolating(p)
+            maps[row, col] = (e, out)
+    finite = np.concatenate([e[np.isfinite(e)] for e, _ in maps.values()] + [np.zeros(1)])
+    top = max(10.0, 10.0 * np.ceil(np.abs(finite).max() / 10.0))
+    image = None
+    for (row, col), (e, out) in maps.items():
+        name, z = models[row], heights[col]
+        ax = axes[row, col]
+        image = ax.pcolormesh(x, y, e, cmap="coolwarm", vmin=-top, vmax=top, shading="nearest")
+        if np.nanmax(e) - np.nanmin(e) > 1.0:
+            lines = ax.contour(x, y, e, levels=np.arange(-top, top + 1, 10.0), colors="k", linewidths=0.4)
+            ax.clabel(lines, fontsize=6, fmt="%.0f")
+        if out.any():
+            ax.contourf(x, y, out.astype(float), levels=[0.5, 1.5], hatches=["///"], colors="none")
+        ax.set_aspect("equal")
+        if row == 0:
+            where = (
+                "at shoulder height"
+                if abs(z) < 1e-9
+                else f"{abs(z) * 100:.0f} cm {'below' if z < 0 else 'above'}"
+            )
+            ax.set_title(f"wrist {where}" + ("" if abs(z) < 1e-9 else " the shoulder"), fontsize=9)
+        if col == 0:
+            ax.set_ylabel(f"{Path(name).name}\nforward y [m]", fontsize=8)
+        if row == len(models) - 1:
+            ax.set_xlabel(
+                "lateral x [m]" + (" (to the right)" if side == "right" else " (to the left)"), fontsize=8
+            )
+    fig.colorbar(image, ax=axes, shrink=0.8, label="signed elbow elevation [deg]")
+    fig.suptitle(
+        f"Human models' elbow elevation over the workspace ({side} arm, hatched: extrapolated)", fontsize=10
+    )
+    return _save(fig, plt, path)

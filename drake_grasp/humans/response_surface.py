@@ -29,8 +29,10 @@ def _quadratic_features(u: np.ndarray) -> np.ndarray:
 class ResponseSurface:
     """``elevation = features(p_BR) . coef`` with quadratic features of the wrist position.
 
-    ``lo``/``hi`` bound the fitted wrist positions (the fitted range); ``side`` is the arm
-    the samples came from (a model used on the other side is mirrored)."""
+    ``lo``/``hi`` bound the fitted wrist positions relative to the shoulder (the fitted
+    range); ``side`` is the arm the samples came from (a model used on the other side is
+    mirrored); ``arm_length`` the recorded person's upper arm plus forearm [m] (the median of
+    the samples), to which a robot's wrist is scaled."""
 
     coef: np.ndarray
     lo: np.ndarray
@@ -38,6 +40,8 @@ class ResponseSurface:
     side: str = "right"
     uses_orientation: bool = False
     rms_deg: float = 0.0  # residual of the fit
+    arm_length: float | None = None  # [m] upper arm + forearm of the recorded person
+    samples: int = 0  # how many arms it was fitted on
 
     @classmethod
     def fit(cls, p_BS, p_BE, p_BR, orientation=None, *, side: str = "right") -> ResponseSurface:
@@ -57,7 +61,10 @@ class ResponseSurface:
         coef, *_ = np.linalg.lstsq(x, gamma, rcond=None)
         rms = float(np.degrees(np.sqrt(np.mean((x @ coef - gamma) ** 2))))
         w = p_BR - p_BS
-        return cls(coef, w.min(axis=0), w.max(axis=0), side, orientation is not None, rms)
+        length = float(
+            np.median(np.linalg.norm(p_BE - p_BS, axis=1)) + np.median(np.linalg.norm(p_BR - p_BE, axis=1))
+        )
+        return cls(coef, w.min(axis=0), w.max(axis=0), side, orientation is not None, rms, length, len(x))
 
     def elevation(self, p_BR, orientation=None) -> float:
         u = np.asarray(p_BR, float)
@@ -88,6 +95,8 @@ class ResponseSurface:
             "lo": self.lo.tolist(),
             "hi": self.hi.tolist(),
             "rms_deg": self.rms_deg,
+            "arm_length": self.arm_length,
+            "samples": self.samples,
         }
         path.write_text(json.dumps(data, indent=1))
         return path
@@ -106,6 +115,8 @@ class ResponseSurface:
                 d.get("side", "right"),
                 bool(d.get("uses_orientation", False)),
                 float(d.get("rms_deg", 0.0)),
+                None if d.get("arm_length") is None else float(d["arm_length"]),
+                int(d.get("samples", 0)),
             )
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise OptionsError(f"cannot read a human model from {path}: {exc}") from exc
@@ -114,6 +125,10 @@ class ResponseSurface:
 @dataclass(frozen=True)
 class _Mirrored:
     model: ResponseSurface
+
+    @property
+    def arm_length(self):
+        return self.model.arm_length
 
     def elevation(self, p_BR) -> float:
         return -self.model.elevation(np.asarray(p_BR, float) * [-1.0, 1.0, 1.0])
