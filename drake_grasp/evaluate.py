@@ -62,6 +62,7 @@ def human_reference(station, name: str, upper_arm: float, forearm: float) -> Hum
 def build(setup: PlanSetup) -> tuple:
     """A new station and its grasp IK (each process builds its own: they are not shared)."""
     station = build_station(setup.station)
+    _ = station.elbow_plane  # the joints' geometry, read once before any IK (it sets postures)
     human = human_reference(station, setup.human, setup.human_upper_arm, setup.human_forearm)
     return station, GraspIK(station, human, setup.ik)
 

@@ -180,3 +180,17 @@ def test_plot_human_compares_the_models(tmp_path, capsys):
     assert main(["plot-human", "--out", str(tmp_path / "all.png")]) == 0
     assert main(["plot-human", "--out", str(png), "--human", "nobody"]) == 2
     assert "unknown human model 'nobody'" in capsys.readouterr().err
+
+
+def test_a_scene_names_a_fitted_model_beside_it(tmp_path):
+    dg.ResponseSurface.fit(*np.split(arms(), 3, axis=1)).save(tmp_path / "me.json")
+    scene = tmp_path / "s.yaml"
+    scene.write_text(f"human: me.json\ntarget: {{mesh: {OBJECTS / 'box.obj'}}}\n")
+    plan = dg.plan_scene(scene, options=dg.PlanOptions(plan_motion=False, max_candidates=4))
+    from drake_grasp.station import StationSetup, build_station
+
+    station = build_station(StationSetup(dg.get_robot("humanoid_right")))
+    _, _, p_R = station.arm_points(station.q_full(plan.best.q))
+    p_BR = station.pose(station.robot.body_frame).inverse().multiply(p_R)
+    expected = true_elevation(p_BR * 0.58 / sum(station.arm_length()))
+    assert plan.best.human_elbow_elevation_signed_deg == pytest.approx(np.degrees(expected), abs=1e-6)

@@ -71,8 +71,10 @@ def get(name: str) -> Criterion:
 
 
 def evaluate(posture: Posture) -> dict:
-    """The value of every criterion for a posture."""
-    return {c.name: float(c.value(posture)) for c in registered()}
+    """The value of every criterion that ranks the posture's arm (``arms``: any, and free or
+    fixed as the station's geometry fixes the elbow's elevation or not)."""
+    kind = "fixed" if getattr(posture.station, "elbow_plane", None) is not None else "free"
+    return {c.name: float(c.value(posture)) for c in registered() if c.arms in ("any", kind)}
 
 
 for _module in pkgutil.iter_modules(__path__):

@@ -64,17 +64,24 @@ class Likeness:
     reasons: tuple = ()  # why the difference is larger where it is, in words
 
     def to_dict(self) -> dict:
+        """The JSON form; a number that could not be had (no sample counted) is null."""
         return {
-            "rms_deg": self.rms_deg,
-            "worst_deg": self.worst_deg,
+            "rms_deg": _json(self.rms_deg),
+            "worst_deg": _json(self.worst_deg),
             "worst_index": self.worst_index,
             "worst_time_s": self.worst_time,
             "samples": self.samples,
             "excluded_samples": self.excluded,
             "over": "every sample, home to grasp, where both elevations are defined",
             "difference": "human less robot signed elevation, wrapped to [-180, 180) deg",
-            "transfer": {"rms_deg": self.transfer_rms_deg, "worst_deg": self.transfer_worst_deg},
-            "approach": {"rms_deg": self.approach_rms_deg, "worst_deg": self.approach_worst_deg},
+            "transfer": {
+                "rms_deg": _json(self.transfer_rms_deg),
+                "worst_deg": _json(self.transfer_worst_deg),
+            },
+            "approach": {
+                "rms_deg": _json(self.approach_rms_deg),
+                "worst_deg": _json(self.approach_worst_deg),
+            },
             "followed": self.followed,
             "reasons": list(self.reasons),
         }
@@ -99,6 +106,10 @@ class Likeness:
 
 def _num(v) -> float:
     return float("nan") if v is None else float(v)
+
+
+def _json(v: float):
+    return float(v) if np.isfinite(v) else None
 
 
 def differences_deg(robot_signed_deg, human_signed_deg) -> np.ndarray:
