@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.math import BsplineBasis, KnotVectorType
+from pydrake.math import BsplineBasis, KnotVectorType, RotationMatrix
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver
 
@@ -156,6 +156,7 @@ class ElbowFollower:
         r = st.robot
         self.elbow = st.frame(r.elbow_frame)
         self.wrist = st.frame(r.wrist_frame)
+        self.hand = st.frame(r.hand_frame)
         self.world = st.plant.world_frame()
         self.l_upper, self.l_fore = st.arm_length()
         rad = ELBOW_RADIUS * self.l_upper
@@ -200,9 +201,10 @@ class ElbowFollower:
         """
         st, o = self.station, self.options
         p_S = st.arm_points(q_ref)[0]
+        R_WH = self.hand.CalcPoseInWorld(st.plant_context).rotation()  # at q_ref (arm_points set it)
         b = o.human_wrist_bound if tol is None else tol
         own = st.min_distance(q_ref, max_distance=o.query_distance)[0]
-        need = min(o.margin - o.margin_slack if clearance is None else clearance, own)
+        need = min(o.margin + o.human_extra_clearance if clearance is None else clearance, own)
 
         def solve(angle, start):
             try:
@@ -212,6 +214,9 @@ class ElbowFollower:
             ik = InverseKinematics(st.plant, st.plant_context, with_joint_limits=True)
             ik.AddPositionConstraint(self.wrist, np.zeros(3), self.world, p_WR - b, p_WR + b)
             ik.AddPositionCost(self.elbow, np.zeros(3), self.world, target, self.elbow_weight * np.eye(3))
+            if o.human_hand_scale_deg > 0:  # the hand keeps near the path's orientation
+                c = 2.0 / np.radians(o.human_hand_scale_deg) ** 2  # c (1 - cos theta) ~ (theta / scale)^2
+                ik.AddOrientationCost(self.world, R_WH, self.hand, RotationMatrix(), c)
             n = len(q_ref)
             ik.get_mutable_prog().AddQuadraticErrorCost(o.human_joint_weight * np.eye(n), q_ref, ik.q())
             result = self.solver.Solve(ik.prog(), start, None)

@@ -34,7 +34,10 @@ class MotionOptions:
     # elevation and joins the pre-grasp's (fixed postures)
     human_wrist_bound: float = 0.001  # [m] the wrist centre's box about its point of the path
     human_joint_weight: float = 0.1  # [1/rad^2] of the joints' pull toward the path's posture
+    human_hand_scale_deg: float = 30.0  # hand turned this far from the path's costs 1 (0: free)
     human_bisections: int = 5  # halvings of the elevation where the margin holds the elbow off
+    human_extra_clearance: float = 0.005  # [m] re-solved postures keep margin + this (where the
+    # path's own posture does), so that the spline between them keeps the margin
     human_home: bool = False  # start from the home with its elbow turned to the human elevation
     human_home_tol_deg: float = 1.0  # a home this near the human elevation is kept as it is
     human_home_clearance: float = 0.02  # [m] the human home keeps this from everything
@@ -81,7 +84,9 @@ class MotionOptions:
             "human_blend": 0 < self.human_blend <= 0.5,
             "human_wrist_bound": self.human_wrist_bound > 0,
             "human_bisections": self.human_bisections >= 0,
+            "human_extra_clearance": self.human_extra_clearance >= 0,
             "human_joint_weight": self.human_joint_weight > 0,
+            "human_hand_scale_deg": self.human_hand_scale_deg >= 0,
             "human_home_tol_deg": self.human_home_tol_deg >= 0,
             "human_home_clearance": self.human_home_clearance >= 0,
             "human_goal_deg": self.human_goal_deg > 0,
