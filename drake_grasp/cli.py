@@ -9,7 +9,7 @@ one-line message naming the problem.
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -39,12 +39,14 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     _view_options(view)
     view.add_argument("--wait", action="store_true", help="keep serving after writing --html")
+    view.add_argument("--force", action="store_true", help="replace an existing --html that is not ours")
     sub.add_parser("robots", help="list the shipped robots, one per line, name first")
     check = sub.add_parser("check-robot", help="validate a robot file and print its chain, frames and limits")
     check.add_argument("robot", help="robot file (YAML) or a shipped robot's name")
     plot = sub.add_parser("plot", help="write the plan's figures (PNG) to a folder")
     plot.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     plot.add_argument("--out", required=True, help="folder for the PNGs")
+    plot.add_argument("--force", action="store_true", help="replace existing PNGs there that are not ours")
     return p
 
 
@@ -93,30 +95,21 @@ def _plan_options(p, default_out=None, default_plot=None):
     _view_options(p)
 
 
-def _check_out(out: Path, inputs: list, force: bool) -> None:
-    """Refuse to overwrite an input, or a file that is not one of our plans."""
-    from .errors import InputError
+def _check_outputs(outputs: list, inputs: list, force: bool) -> None:
+    """Every output of the run checked before the work (see drake_grasp.outputs)."""
+    from .outputs import check_outputs
 
-    if any(out.resolve() == Path(i).resolve() for i in inputs):
-        raise InputError(f"--out {out} is one of the input files; choose another path")
-    if out.exists() and not force:
-        try:
-            ours = json.loads(out.read_text()).get("generator") == "drake-grasp"
-        except (ValueError, UnicodeDecodeError, AttributeError):
-            ours = False
-        if not ours:
-            raise InputError(f"--out {out} exists and is not a drake-grasp plan; use --force to replace it")
+    check_outputs(outputs, inputs, force=force)
 
 
-def _check_png(path: Path, inputs: list, force: bool) -> None:
-    from .errors import InputError
+def _plan_inputs(plan) -> list:
+    """The files a written plan reads: its object mesh, mesh obstacles and robot files."""
+    from .paths import resolve_path
 
-    if any(path.resolve() == Path(i).resolve() for i in inputs):
-        raise InputError(f"--plot {path} is one of the input files; choose another path")
-    if path.suffix.lower() != ".png":
-        raise InputError(f"--plot {path} must end in .png")
-    if path.exists() and not force and path.read_bytes()[:8] != b"\x89PNG\r\n\x1a\n":
-        raise InputError(f"--plot {path} exists and is not a PNG; use --force to replace it")
+    named = [plan.object.get("path")]
+    named += [ob.get("path") for ob in plan.scene.get("obstacles", ()) if isinstance(ob, dict)]
+    named += [plan.robot.get(k) for k in ("model_file", "robot_file", "package_xml", "srdf")]
+    return [resolve_path(p) for p in named if isinstance(p, str) and p]
 
 
 def _summary(plan, out, plot=None) -> str:
@@ -222,14 +215,18 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         workers=args.workers,
         progress=not args.quiet and sys.stderr.isatty(),
     )
+    from .outputs import Output
+    from .robots import get_robot
+
     # Without --out the plan is written beside the caller, named after the input.
     out = Path(args.out) if args.out else Path(f"{(object_path or scene_path).stem}.plan.json")
     plot = Path(args.plot) if args.plot else None
+    outputs = [Output(out, "--out", "plan")]
+    outputs += [Output(plot, "--plot", "png")] if plot is not None else []
+    outputs += [Output(Path(args.html), "--html", "html")] if args.html else []
     inputs = [p for p in (object_path, scene_path) if p is not None]
-    if out is not None:
-        _check_out(out, inputs, args.force)
-    if plot is not None:
-        _check_png(plot, inputs, args.force)
+    if args.human is not None and Path(args.human).is_file():
+        inputs.append(Path(args.human))
     if scene_path is not None:
         given = {"--xyz": (args.xyz, "xyz"), "--rpy": (args.rpy, "rpy_deg"), "--scale": (args.scale, "scale"),
                  "--body": (args.body, "body")}  # fmt: skip
@@ -241,15 +238,19 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         scene = load_scene(scene_path)
         if args.robot is not None:
             scene = scene.with_robot(args.robot)
+        scene = dataclasses.replace(scene, robot=get_robot(scene.robot))
+        _check_outputs(outputs, [*inputs, *scene.files()], args.force)
         plan = plan_scene(scene, options=options)
     else:
+        spec = get_robot(args.robot)
+        _check_outputs(outputs, [*inputs, *spec.files()], args.force)
         rpy = tuple(args.rpy) if args.rpy is not None else None
         plan = plan_grasp(
             object_path,
             X_WO=None if args.xyz is None else _pose(args.xyz, rpy or (0.0, 0.0, 0.0)),
             rpy_deg=rpy if args.xyz is None else None,
             scale=1.0 if args.scale is None else args.scale,
-            robot=args.robot,
+            robot=spec,
             options=options,
             body=args.body,
         )
@@ -263,22 +264,17 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         plot = None
     print(_summary(plan, out, plot))
     if args.meshcat or args.html:
-        _run_view(plan, args, inputs, wait=args.meshcat)
+        _run_view(plan, args, wait=args.meshcat)
     if plan.best is None:
         return EXIT_NONE
     return EXIT_NO_MOTION if plan.options.get("plan_motion") and plan.motion is None else EXIT_OK
 
 
-def _run_view(plan, args, inputs, *, wait: bool) -> None:
-    from .errors import InputError
+def _run_view(plan, args, *, wait: bool) -> None:
+    """Show a plan (its outputs were checked before)."""
     from .viz import show_plan
 
     html = Path(args.html) if args.html else None
-    if html is not None:
-        if any(html.resolve() == Path(i).resolve() for i in inputs):
-            raise InputError(f"--html {html} is one of the input files; choose another path")
-        if html.exists() and not args.force and b"meshcat" not in html.read_bytes()[:200000]:
-            raise InputError(f"--html {html} exists and is not a meshcat page; use --force to replace it")
     view = show_plan(plan, section=args.section, voxels=args.voxels)
     if html is not None:
         view.static_html(html)
@@ -308,14 +304,19 @@ def _pose(xyz, rpy):
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    from .errors import GraspPlanningError
+    from .errors import GraspPlanningError, InputError
 
     try:
         if args.command == "demo":
             return _run_plan(args, None, DEMO_SCENE)
         if args.command == "view":
+            from .outputs import Output
+
             plan = _load(args.plan)
-            _run_view(plan, args, [args.plan], wait=args.wait or not args.html)
+            if args.html:
+                outputs = [Output(Path(args.html), "--html", "html")]
+                _check_outputs(outputs, [Path(args.plan), *_plan_inputs(plan)], args.force)
+            _run_view(plan, args, wait=args.wait or not args.html)
             return EXIT_OK
         if args.command == "robots":
             from .robots import get_robot, shipped_robots
@@ -331,9 +332,16 @@ def main(argv=None) -> int:
             print("ok       the robot file is valid")
             return EXIT_OK
         if args.command == "plot":
-            from .plots import plot_all
+            from .outputs import Output
+            from .plots import figures, plot_all
 
-            for made in plot_all(_load(args.plan), args.out):
+            plan = _load(args.plan)
+            folder = Path(args.out)
+            if folder.exists() and not folder.is_dir():
+                raise InputError(f"--out {folder} is a file; plot writes its figures into a folder")
+            outputs = [Output(folder / name, "--out", "png") for name in figures(plan)]
+            _check_outputs(outputs, [Path(args.plan), *_plan_inputs(plan)], args.force)
+            for made in plot_all(plan, folder):
                 print(f"wrote    {made}")
             return EXIT_OK
         obj = Path(args.object) if args.object else None

@@ -18,10 +18,10 @@ from pydrake.math import RigidTransform
 from .candidates import Candidate
 from .errors import OptionsError
 from .motion import Motion
+from .outputs import GENERATOR
 from .paths import relative_to_repo, resolve_path
 
 SCHEMA_VERSION = 2
-GENERATOR = "drake-grasp"
 
 
 @dataclass(frozen=True)
@@ -95,10 +95,9 @@ class GraspPlan:
 
     def to_json(self, path: str | os.PathLike) -> Path:
         """Write the plan as JSON (poses as 4x4 lists, angles in deg where named _deg)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1))
-        return path
+        from .outputs import write_text
+
+        return write_text(path, json.dumps(self.to_dict(), indent=1))
 
     @classmethod
     def from_dict(cls, d: dict) -> GraspPlan:

@@ -179,20 +179,28 @@ def plot_sections(plan, path: str | os.PathLike) -> Path:
     return _save(fig, plt, path)
 
 
-def plot_all(plan, out_dir: str | os.PathLike) -> list:
-    """Every figure that the plan supports, as PNGs in ``out_dir``; returns their paths."""
-    out = Path(out_dir)
-    made = [plot_sections(plan, out / "sections.png")]
+def figures(plan) -> dict:
+    """The figures the plan supports: file name -> plotting function."""
+    made = {"sections.png": plot_sections}
     if plan.feasible:
-        made.append(plot_candidates(plan, out / "candidates.png"))
+        made["candidates.png"] = plot_candidates
     if plan.motion is not None:
-        made.append(plot_elbow_response(plan, out / "elbow_response.png"))
+        made["elbow_response.png"] = plot_elbow_response
     return made
 
 
+def plot_all(plan, out_dir: str | os.PathLike) -> list:
+    """Every figure that the plan supports, as PNGs in ``out_dir``; returns their paths."""
+    out = Path(out_dir)
+    return [plot(plan, out / name) for name, plot in figures(plan).items()]
+
+
 def _save(fig, plt, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    """Write the figure as a PNG marked as ours (its Software text), atomically."""
+    from .outputs import GENERATOR, atomic_write
+
+    meta = {"Software": GENERATOR}
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", metadata=meta))
+    finally:
+        plt.close(fig)

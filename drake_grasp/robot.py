@@ -48,6 +48,17 @@ class RobotSpec:
     gripper: tuple | None = None  # (hand model file, arm link, X_PG 4x4 rows) welded on the arm
     derived: tuple = ()  # what was derived from the model rather than given in the robot file
 
+    def files(self) -> tuple:
+        """The files this robot is read from: the robot file, the model (and its prepared
+        copy), the package.xml, the SRDF and the gripper's model (those that exist)."""
+        named = [self.source, self.model_file, self.package_xml, self.srdf]
+        if self.source_model and "://" not in self.source_model:
+            base = Path(self.source).parent if self.source else Path.cwd()
+            named.append(base / self.source_model)
+        if self.gripper is not None:
+            named.append(self.gripper[0])
+        return tuple(Path(f) for f in named if f and Path(f).is_file())
+
     def __post_init__(self):
         if self.side not in ("right", "left"):
             raise ModelError(f"side must be 'right' or 'left', got {self.side!r}")

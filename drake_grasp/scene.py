@@ -143,6 +143,22 @@ class Scene:
         """The same scene for another robot (and that robot's own home posture)."""
         return dataclasses.replace(self, robot=robot, home_q=None)
 
+    def files(self) -> tuple:
+        """The files this scene reads (those that exist): the scene file, the target's mesh,
+        the mesh obstacles', a fitted human model's, and the robot's (a RobotSpec's, or a
+        robot file named by path)."""
+        from .robot import RobotSpec
+
+        named = [self.source, self.target.mesh]
+        named += [ob.shape.source().path() for ob in self.obstacles if ob.kind == "mesh"]
+        if self.human:
+            named.append(self.human)
+        if isinstance(self.robot, RobotSpec):
+            named += self.robot.files()
+        elif str(self.robot).endswith((".yaml", ".yml")):
+            named.append(self.robot)
+        return tuple(Path(f) for f in named if f and Path(f).is_file())
+
     def to_dict(self) -> dict:
         return {
             "source": relative_to_repo(self.source) if self.source else None,

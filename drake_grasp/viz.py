@@ -206,10 +206,12 @@ class PlanView:
 
     def static_html(self, path: str | os.PathLike) -> Path:
         """Write a self-contained page (no server, no network) that replays the view."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(self.meshcat.StaticHtml())
-        return path
+        from .outputs import HTML_MARK, write_text
+
+        html = self.meshcat.StaticHtml()
+        head = html.find("<head>")
+        html = html[: head + 6] + "\n  " + HTML_MARK + html[head + 6 :] if head >= 0 else HTML_MARK + html
+        return write_text(path, html)
 
     # -- helpers ----------------------------------------------------------------------------
     def _analysis(self):

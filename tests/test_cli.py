@@ -105,7 +105,7 @@ def test_never_overwrites_inputs_or_foreign_files(tmp_path, capsys):
     mesh = tmp_path / "box.obj"
     mesh.write_bytes((OBJECTS / "box.obj").read_bytes())
     before = mesh.read_bytes()
-    _fails(["plan", str(mesh), "--out", str(mesh), "--quiet"], capsys, "is one of the input files")
+    _fails(["plan", str(mesh), "--out", str(mesh), "--quiet"], capsys, "is an input of this run")
     assert mesh.read_bytes() == before
     notes = tmp_path / "notes.json"
     notes.write_text('{"mine": true}')
