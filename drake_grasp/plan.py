@@ -124,16 +124,39 @@ class GraspPlan:
 
 
 def load_plan(path: str | os.PathLike) -> GraspPlan:
-    """Read a plan written by :meth:`GraspPlan.to_json`."""
+    """Read a plan written by :meth:`GraspPlan.to_json`, checked against the plan schema.
+
+    Raises:
+        PlanFileError: the file is missing or unreadable, not JSON, not a drake-grasp plan,
+            of another schema version, or has a wrong key (the message names it).
+    """
+    from .plan_schema import PlanFileError, validate_plan
+
+    if not isinstance(path, str | os.PathLike):
+        raise PlanFileError(
+            f"give a plan file path (str or os.PathLike), got {type(path).__name__}: {path!r}"
+        )
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise OptionsError(f"plan file not found: {path}") from exc
-    except json.JSONDecodeError as exc:
-        raise OptionsError(f"{path} is not JSON: {exc}") from exc
+        data = json.loads(path.read_bytes())
+    except FileNotFoundError:
+        raise PlanFileError(f"plan file not found: {path}") from None
+    except IsADirectoryError:
+        raise PlanFileError(f"{path} is a folder, not a plan file") from None
+    except OSError as exc:
+        raise PlanFileError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PlanFileError(f"{path} is not JSON: {exc}") from None
+    except RecursionError:
+        raise PlanFileError(f"{path} is not a plan: its JSON is nested too deeply") from None
     if not isinstance(data, dict) or data.get("generator") != GENERATOR:
-        raise OptionsError(f"{path} is not a drake-grasp plan")
+        raise PlanFileError(f"{path} is not a drake-grasp plan")
+    if data.get("schema_version") != SCHEMA_VERSION:
+        raise PlanFileError(
+            f"{path}: plan schema version {data.get('schema_version')!r} is not {SCHEMA_VERSION}; "
+            "re-plan with this version of drake-grasp"
+        )
+    validate_plan(data, str(path))
     return GraspPlan.from_dict(data)
 
 

@@ -102,6 +102,7 @@ def load_object(path: str | os.PathLike, *, scale: float = 1.0, body: int | None
     _check_scale(scale)
     mesh, report = repair_mesh(read_mesh(path), body=body, name=str(path))
     mesh.apply_scale(scale)
+    check_solid(mesh, str(path))
     return mesh, report
 
 
@@ -122,7 +123,29 @@ def load_obstacle_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimes
     _check_scale(scale)
     mesh, _ = repair_mesh(read_mesh(path), keep_all_bodies=True, name=str(path))
     mesh.apply_scale(scale)
+    check_solid(mesh, str(path))
     return mesh
+
+
+def thickness(mesh: trimesh.Trimesh) -> float:
+    """The mesh's extent [m] along its thinnest principal direction (0 for a flat mesh)."""
+    v = np.asarray(mesh.vertices, float)
+    v = v - v.mean(axis=0)
+    _, axes = np.linalg.eigh(v.T @ v)
+    proj = v @ axes[:, 0]
+    return float(proj.max() - proj.min())
+
+
+def check_solid(mesh: trimesh.Trimesh, name: str = "the mesh") -> None:
+    """Raise MeshLoadError for a mesh with no volume: all its vertices in one plane (a
+    single triangle, a flat sheet, a 2D drawing) or on one line."""
+    size = float(mesh.extents.max())
+    t = thickness(mesh)
+    if t <= 1e-9 + 1e-6 * size:
+        raise MeshLoadError(
+            f"{name} is flat: its vertices lie in one plane ({t * 1000:.3g} mm thick across "
+            f"{size * 1000:.3g} mm), so it has no volume to hold or collide with; give it a thickness"
+        )
 
 
 def _check_scale(scale) -> None:
@@ -228,6 +251,7 @@ def analyze_object(
         _check_scale(scale)
         mesh_O, report = repair_mesh(mesh, body=body)
         mesh_O.apply_scale(scale)
+        check_solid(mesh_O)
     size = float(mesh_O.extents.max())
     if size > MAX_OBJECT_SIZE:
         hint = " (did you mean --scale 0.001, scale=0.001 in Python? the mesh may be in millimetres)"
@@ -239,7 +263,10 @@ def analyze_object(
         raise OptionsError(f"voxel pitch must be within [0.25 mm, 50 mm], got {h * 1000:.3g} mm")
     grid = voxelize(mesh_O, h)
     if grid.count == 0:
-        raise MeshLoadError("the mesh produced no voxels")
+        raise MeshLoadError(
+            f"the mesh produced no voxels at a pitch of {h * 1000:.3g} mm: it is thinner than a voxel "
+            f"({thickness(mesh_O) * 1000:.3g} mm); give a smaller voxel pitch or check the scale"
+        )
     p_OC = grid.centers_O().mean(axis=0)
     return ObjectShape(
         path=Path(path) if path is not None else None,
