@@ -10,6 +10,10 @@ and :mod:`~drake_grasp.candidates` (couples that fit the hand), :mod:`~drake_gra
 and returns a :class:`~drake_grasp.plan.GraspPlan`.
 """
 
+import time as _time
+
+IMPORT_STARTED = _time.perf_counter()  # the command line counts its imports in the plan's "load"
+
 from .candidates import Candidate, Code
 from .contacts import ContactSet, sample_contacts
 from .couples import Couple, CoupleSearch, find_couples

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -172,7 +173,7 @@ def _summary(plan, out, plot=None) -> str:
         )
     if plan.motion_error:
         lines.append(f"motion   none: {plan.motion_error} (exit {EXIT_NO_MOTION})")
-    stages = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion")
+    stages = ("load", "shape", "contacts", "couples", "setup", "ik", "ranking", "motion")
     lines.append(
         "time     "
         + ", ".join(f"{s} {t[s] * 1000:.0f} ms" for s in stages if s in t)
@@ -240,7 +241,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
             scene = scene.with_robot(args.robot)
         scene = dataclasses.replace(scene, robot=get_robot(scene.robot))
         _check_outputs(outputs, [*inputs, *scene.files()], args.force)
-        plan = plan_scene(scene, options=options)
+        plan = plan_scene(scene, options=options, started=args.started)
     else:
         spec = get_robot(args.robot)
         _check_outputs(outputs, [*inputs, *spec.files()], args.force)
@@ -253,6 +254,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
             robot=spec,
             options=options,
             body=args.body,
+            started=args.started,
         )
     if out is not None:
         plan.to_json(out)
@@ -281,8 +283,6 @@ def _run_view(plan, args, *, wait: bool) -> None:
         print(f"wrote    {html}")
     if wait:
         print(f"meshcat  {view.url}  (Ctrl-C to stop)", flush=True)
-        import time
-
         try:
             while True:
                 time.sleep(1.0)
@@ -303,7 +303,12 @@ def _pose(xyz, rpy):
 
 
 def main(argv=None) -> int:
+    from . import IMPORT_STARTED
+
     args = _parser().parse_args(argv)
+    args.started = (
+        IMPORT_STARTED if argv is None else time.perf_counter()
+    )  # a process's run: from its imports
     from .errors import GraspPlanningError, InputError
 
     try:

@@ -97,7 +97,7 @@ class GraspPlan:
         """Write the plan as JSON (poses as 4x4 lists, angles in deg where named _deg)."""
         from .outputs import write_text
 
-        return write_text(path, json.dumps(self.to_dict(), indent=1))
+        return write_text(path, _dumps(self.to_dict()))
 
     @classmethod
     def from_dict(cls, d: dict) -> GraspPlan:
@@ -121,6 +121,18 @@ class GraspPlan:
             motion_error=d.get("motion_error"),
             criteria=tuple(d.get("criteria", ())),
         )
+
+
+def _dumps(d: dict) -> str:
+    """JSON with one top-level key, and one candidate, per line (json's C encoder writes
+    each: an indented dump goes through the pure-Python one, seconds for a large plan)."""
+
+    def value(k, v):
+        if k == "candidates" and v:
+            return "[\n  " + ",\n  ".join(json.dumps(c) for c in v) + "\n ]"
+        return json.dumps(v)
+
+    return "{\n " + ",\n ".join(f"{json.dumps(k)}: {value(k, v)}" for k, v in d.items()) + "\n}\n"
 
 
 def load_plan(path: str | os.PathLike) -> GraspPlan:

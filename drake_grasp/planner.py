@@ -16,14 +16,14 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from . import couples as couples_mod
 from .candidates import Code, prepare, search_couples
-from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError
+from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup
 from .motion import MotionPlanner, MotionPlanningError
 from .options import PlanOptions
 from .plan import GraspPlan, object_block, robot_block
 from .ranking import rank_candidates
 from .robots import get_robot
-from .scene import Scene, Table, Target, check_obstacles, load_scene
+from .scene import Scene, SceneError, Table, Target, check_obstacles, load_scene
 from .shape import analyze_object
 from .station import ObjectPlacement, StationSetup
 
@@ -40,6 +40,7 @@ def plan_grasp(
     obstacles: tuple = (),
     table: Table | None = None,
     home_q=None,
+    started: float | None = None,
 ) -> GraspPlan:
     """Plan the most human-like pinch grasp of an object by the arm.
 
@@ -57,6 +58,7 @@ def plan_grasp(
         obstacles: scene obstacles (:class:`drake_grasp.scene.Obstacle`).
         table: the table (default: :class:`drake_grasp.scene.Table`).
         home_q: the home posture [rad] the motion starts from (default: the robot's).
+        started: when the caller's run began (see :func:`plan_scene`).
 
     Raises:
         MeshLoadError, InvalidPoseError, OptionsError, ModelError: bad input.
@@ -82,20 +84,31 @@ def plan_grasp(
         robot=robot or "humanoid_right",
         home_q=None if home_q is None else tuple(np.asarray(home_q, float).ravel()),
     )
-    return plan_scene(scene, options=options)
+    return plan_scene(scene, options=options, started=started)
 
 
-def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> GraspPlan:
-    """Plan the grasp and the reaching motion in a scene (a Scene or a scene file path)."""
-    o = options or PlanOptions()
+def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, started: float | None = None):
+    """Plan the grasp and the reaching motion in a scene (a Scene or a scene file path).
+
+    ``started``: the ``time.perf_counter()`` at which the caller began the run (reading its
+    files, checking its outputs); that time is reported as the stage ``load`` and counted in
+    the total, so that the timings account for the whole run.
+    """
+    t_enter = time.perf_counter()
+    o = options if options is not None else PlanOptions()
     if not isinstance(o, PlanOptions):
-        raise InvalidPoseError(f"options must be PlanOptions, got {type(o).__name__}")
-    scene = scene if isinstance(scene, Scene) else load_scene(_path(scene))
+        raise OptionsError(f"options must be a PlanOptions, got {type(o).__name__}: {o!r:.60}")
+    if not isinstance(scene, Scene):
+        if not isinstance(scene, str | os.PathLike):
+            raise SceneError(f"give a Scene or a scene file path, got {type(scene).__name__}: {scene!r:.60}")
+        scene = load_scene(_path(scene))
     spec = get_robot(scene.robot)
     if scene.home_q is not None:
         spec = dataclasses.replace(spec, home_q=_home(scene.home_q, spec))
     timings = {}
     t0 = time.perf_counter()
+    start = started if started is not None and started <= t_enter else t_enter
+    timings["load"] = t0 - start
     t = scene.target
     shape = analyze_object(t.mesh, scale=t.scale, pitch=o.voxel_pitch, body=t.body)
     X_WO = t.X_WO or object_pose(shape.mesh_O, rpy_deg=t.rpy_deg, spot_xy=spec.workspace_xy)
@@ -154,7 +167,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
             timings["motion"] = time.perf_counter() - tm
         notes = _notes(shape, solver, station, records, best)
         pieces = len(setup.station.object.pieces_O)
-    timings["total"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - start
     return GraspPlan(
         object=object_block(t, shape, X_WO, o, pieces),
         robot=robot_block(spec),
@@ -252,6 +265,12 @@ def _plan_motion(station, solver, records, best, weighted, o: PlanOptions) -> tu
 
 def _notes(shape, solver, station, records, best) -> list:
     notes = []
+    if station.unreachable_obstacles:
+        n = len(station.unreachable_obstacles)
+        notes.append(
+            f"{n} obstacle{'s' * (n != 1)} beyond the robot's reach in any posture left out of the "
+            "collision checks"
+        )
     if shape.repairs.actions:
         notes.append("the mesh was repaired: " + ", ".join(shape.repairs.actions))
     if not shape.watertight:

@@ -89,6 +89,21 @@ class Obstacle:
         m.apply_transform(self.X_WK.GetAsMatrix4())
         return m
 
+    def bounds_W(self) -> np.ndarray:
+        """(2, 3) corners of the obstacle's axis-aligned bounding box in W [m]: in closed form
+        for a box, cylinder or sphere, from the vertices for a mesh."""
+        s, R, p = self.shape, self.X_WK.rotation().matrix(), self.X_WK.translation()
+        if isinstance(s, Box):
+            half = np.abs(R) @ (0.5 * np.array([s.width(), s.depth(), s.height()]))
+        elif isinstance(s, Cylinder):
+            a = np.abs(R[:, 2])
+            half = a * s.length() / 2 + s.radius() * np.sqrt(np.clip(1.0 - a**2, 0.0, 1.0))
+        elif isinstance(s, Sphere):
+            half = np.full(3, s.radius())
+        else:
+            return np.asarray(self.mesh_W().bounds)
+        return np.array([p - half, p + half])
+
     def to_dict(self) -> dict:
         """The plan file's form; the pose keeps the key ``X_WG`` (Drake's geometry frame)."""
         s = self.shape
@@ -276,23 +291,30 @@ def load_scene(path: str | os.PathLike) -> Scene:
 
 
 def check_obstacles(scene: Scene, target_mesh_W: trimesh.Trimesh) -> None:
-    """Raise SceneError if an obstacle overlaps the placed target or sinks into the table.
+    """Raise SceneError if an obstacle overlaps the placed target, sinks into the table, or
+    its mesh cannot be used.
 
-    Obstacles whose bounding boxes are apart from the target's are not tested further, so
-    that a scene of many obstacles stays quick; the others by containment and signed
-    distance of surface samples."""
+    Bounding boxes first (in closed form for boxes, cylinders and spheres): an obstacle whose
+    box is apart from the target's is not tested further, so that a scene of many obstacles
+    stays quick; the others by containment and signed distance of surface samples."""
+    from .errors import MeshLoadError
+
     where = scene.source or "scene"
     lo, hi = target_mesh_W.bounds
     for ob in scene.obstacles:
-        m = ob.mesh_W()
         line = f":{ob.line}" if ob.line else ""
-        if m.bounds[0][2] < -0.001:
+        try:
+            box = ob.bounds_W()
+        except MeshLoadError as exc:
+            raise SceneError(f"{where}{line}: obstacle '{ob.name}': {exc}") from None
+        if box[0][2] < -0.001:
             raise SceneError(
-                f"{where}{line}: obstacle '{ob.name}' sinks {-m.bounds[0][2] * 1000:.1f} mm into the table "
+                f"{where}{line}: obstacle '{ob.name}' sinks {-box[0][2] * 1000:.1f} mm into the table "
                 "(its lowest point must be at z >= 0)"
             )
-        if np.any(m.bounds[0] > hi) or np.any(m.bounds[1] < lo):
+        if np.any(box[0] > hi) or np.any(box[1] < lo):
             continue
+        m = ob.mesh_W()
         inside = m.contains(target_mesh_W.vertices) if m.is_watertight else np.zeros(0, bool)
         samples, _ = trimesh.sample.sample_surface(m, 400, seed=0)
         depth = trimesh.proximity.signed_distance(target_mesh_W, np.vstack([samples, m.vertices]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -119,11 +120,21 @@ def load_mesh(path: str | os.PathLike, *, scale: float = 1.0, body: int | None =
 
 
 def load_obstacle_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimesh.Trimesh:
-    """A scene obstacle's mesh, repaired; several bodies are kept (an obstacle may have many)."""
+    """A scene obstacle's mesh, repaired; several bodies are kept (an obstacle may have many).
+    A file read before (same path, size and modification time) is not read again."""
     _check_scale(scale)
-    mesh, _ = repair_mesh(read_mesh(path), keep_all_bodies=True, name=str(path))
+    try:
+        st = os.stat(path)
+    except OSError:
+        raise MeshLoadError(f"obstacle mesh not found: {path}") from None
+    return _obstacle_mesh(str(path), float(scale), st.st_size, st.st_mtime_ns).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _obstacle_mesh(path: str, scale: float, size: int, mtime: int) -> trimesh.Trimesh:
+    mesh, _ = repair_mesh(read_mesh(path), keep_all_bodies=True, name=path)
     mesh.apply_scale(scale)
-    check_solid(mesh, str(path))
+    check_solid(mesh, path)
     return mesh
 
 

@@ -9,6 +9,9 @@ import yaml
 
 from .errors import InputError
 
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's parser where it is built in
+_SCALARS = yaml.constructor.SafeConstructor()
+
 
 class Reader:
     error: type = InputError  # what fail() raises; subclasses set their own
@@ -25,7 +28,10 @@ class Reader:
         if not self.path.is_file():
             raise self.error(f"{what} not found: {self.path}")
         try:
-            root = yaml.compose(self.path.read_text())
+            root = yaml.compose(self.path.read_text(encoding="utf-8"), Loader=_LOADER)
+        except UnicodeDecodeError as exc:
+            where = f"{exc.reason} at byte {exc.start}"
+            raise self.error(f"{self.path}: {what} is not UTF-8 text: {where}") from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = f":{mark.line + 1}" if mark is not None else ""
@@ -54,8 +60,8 @@ class Reader:
         if not isinstance(node, yaml.ScalarNode):
             self.fail(node, f"{where} must be a number")
         try:
-            v = float(yaml.safe_load(yaml.serialize(node)))
-        except (TypeError, ValueError):
+            v = float(_SCALARS.construct_object(node))
+        except (TypeError, ValueError, yaml.YAMLError):
             self.fail(node, f"{where} must be a number, got '{node.value}'")
         if not np.isfinite(v) or (positive and v <= 0):
             self.fail(
