@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -306,11 +309,13 @@ def main(argv=None) -> int:
     from . import IMPORT_STARTED
 
     args = _parser().parse_args(argv)
-    args.started = (
-        IMPORT_STARTED if argv is None else time.perf_counter()
-    )  # a process's run: from its imports
+    # A process's run counts from its imports; a call from Python, from the call.
+    args.started = IMPORT_STARTED if argv is None else time.perf_counter()
     from .errors import GraspPlanningError, InputError
 
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command == "demo":
             return _run_plan(args, None, DEMO_SCENE)
@@ -352,14 +357,37 @@ def main(argv=None) -> int:
         obj = Path(args.object) if args.object else None
         return _run_plan(args, obj, Path(args.scene) if args.scene else None)
     except GraspPlanningError as exc:
-        print(f"drake-grasp: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except (RuntimeError, ValueError, OSError) as exc:  # a failure we did not foresee
-        print(f"drake-grasp: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
+        return _say("error", exc, EXIT_INPUT)
+    except ModuleNotFoundError as exc:
+        why = f"a package drake-grasp needs is not installed ({exc}); reinstall drake-grasp with pip"
+        return _say("error", why, 1)
     except KeyboardInterrupt:
-        print("drake-grasp: interrupted", file=sys.stderr)
-        return 130
+        return _say("interrupted", None, 130)
+    except Terminated:
+        return _say("terminated", None, 143)
+    except Exception as exc:  # a failure we did not foresee: one line, not a traceback
+        if os.environ.get("DRAKE_GRASP_DEBUG"):
+            raise
+        why = f"{type(exc).__name__}: {exc} (DRAKE_GRASP_DEBUG=1 shows where)"
+        return _say("internal error", why, 1)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwind (ending the workers, removing temporary files), exit 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _say(what: str, why, code: int) -> int:
+    """One line on stderr, whatever the message holds."""
+    text = f"drake-grasp: {what}" if why is None else f"drake-grasp: {what}: {why}"
+    print(" ".join(text.split()), file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

@@ -177,17 +177,24 @@ class Evaluator:
             return
         with self._pool_lock:  # one plan at a time uses the worker pool and its counter
             pool = self._pool_for(setup, workers)
-            with pool.counter.get_lock():
-                pool.counter.value = 0
-            futures = [pool.executor.submit(_worker_run, blocks) for _ in range(pool.workers - 1)]
-            from threadpoolctl import threadpool_limits
+            try:
+                with pool.counter.get_lock():
+                    pool.counter.value = 0
+                futures = [pool.executor.submit(_worker_run, blocks) for _ in range(pool.workers - 1)]
+                from threadpoolctl import threadpool_limits
 
-            with threadpool_limits(1):
-                for k in _claim(pool.counter, len(blocks)):
-                    take(solve_block(station, solver, blocks[k]))
-            for f in futures:
-                for results in f.result():
-                    take(results)
+                with threadpool_limits(1):
+                    for k in _claim(pool.counter, len(blocks)):
+                        take(solve_block(station, solver, blocks[k]))
+                for f in futures:
+                    for results in f.result():
+                        take(results)
+            except BaseException:
+                # Interrupted (Ctrl-C, a signal) or failed: the workers stop now, not after
+                # their blocks; the next plan starts new ones.
+                self._pool = None
+                pool.kill()
+                raise
 
     def _pool_for(self, setup: PlanSetup, workers: int):
         import atexit
@@ -224,20 +231,54 @@ class _Pool:
         self.counter = ctx.Value("i", 0)
         self.workers = workers
         self.executor = cf.ProcessPoolExecutor(
-            workers - 1, mp_context=ctx, initializer=_worker_init, initargs=(setup, self.counter)
+            workers - 1, mp_context=ctx, initializer=_worker_init, initargs=(setup, self.counter, os.getpid())
         )
 
     def close(self) -> None:
         self.executor.shutdown(wait=True, cancel_futures=True)
 
+    def kill(self) -> None:
+        """End the worker processes at once."""
+        processes = list(getattr(self.executor, "_processes", {}).values())
+        for proc in processes:
+            with contextlib.suppress(Exception):
+                proc.kill()
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            with contextlib.suppress(Exception):
+                proc.join(timeout=5)
+
 
 _WORKER: dict = {}
+PARENT_POLL_S = 0.2  # how often a worker checks that the process that started it is alive
 
 
-def _worker_init(setup: PlanSetup, counter) -> None:
+def _die_with_parent(parent: int) -> None:
+    """A worker ends when the process that started it is gone (killed, even by SIGKILL):
+    a thread polls the parent's pid. Ctrl-C is the parent's to handle: a terminal sends it to
+    the whole process group, and the workers ignore it (the parent ends them)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if os.getppid() != parent:
+        os._exit(1)
+
+    def watch():
+        import time
+
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="drake-grasp-parent-watch", daemon=True).start()
+
+
+def _worker_init(setup: PlanSetup, counter, parent: int) -> None:
     """Each worker process builds its own plant, scene graph and IK, and keeps numpy's BLAS
     to one thread: two workers with two threads each on two cores ran 25 % slower than one
     thread each."""
+    _die_with_parent(parent)
     from threadpoolctl import threadpool_limits
 
     _WORKER["limits"] = threadpool_limits(1)
