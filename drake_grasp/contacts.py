@@ -138,6 +138,7 @@ def sample_contacts(
         refine: take the farthest ray-mesh intersection (exact counterpart of the last
             voxel); False keeps the paper's pure-voxel contacts.
     """
+    _expect(shape, ObjectShape, "shape")
     alpha, beta, d = ray_directions(alpha_step_deg, beta_step_deg)
     flat = d.reshape(-1, 3)
     origin = np.asarray(shape.p_OC, float)
@@ -216,6 +217,7 @@ def sample_lines(
     the contacts. On the COM's own line (offset 0) they are the contacts of the two opposite
     rays of :func:`sample_contacts`, whenever the COM lies inside the object.
     """
+    _expect(shape, ObjectShape, "shape")
     alpha, beta, d = ray_directions(alpha_step_deg, beta_step_deg)
     half = d.shape[1] // 2
     d = d[:, :half]
@@ -265,3 +267,8 @@ def sample_lines(
         hit=hit.reshape(shp[:3]),
         pitch=shape.pitch,
     )
+
+
+def _expect(value, kind: type, name: str) -> None:
+    if not isinstance(value, kind):
+        raise OptionsError(f"{name} must be a {kind.__name__}, got {type(value).__name__}: {value!r:.60}")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .contacts import ContactSet
+from .contacts import ContactSet, LineContacts
 from .errors import OptionsError
 
 # Why a couple was set aside.
@@ -193,6 +193,7 @@ def find_couples(
             only the neighbours within the section, so a ray tilted across sections passes it
             on a flat face; the normal check makes "perpendicular" hold in 3D. None: off.
     """
+    _expect(contacts, ContactSet, "contacts")
     _check_opening(opening_min, opening_max, clearance)
     mask, tol = perpendicular_rays(contacts, eps_deg=eps_deg)
     half = contacts.rays_per_section // 2
@@ -251,6 +252,7 @@ def find_antipodal_couples(
     offsets nearest the COM; of near-duplicates the one of least cone angle is kept.
     ``perpendicular`` in the result is all False: this rule does not use the in-section test.
     """
+    _expect(lines, LineContacts, "lines")
     if not (np.isfinite(mu) and mu > 0):
         raise OptionsError(f"friction coefficient mu must be positive, got {mu!r}")
     _check_opening(opening_min, opening_max, clearance)
@@ -302,3 +304,8 @@ def find_antipodal_couples(
         tolerance_deg=np.full((shape2[0], 2 * shape2[1]), np.nan),
         couples=couples,
     )
+
+
+def _expect(value, kind: type, name: str) -> None:
+    if not isinstance(value, kind):
+        raise OptionsError(f"{name} must be a {kind.__name__}, got {type(value).__name__}: {value!r:.60}")

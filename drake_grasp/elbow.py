@@ -29,11 +29,20 @@ class ElbowElevation:
         return float(np.degrees(self.unsigned))
 
 
-def _point(name: str, p) -> np.ndarray:
-    a = np.asarray(p, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite 3-vector, got {p!r}")
+def as_point(name: str, p) -> np.ndarray:
+    """A finite 3-vector [m], or InvalidPoseError naming it."""
+    from .errors import InvalidPoseError
+
+    try:
+        a = np.asarray(p, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise InvalidPoseError(f"{name} must be a finite 3-vector [m], got {p!r:.80}")
     return a
+
+
+_point = as_point
 
 
 def elbow_elevation(p_S, p_E, p_R, *, down=DOWN_W) -> ElbowElevation:

@@ -79,10 +79,10 @@ def plan_grasp(
     )
     scene = Scene(
         target=target,
-        obstacles=tuple(obstacles),
+        obstacles=obstacles,
         table=table or Table(),
         robot=robot or "humanoid_right",
-        home_q=None if home_q is None else tuple(np.asarray(home_q, float).ravel()),
+        home_q=None if home_q is None else _numbers(home_q, "home_q"),
     )
     return plan_scene(scene, options=options, started=started)
 
@@ -120,7 +120,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         shape, opening_min=spec.opening_min, opening_max=spec.opening_max, options=o
     )
     kept = [c for c in search.couples if c.status != couples_mod.DUPLICATE]
-    _check_width(kept, spec, o)
+    _check_width(shape, contacts, spec, o)
     timings["couples"] = time.perf_counter() - tc
 
     ts = time.perf_counter()
@@ -140,6 +140,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
     )
     evaluator = evaluator or EVALUATOR
     with evaluator.checkout(setup) as (station, solver):
+        station.check_placement(home=o.plan_motion)
         if o.plan_motion:  # grasp-only planning does not need the home posture
             station.check_home(InvalidPoseError)
         weighted = o.ranking.weighted(paper_only=o.strict)
@@ -296,15 +297,24 @@ def _check_placement(scene: Scene, shape, X_WO: RigidTransform) -> None:
         check_obstacles(scene, placed)
 
 
-def _check_width(kept, spec, o: PlanOptions) -> None:
-    """Raise ObjectTooWideError when every couple the rule keeps is too wide for the hand."""
-    shaped = [c for c in kept if c.status not in (couples_mod.OBLIQUE, couples_mod.OUTSIDE_CONE)]
-    if shaped and not any(c.fits for c in kept) and all(c.status == couples_mod.TOO_WIDE for c in shaped):
-        narrowest = min(c.width for c in shaped)
+def _check_width(shape, contacts, spec, o: PlanOptions) -> None:
+    """Raise ObjectTooWideError when the object is wider than the hand's opening (less the
+    clearance) across every direction the fingers could close along: its extent (that of
+    its convex hull) along every ray direction of the sections and every hull face normal
+    (where a convex body's narrowest width is found). Couples' statuses cannot decide this:
+    an oblique couple says nothing about the width."""
+    limit = spec.opening_max - o.hand_clearance
+    hull = shape.mesh_O.convex_hull
+    directions = np.vstack([contacts.directions_O.reshape(-1, 3), hull.face_normals])
+    along = hull.vertices @ directions.T
+    extent = along.max(axis=0) - along.min(axis=0)
+    k = int(np.argmin(extent))
+    if extent[k] > limit:
+        d = ", ".join(f"{v:.2f}" for v in directions[k] + 0.0)
         raise ObjectTooWideError(
-            f"the object is too wide for the hand: its narrowest grasp couple is "
-            f"{narrowest * 1000:.1f} mm, the fingers open {spec.opening_max * 1000:.0f} mm "
-            f"({(spec.opening_max - o.hand_clearance) * 1000:.0f} mm with clearance)"
+            f"the object is too wide for the hand: it is at least {extent[k] * 1000:.1f} mm across in every "
+            f"direction (narrowest along ({d}) in its own frame); the fingers open "
+            f"{spec.opening_max * 1000:.0f} mm ({limit * 1000:.0f} mm with clearance)"
         )
 
 
@@ -327,8 +337,21 @@ def _path(p):
     return Path(p)
 
 
+def _numbers(v, name: str) -> tuple:
+    """A flat tuple of finite numbers, or InvalidPoseError naming them."""
+    try:
+        a = None if isinstance(v, str | bytes) else np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.ndim != 1 or not np.all(np.isfinite(a)):
+        raise InvalidPoseError(f"{name} must be a list of finite numbers, got {v!r:.80}")
+    return tuple(float(x) for x in a)
+
+
 def _vector3(v, name: str) -> tuple:
     try:
+        if isinstance(v, str | bytes):
+            raise TypeError
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
         raise InvalidPoseError(f"{name} must be 3 numbers, got {v!r}") from None

@@ -424,6 +424,11 @@ def get_robot(name_or_spec=None) -> RobotSpec:
     is); None: the right humanoid arm."""
     if isinstance(name_or_spec, RobotSpec):
         return name_or_spec
+    if name_or_spec is not None and not isinstance(name_or_spec, str | os.PathLike):
+        raise ModelError(
+            f"a robot is a shipped robot's name, a robot file (ROBOT.yaml) or a RobotSpec, got "
+            f"{type(name_or_spec).__name__}: {name_or_spec!r:.80}"
+        )
     name = name_or_spec or "humanoid_right"
     name = {"humanoid": "humanoid_right"}.get(name, name)
     if str(name).endswith((".yaml", ".yml")):

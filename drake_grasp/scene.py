@@ -50,6 +50,10 @@ class Table:
     size: tuple = (1.2, 1.4, 0.04)  # [m]
     center_xy: tuple = (0.65, 0.0)  # [m]
 
+    def __post_init__(self):
+        object.__setattr__(self, "size", _numbers(self.size, 3, "Table.size", positive=True))
+        object.__setattr__(self, "center_xy", _numbers(self.center_xy, 2, "Table.center_xy"))
+
     def X_WT_box(self, lowered: float = 0.0) -> RigidTransform:
         """Pose of the table box's centre, its top ``lowered`` [m] below z = 0."""
         return RigidTransform([self.center_xy[0], self.center_xy[1], -self.size[2] / 2 - lowered])
@@ -66,6 +70,21 @@ class Obstacle:
     shape: Shape
     X_WK: RigidTransform
     line: int | None = field(default=None, compare=False)  # where the scene file defines it
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise SceneError(f"an obstacle's name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.shape, Box | Cylinder | Sphere | Mesh):
+            raise SceneError(
+                f"obstacle '{self.name}': shape must be a pydrake Box, Cylinder, Sphere or Mesh, "
+                f"got {type(self.shape).__name__}"
+            )
+        if not isinstance(self.X_WK, RigidTransform):
+            raise SceneError(
+                f"obstacle '{self.name}': X_WK must be a RigidTransform, got {type(self.X_WK).__name__}"
+            )
+        if not np.all(np.isfinite(self.X_WK.GetAsMatrix4())):
+            raise SceneError(f"obstacle '{self.name}': X_WK has NaN or infinite entries")
 
     @property
     def kind(self) -> str:
@@ -141,6 +160,37 @@ class Target:
     rpy_deg: tuple = (0.0, 0.0, 0.0)
     body: int | None = None
 
+    def __post_init__(self):
+        from .errors import MeshLoadError, OptionsError
+
+        if not isinstance(self.mesh, str | os.PathLike):
+            raise MeshLoadError(
+                f"give a file path (str or os.PathLike), got {type(self.mesh).__name__}: {self.mesh!r:.80}"
+            )
+        object.__setattr__(self, "mesh", Path(self.mesh))
+        if self.body is not None and (
+            isinstance(self.body, bool) or not isinstance(self.body, int | np.integer) or self.body < 0
+        ):
+            raise OptionsError(
+                f"body must be a whole number >= 0 (which body of the file), got {self.body!r}"
+            )
+        if self.X_WO is not None and not isinstance(self.X_WO, RigidTransform):
+            raise SceneError(f"Target.X_WO must be a RigidTransform or None, got {type(self.X_WO).__name__}")
+        object.__setattr__(self, "rpy_deg", _numbers(self.rpy_deg, 3, "Target.rpy_deg"))
+
+
+def _numbers(v, n: int, name: str, *, positive: bool = False) -> tuple:
+    """n finite numbers (positive if asked), or SceneError naming them."""
+    ok = not isinstance(v, str | bytes)
+    try:
+        a = np.asarray(v, dtype=float) if ok else None
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != (n,) or not np.all(np.isfinite(a)) or (positive and not np.all(a > 0)):
+        kind = "positive finite numbers" if positive else "finite numbers"
+        raise SceneError(f"{name} must be {n} {kind}, got {v!r:.80}")
+    return tuple(float(x) for x in a)
+
 
 @dataclass(frozen=True)
 class Scene:
@@ -153,6 +203,28 @@ class Scene:
     home_q: tuple | None = None  # [rad]; None: the robot's own home posture
     human: str | None = None  # a human model's name or fitted file; None: the plan options'
     source: Path | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.target, Target):
+            raise SceneError(f"Scene.target must be a Target, got {type(self.target).__name__}")
+        if isinstance(self.obstacles, str | bytes | Obstacle) or not hasattr(self.obstacles, "__iter__"):
+            raise SceneError(f"obstacles must be a sequence of Obstacle, got {type(self.obstacles).__name__}")
+        obstacles = tuple(self.obstacles)
+        for k, ob in enumerate(obstacles):
+            if not isinstance(ob, Obstacle):
+                raise SceneError(f"obstacles[{k}] must be an Obstacle, got {type(ob).__name__}: {ob!r:.60}")
+        names = [ob.name for ob in obstacles]
+        if len(set(names)) != len(names):
+            raise SceneError(
+                f"obstacle names must differ; given twice: {sorted({n for n in names if names.count(n) > 1})}"
+            )
+        object.__setattr__(self, "obstacles", obstacles)
+        if not isinstance(self.table, Table):
+            raise SceneError(f"table must be a Table, got {type(self.table).__name__}")
+        if self.human is not None and not isinstance(self.human, str):
+            raise SceneError(
+                f"human must be a model's name or a fitted file, got {type(self.human).__name__}"
+            )
 
     def with_robot(self, robot) -> Scene:
         """The same scene for another robot (and that robot's own home posture)."""
@@ -227,7 +299,13 @@ def load_scene(path: str | os.PathLike) -> Scene:
         SceneError: missing file, YAML syntax, unknown keys, wrong shapes or values, missing
             mesh files or duplicate names; the message gives the file and line.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise SceneError(
+            f"give a scene file path (str or os.PathLike), got {type(path).__name__}: {path!r:.80}"
+        )
     path = Path(path)
+    if path.is_dir():
+        raise SceneError(f"{path} is a folder, not a scene file")
     if not path.is_file():
         raise SceneError(f"scene file not found: {path}")
     r = _Reader(path)

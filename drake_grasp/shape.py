@@ -80,7 +80,11 @@ def read_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
         MeshLoadError: the file is missing, not a mesh, has no triangles, or has NaN or
             infinite coordinates.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise MeshLoadError(f"give a file path (str or os.PathLike), got {type(path).__name__}: {path!r:.80}")
     path = Path(path)
+    if path.is_dir():
+        raise MeshLoadError(f"{path} is a folder, not a mesh file")
     if not path.is_file():
         raise MeshLoadError(f"object file not found: {path}")
     try:
@@ -253,6 +257,10 @@ def analyze_object(
     if mesh is None:
         if path is None:
             raise MeshLoadError("give an object file or a mesh")
+        if not isinstance(path, str | os.PathLike):
+            raise MeshLoadError(
+                f"give a file path (str or os.PathLike), got {type(path).__name__}: {path!r:.80}"
+            )
         mesh_O, report = load_object(path, scale=scale, body=body)
     else:
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:

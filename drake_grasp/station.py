@@ -440,6 +440,52 @@ class Station:
             )
         return d, pair
 
+    def check_placement(self, *, home: bool = True) -> None:
+        """Raise InvalidPoseError if the object, or SceneError if an obstacle, overlaps the
+        robot's own geometry: a link no joint moves (a torso, a pedestal), in any posture; a
+        moving link at the home posture when ``home``. Drake filters the pairs of geometry
+        that cannot move against each other, so these are measured pair by pair, after a
+        test of bounding balls."""
+        from pydrake.geometry import Role
+
+        from .errors import InvalidPoseError
+        from .scene import SceneError
+
+        plant, inspector = self.plant, self.scene_graph.model_inspector()
+        self.set_q(self.q_full(self.home_q))
+        query = self.scene_graph.get_query_output_port().Eval(
+            self.scene_graph.GetMyContextFromRoot(self.context)
+        )
+        moved = set()
+        for n in self.robot.joint_names:
+            moved |= set(plant.GetBodiesKinematicallyAffectedBy([plant.GetJointByName(n).index()]))
+        robot, scene = [], []
+        for gid in inspector.GetAllGeometryIds(Role.kProximity):
+            body = plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
+            name = inspector.GetName(gid).split("::")[-1]
+            ball = (query.GetPoseInWorld(gid).translation(), _radius(inspector.GetShape(gid)))
+            if body.index() != plant.world_body().index():
+                if home or body.index() not in moved:
+                    robot.append((gid, body, body.index() in moved, ball))
+            elif name != "table":
+                scene.append((gid, name, ball))
+        for gid_s, name, (c_s, r_s) in scene:
+            for gid_r, body, moving, (c_r, r_r) in robot:
+                if np.linalg.norm(c_s - c_r) > r_s + r_r:
+                    continue
+                d = query.ComputeSignedDistancePairClosestPoints(gid_s, gid_r).distance
+                if d < 0:
+                    when = " at the home posture" if moving else ""
+                    what = f"overlaps the robot's link {body.name()!r}{when} by {-d * 1000:.1f} mm"
+                    if gid_s in self.object_geometry_ids:
+                        raise InvalidPoseError(f"the object {what}: place it elsewhere")
+                    obstacle = name.rsplit("_piece", 1)[0] if name not in self.obstacle_names else name
+                    raise SceneError(f"obstacle '{obstacle}' {what}: move it")
+
+    @functools.cached_property
+    def obstacle_names(self) -> set:
+        return {ob.name for ob in self.obstacles}
+
     @functools.cached_property
     def reach(self) -> float:
         """How far from the shoulder centre the pinch point can be [m]: the upper arm and

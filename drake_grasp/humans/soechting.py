@@ -66,7 +66,9 @@ class SoechtingFlanders:
 
     def arm(self, p_BR) -> HumanArm:
         """The predicted elbow and wrist for a target p_BR [m]."""
-        p = np.asarray(p_BR, float).copy()
+        from ..elbow import as_point
+
+        p = as_point("p_BR", p_BR).copy()
         mirror = -1.0 if self.side == "left" else 1.0
         x, y, z = mirror * p[0], p[1], p[2]
         r_cm = 100.0 * np.sqrt(x * x + y * y + z * z)
@@ -87,7 +89,9 @@ class SoechtingFlanders:
 
     def extrapolating(self, p_BR) -> bool:
         """True outside the fitted range: beyond reach, very near, or behind the shoulder."""
-        p = np.asarray(p_BR, float)
+        from ..elbow import as_point
+
+        p = as_point("p_BR", p_BR)
         r = np.linalg.norm(p)
         reach = self.upper_arm + self.forearm
         return bool(r > reach or r < 0.25 * reach or p[1] < 0)
