@@ -14,6 +14,7 @@ from pydrake.geometry import Box, Convex, InMemoryMesh, Mesh, ProximityPropertie
 from .paths import cache_dir
 
 COACD_SETTINGS = "threshold=0.04 seed=1 max_convex_hull=24"
+COLLISION_FACES = 20_000  # a larger mesh is simplified to this many faces before decomposing
 
 
 def mesh_digest(mesh: trimesh.Trimesh) -> bytes:
@@ -44,7 +45,12 @@ def convex_pieces(mesh: trimesh.Trimesh) -> list:
         with np.load(cache) as data:
             return [trimesh.Trimesh(data[f"v{k}"], data[f"f{k}"]) for k in range(int(data["n"]))]
     coacd.set_log_level("error")
-    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), threshold=0.04, seed=1, max_convex_hull=24)
+    v, f = mesh.vertices, mesh.faces
+    if len(f) > COLLISION_FACES:  # the decomposition's time grows with the faces; its pieces do not need them
+        import fast_simplification
+
+        v, f = fast_simplification.simplify(v, f, target_count=COLLISION_FACES)
+    parts = coacd.run_coacd(coacd.Mesh(v, f), threshold=0.04, seed=1, max_convex_hull=24)
     pieces = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
     arrays = {f"v{k}": p.vertices for k, p in enumerate(pieces)}
     arrays.update({f"f{k}": p.faces for k, p in enumerate(pieces)})

@@ -90,7 +90,7 @@ def _voxel_exits(shape: ObjectShape, origin: np.ndarray, d: np.ndarray) -> np.nd
 
 def _farthest_hits(shape: ObjectShape, origin: np.ndarray, d: np.ndarray) -> tuple:
     """Farthest ray-mesh intersection of each ray, and the face normal there."""
-    mesh = shape.mesh_O
+    mesh = shape.contact_mesh_O
     m = len(d)
     origins = np.broadcast_to(origin, d.shape)
     locs, ray_idx, tri_idx = mesh.ray.intersects_location(origins, d, multiple_hits=True)
@@ -117,8 +117,8 @@ def _nearest_normals(shape: ObjectShape, points: np.ndarray, d: np.ndarray) -> n
     normals = np.full(points.shape, np.nan)
     ok = np.all(np.isfinite(points), axis=1)
     if ok.any():
-        _, _, tri = shape.mesh_O.nearest.on_surface(points[ok])
-        normals[ok] = shape.mesh_O.face_normals[tri]
+        _, _, tri = shape.contact_mesh_O.nearest.on_surface(points[ok])
+        normals[ok] = shape.contact_mesh_O.face_normals[tri]
     return _outward(normals, d)
 
 
@@ -227,7 +227,7 @@ def sample_lines(
     # u = dd/dbeta: d turned a quarter turn within the section.
     u = -v1[:, None, :] * np.sin(beta)[None, :, None] + y * np.cos(beta)[None, :, None]
     offsets = np.asarray(offsets, float)
-    mesh = shape.mesh_O
+    mesh = shape.contact_mesh_O
     p_OC = np.asarray(shape.p_OC, float)
     reach = float(np.linalg.norm(mesh.extents)) + 1.0 * shape.pitch
     S, H, K = len(alpha), half, len(offsets)

@@ -276,4 +276,5 @@ def object_block(target, shape, X_WO: RigidTransform, options, collision_pieces:
         "collision_pieces": collision_pieces,
         "body": shape.body,
         "repairs": shape.repairs.to_dict(),
+        "simplification": None if shape.simplification is None else shape.simplification.to_dict(),
     }

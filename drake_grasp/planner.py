@@ -305,9 +305,11 @@ def _check_width(shape, contacts, spec, o: PlanOptions) -> None:
     an oblique couple says nothing about the width."""
     limit = spec.opening_max - o.hand_clearance
     hull = shape.mesh_O.convex_hull
-    directions = np.vstack([contacts.directions_O.reshape(-1, 3), hull.face_normals])
-    along = hull.vertices @ directions.T
-    extent = along.max(axis=0) - along.min(axis=0)
+    normals = hull.face_normals[:: max(1, len(hull.faces) // 1000)]  # a round hull has very many
+    directions = np.vstack([contacts.directions_O.reshape(-1, 3), normals])
+    extent = np.concatenate(
+        [_extents(hull.vertices, d) for d in np.array_split(directions, len(directions) // 256 + 1)]
+    )
     k = int(np.argmin(extent))
     if extent[k] > limit:
         d = ", ".join(f"{v:.2f}" for v in directions[k] + 0.0)
@@ -316,6 +318,11 @@ def _check_width(shape, contacts, spec, o: PlanOptions) -> None:
             f"direction (narrowest along ({d}) in its own frame); the fingers open "
             f"{spec.opening_max * 1000:.0f} mm ({limit * 1000:.0f} mm with clearance)"
         )
+
+
+def _extents(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    along = points @ directions.T
+    return along.max(axis=0) - along.min(axis=0)
 
 
 def _home(home_q, spec) -> tuple:

@@ -17,6 +17,28 @@ from .repair import RepairReport, repair_mesh
 MIN_PITCH = 0.001  # [m]
 MAX_PITCH = 0.005  # [m]
 MAX_OBJECT_SIZE = 1.0  # [m] anything larger is taken for a unit mistake
+SIMPLIFY_ABOVE = 200_000  # faces: a larger mesh is simplified for repair, voxels and collision
+SIMPLIFIED_FACES = 100_000  # about as many faces as the simplified mesh keeps
+
+
+@dataclass(frozen=True)
+class Simplification:
+    """What was done to a large mesh: the voxels, the COM and the collision geometry come from
+    a simplified copy (quadric decimation by fast-simplification); the contacts from the full
+    mesh, unless the repair of the copy kept one body of several or filled holes, which the
+    full mesh does not know of (then from the copy too)."""
+
+    faces: int  # of the file
+    simplified_faces: int
+    contacts_on_full_mesh: bool
+
+    def to_dict(self) -> dict:
+        return {
+            "method": "quadric decimation (fast-simplification)",
+            "faces": self.faces,
+            "simplified_faces": self.simplified_faces,
+            "contacts": "full mesh" if self.contacts_on_full_mesh else "simplified mesh",
+        }
 
 
 @dataclass(frozen=True)
@@ -61,6 +83,13 @@ class ObjectShape:
     watertight: bool
     repairs: RepairReport = field(default_factory=RepairReport)
     body: int | None = None  # which body of the file, when it holds several
+    mesh_full_O: trimesh.Trimesh | None = None  # a large file's full mesh (contacts), scaled
+    simplification: Simplification | None = None
+
+    @property
+    def contact_mesh_O(self) -> trimesh.Trimesh:
+        """The mesh the rays meet: the full one of a simplified file, else ``mesh_O``."""
+        return self.mesh_full_O if self.mesh_full_O is not None else self.mesh_O
 
     @property
     def volume(self) -> float:
@@ -104,11 +133,36 @@ def load_object(path: str | os.PathLike, *, scale: float = 1.0, body: int | None
 
     Returns ``(mesh, RepairReport)``.
     """
+    return prepare_mesh(read_mesh(path), scale=scale, body=body, name=str(path))[:2]
+
+
+def prepare_mesh(
+    raw: trimesh.Trimesh, *, scale: float = 1.0, body: int | None = None, name: str = "the mesh"
+):
+    """Repair and scale a mesh as read; a mesh of more than ``SIMPLIFY_ABOVE`` faces is
+    simplified first (see :class:`Simplification`). Returns ``(mesh, RepairReport, full mesh
+    or None, Simplification or None)``."""
     _check_scale(scale)
-    mesh, report = repair_mesh(read_mesh(path), body=body, name=str(path))
+    if len(raw.faces) <= SIMPLIFY_ABOVE:
+        mesh, report = repair_mesh(raw, body=body, name=name)
+        mesh.apply_scale(scale)
+        check_solid(mesh, name)
+        return mesh, report, None, None
+    import fast_simplification
+
+    full = trimesh.Trimesh(np.asarray(raw.vertices, float), np.asarray(raw.faces, np.int64), process=False)
+    full.merge_vertices(merge_tex=True, merge_norm=True)  # a triangle soup cannot be decimated
+    v, f = fast_simplification.simplify(full.vertices, full.faces, target_count=SIMPLIFIED_FACES)
+    # Decimation folds the surface here and there into a pair of coincident triangles: drop
+    # both, which closes the fold (a duplicate kept would leave an edge of three faces).
+    _, inverse, count = np.unique(np.sort(f, axis=1), axis=0, return_inverse=True, return_counts=True)
+    f = f[count[inverse.ravel()] == 1]
+    mesh, report = repair_mesh(trimesh.Trimesh(v, f, process=False), body=body, name=name)
     mesh.apply_scale(scale)
-    check_solid(mesh, str(path))
-    return mesh, report
+    check_solid(mesh, name)
+    on_full = report.bodies == 1 and report.holes_filled == 0
+    full.apply_scale(scale)
+    return mesh, report, full if on_full else None, Simplification(len(raw.faces), len(mesh.faces), on_full)
 
 
 def load_mesh(path: str | os.PathLike, *, scale: float = 1.0, body: int | None = None) -> trimesh.Trimesh:
@@ -261,16 +315,15 @@ def analyze_object(
             raise MeshLoadError(
                 f"give a file path (str or os.PathLike), got {type(path).__name__}: {path!r:.80}"
             )
-        mesh_O, report = load_object(path, scale=scale, body=body)
+        mesh_O, report, full, simplified = prepare_mesh(
+            read_mesh(path), scale=scale, body=body, name=str(path)
+        )
     else:
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise MeshLoadError("the mesh holds no triangles")
         if not np.isfinite(mesh.vertices).all():
             raise MeshLoadError("the mesh has vertices with NaN or infinite coordinates")
-        _check_scale(scale)
-        mesh_O, report = repair_mesh(mesh, body=body)
-        mesh_O.apply_scale(scale)
-        check_solid(mesh_O)
+        mesh_O, report, full, simplified = prepare_mesh(mesh, scale=scale, body=body)
     size = float(mesh_O.extents.max())
     if size > MAX_OBJECT_SIZE:
         hint = " (did you mean --scale 0.001, scale=0.001 in Python? the mesh may be in millimetres)"
@@ -296,6 +349,8 @@ def analyze_object(
         watertight=bool(mesh_O.is_watertight),
         repairs=report,
         body=report.body,
+        mesh_full_O=full,
+        simplification=simplified,
     )
 
 

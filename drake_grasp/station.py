@@ -442,8 +442,9 @@ class Station:
 
     def check_placement(self, *, home: bool = True) -> None:
         """Raise InvalidPoseError if the object, or SceneError if an obstacle, overlaps the
-        robot's own geometry: a link no joint moves (a torso, a pedestal), in any posture; a
-        moving link at the home posture when ``home``. Drake filters the pairs of geometry
+        robot's own geometry: a link no joint moves (a torso, a pedestal), in any posture; and
+        the object a moving link at the home posture, when ``home`` (an obstacle there is the
+        home check's collision). Drake filters the pairs of geometry
         that cannot move against each other, so these are measured pair by pair, after a
         test of bounding balls."""
         from pydrake.geometry import Role
@@ -465,19 +466,19 @@ class Station:
             name = inspector.GetName(gid).split("::")[-1]
             ball = (query.GetPoseInWorld(gid).translation(), _radius(inspector.GetShape(gid)))
             if body.index() != plant.world_body().index():
-                if home or body.index() not in moved:
-                    robot.append((gid, body, body.index() in moved, ball))
+                robot.append((gid, body, body.index() in moved, ball))
             elif name != "table":
                 scene.append((gid, name, ball))
         for gid_s, name, (c_s, r_s) in scene:
+            is_object = gid_s in self.object_geometry_ids
             for gid_r, body, moving, (c_r, r_r) in robot:
-                if np.linalg.norm(c_s - c_r) > r_s + r_r:
+                if (moving and not (home and is_object)) or np.linalg.norm(c_s - c_r) > r_s + r_r:
                     continue
                 d = query.ComputeSignedDistancePairClosestPoints(gid_s, gid_r).distance
                 if d < 0:
                     when = " at the home posture" if moving else ""
                     what = f"overlaps the robot's link {body.name()!r}{when} by {-d * 1000:.1f} mm"
-                    if gid_s in self.object_geometry_ids:
+                    if is_object:
                         raise InvalidPoseError(f"the object {what}: place it elsewhere")
                     obstacle = name.rsplit("_piece", 1)[0] if name not in self.obstacle_names else name
                     raise SceneError(f"obstacle '{obstacle}' {what}: move it")

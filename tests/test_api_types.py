@@ -146,3 +146,20 @@ def test_obstacles_out_of_reach_are_left_out_and_said(tmp_path):
     plan = dg.plan_grasp(OBJECTS / "bottle.obj", obstacles=[*far, near], options=NO_MOTION)
     assert any("5 obstacles beyond the robot's reach" in n for n in plan.notes), plan.notes
     assert [o["name"] for o in plan.scene["obstacles"]] == [*(f"far{k}" for k in range(5)), "near"]
+
+
+# -- a large mesh: simplified for voxels and collision, the full mesh kept for the contacts ----------
+def test_a_large_mesh_is_simplified_and_its_contacts_are_on_the_full_mesh(tmp_path):
+    path = tmp_path / "ball.ply"
+    trimesh.creation.icosphere(7, radius=0.03).export(path)  # 327 680 faces
+    shape = dg.analyze_object(path)
+    s = shape.simplification
+    assert s is not None and s.faces == 327_680 and s.simplified_faces <= 110_000
+    assert s.contacts_on_full_mesh and len(shape.contact_mesh_O.faces) == 327_680
+    assert len(shape.mesh_O.faces) == s.simplified_faces
+    np.testing.assert_allclose(shape.p_OC, 0.0, atol=shape.pitch)  # a sphere's centre
+    contacts = dg.sample_contacts(shape)
+    d = contacts.distances[contacts.hit]
+    assert np.all(np.abs(d - 0.03) < 2e-5), np.abs(d - 0.03).max()  # on the full sphere, not the copy
+    plan = dg.plan_grasp(path, options=NO_MOTION)
+    assert plan.object["simplification"]["contacts"] == "full mesh"

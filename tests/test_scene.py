@@ -115,7 +115,7 @@ def test_home_in_collision_is_bad_input(tmp_path):
         """\
         target: {mesh: bottle.obj, xyz: [0.38, 0.0, 0.0]}
         obstacles:
-          - {name: slab, box: [0.4, 0.4, 0.05], xyz: [0.15, 0.0, 0.25]}
+          - {name: slab, box: [0.2, 0.08, 0.05], xyz: [0.15, -0.05, 0.25]}  # the forearm, not the torso
         """,
     )
     with pytest.raises(dg.InvalidPoseError, match=r"home posture is in collision: .*slab"):
