@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import re
 import signal
 import sys
 import threading
@@ -25,6 +26,12 @@ DEMO_SCENE = MODELS / "scenes" / "post_blocks_front.yaml"
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # A value such as -1e-05 or -inf is a number, not an option (argparse's own test
+        # knows only -1 and -1.5, and would call "--rpy 0 0 -1e-05" two arguments short).
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.I)
+
     def error(self, message):  # argparse's own usage errors: exit 2 with one line
         self.print_usage(sys.stderr)
         self.exit(EXIT_INPUT, f"drake-grasp: error: {message}\n")
