@@ -17,6 +17,7 @@ from .repair import RepairReport, repair_mesh
 MIN_PITCH = 0.001  # [m]
 MAX_PITCH = 0.005  # [m]
 MAX_OBJECT_SIZE = 1.0  # [m] anything larger is taken for a unit mistake
+MAX_COORDINATE = 1e9  # a file's coordinates beyond this cannot be merged at trimesh's 1e-8 tolerance
 SIMPLIFY_ABOVE = 200_000  # faces: a larger mesh is simplified for repair, voxels and collision
 SIMPLIFIED_FACES = 100_000  # about as many faces as the simplified mesh keeps
 
@@ -125,6 +126,12 @@ def read_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
     bad = ~np.isfinite(loaded.vertices).all(axis=1)
     if bad.any():
         raise MeshLoadError(f"{path} has {int(bad.sum())} vertices with NaN or infinite coordinates")
+    big = float(np.abs(loaded.vertices).max())
+    if big > MAX_COORDINATE:
+        raise MeshLoadError(
+            f"{path} has coordinates as large as {big:.3g}, beyond what its vertices can be told apart "
+            f"at ({MAX_COORDINATE:g}): check its units"
+        )
     return loaded
 
 

@@ -1,0 +1,365 @@
+"""Reliability: the hostile corpus (``benchmarks.hostile_cases``) tried as a careful user
+would, and the two scale goals. ``python -m benchmarks.hostile [--quick] [--json FILE]``.
+
+A case holds when its exit code is one it allows, an exit 2 says one line that names the
+problem (no traceback, no "internal error"), every file it was given comes through unchanged,
+no temporary file is left, and a plan it writes with exit 0 passes the independent checker
+(``../shared/tools/verify_plan.py``, or ``$DRAKE_GRASP_VERIFIER``, when it is there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import copy
+import hashlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+from .common import table as _markdown
+from .hostile_cases import DELETE, OBJECTS, REPO, Case, all_cases
+
+VERIFY = Path(os.environ.get("DRAKE_GRASP_VERIFIER", REPO.parent / "shared" / "tools" / "verify_plan.py"))
+GOALS = {"mesh_s": 15.0, "mesh_gb": 1.5, "obstacles_s": 10.0}
+
+
+# -- one case ---------------------------------------------------------------------------------------
+def _materialize(case: Case, d: Path, base: dict) -> list:
+    """Make the case's files; returns the paths of those it must leave unchanged."""
+    made = []
+    for name, spec in case.files.items():
+        p = d / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(spec, tuple) and spec[0] == "dir":
+            p.mkdir(exist_ok=True)
+            continue
+        if isinstance(spec, tuple) and spec[0] in ("hardlink", "symlink"):
+            (os.link if spec[0] == "hardlink" else os.symlink)(d / spec[1], p)
+            continue
+        if isinstance(spec, tuple) and spec[0] == "plan":
+            data = copy.deepcopy(base)
+            if spec[1]:
+                node = data
+                for key in spec[1][:-1]:
+                    node = node[key]
+                if spec[2] is DELETE:
+                    del node[spec[1][-1]]
+                else:
+                    node[spec[1][-1]] = spec[2]
+            spec = json.dumps(data)
+        p.write_bytes(spec.encode() if isinstance(spec, str) else spec)
+        made.append(p)
+    return made
+
+
+def _digest(paths) -> dict:
+    return {str(p): hashlib.sha256(p.read_bytes()).hexdigest() for p in paths if p.is_file()}
+
+
+def _cli(argv, d: Path) -> tuple:
+    from drake_grasp.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    cwd = os.getcwd()
+    os.chdir(d)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main([a.replace("{d}", str(d)) for a in argv])
+            except SystemExit as exc:  # argparse's own usage errors
+                code = exc.code
+            except Exception as exc:
+                return -1, f"{type(exc).__name__}: {exc}"
+    finally:
+        os.chdir(cwd)
+    return code, err.getvalue()
+
+
+def _verified(path: Path) -> str | None:
+    if not VERIFY.is_file():
+        return None
+    res = subprocess.run([sys.executable, str(VERIFY), str(path), "--repo", str(REPO)], capture_output=True,
+                         text=True)  # fmt: skip
+    return None if res.returncode == 0 else (res.stdout + res.stderr).strip().splitlines()[-1]
+
+
+def run_case(case: Case, d: Path, base: dict) -> tuple:
+    """``(held, what happened)``."""
+    if case.call is not None:
+        import drake_grasp as dg
+
+        try:
+            case.call()
+        except dg.GraspPlanningError as exc:
+            return "\n" not in str(exc), f"{type(exc).__name__}: {exc}"
+        except Exception as exc:
+            return False, f"{type(exc).__name__}: {exc}"
+        return False, "no error"
+    if case.process is not None:
+        return PROCESSES[case.process](d)
+    given = _materialize(case, d, base)
+    before = _digest(given)
+    code, err = _cli(case.argv, d)
+    lines = err.strip().splitlines()
+    problems = []
+    if code not in case.expect:
+        problems.append(f"exit {code}, not {case.expect}")
+    if code == 2 and (len(lines) != 1 or not lines[0].startswith("drake-grasp: error: ")):
+        problems.append("not one error line")
+    if case.message and not any(case.message in line for line in lines):
+        problems.append(f"no '{case.message}'")
+    if any("Traceback" in line or "internal error" in line for line in lines):
+        problems.append("a traceback or an internal error")
+    if _digest(given) != before:
+        problems.append("a given file changed")
+    if any(p.name.endswith(".tmp") for p in d.rglob("*")):
+        problems.append("a temporary file left")
+    if code == 0 and case.argv[0] == "plan":
+        out = case.argv[case.argv.index("--out") + 1].replace("{d}", str(d)) if "--out" in case.argv else None
+        for plan in [Path(out)] if out else d.glob("*.plan.json"):
+            why = _verified(plan) if plan.is_file() else "no plan written"
+            if why:
+                problems.append(f"the checker: {why}")
+    said = lines[-1] if lines else f"exit {code}"
+    return not problems, "; ".join(problems) or said
+
+
+# -- cases in processes of their own ------------------------------------------------------------------
+LONG_RUN = """
+import functools, sys
+import drake_grasp
+drake_grasp.PlanOptions = functools.partial(drake_grasp.PlanOptions, alpha_step_deg=5.0, beta_step_deg=2.5)
+from drake_grasp.cli import main
+sys.exit(main())
+"""
+
+
+def _children(pid: int) -> list:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            with contextlib.suppress(OSError):
+                fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+                if int(fields[1]) == pid and fields[0] != "Z":
+                    out.append(int(entry))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _signal(d: Path, sig, group: bool, code: int, line: str | None) -> tuple:
+    err = open(d / "stderr.txt", "w+")  # read back below
+    plan = [
+        "plan",
+        str(OBJECTS / "ball.obj"),
+        "--workers",
+        "2",
+        "--no-motion",
+        "--quiet",
+        "--out",
+        str(d / "p.json"),
+    ]
+    args = [sys.executable, "-c", LONG_RUN, *plan]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not _children(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    workers = _children(proc.pid)
+    (os.killpg if group else os.kill)(proc.pid, sig)
+    proc.wait(timeout=120)
+    end = time.monotonic() + 10
+    while any(_alive(p) for p in workers) and time.monotonic() < end:
+        time.sleep(0.05)
+    err.seek(0)
+    said = err.read().strip().splitlines()
+    problems = []
+    if not workers:
+        problems.append("no worker was running")
+    if any(_alive(p) for p in workers):
+        problems.append("a worker outlived its parent")
+    if line is not None and (proc.returncode != code or said != [line]):
+        problems.append(f"exit {proc.returncode}, said {said[-3:]}")
+    if (d / "p.json").exists() or any(p.name.endswith(".tmp") for p in d.iterdir()):
+        problems.append("an output or a temporary file left")
+    return not problems, "; ".join(problems) or (said[-1] if said else "killed; workers gone")
+
+
+def _two_runs(d: Path) -> tuple:
+    out = d / "p.json"
+    plan = ["plan", str(OBJECTS / "box.obj"), "--no-motion", "--quiet", "--out", str(out)]
+    args = [sys.executable, "-m", "drake_grasp.cli", *plan]
+    procs = [subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for _ in range(2)]
+    torn = 0
+    while any(p.poll() is None for p in procs):
+        if out.exists():
+            try:
+                json.loads(out.read_text())
+            except ValueError:
+                torn += 1
+    codes = [p.wait() for p in procs]
+    ok = (
+        codes == [0, 0]
+        and torn == 0
+        and not _verified(out)
+        and sorted(x.name for x in d.iterdir()) == ["p.json"]
+    )
+    return ok, f"exits {codes}, {torn} torn reads"
+
+
+def _kill_mid_write(d: Path) -> tuple:
+    target = d / "p.json"
+    target.write_text('{"generator": "drake-grasp", "old": true}')
+    code = textwrap.dedent(f"""
+        import os, signal
+        from drake_grasp.outputs import atomic_write
+        def write(tmp):
+            tmp.write_text('{{"generator": "drake-gr')
+            os.kill(os.getpid(), signal.SIGKILL)
+        atomic_write({str(target)!r}, write)
+    """)
+    subprocess.run([sys.executable, "-c", code], capture_output=True)
+    ok = json.loads(target.read_text()).get("old") is True
+    return ok, "the old plan whole" if ok else "the plan is torn"
+
+
+def _missing_module(d: Path) -> tuple:
+    """A package trimesh needs for a mesh with holes, gone: one line naming it."""
+    (d / "m.obj").write_text("v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 2 3\nf 1 2 4\nf 1 3 4\n")
+    code = "import sys; sys.modules['networkx'] = None\nfrom drake_grasp.cli import main\nsys.exit(main())"
+    res = subprocess.run([sys.executable, "-c", code, "plan", str(d / "m.obj"), "--quiet", "--no-motion"],
+                         capture_output=True, text=True, cwd=d)  # fmt: skip
+    lines = res.stderr.strip().splitlines()
+    ok = res.returncode == 1 and len(lines) == 1 and "networkx" in lines[0] and "Traceback" not in res.stderr
+    return ok, lines[-1] if lines else f"exit {res.returncode}"
+
+
+PROCESSES = {
+    "sigint": lambda d: _signal(d, signal.SIGINT, True, 130, "drake-grasp: interrupted"),
+    "sigterm": lambda d: _signal(d, signal.SIGTERM, False, 143, "drake-grasp: terminated"),
+    "sigkill": lambda d: _signal(d, signal.SIGKILL, False, -9, None),
+    "two_runs": _two_runs,
+    "kill_mid_write": _kill_mid_write,
+    "missing_module": _missing_module,
+}
+
+
+# -- scale ------------------------------------------------------------------------------------------
+def _timed(args, cwd) -> tuple:
+    """Wall-clock seconds, CPU seconds and peak memory [GB] of one command's process."""
+    t = time.perf_counter()
+    proc = subprocess.Popen(args, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    out = proc.stdout.read().decode()
+    return proc.returncode, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024**2, out
+
+
+def scale(root: Path) -> list:
+    import numpy as np
+    import trimesh
+
+    rows = []
+    m = trimesh.creation.icosphere(8, radius=1.0)  # 1 310 720 faces: a superquadric "scan" with noise
+    v = np.sign(m.vertices) * np.abs(m.vertices) ** 0.6 * [0.03, 0.025, 0.045]
+    v += np.random.default_rng(0).normal(scale=0.0002, size=v.shape)
+    trimesh.Trimesh(v, m.faces, process=False).export(root / "scan.ply")
+    code, wall, cpu, gb, out = _timed([sys.executable, "-m", "drake_grasp.cli", "plan", "scan.ply", "--quiet",
+                                       "--out", "scan.plan.json"], root)  # fmt: skip
+    rows.append(
+        {
+            "goal": f"a {len(m.faces) / 1e6:.2f} M-face mesh planned (grasp and motion) in <= "
+            f"{GOALS['mesh_s']:g} s and <= {GOALS['mesh_gb']:g} GB",
+            "measured": f"exit {code}, {wall:.1f} s ({cpu:.1f} s CPU), {gb:.2f} GB",
+            "met": "yes" if code == 0 and wall <= GOALS["mesh_s"] and gb <= GOALS["mesh_gb"] else "no",
+        }
+    )
+    rng = np.random.default_rng(0)
+    lines = [f"target: {{mesh: {OBJECTS / 'bottle.obj'}}}", "obstacles:"]
+    while len(lines) < 1002:
+        x, y = rng.uniform(0.12, 1.2), rng.uniform(-0.65, 0.65)
+        if np.hypot(x - 0.36, y) > 0.15 and not (x < 0.3 and abs(y) < 0.3):
+            shape = ["box: [0.012, 0.012, 0.012]", "cylinder: {radius: 0.006, length: 0.012}",
+                     "sphere: {radius: 0.006}"][len(lines) % 3]  # fmt: skip
+            lines.append(f"  - {{name: p{len(lines)}, {shape}, xyz: [{x:.4f}, {y:.4f}, 0.006]}}")
+    (root / "pebbles.yaml").write_text("\n".join(lines) + "\n")
+    plan = ["plan", "--scene", "pebbles.yaml", "--quiet", "--out", "pebbles.plan.json"]
+    code, wall, cpu, gb, out = _timed([sys.executable, "-m", "drake_grasp.cli", *plan], root)
+    near = next((ln for ln in out.splitlines() if "beyond the robot's reach" in ln), "")
+    rows.append({"goal": f"1000 obstacles (pebbles on the table) planned in <= {GOALS['obstacles_s']:g} s",
+                 "measured": f"exit {code}, {wall:.1f} s ({cpu:.1f} s CPU), {gb:.2f} GB; "
+                             f"{near.split('note')[-1].strip().split(' obstacles')[0] or 0} beyond reach",
+                 "met": "yes" if code == 0 and wall <= GOALS["obstacles_s"] else "no"})  # fmt: skip
+    for name in ("scan.plan.json", "pebbles.plan.json"):
+        why = _verified(root / name) if (root / name).is_file() else "no plan"
+        rows[-2 if name.startswith("scan") else -1]["checker"] = why or (
+            "verified" if VERIFY.is_file() else "-"
+        )
+    return rows
+
+
+# -- the report -------------------------------------------------------------------------------------
+def table(rows: list) -> str:
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    return _markdown(rows, columns)
+
+
+def _base_plan() -> dict:
+    """The plan that plan-file cases change: the box's, with its motion."""
+    import drake_grasp as dg
+
+    return json.loads(json.dumps(dg.plan_grasp(OBJECTS / "box.obj").to_dict()))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="the corpus only, not the scale goals")
+    p.add_argument("--json", help="write every case's outcome here")
+    p.add_argument("--show", choices=("failed", "all"), default="failed", help="which cases to list")
+    args = p.parse_args(argv)
+    results = []
+    with tempfile.TemporaryDirectory(prefix="drake-grasp-hostile-") as tmp:
+        root = Path(tmp)
+        base = _base_plan()
+        t0 = time.perf_counter()
+        for k, case in enumerate(all_cases()):
+            d = root / f"case{k:03d}"
+            d.mkdir()
+            held, what = run_case(case, d, base)
+            results.append({"class": case.klass, "case": case.name, "held": held, "outcome": what})
+        corpus_s = time.perf_counter() - t0
+        goals = [] if args.quick else scale(root)
+    classes = sorted({r["class"] for r in results})
+    rows = [{"class": c, "tried": sum(r["class"] == c for r in results),
+             "held": sum(r["held"] for r in results if r["class"] == c)} for c in classes]  # fmt: skip
+    rows.append({"class": "all", "tried": len(results), "held": sum(r["held"] for r in results)})
+    print(f"hostile corpus: {len(results)} cases in {corpus_s:.0f} s"
+          + ("" if VERIFY.is_file() else " (no plan checker: exit-0 plans not verified)"))  # fmt: skip
+    print(table(rows))
+    listed = [r for r in results if args.show == "all" or not r["held"]]
+    if listed:
+        print(table([{"held": "yes" if r["held"] else "NO", "case": r["case"], "outcome": r["outcome"][:120]}
+                     for r in listed]))  # fmt: skip
+    if goals:
+        print(table(goals))
+    if args.json:
+        Path(args.json).write_text(json.dumps({"cases": results, "classes": rows, "scale": goals}, indent=1))
+    return 0 if all(r["held"] for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
