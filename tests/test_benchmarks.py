@@ -81,3 +81,19 @@ def test_scaling_goals():
     assert falling["parallel >= 1.7x faster for >= 100 candidates"] == "yes"
     growing = judged([(25, 5.0), (100, 5.5), (321, 6.0)])  # superlinear: each costs more
     assert growing["plan time at most linear in the number of candidates"] == "no"
+
+
+def test_hostile_runner_judges_cases(tmp_path):
+    """The reliability benchmark's judge: a case that holds, and ones that must not."""
+    from benchmarks.hostile import run_case
+    from benchmarks.hostile_cases import API, FILES, Case, files_cases
+
+    first = files_cases()[0]  # --force --out onto the scene's own target mesh
+    (tmp_path / "a").mkdir()
+    held, why = run_case(first, tmp_path / "a", {})
+    assert held and "is an input of this run" in why, why
+    wrong = Case(FILES, "expects a refusal that does not come", ("robots",), expect=(2,))
+    (tmp_path / "b").mkdir()
+    held, why = run_case(wrong, tmp_path / "b", {})
+    assert not held and "exit 0, not (2,)" in why
+    assert run_case(Case(API, "a plain error", call=lambda: int("x")), tmp_path, {})[0] is False
