@@ -26,6 +26,7 @@ from .elbow import elbow_elevation
 from .errors import DegenerateArmError
 from .humans import HumanReference, human_model
 from .ik import GraspIK, IKOptions
+from .lifetime import die_with_parent
 from .station import StationSetup, build_station
 
 
@@ -250,35 +251,13 @@ class _Pool:
 
 
 _WORKER: dict = {}
-PARENT_POLL_S = 0.2  # how often a worker checks that the process that started it is alive
-
-
-def _die_with_parent(parent: int) -> None:
-    """A worker ends when the process that started it is gone (killed, even by SIGKILL):
-    a thread polls the parent's pid. Ctrl-C is the parent's to handle: a terminal sends it to
-    the whole process group, and the workers ignore it (the parent ends them)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if os.getppid() != parent:
-        os._exit(1)
-
-    def watch():
-        import time
-
-        while os.getppid() == parent:
-            time.sleep(PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="drake-grasp-parent-watch", daemon=True).start()
 
 
 def _worker_init(setup: PlanSetup, counter, parent: int) -> None:
     """Each worker process builds its own plant, scene graph and IK, and keeps numpy's BLAS
     to one thread: two workers with two threads each on two cores ran 25 % slower than one
     thread each."""
-    _die_with_parent(parent)
+    die_with_parent(parent)
     from threadpoolctl import threadpool_limits
 
     _WORKER["limits"] = threadpool_limits(1)
