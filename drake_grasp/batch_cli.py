@@ -11,7 +11,6 @@ manifest or option, 130 when interrupted (the finished rows stay).
 
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
 
@@ -73,10 +72,6 @@ def run_sweep_command(args) -> int:
     return _run(args, rows, Path(args.out or f"sweep-{Path(args.object).stem}"), sweep=True)
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def _run(args, rows, out: Path, *, sweep: bool) -> int:
     from . import batch, batch_report
 
@@ -85,7 +80,8 @@ def _run(args, rows, out: Path, *, sweep: bool) -> int:
     if args.verify and batch.verifier() is None:
         print(f"note     no plan checker (${batch.VERIFIER_ENV}, or ../shared/tools/verify_plan.py beside "
               "the repository): every grasp is 'not checked'")  # fmt: skip
-    previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill -TERM closes the table as Ctrl-C does
+    from .lifetime import Terminated
+
     try:
         res = batch.run_batch(
             rows,
@@ -97,15 +93,14 @@ def _run(args, rows, out: Path, *, sweep: bool) -> int:
             retry_failed=args.retry_failed,
             progress=not args.quiet and sys.stderr.isatty(),
         )
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as exc:  # the table and the cluster are closed
+        what, code = ("terminated", 143) if isinstance(exc, Terminated) else ("interrupted", 130)
         print(
-            f"drake-grasp: interrupted; the finished rows are in {out / 'results.csv'}: run the same "
+            f"drake-grasp: {what}; the finished rows are in {out / 'results.csv'}: run the same "
             "command again to plan the rest",
             file=sys.stderr,
         )
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+        return code
     records = list(res.records)
     where = f"scheduler {args.scheduler}" if args.scheduler else "local cluster"
     if res.planned:

@@ -9,8 +9,11 @@ one-line message naming the problem.
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
+import os
+import re
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +24,12 @@ DEMO_SCENE = MODELS / "scenes" / "post_blocks_front.yaml"
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # A value such as -1e-05 or -inf is a number, not an option (argparse's own test
+        # knows only -1 and -1.5, and would call "--rpy 0 0 -1e-05" two arguments short).
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.I)
+
     def error(self, message):  # argparse's own usage errors: exit 2 with one line
         self.print_usage(sys.stderr)
         self.exit(EXIT_INPUT, f"drake-grasp: error: {message}\n")
@@ -39,12 +48,14 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     _view_options(view)
     view.add_argument("--wait", action="store_true", help="keep serving after writing --html")
+    view.add_argument("--force", action="store_true", help="replace an existing --html that is not ours")
     sub.add_parser("robots", help="list the shipped robots, one per line, name first")
     check = sub.add_parser("check-robot", help="validate a robot file and print its chain, frames and limits")
     check.add_argument("robot", help="robot file (YAML) or a shipped robot's name")
     plot = sub.add_parser("plot", help="write the plan's figures (PNG) to a folder")
     plot.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     plot.add_argument("--out", required=True, help="folder for the PNGs")
+    plot.add_argument("--force", action="store_true", help="replace existing PNGs there that are not ours")
     from .batch_cli import register
 
     register(sub)  # batch, sweep: each sets its handler
@@ -119,30 +130,21 @@ def _plan_options(p, default_out=None, default_plot=None):
     _view_options(p)
 
 
-def _check_out(out: Path, inputs: list, force: bool) -> None:
-    """Refuse to overwrite an input, or a file that is not one of our plans."""
-    from .errors import InputError
+def _check_outputs(outputs: list, inputs: list, force: bool) -> None:
+    """Every output of the run checked before the work (see drake_grasp.outputs)."""
+    from .outputs import check_outputs
 
-    if any(out.resolve() == Path(i).resolve() for i in inputs):
-        raise InputError(f"--out {out} is one of the input files; choose another path")
-    if out.exists() and not force:
-        try:
-            ours = json.loads(out.read_text()).get("generator") == "drake-grasp"
-        except (ValueError, UnicodeDecodeError, AttributeError):
-            ours = False
-        if not ours:
-            raise InputError(f"--out {out} exists and is not a drake-grasp plan; use --force to replace it")
+    check_outputs(outputs, inputs, force=force)
 
 
-def _check_png(path: Path, inputs: list, force: bool) -> None:
-    from .errors import InputError
+def _plan_inputs(plan) -> list:
+    """The files a written plan reads: its object mesh, mesh obstacles and robot files."""
+    from .paths import resolve_path
 
-    if any(path.resolve() == Path(i).resolve() for i in inputs):
-        raise InputError(f"--plot {path} is one of the input files; choose another path")
-    if path.suffix.lower() != ".png":
-        raise InputError(f"--plot {path} must end in .png")
-    if path.exists() and not force and path.read_bytes()[:8] != b"\x89PNG\r\n\x1a\n":
-        raise InputError(f"--plot {path} exists and is not a PNG; use --force to replace it")
+    named = [plan.object.get("path")]
+    named += [ob.get("path") for ob in plan.scene.get("obstacles", ()) if isinstance(ob, dict)]
+    named += [plan.robot.get(k) for k in ("model_file", "robot_file", "package_xml", "srdf")]
+    return [resolve_path(p) for p in named if isinstance(p, str) and p]
 
 
 def _summary(plan, out, plot=None) -> str:
@@ -228,7 +230,7 @@ def _summary(plan, out, plot=None) -> str:
         )
     if plan.motion_error:
         lines.append(f"motion   none: {plan.motion_error} (exit {EXIT_NO_MOTION})")
-    stages = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "elevation_range")
+    stages = ("load", "shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "elevation_range")
     lines.append(
         "time     "
         + ", ".join(f"{s.replace('elevation_range', 'reach')} {t[s] * 1000:.0f} ms" for s in stages if s in t)
@@ -270,14 +272,18 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         plan_motion=not args.no_motion,
         progress=not args.quiet and sys.stderr.isatty(),
     )
+    from .outputs import Output
+    from .robots import get_robot
+
     # Without --out the plan is written beside the caller, named after the input.
     out = Path(args.out) if args.out else Path(f"{(object_path or scene_path).stem}.plan.json")
     plot = Path(args.plot) if args.plot else None
+    outputs = [Output(out, "--out", "plan")]
+    outputs += [Output(plot, "--plot", "png")] if plot is not None else []
+    outputs += [Output(Path(args.html), "--html", "html")] if args.html else []
     inputs = [p for p in (object_path, scene_path) if p is not None]
-    if out is not None:
-        _check_out(out, inputs, args.force)
-    if plot is not None:
-        _check_png(plot, inputs, args.force)
+    if args.human is not None and Path(args.human).is_file():
+        inputs.append(Path(args.human))
     if scene_path is not None:
         given = {"--xyz": (args.xyz, "xyz"), "--rpy": (args.rpy, "rpy_deg"), "--scale": (args.scale, "scale"),
                  "--body": (args.body, "body")}  # fmt: skip
@@ -289,17 +295,22 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         scene = load_scene(scene_path)
         if args.robot is not None:
             scene = scene.with_robot(args.robot)
-        plan = plan_scene(scene, options=options)
+        scene = dataclasses.replace(scene, robot=get_robot(scene.robot))
+        _check_outputs(outputs, [*inputs, *scene.files()], args.force)
+        plan = plan_scene(scene, options=options, started=args.started)
     else:
+        spec = get_robot(args.robot)
+        _check_outputs(outputs, [*inputs, *spec.files()], args.force)
         rpy = tuple(args.rpy) if args.rpy is not None else None
         plan = plan_grasp(
             object_path,
             X_WO=None if args.xyz is None else _pose(args.xyz, rpy or (0.0, 0.0, 0.0)),
             rpy_deg=rpy if args.xyz is None else None,
             scale=1.0 if args.scale is None else args.scale,
-            robot=args.robot,
+            robot=spec,
             options=options,
             body=args.body,
+            started=args.started,
         )
     if out is not None:
         plan.to_json(out)
@@ -311,30 +322,23 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         plot = None
     print(_summary(plan, out, plot))
     if args.meshcat or args.html:
-        _run_view(plan, args, inputs, wait=args.meshcat)
+        _run_view(plan, args, wait=args.meshcat)
     if plan.best is None:
         return EXIT_NONE
     return EXIT_NO_MOTION if plan.options.get("plan_motion") and plan.motion is None else EXIT_OK
 
 
-def _run_view(plan, args, inputs, *, wait: bool) -> None:
-    from .errors import InputError
+def _run_view(plan, args, *, wait: bool) -> None:
+    """Show a plan (its outputs were checked before)."""
     from .viz import show_plan
 
     html = Path(args.html) if args.html else None
-    if html is not None:
-        if any(html.resolve() == Path(i).resolve() for i in inputs):
-            raise InputError(f"--html {html} is one of the input files; choose another path")
-        if html.exists() and not args.force and b"meshcat" not in html.read_bytes()[:200000]:
-            raise InputError(f"--html {html} exists and is not a meshcat page; use --force to replace it")
     view = show_plan(plan, section=args.section, voxels=args.voxels)
     if html is not None:
         view.static_html(html)
         print(f"wrote    {html}")
     if wait:
         print(f"meshcat  {view.url}  (Ctrl-C to stop)", flush=True)
-        import time
-
         try:
             while True:
                 time.sleep(1.0)
@@ -343,28 +347,15 @@ def _run_view(plan, args, inputs, *, wait: bool) -> None:
 
 
 def _run_fit_human(args) -> int:
-    from .errors import InputError
-    from .humans.response_surface import FORMAT, ResponseSurface
+    from .humans.response_surface import ResponseSurface
     from .humans.samples import read_samples
+    from .outputs import Output
 
     samples = Path(args.samples)
     out = Path(args.out) if args.out else samples.with_name(f"{samples.stem}.human.json")
-    if out.suffix.lower() != ".json":
-        raise InputError(f"--out {out} must end in .json (models are read by their suffix)")
-    if samples.exists() and out.exists() and out.resolve() == samples.resolve():
-        raise InputError(f"--out {out} is the samples file; choose another path")
-    if out.exists() and not args.force:
-        try:
-            ours = json.loads(out.read_text()).get("format") == FORMAT
-        except (ValueError, UnicodeDecodeError, AttributeError):
-            ours = False
-        if not ours:
-            raise InputError(
-                f"--out {out} exists and is not a drake-grasp human model; use --force to replace it"
-            )
+    _check_outputs([Output(out, "--out", "human")], [samples], args.force)
     arms = read_samples(samples)
     model = ResponseSurface.fit(arms.p_BS, arms.p_BE, arms.p_BR, side=args.side)
-    out.parent.mkdir(parents=True, exist_ok=True)
     model.save(out)
     span = ", ".join(f"{a} {lo:.2f} to {hi:.2f}" for a, lo, hi in zip("xyz", model.lo, model.hi, strict=True))
     print(
@@ -378,16 +369,13 @@ def _run_fit_human(args) -> int:
 
 
 def _run_plot_human(args) -> int:
-    from .errors import InputError
     from .humans import names
+    from .outputs import Output
     from .plots import plot_human_models
 
     out = Path(args.out)
-    if out.suffix.lower() != ".png":
-        raise InputError(f"--out {out} must end in .png")
-    if out.exists() and not args.force and out.read_bytes()[:8] != b"\x89PNG\r\n\x1a\n":
-        raise InputError(f"--out {out} exists and is not a PNG; use --force to replace it")
     models = args.human or list(names())
+    _check_outputs([Output(out, "--out", "png")], [m for m in models if Path(m).is_file()], args.force)
     print(f"wrote    {plot_human_models(models, out, side=args.side)}")
     return EXIT_OK
 
@@ -405,52 +393,87 @@ def _pose(xyz, rpy):
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    from . import IMPORT_STARTED
     from .errors import GraspPlanningError
+    from .lifetime import Terminated, sigterm_unwinds
 
+    args = _parser().parse_args(argv)
+    # A process's run counts from its imports; a call from Python, from the call.
+    args.started = IMPORT_STARTED if argv is None else time.perf_counter()
     try:
-        if hasattr(args, "handler"):
-            return args.handler(args)
-        if args.command == "demo":
-            return _run_plan(args, None, DEMO_SCENE)
-        if args.command == "view":
-            plan = _load(args.plan)
-            _run_view(plan, args, [args.plan], wait=args.wait or not args.html)
-            return EXIT_OK
-        if args.command == "robots":
-            from .robots import get_robot, shipped_robots
-
-            for name in shipped_robots():
-                spec = get_robot(name)
-                print(f"{name}\t{len(spec.joint_names)}-DOF {spec.side} arm\t{spec.model_file.name}")
-            return EXIT_OK
-        if args.command == "check-robot":
-            from .robots import check_robot
-
-            print("\n".join(check_robot(args.robot).lines()))
-            print("ok       the robot file is valid")
-            return EXIT_OK
-        if args.command == "fit-human":
-            return _run_fit_human(args)
-        if args.command == "plot-human":
-            return _run_plot_human(args)
-        if args.command == "plot":
-            from .plots import plot_all
-
-            for made in plot_all(_load(args.plan), args.out):
-                print(f"wrote    {made}")
-            return EXIT_OK
-        obj = Path(args.object) if args.object else None
-        return _run_plan(args, obj, Path(args.scene) if args.scene else None)
+        with sigterm_unwinds():
+            return _dispatch(args)
     except GraspPlanningError as exc:
-        print(f"drake-grasp: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except (RuntimeError, ValueError, OSError) as exc:  # a failure we did not foresee
-        print(f"drake-grasp: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
+        return _say("error", exc, EXIT_INPUT)
+    except ModuleNotFoundError as exc:
+        why = f"a package drake-grasp needs is not installed ({exc}); reinstall drake-grasp with pip"
+        return _say("error", why, 1)
     except KeyboardInterrupt:
-        print("drake-grasp: interrupted", file=sys.stderr)
-        return 130
+        return _say("interrupted", None, 130)
+    except Terminated:
+        return _say("terminated", None, 143)
+    except Exception as exc:  # a failure we did not foresee: one line, not a traceback
+        if os.environ.get("DRAKE_GRASP_DEBUG"):
+            raise
+        why = f"{type(exc).__name__}: {exc} (DRAKE_GRASP_DEBUG=1 shows where)"
+        return _say("internal error", why, 1)
+
+
+def _dispatch(args) -> int:
+    from .errors import InputError
+
+    if hasattr(args, "handler"):
+        return args.handler(args)
+    if args.command == "demo":
+        return _run_plan(args, None, DEMO_SCENE)
+    if args.command == "view":
+        from .outputs import Output
+
+        plan = _load(args.plan)
+        if args.html:
+            outputs = [Output(Path(args.html), "--html", "html")]
+            _check_outputs(outputs, [Path(args.plan), *_plan_inputs(plan)], args.force)
+        _run_view(plan, args, wait=args.wait or not args.html)
+        return EXIT_OK
+    if args.command == "robots":
+        from .robots import get_robot, shipped_robots
+
+        for name in shipped_robots():
+            spec = get_robot(name)
+            print(f"{name}\t{len(spec.joint_names)}-DOF {spec.side} arm\t{spec.model_file.name}")
+        return EXIT_OK
+    if args.command == "check-robot":
+        from .robots import check_robot
+
+        print("\n".join(check_robot(args.robot).lines()))
+        print("ok       the robot file is valid")
+        return EXIT_OK
+    if args.command == "fit-human":
+        return _run_fit_human(args)
+    if args.command == "plot-human":
+        return _run_plot_human(args)
+    if args.command == "plot":
+        from .outputs import Output
+        from .plots import figures, plot_all
+
+        plan = _load(args.plan)
+        folder = Path(args.out)
+        if folder.exists() and not folder.is_dir():
+            raise InputError(f"--out {folder} is a file; plot writes its figures into a folder")
+        outputs = [Output(folder / name, "--out", "png") for name in figures(plan)]
+        _check_outputs(outputs, [Path(args.plan), *_plan_inputs(plan)], args.force)
+        for made in plot_all(plan, folder):
+            print(f"wrote    {made}")
+        return EXIT_OK
+    obj = Path(args.object) if args.object else None
+    return _run_plan(args, obj, Path(args.scene) if args.scene else None)
+
+
+def _say(what: str, why, code: int) -> int:
+    """One line on stderr, whatever the message holds."""
+    text = f"drake-grasp: {what}" if why is None else f"drake-grasp: {what}: {why}"
+    print(" ".join(text.split()), file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

@@ -9,7 +9,17 @@ import os
 import numpy as np
 import trimesh
 from pydrake.common import MemoryFile
-from pydrake.geometry import Box, Convex, InMemoryMesh, Mesh, ProximityProperties
+from pydrake.geometry import (
+    Box,
+    Capsule,
+    Convex,
+    Cylinder,
+    Ellipsoid,
+    InMemoryMesh,
+    Mesh,
+    ProximityProperties,
+    Sphere,
+)
 
 from .paths import cache_dir
 
@@ -19,6 +29,7 @@ from .paths import cache_dir
 COACD = dict(threshold=0.04, seed=1, max_convex_hull=24, mcts_iterations=20, mcts_max_depth=2, resolution=500,
              preprocess_mode="off")  # fmt: skip
 COACD_SETTINGS = " ".join(f"{k}={v}" for k, v in sorted(COACD.items()))
+COLLISION_FACES = 20_000  # a larger mesh is simplified to this many faces before decomposing
 
 
 def mesh_digest(mesh: trimesh.Trimesh) -> bytes:
@@ -49,7 +60,12 @@ def convex_pieces(mesh: trimesh.Trimesh) -> list:
         with np.load(cache) as data:
             return [trimesh.Trimesh(data[f"v{k}"], data[f"f{k}"]) for k in range(int(data["n"]))]
     coacd.set_log_level("error")
-    parts = coacd.run_coacd(coacd.Mesh(mesh.vertices, mesh.faces), **COACD)
+    v, f = mesh.vertices, mesh.faces
+    if len(f) > COLLISION_FACES:  # the decomposition's time grows with the faces; its pieces do not need them
+        import fast_simplification
+
+        v, f = fast_simplification.simplify(v, f, target_count=COLLISION_FACES)
+    parts = coacd.run_coacd(coacd.Mesh(v, f), **COACD)
     pieces = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
     arrays = {f"v{k}": p.vertices for k, p in enumerate(pieces)}
     arrays.update({f"f{k}": p.faces for k, p in enumerate(pieces)})
@@ -105,3 +121,22 @@ def register_environment(plant, environment) -> list:
         if is_object:
             objects.append(gid)
     return objects
+
+
+def shape_radius(shape, *, unknown: float = np.inf) -> float:
+    """Radius of a ball about the shape's frame origin that holds the shape [m]; ``unknown``
+    for a shape it cannot bound (a half space)."""
+    if isinstance(shape, Box):
+        return 0.5 * float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]))
+    if isinstance(shape, Sphere):
+        return shape.radius()
+    if isinstance(shape, Cylinder):
+        return float(np.hypot(shape.radius(), shape.length() / 2))
+    if isinstance(shape, Capsule):
+        return shape.radius() + shape.length() / 2
+    if isinstance(shape, Ellipsoid):
+        return max(shape.a(), shape.b(), shape.c())
+    if isinstance(shape, Mesh | Convex):
+        hull = shape.GetConvexHull()
+        return max(float(np.linalg.norm(hull.vertex(i))) for i in range(hull.num_vertices()))
+    return unknown

@@ -90,7 +90,7 @@ def _voxel_exits(shape: ObjectShape, origin: np.ndarray, d: np.ndarray) -> np.nd
 
 def _farthest_hits(shape: ObjectShape, origin: np.ndarray, d: np.ndarray) -> tuple:
     """Farthest ray-mesh intersection of each ray, and the face normal there."""
-    mesh = shape.mesh_O
+    mesh = shape.contact_mesh_O
     m = len(d)
     origins = np.broadcast_to(origin, d.shape)
     locs, ray_idx, tri_idx = mesh.ray.intersects_location(origins, d, multiple_hits=True)
@@ -117,8 +117,8 @@ def _nearest_normals(shape: ObjectShape, points: np.ndarray, d: np.ndarray) -> n
     normals = np.full(points.shape, np.nan)
     ok = np.all(np.isfinite(points), axis=1)
     if ok.any():
-        _, _, tri = shape.mesh_O.nearest.on_surface(points[ok])
-        normals[ok] = shape.mesh_O.face_normals[tri]
+        _, _, tri = shape.contact_mesh_O.nearest.on_surface(points[ok])
+        normals[ok] = shape.contact_mesh_O.face_normals[tri]
     return _outward(normals, d)
 
 
@@ -138,6 +138,7 @@ def sample_contacts(
         refine: take the farthest ray-mesh intersection (exact counterpart of the last
             voxel); False keeps the paper's pure-voxel contacts.
     """
+    _expect(shape, ObjectShape, "shape")
     alpha, beta, d = ray_directions(alpha_step_deg, beta_step_deg)
     flat = d.reshape(-1, 3)
     origin = np.asarray(shape.p_OC, float)
@@ -216,6 +217,7 @@ def sample_lines(
     the contacts. On the COM's own line (offset 0) they are the contacts of the two opposite
     rays of :func:`sample_contacts`, whenever the COM lies inside the object.
     """
+    _expect(shape, ObjectShape, "shape")
     alpha, beta, d = ray_directions(alpha_step_deg, beta_step_deg)
     half = d.shape[1] // 2
     d = d[:, :half]
@@ -225,7 +227,7 @@ def sample_lines(
     # u = dd/dbeta: d turned a quarter turn within the section.
     u = -v1[:, None, :] * np.sin(beta)[None, :, None] + y * np.cos(beta)[None, :, None]
     offsets = np.asarray(offsets, float)
-    mesh = shape.mesh_O
+    mesh = shape.contact_mesh_O
     p_OC = np.asarray(shape.p_OC, float)
     reach = float(np.linalg.norm(mesh.extents)) + 1.0 * shape.pitch
     S, H, K = len(alpha), half, len(offsets)
@@ -265,3 +267,8 @@ def sample_lines(
         hit=hit.reshape(shp[:3]),
         pitch=shape.pitch,
     )
+
+
+def _expect(value, kind: type, name: str) -> None:
+    if not isinstance(value, kind):
+        raise OptionsError(f"{name} must be a {kind.__name__}, got {type(value).__name__}: {value!r:.60}")

@@ -24,6 +24,7 @@ from .errors import DegenerateArmError, OptionsError
 from .hand import ApproachArc, HandSweep, SweepResult
 from .humans import HumanReference
 from .pose_ik import PoseIK  # noqa: F401  (it lived here: kept importable)
+from .settings import check_types
 from .station import Station
 
 
@@ -56,6 +57,7 @@ class IKOptions:
     polish: bool = True  # SNOPT from the verified branch (it may use the program's tolerances)
 
     def __post_init__(self):
+        check_types(self)
         checks = {
             "position_bound": 0 < self.position_bound < self.verify_position_tol,
             "angle_bound_deg": 0 < self.angle_bound_deg < self.verify_angle_tol_deg,

@@ -18,11 +18,11 @@ from pydrake.math import RigidTransform
 from .candidates import Candidate
 from .errors import OptionsError
 from .motion import Motion
+from .outputs import GENERATOR
 from .paths import relative_to_repo, resolve_path
 from .reach import ElevationRange
 
 SCHEMA_VERSION = 2
-GENERATOR = "drake-grasp"
 
 
 @dataclass(frozen=True)
@@ -98,10 +98,9 @@ class GraspPlan:
 
     def to_json(self, path: str | os.PathLike) -> Path:
         """Write the plan as JSON (poses as 4x4 lists, angles in deg where named _deg)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1))
-        return path
+        from .outputs import write_text
+
+        return write_text(path, _dumps(self.to_dict()))
 
     @classmethod
     def from_dict(cls, d: dict) -> GraspPlan:
@@ -130,17 +129,52 @@ class GraspPlan:
         )
 
 
+def _dumps(d: dict) -> str:
+    """JSON with one top-level key, and one candidate, per line (json's C encoder writes
+    each: an indented dump goes through the pure-Python one, seconds for a large plan)."""
+
+    def value(k, v):
+        if k == "candidates" and v:
+            return "[\n  " + ",\n  ".join(json.dumps(c) for c in v) + "\n ]"
+        return json.dumps(v)
+
+    return "{\n " + ",\n ".join(f"{json.dumps(k)}: {value(k, v)}" for k, v in d.items()) + "\n}\n"
+
+
 def load_plan(path: str | os.PathLike) -> GraspPlan:
-    """Read a plan written by :meth:`GraspPlan.to_json`."""
+    """Read a plan written by :meth:`GraspPlan.to_json`, checked against the plan schema.
+
+    Raises:
+        PlanFileError: the file is missing or unreadable, not JSON, not a drake-grasp plan,
+            of another schema version, or has a wrong key (the message names it).
+    """
+    from .plan_schema import PlanFileError, validate_plan
+
+    if not isinstance(path, str | os.PathLike):
+        raise PlanFileError(
+            f"give a plan file path (str or os.PathLike), got {type(path).__name__}: {path!r}"
+        )
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise OptionsError(f"plan file not found: {path}") from exc
-    except json.JSONDecodeError as exc:
-        raise OptionsError(f"{path} is not JSON: {exc}") from exc
+        data = json.loads(path.read_bytes())
+    except FileNotFoundError:
+        raise PlanFileError(f"plan file not found: {path}") from None
+    except IsADirectoryError:
+        raise PlanFileError(f"{path} is a folder, not a plan file") from None
+    except OSError as exc:
+        raise PlanFileError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PlanFileError(f"{path} is not JSON: {exc}") from None
+    except RecursionError:
+        raise PlanFileError(f"{path} is not a plan: its JSON is nested too deeply") from None
     if not isinstance(data, dict) or data.get("generator") != GENERATOR:
-        raise OptionsError(f"{path} is not a drake-grasp plan")
+        raise PlanFileError(f"{path} is not a drake-grasp plan")
+    if data.get("schema_version") != SCHEMA_VERSION:
+        raise PlanFileError(
+            f"{path}: plan schema version {data.get('schema_version')!r} is not {SCHEMA_VERSION}; "
+            "re-plan with this version of drake-grasp"
+        )
+    validate_plan(data, str(path))
     return GraspPlan.from_dict(data)
 
 
@@ -248,4 +282,5 @@ def object_block(target, shape, X_WO: RigidTransform, options, collision_pieces:
         "collision_pieces": collision_pieces,
         "body": shape.body,
         "repairs": shape.repairs.to_dict(),
+        "simplification": None if shape.simplification is None else shape.simplification.to_dict(),
     }

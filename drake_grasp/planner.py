@@ -16,7 +16,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from . import couples as couples_mod
 from .candidates import Code, prepare, search_couples
-from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError
+from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
 from .options import PlanOptions
@@ -24,7 +24,7 @@ from .plan import GraspPlan, object_block, robot_block
 from .ranking import rank_candidates
 from .reach import elevation_range
 from .robots import get_robot
-from .scene import Scene, Table, Target, check_obstacles, load_scene
+from .scene import Scene, SceneError, Table, Target, check_obstacles, load_scene
 from .shape import shape_of_file
 from .station import ObjectPlacement, StationSetup
 
@@ -41,6 +41,7 @@ def plan_grasp(
     obstacles: tuple = (),
     table: Table | None = None,
     home_q=None,
+    started: float | None = None,
 ) -> GraspPlan:
     """Plan the most human-like pinch grasp of an object by the arm.
 
@@ -58,6 +59,7 @@ def plan_grasp(
         obstacles: scene obstacles (:class:`drake_grasp.scene.Obstacle`).
         table: the table (default: :class:`drake_grasp.scene.Table`).
         home_q: the home posture [rad] the motion starts from (default: the robot's).
+        started: when the caller's run began (see :func:`plan_scene`).
 
     Raises:
         MeshLoadError, InvalidPoseError, OptionsError, ModelError: bad input.
@@ -78,25 +80,36 @@ def plan_grasp(
     )
     scene = Scene(
         target=target,
-        obstacles=tuple(obstacles),
+        obstacles=obstacles,
         table=table or Table(),
         robot=robot or "humanoid_right",
-        home_q=None if home_q is None else tuple(np.asarray(home_q, float).ravel()),
+        home_q=None if home_q is None else _numbers(home_q, "home_q"),
     )
-    return plan_scene(scene, options=options)
+    return plan_scene(scene, options=options, started=started)
 
 
-def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> GraspPlan:
-    """Plan the grasp and the reaching motion in a scene (a Scene or a scene file path)."""
-    o = options or PlanOptions()
+def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, started: float | None = None):
+    """Plan the grasp and the reaching motion in a scene (a Scene or a scene file path).
+
+    ``started``: the ``time.perf_counter()`` at which the caller began the run (reading its
+    files, checking its outputs); that time is reported as the stage ``load`` and counted in
+    the total, so that the timings account for the whole run.
+    """
+    t_enter = time.perf_counter()
+    o = options if options is not None else PlanOptions()
     if not isinstance(o, PlanOptions):
-        raise InvalidPoseError(f"options must be PlanOptions, got {type(o).__name__}")
-    scene = scene if isinstance(scene, Scene) else load_scene(_path(scene))
+        raise OptionsError(f"options must be a PlanOptions, got {type(o).__name__}: {o!r:.60}")
+    if not isinstance(scene, Scene):
+        if not isinstance(scene, str | os.PathLike):
+            raise SceneError(f"give a Scene or a scene file path, got {type(scene).__name__}: {scene!r:.60}")
+        scene = load_scene(_path(scene))
     spec = get_robot(scene.robot)
     if scene.home_q is not None:
         spec = dataclasses.replace(spec, home_q=_home(scene.home_q, spec))
     timings = {}
     t0 = time.perf_counter()
+    start = started if started is not None and started <= t_enter else t_enter
+    timings["load"] = t0 - start
     t = scene.target
     shape = shape_of_file(t.mesh, scale=t.scale, pitch=o.voxel_pitch, body=t.body)
     X_WO = t.X_WO or object_pose(shape.mesh_O, rpy_deg=t.rpy_deg, spot_xy=spec.workspace_xy)
@@ -110,7 +123,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
         shape, opening_min=spec.opening_min, opening_max=spec.opening_max, options=o
     )
     kept = [c for c in search.couples if c.status != couples_mod.DUPLICATE]
-    _check_width(kept, spec, o)
+    _check_width(shape, contacts, spec, o)
     timings["couples"] = time.perf_counter() - tc
 
     ts = time.perf_counter()
@@ -130,6 +143,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
     )
     evaluator = evaluator or EVALUATOR
     with evaluator.checkout(setup) as (station, solver):
+        station.check_placement(home=o.plan_motion)
         if o.plan_motion:  # grasp-only planning does not need the home posture
             station.check_home(InvalidPoseError)
         plane = station.elbow_plane  # an arm whose geometry fixes its elbow's elevation
@@ -175,7 +189,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None) -> 
                 f"no planned couple was feasible: {len(second)} axis groups were planned again, every line"
             )
         pieces = len(setup.station.object.pieces_O)
-    timings["total"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - start
     return GraspPlan(
         object=object_block(t, shape, X_WO, o, pieces),
         robot={**robot_block(spec), "elevation": elevation_block(plane)},
@@ -294,6 +308,12 @@ def _notes(shape, solver, station, records, best, weighted) -> list:
             f"{station.elbow_plane.describe()}; the difference from the human model cannot be chosen, so "
             f"the ranking uses {names} instead"
         )
+    if station.unreachable_obstacles:
+        n = len(station.unreachable_obstacles)
+        notes.append(
+            f"{n} obstacle{'s' * (n != 1)} beyond the robot's reach in any posture left out of the "
+            "collision checks"
+        )
     if shape.repairs.actions:
         notes.append("the mesh was repaired: " + ", ".join(shape.repairs.actions))
     if not shape.watertight:
@@ -337,16 +357,32 @@ def _check_placement(scene: Scene, shape, X_WO: RigidTransform) -> None:
         check_obstacles(scene, placed)
 
 
-def _check_width(kept, spec, o: PlanOptions) -> None:
-    """Raise ObjectTooWideError when every couple the rule keeps is too wide for the hand."""
-    shaped = [c for c in kept if c.status not in (couples_mod.OBLIQUE, couples_mod.OUTSIDE_CONE)]
-    if shaped and not any(c.fits for c in kept) and all(c.status == couples_mod.TOO_WIDE for c in shaped):
-        narrowest = min(c.width for c in shaped)
+def _check_width(shape, contacts, spec, o: PlanOptions) -> None:
+    """Raise ObjectTooWideError when the object is wider than the hand's opening (less the
+    clearance) across every direction the fingers could close along: its extent (that of
+    its convex hull) along every ray direction of the sections and every hull face normal
+    (where a convex body's narrowest width is found). Couples' statuses cannot decide this:
+    an oblique couple says nothing about the width."""
+    limit = spec.opening_max - o.hand_clearance
+    hull = shape.mesh_O.convex_hull
+    normals = hull.face_normals[:: max(1, len(hull.faces) // 1000)]  # a round hull has very many
+    directions = np.vstack([contacts.directions_O.reshape(-1, 3), normals])
+    extent = np.concatenate(
+        [_extents(hull.vertices, d) for d in np.array_split(directions, len(directions) // 256 + 1)]
+    )
+    k = int(np.argmin(extent))
+    if extent[k] > limit:
+        d = ", ".join(f"{v:.2f}" for v in directions[k] + 0.0)
         raise ObjectTooWideError(
-            f"the object is too wide for the hand: its narrowest grasp couple is "
-            f"{narrowest * 1000:.1f} mm, the fingers open {spec.opening_max * 1000:.0f} mm "
-            f"({(spec.opening_max - o.hand_clearance) * 1000:.0f} mm with clearance)"
+            f"the object is too wide for the hand: it is at least {extent[k] * 1000:.1f} mm across in every "
+            f"direction (narrowest along ({d}) in its own frame); the fingers open "
+            f"{spec.opening_max * 1000:.0f} mm ({limit * 1000:.0f} mm with clearance)"
         )
+
+
+def _extents(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    along = points @ directions.T
+    return along.max(axis=0) - along.min(axis=0)
 
 
 def _home(home_q, spec) -> tuple:
@@ -368,8 +404,21 @@ def _path(p):
     return Path(p)
 
 
+def _numbers(v, name: str) -> tuple:
+    """A flat tuple of finite numbers, or InvalidPoseError naming them."""
+    try:
+        a = None if isinstance(v, str | bytes) else np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.ndim != 1 or not np.all(np.isfinite(a)):
+        raise InvalidPoseError(f"{name} must be a list of finite numbers, got {v!r:.80}")
+    return tuple(float(x) for x in a)
+
+
 def _vector3(v, name: str) -> tuple:
     try:
+        if isinstance(v, str | bytes):
+            raise TypeError
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
         raise InvalidPoseError(f"{name} must be 3 numbers, got {v!r}") from None

@@ -2,21 +2,46 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import trimesh
 from scipy import ndimage
 
 from .errors import MeshLoadError, OptionsError
-from .repair import RepairReport, repair_mesh
+from .repair import Repaired, RepairReport, repair_mesh
 
 MIN_PITCH = 0.001  # [m]
 MAX_PITCH = 0.005  # [m]
 MAX_OBJECT_SIZE = 1.0  # [m] anything larger is taken for a unit mistake
+MAX_COORDINATE = 1e9  # a file's coordinates beyond this cannot be merged at trimesh's 1e-8 tolerance
+SIMPLIFY_ABOVE = 200_000  # faces: a larger mesh is simplified for repair, voxels and collision
+SIMPLIFIED_FACES = 100_000  # about as many faces as the simplified mesh keeps
+
+
+@dataclass(frozen=True)
+class Simplification:
+    """What was done to a large mesh: the voxels, the COM and the collision geometry come from
+    a simplified copy (quadric decimation by fast-simplification); the contacts from the full
+    mesh, unless the repair of the copy kept one body of several or filled holes, which the
+    full mesh does not know of (then from the copy too)."""
+
+    faces: int  # of the file
+    simplified_faces: int
+    contacts_on_full_mesh: bool
+
+    def to_dict(self) -> dict:
+        return {
+            "method": "quadric decimation (fast-simplification)",
+            "faces": self.faces,
+            "simplified_faces": self.simplified_faces,
+            "contacts": "full mesh" if self.contacts_on_full_mesh else "simplified mesh",
+        }
 
 
 @dataclass(frozen=True)
@@ -62,6 +87,13 @@ class ObjectShape:
     repairs: RepairReport = field(default_factory=RepairReport)
     body: int | None = None  # which body of the file, when it holds several
     others_O: trimesh.Trimesh | None = None  # the file's other bodies then (obstacles), in O
+    mesh_full_O: trimesh.Trimesh | None = None  # a large file's full mesh (contacts), scaled
+    simplification: Simplification | None = None
+
+    @property
+    def contact_mesh_O(self) -> trimesh.Trimesh:
+        """The mesh the rays meet: the full one of a simplified file, else ``mesh_O``."""
+        return self.mesh_full_O if self.mesh_full_O is not None else self.mesh_O
 
     @property
     def volume(self) -> float:
@@ -81,7 +113,11 @@ def read_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
         MeshLoadError: the file is missing, not a mesh, has no triangles, or has NaN or
             infinite coordinates.
     """
+    if not isinstance(path, str | os.PathLike):
+        raise MeshLoadError(f"give a file path (str or os.PathLike), got {type(path).__name__}: {path!r:.80}")
     path = Path(path)
+    if path.is_dir():
+        raise MeshLoadError(f"{path} is a folder, not a mesh file")
     if not path.is_file():
         raise MeshLoadError(f"object file not found: {path}")
     try:
@@ -93,6 +129,12 @@ def read_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
     bad = ~np.isfinite(loaded.vertices).all(axis=1)
     if bad.any():
         raise MeshLoadError(f"{path} has {int(bad.sum())} vertices with NaN or infinite coordinates")
+    big = float(np.abs(loaded.vertices).max())
+    if big > MAX_COORDINATE:
+        raise MeshLoadError(
+            f"{path} has coordinates as large as {big:.3g}, beyond what its vertices can be told apart "
+            f"at ({MAX_COORDINATE:g}): check its units"
+        )
     return loaded
 
 
@@ -101,12 +143,53 @@ def load_object(path: str | os.PathLike, *, scale: float = 1.0, body: int | None
 
     Returns a :class:`~drake_grasp.repair.Repaired` (mesh, report, the other bodies).
     """
+    mesh, report, others, _, _ = prepare_mesh(read_mesh(path), scale=scale, body=body, name=str(path))
+    return Repaired(mesh, report, others)
+
+
+class Prepared(NamedTuple):
+    """What :func:`prepare_mesh` returns."""
+
+    mesh: trimesh.Trimesh  # repaired and scaled (simplified when the file was large)
+    report: RepairReport
+    others: trimesh.Trimesh | None = None  # the other bodies, when one of several was kept
+    full: trimesh.Trimesh | None = None  # a large file's full mesh, scaled (for the contacts)
+    simplification: Simplification | None = None
+
+
+def prepare_mesh(
+    raw: trimesh.Trimesh, *, scale: float = 1.0, body: int | None = None, name: str = "the mesh"
+) -> Prepared:
+    """Repair and scale a mesh as read; a mesh of more than ``SIMPLIFY_ABOVE`` faces is
+    simplified first (see :class:`Simplification`). Returns a :class:`Prepared`."""
     _check_scale(scale)
-    repaired = repair_mesh(read_mesh(path), body=body, name=str(path))
-    repaired.mesh.apply_scale(scale)
-    if repaired.others is not None:
-        repaired.others.apply_scale(scale)
-    return repaired
+    if len(raw.faces) <= SIMPLIFY_ABOVE:
+        mesh, report, others = repair_mesh(raw, body=body, name=name)
+        _scale(scale, mesh, others)
+        check_solid(mesh, name)
+        return Prepared(mesh, report, others)
+    import fast_simplification
+
+    full = trimesh.Trimesh(np.asarray(raw.vertices, float), np.asarray(raw.faces, np.int64), process=False)
+    full.merge_vertices(merge_tex=True, merge_norm=True)  # a triangle soup cannot be decimated
+    v, f = fast_simplification.simplify(full.vertices, full.faces, target_count=SIMPLIFIED_FACES)
+    # Decimation folds the surface here and there into a pair of coincident triangles: drop
+    # both, which closes the fold (a duplicate kept would leave an edge of three faces).
+    _, inverse, count = np.unique(np.sort(f, axis=1), axis=0, return_inverse=True, return_counts=True)
+    f = f[count[inverse.ravel()] == 1]
+    mesh, report, others = repair_mesh(trimesh.Trimesh(v, f, process=False), body=body, name=name)
+    _scale(scale, mesh, others)
+    check_solid(mesh, name)
+    on_full = report.bodies == 1 and report.holes_filled == 0
+    full.apply_scale(scale)
+    simplified = Simplification(len(raw.faces), len(mesh.faces), on_full)
+    return Prepared(mesh, report, others, full if on_full else None, simplified)
+
+
+def _scale(scale: float, *meshes) -> None:
+    for mesh in meshes:
+        if mesh is not None:
+            mesh.apply_scale(scale)
 
 
 def load_mesh(path: str | os.PathLike, *, scale: float = 1.0, body: int | None = None) -> trimesh.Trimesh:
@@ -122,11 +205,43 @@ def load_mesh(path: str | os.PathLike, *, scale: float = 1.0, body: int | None =
 
 
 def load_obstacle_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimesh.Trimesh:
-    """A scene obstacle's mesh, repaired; several bodies are kept (an obstacle may have many)."""
+    """A scene obstacle's mesh, repaired; several bodies are kept (an obstacle may have many).
+    A file read before (same path, size and modification time) is not read again."""
     _check_scale(scale)
-    mesh = repair_mesh(read_mesh(path), keep_all_bodies=True, name=str(path)).mesh
+    try:
+        st = os.stat(path)
+    except OSError:
+        raise MeshLoadError(f"obstacle mesh not found: {path}") from None
+    return _obstacle_mesh(str(path), float(scale), st.st_size, st.st_mtime_ns).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _obstacle_mesh(path: str, scale: float, size: int, mtime: int) -> trimesh.Trimesh:
+    mesh = repair_mesh(read_mesh(path), keep_all_bodies=True, name=path).mesh
     mesh.apply_scale(scale)
+    check_solid(mesh, path)
     return mesh
+
+
+def thickness(mesh: trimesh.Trimesh) -> float:
+    """The mesh's extent [m] along its thinnest principal direction (0 for a flat mesh)."""
+    v = np.asarray(mesh.vertices, float)
+    v = v - v.mean(axis=0)
+    _, axes = np.linalg.eigh(v.T @ v)
+    proj = v @ axes[:, 0]
+    return float(proj.max() - proj.min())
+
+
+def check_solid(mesh: trimesh.Trimesh, name: str = "the mesh") -> None:
+    """Raise MeshLoadError for a mesh with no volume: all its vertices in one plane (a
+    single triangle, a flat sheet, a 2D drawing) or on one line."""
+    size = float(mesh.extents.max())
+    t = thickness(mesh)
+    if t <= 1e-9 + 1e-6 * size:
+        raise MeshLoadError(
+            f"{name} is flat: its vertices lie in one plane ({t * 1000:.3g} mm thick across "
+            f"{size * 1000:.3g} mm), so it has no volume to hold or collide with; give it a thickness"
+        )
 
 
 def _check_scale(scale) -> None:
@@ -223,17 +338,19 @@ def analyze_object(
     if mesh is None:
         if path is None:
             raise MeshLoadError("give an object file or a mesh")
-        mesh_O, report, others_O = load_object(path, scale=scale, body=body)
+        if not isinstance(path, str | os.PathLike):
+            raise MeshLoadError(
+                f"give a file path (str or os.PathLike), got {type(path).__name__}: {path!r:.80}"
+            )
+        mesh_O, report, others_O, full, simplified = prepare_mesh(
+            read_mesh(path), scale=scale, body=body, name=str(path)
+        )
     else:
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise MeshLoadError("the mesh holds no triangles")
         if not np.isfinite(mesh.vertices).all():
             raise MeshLoadError("the mesh has vertices with NaN or infinite coordinates")
-        _check_scale(scale)
-        mesh_O, report, others_O = repair_mesh(mesh, body=body)
-        mesh_O.apply_scale(scale)
-        if others_O is not None:
-            others_O.apply_scale(scale)
+        mesh_O, report, others_O, full, simplified = prepare_mesh(mesh, scale=scale, body=body)
     size = float(mesh_O.extents.max())
     if size > MAX_OBJECT_SIZE:
         hint = " (did you mean --scale 0.001, scale=0.001 in Python? the mesh may be in millimetres)"
@@ -245,7 +362,10 @@ def analyze_object(
         raise OptionsError(f"voxel pitch must be within [0.25 mm, 50 mm], got {h * 1000:.3g} mm")
     grid = voxelize(mesh_O, h)
     if grid.count == 0:
-        raise MeshLoadError("the mesh produced no voxels")
+        raise MeshLoadError(
+            f"the mesh produced no voxels at a pitch of {h * 1000:.3g} mm: it is thinner than a voxel "
+            f"({thickness(mesh_O) * 1000:.3g} mm); give a smaller voxel pitch or check the scale"
+        )
     p_OC = grid.centers_O().mean(axis=0)
     return ObjectShape(
         path=Path(path) if path is not None else None,
@@ -257,6 +377,8 @@ def analyze_object(
         repairs=report,
         body=report.body,
         others_O=others_O,
+        mesh_full_O=full,
+        simplification=simplified,
     )
 
 

@@ -18,7 +18,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import JointIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from .collision import convex_pieces, environment_shapes, mesh_digest, register_environment
+from .collision import convex_pieces, environment_shapes, mesh_digest, register_environment, shape_radius
 from .errors import ModelError, UnknownFrameError
 from .robot import RobotSpec
 from .scene import Table
@@ -73,6 +73,9 @@ class StationSetup:
         return {str(f) for f in files if f}
 
 
+REACH_SLACK = 0.10  # [m] kept beyond the robot's bound: more than any margin or distance query
+
+
 def build_station(setup: StationSetup, *, meshcat=None) -> Station:
     """The one way a plant is made: the robot (arm, gripper, base weld, frozen joints), the
     fixed geometry, the pad filter; with ``meshcat``, a visualizer of the robot's
@@ -123,6 +126,7 @@ class Station:
 
     def __init__(self, setup: StationSetup, *, meshcat=None):
         from .assembly import add_robot, disable_pairs, summarize_warnings
+        from .robot_bound import robot_bound
 
         robot = setup.robot
         self.setup = setup
@@ -134,8 +138,16 @@ class Station:
         self.model_instances = added.instances
         self.model_instance = added.instances[0]
         self.parser_warnings = summarize_warnings(added.warnings)
+        # Broad phase: an obstacle the robot cannot come near in any posture is left out of
+        # the collision geometry (Drake's cost grows with the number of geometries).
+        near = setup.obstacles
+        if setup.obstacles:
+            bound = robot_bound(robot)
+            near = tuple(ob for ob in setup.obstacles if bound.near(ob.bounds_W(), REACH_SLACK))
+        self.obstacles = near
+        self.unreachable_obstacles = tuple(ob.name for ob in setup.obstacles if ob not in near)
         self.environment = environment_shapes(
-            setup.table, setup.object, setup.obstacles, support_offset=setup.support_offset
+            setup.table, setup.object, near, support_offset=setup.support_offset
         )
         self.object_geometry_names = [n for n, _, _, is_obj in self.environment if is_obj]
         register_environment(plant, self.environment)
@@ -354,6 +366,53 @@ class Station:
                 "choose another home, or disable that pair (an SRDF's disable_collisions, srdf: FILE)"
             )
         return d, pair
+
+    def check_placement(self, *, home: bool = True) -> None:
+        """Raise InvalidPoseError if the object, or SceneError if an obstacle, overlaps the
+        robot's own geometry: a link no joint moves (a torso, a pedestal), in any posture; and
+        the object a moving link at the home posture, when ``home`` (an obstacle there is the
+        home check's collision). Drake filters the pairs of geometry
+        that cannot move against each other, so these are measured pair by pair, after a
+        test of bounding balls."""
+        from pydrake.geometry import Role
+
+        from .errors import InvalidPoseError
+        from .scene import SceneError
+
+        plant, inspector = self.plant, self.scene_graph.model_inspector()
+        self.set_q(self.q_full(self.home_q))
+        query = self.scene_graph.get_query_output_port().Eval(
+            self.scene_graph.GetMyContextFromRoot(self.context)
+        )
+        moved = set()
+        for n in self.robot.joint_names:
+            moved |= set(plant.GetBodiesKinematicallyAffectedBy([plant.GetJointByName(n).index()]))
+        robot, scene = [], []
+        for gid in inspector.GetAllGeometryIds(Role.kProximity):
+            body = plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
+            name = inspector.GetName(gid).split("::")[-1]
+            ball = (query.GetPoseInWorld(gid).translation(), shape_radius(inspector.GetShape(gid)))
+            if body.index() != plant.world_body().index():
+                robot.append((gid, body, body.index() in moved, ball))
+            elif name != "table":
+                scene.append((gid, name, ball))
+        for gid_s, name, (c_s, r_s) in scene:
+            is_object = gid_s in self.object_geometry_ids
+            for gid_r, body, moving, (c_r, r_r) in robot:
+                if (moving and not (home and is_object)) or np.linalg.norm(c_s - c_r) > r_s + r_r:
+                    continue
+                d = query.ComputeSignedDistancePairClosestPoints(gid_s, gid_r).distance
+                if d < 0:
+                    when = " at the home posture" if moving else ""
+                    what = f"overlaps the robot's link {body.name()!r}{when} by {-d * 1000:.1f} mm"
+                    if is_object:
+                        raise InvalidPoseError(f"the object {what}: place it elsewhere")
+                    obstacle = name.rsplit("_piece", 1)[0] if name not in self.obstacle_names else name
+                    raise SceneError(f"obstacle '{obstacle}' {what}: move it")
+
+    @functools.cached_property
+    def obstacle_names(self) -> set:
+        return {ob.name for ob in self.obstacles}
 
     @functools.cached_property
     def elbow_plane(self):

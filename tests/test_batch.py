@@ -89,7 +89,7 @@ def test_table_matches_plans_made_directly(batch_run):
         rec = table[row.id]
         if row.id == "wide":
             assert (rec["exit"], rec["reason_class"]) == (2, "ObjectTooWideError")
-            assert rec["error"].startswith("the object is too wide for the hand: its narrowest grasp couple")
+            assert rec["error"].startswith("the object is too wide for the hand: it is at least")
             assert rec["plan_file"] is None and not (out / "plans" / "wide.plan.json").exists()
             continue
         # The same plan in this process, serial, from the file: the executor changes nothing.

@@ -12,9 +12,9 @@ import numpy as np
 
 from ..elbow import elbow_elevation
 from ..errors import OptionsError
+from ..outputs import HUMAN_FORMAT as FORMAT
+from ..outputs import write_text
 from . import DOWN_B, register_loader
-
-FORMAT = "drake-grasp human model"
 
 
 def _quadratic_features(u: np.ndarray) -> np.ndarray:
@@ -98,8 +98,7 @@ class ResponseSurface:
             "arm_length": self.arm_length,
             "samples": self.samples,
         }
-        path.write_text(json.dumps(data, indent=1))
-        return path
+        return write_text(path, json.dumps(data, indent=1))
 
     @classmethod
     def load(cls, path) -> ResponseSurface:

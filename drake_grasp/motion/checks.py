@@ -6,8 +6,9 @@ straight."""
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import Box, Capsule, Convex, Cylinder, Ellipsoid, Mesh, Role, Sphere
+from pydrake.geometry import Role
 
+from ..collision import shape_radius
 from .errors import MotionPlanningError
 
 
@@ -27,7 +28,9 @@ class StepBound:
             r = 0.0
             for gid in inspector.GetGeometries(fid, Role.kProximity):
                 X = inspector.GetPoseInFrame(gid)
-                r = max(r, np.linalg.norm(X.translation()) + shape_radius(inspector.GetShape(gid)))
+                r = max(
+                    r, np.linalg.norm(X.translation()) + shape_radius(inspector.GetShape(gid), unknown=1.0)
+                )
             if r > 0:
                 self.radius[plant.get_body(b)] = r
 
@@ -100,21 +103,3 @@ def deviation(station, hand, p_HP, c_H, q, q_grasp) -> float:
         p = hand.CalcPoseInWorld(st.plant_context).multiply(p_HP) - p_g
         dev = max(dev, float(np.linalg.norm(p - (p @ axis) * axis)))
     return dev
-
-
-def shape_radius(shape) -> float:
-    """Radius of a ball about the shape's frame origin that contains the shape."""
-    if isinstance(shape, Box):
-        return 0.5 * float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]))
-    if isinstance(shape, Cylinder):
-        return float(np.hypot(shape.radius(), shape.length() / 2))
-    if isinstance(shape, Capsule):
-        return shape.radius() + shape.length() / 2
-    if isinstance(shape, Sphere):
-        return shape.radius()
-    if isinstance(shape, Ellipsoid):
-        return max(shape.a(), shape.b(), shape.c())
-    if isinstance(shape, Convex | Mesh):
-        hull = shape.GetConvexHull()
-        return max(float(np.linalg.norm(hull.vertex(i))) for i in range(hull.num_vertices()))
-    return 1.0  # an unknown shape: a conservative metre

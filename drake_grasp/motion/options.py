@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import OptionsError
+from ..settings import check_types
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,7 @@ class MotionOptions:
     max_point_step: float = 0.005  # no point of the arm moves more between samples
 
     def __post_init__(self):
+        check_types(self)
         checks = {
             "pregrasp_distance": self.pregrasp_distance > 0,
             "approach_step": 0 < self.approach_step <= self.pregrasp_distance,
