@@ -122,33 +122,35 @@ def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible, 
     # chord of the merge angle): within sqrt 2 in these scaled 6-D points, each couple taken
     # with both signs of its axis. The exact tests follow.
     chord = max(np.sqrt(2.0 - 2.0 * cos_merge), 1e-6)  # axes closer than 1e-8 dot to 1.0
-    c, a = centres / max(tol, 1e-12), axes / chord
+    live = np.flatnonzero(eligible)  # only eligible couples repeat one another
+    c, a = centres[live] / max(tol, 1e-12), axes[live] / chord
     points = np.vstack([np.hstack([c, a]), np.hstack([c, -a])])
     pairs = cKDTree(points).query_pairs(np.sqrt(2.0) * (1 + 1e-9), output_type="ndarray").reshape(-1, 2)
-    pairs = np.unique(np.sort(pairs % n, axis=1), axis=0)
-    i, j = pairs[pairs[:, 0] < pairs[:, 1]].T  # a couple is not its own duplicate
+    pairs = live[pairs % len(live)] if len(live) else pairs
+    lo, hi = pairs.min(1), pairs.max(1)
+    key = np.unique(lo[lo < hi].astype(np.int64) * n + hi[lo < hi])  # a couple is not its own duplicate
+    i, j = key // n, key % n
     near = (
         (np.abs(np.einsum("ij,ij->i", axes[i], axes[j])) >= cos_merge)
         & (np.linalg.norm(centres[i] - centres[j], axis=1) <= tol)
         & eligible[i]
         & eligible[j]
     )
+    i, j = i[near], j[near]
     rank = np.arange(n) if rank is None else np.asarray(rank)
-    earlier = [[] for _ in range(n)]
-    for a, b in zip(i[near].tolist(), j[near].tolist(), strict=True):
-        if rank[a] > rank[b]:
-            a, b = b, a
-        earlier[b].append(a)  # a comes before b
-    for lst in earlier:
-        lst.sort(key=lambda m: rank[m])
+    # Each pair as (earlier, later) in rank order; the later ones in rank order, each with its
+    # earlier neighbours in rank order: a couple repeats its first earlier one that is kept.
+    swap = rank[i] > rank[j]
+    early, late = np.where(swap, j, i), np.where(swap, i, j)
+    order = np.lexsort((rank[early], rank[late]))
     dup = [-1] * n
-    kept = [False] * n
-    for k in sorted(np.flatnonzero(eligible).tolist(), key=lambda m: rank[m]):
-        first = next((m for m in earlier[k] if kept[m]), -1)
-        if first >= 0:
-            dup[k] = first
-        else:
-            kept[k] = True
+    kept = np.asarray(eligible, bool).tolist()
+    current, settled = -1, False
+    for a, b in zip(early[order].tolist(), late[order].tolist(), strict=True):
+        if b != current:
+            current, settled = b, False
+        if not settled and kept[a]:
+            dup[b], kept[b], settled = a, False, True
     return np.array(dup, dtype=int)
 
 
@@ -278,24 +280,17 @@ def find_antipodal_couples(
         axes, 0.5 * (p1 + p2), np.cos(np.radians(merge_angle_deg)), lines.pitch, ~outside, rank
     )
     status = _statuses(width, outside, OUTSIDE_CONE, dup, opening_min, opening_max, clearance)
-    alpha_deg = np.degrees(lines.alpha_rad)
-    beta_deg = np.degrees(lines.beta_rad)
+    alpha_deg = np.degrees(lines.alpha_rad)[s_idx].tolist()
+    beta_deg = np.degrees(lines.beta_rad)[r_idx].tolist()
+    offset = np.asarray(lines.offsets, float)[k_idx].tolist()
+    p1, p2 = p1.copy(), p2.copy()  # each couple's points are rows of these
     couples = tuple(
-        Couple(
-            section=int(s_idx[i]),
-            ray=int(r_idx[i]),
-            alpha_deg=float(alpha_deg[s_idx[i]]),
-            beta_deg=float(beta_deg[r_idx[i]]),
-            p1_O=p1[i].copy(),
-            p2_O=p2[i].copy(),
-            width=float(width[i]),
-            cone_angles_deg=(float(cone1[i]), float(cone2[i])),
-            status=str(status[i]),
-            duplicate_of=int(dup[i]) if dup[i] >= 0 else None,
-            offset=float(lines.offsets[k_idx[i]]),
+        Couple(s, r, a, b, q1, q2, w, (c1, c2), st, None if d < 0 else d, k)
+        for s, r, a, b, q1, q2, w, c1, c2, st, d, k in zip(
+            s_idx.tolist(), r_idx.tolist(), alpha_deg, beta_deg, p1, p2, width.tolist(), cone1.tolist(),
+            cone2.tolist(), status.tolist(), dup.tolist(), offset, strict=True,
         )
-        for i in range(len(width))
-    )
+    )  # fmt: skip
     shape2 = lines.hit.shape[:2]
     return CoupleSearch(
         perpendicular=np.zeros((shape2[0], 2 * shape2[1]), bool),
