@@ -13,6 +13,7 @@ small part whose COM line brings the fingers into the table is held on a higher 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -163,7 +164,7 @@ def rejection(c, *, opening_min: float, opening_max: float, options) -> tuple:
             f"(at most {o.max_cone_deg:g})"
         )
     if c.status == couples_mod.OUTSIDE_CONE:
-        cone = np.degrees(np.arctan(o.friction_coefficient))
+        cone = _cone_deg(o.friction_coefficient)
         return Code.OUTSIDE_CONE, (
             f"outside the friction cone: a surface normal is {max(c.cone_angles_deg):.1f} deg off the "
             f"couple axis (cone {cone:.1f} deg for mu {o.friction_coefficient:g})"
@@ -171,6 +172,11 @@ def rejection(c, *, opening_min: float, opening_max: float, options) -> tuple:
     if c.status == couples_mod.TOO_NARROW:
         return Code.TOO_NARROW, f"too narrow: {c.width * 1000:.1f} mm < {opening_min * 1000:.1f} mm"
     return Code.NOT_PLANNED, "not planned (max_candidates)"
+
+
+@functools.lru_cache(maxsize=8)
+def _cone_deg(mu: float) -> float:
+    return float(np.degrees(np.arctan(mu)))
 
 
 def gravity_torque(p_WC: np.ndarray, g_W: np.ndarray, y_W: np.ndarray, mass: float) -> float:
@@ -239,11 +245,13 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
     The antipodal rule plans every axis group whose best couple is met near-perpendicularly
     (within ``perpendicular_tol_deg``: the paper's couples are among them) and, of the
     others, ``extra_axes`` spread over the directions; within a group, couples are ordered
-    by the criteria known before the IK, at most ``alternates`` of them are tried."""
+    by the criteria known before the IK, at most ``alternates`` of them are tried. The
+    exhaustive reference (``options.exhaustive``) plans every fitting couple within reach,
+    each on its own."""
     o = options
     mass = o.density * shape.volume
     p_WC = X_WO.multiply(shape.p_OC)
-    bases = [_base(idx, c, X_WO, p_WC, mass) for idx, c in enumerate(kept)]
+    bases = _bases(kept, X_WO, p_WC, mass)
     records = [None] * len(kept)
 
     def reject(idx, code, why):
@@ -252,6 +260,9 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
     fit_index = [i for i, c in enumerate(kept) if c.fits]
     if o.strict:
         groups, left_out = [[i] for i in fit_index], []
+    elif o.exhaustive:
+        groups, left_out = _groups(bases, fit_index, dataclasses.replace(o, extra_axes=None), [
+            w for w in weighted if w.criterion.before_ik])  # fmt: skip
     else:
         groups, left_out = _groups(bases, fit_index, o, [w for w in weighted if w.criterion.before_ik])
     for idx in left_out:
@@ -271,6 +282,9 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
                 )
             else:
                 planned.append((idx, bases[idx]))
+        if o.exhaustive:
+            items.extend((p,) for p in planned)  # every couple its own item: each one solved
+            continue
         for idx, _ in planned[o.alternates :]:
             reject(idx, Code.NOT_PLANNED, f"not planned: {o.alternates} lines of its axis group come first")
         if planned:
@@ -292,25 +306,35 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
     )
 
 
-def _base(idx, c, X_WO, p_WC, mass) -> dict:
-    p1, p2 = X_WO.multiply(c.p1_O), X_WO.multiply(c.p2_O)
+def _bases(kept, X_WO, p_WC, mass) -> list:
+    """The world-frame fields of every couple, one numpy pass over them all."""
+    if not kept:
+        return []
+    R, t = X_WO.rotation().matrix(), X_WO.translation()
+    p1 = np.array([c.p1_O for c in kept]) @ R.T + t
+    p2 = np.array([c.p2_O for c in kept]) @ R.T + t
     g = 0.5 * (p1 + p2)
-    y = X_WO.rotation().multiply(c.axis_O)
-    return dict(
-        index=idx,
-        section=c.section,
-        ray=c.ray,
-        alpha_deg=c.alpha_deg,
-        beta_deg=c.beta_deg,
-        contacts=np.vstack([p1, p2]),
-        grasp_center=g,
-        closing_axis=y,
-        width=c.width,
-        friction_cone_deg=c.cone_angles_deg,
-        offset=c.offset,
-        gravity_torque=gravity_torque(p_WC, g, y, mass),
-        group=None,
-    )
+    y = np.array([c.axis_O for c in kept]) @ R.T
+    torque = np.einsum("ij,ij->i", np.cross(np.asarray(p_WC) - g, mass * GRAVITY_W), y).tolist()
+    contacts = np.stack([p1, p2], axis=1)
+    return [
+        dict(
+            index=idx,
+            section=c.section,
+            ray=c.ray,
+            alpha_deg=c.alpha_deg,
+            beta_deg=c.beta_deg,
+            contacts=contacts[idx],
+            grasp_center=g[idx],
+            closing_axis=y[idx],
+            width=c.width,
+            friction_cone_deg=c.cone_angles_deg,
+            offset=c.offset,
+            gravity_torque=torque[idx],
+            group=None,
+        )
+        for idx, c in enumerate(kept)
+    ]
 
 
 def _groups(bases, fit_index, o, before_ik) -> tuple:
