@@ -29,10 +29,22 @@ from .elbow import elevations
 from .hand import ApproachArc, SweepResult, perpendicular_basis
 from .subproblems import Axis, rotate, rotation
 
+SWIVEL_STEP_DEG = 15.0
 SWIVEL_OFFSETS_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)  # about the human-predicted elbow (7 joints)
 UNDEFINED = 1e6  # the cost of a posture whose elbow elevation is undefined
 NEAR_MISS = 0.004  # [m] below the collision margin: SNOPT may clear it within its tolerances
 LIMIT_SLACK = 0.25  # [rad] a branch this near the joint limits is tried at other pad-face points
+
+
+def _turns(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of the rotation vectors w (N, 3) (Rodrigues)."""
+    th = np.sqrt((w * w).sum(1))
+    k = w / np.where(th > 0, th, 1.0)[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K -= np.swapaxes(K, 1, 2)
+    s, c = np.sin(th)[:, None, None], (1.0 - np.cos(th))[:, None, None]
+    return np.eye(3) + s * K + c * (K @ K)
 
 
 class ArmPoints:
@@ -170,6 +182,7 @@ class GraspBranches:
             st.scene_graph.get_query_output_port(),
             st.scene_graph.GetMyContextFromRoot(st.context),
         )
+        self._refiner = None
         self.table = None  # (lo, hi) corners of the (lowered) table box [m]
         for name, X_WG, shape, _ in st.environment:
             if name == "table" and isinstance(shape, Box):
@@ -195,18 +208,25 @@ class GraspBranches:
         return cls(gik, analytic, points)
 
     # -- hand poses ------------------------------------------------------------------------
-    def hand_poses(self, g, y, grid: Grid) -> tuple:
+    def hand_poses(self, g, y, grid: Grid, tilt=None, off=None) -> tuple:
         """Rotations (N, 3, 3) and positions (N, 3) of H in W: the closing axis along
         sign * y, the approach at psi from :func:`~drake_grasp.hand.perpendicular_basis`,
-        and the couple's line through g crossing the pad face at (a, t)."""
+        and the couple's line through g crossing the pad face at (a, t). ``tilt`` (N, 2)
+        [rad] turns each hand about g by those small angles about e1 and e2 (the closing
+        axis leaves y by their norm); ``off`` (N,) [m] moves the line off midway between the
+        pads, along the closing axis."""
         e1, e2 = perpendicular_basis(y)
         close = grid.sign[:, None] * y
         cos, sin = np.cos(grid.psi)[:, None], np.sin(grid.psi)[:, None]
         approach = cos * e1 + sin * e2
         third = _cross(close, approach)
         M = np.stack([close, approach, third], axis=-1)  # (N, 3, 3): columns in W
+        if tilt is not None:
+            M = _turns(tilt[:, :1] * e1 + tilt[:, 1:2] * e2) @ M
         R = M @ self.R_HA.T
         p_HQ = self.p_HP + grid.slide @ self.R_HA[:, 1:].T
+        if off is not None:
+            p_HQ = p_HQ + off[:, None] * self.R_HA[:, 0]
         return R, g - np.einsum("nij,nj->ni", R, p_HQ)
 
     def table_gaps(self, R_WH, p_WH) -> np.ndarray:
@@ -242,15 +262,23 @@ class GraspBranches:
         posture's own wrist and the posture's elbow elevation (both unsigned, as ranked),
         plus the SNOPT program's pad-face cost toward the pinch point. A posture whose
         elevation is undefined costs ``UNDEFINED`` (the planner would reject it)."""
+        r = self.residuals(q, slide)
+        return np.where(np.isfinite(r[:, 3]), (np.nan_to_num(r) ** 2).sum(1), UNDEFINED)
+
+    def residuals(self, q: np.ndarray, slide: np.ndarray) -> np.ndarray:
+        """The cost's terms before squaring (M, 4): theta_6, the pad-face point's two
+        coordinates off the pinch point, and the elevation difference, each over its scale
+        (NaN where the elevation is undefined)."""
         gik = self.gik
-        cost = self.w6 * q[:, self.wrist_col] ** 2 + self.c_slide * ((slide - self.pinch) ** 2).sum(1)
+        r = np.empty((len(q), 4))
+        r[:, 0] = np.sqrt(self.w6) * q[:, self.wrist_col]
+        r[:, 1:3] = np.sqrt(self.c_slide) * (slide - self.pinch)
         if len(q):
             p_WS, p_WE, p_WR = self.points(q)
             with np.errstate(invalid="ignore", divide="ignore"):
                 gamma = gik.human.elevations(gik.X_BW.multiply(p_WR.T).T)
-                diff = np.abs(gamma) - np.abs(elevations(p_WS, p_WE, p_WR))
-            cost = cost + np.where(np.isfinite(diff), self.w_elbow * diff**2, UNDEFINED)
-        return cost
+                r[:, 3] = np.sqrt(self.w_elbow) * (np.abs(gamma) - np.abs(elevations(p_WS, p_WE, p_WR)))
+        return r
 
     # -- one couple ------------------------------------------------------------------------
     def solve(self, g, y):
@@ -292,11 +320,13 @@ class GraspBranches:
             if i is not None:
                 k = int(br.pose[i])
                 q, sign = br.q[i].copy(), int(grid.sign[k])
+                if o.refine:
+                    q, check, _ = self.refine(g, y, self.start(br, grid, i), check, work)
                 if o.polish:
                     q, check = self._polish(g, y, sign, float(grid.psi[k]), q, grid.slide[k], check, work)
                 return self._solution(True, q, "", check, sign, work)
             first = first or check
-        if o.polish and miss is not None:
+        if o.rescue and miss is not None:
             found = self._polish(g, y, *miss[2:4], miss[1], miss[4], None, work, collisions=True)
             if found[1] is not None:
                 return self._solution(True, found[0], "", found[1], miss[2], work)
@@ -359,39 +389,75 @@ class GraspBranches:
                     best = (cost, named, check1)
         return (None, None) if best[2] is None else (best[1].copy(), best[2])
 
+    def start(self, br: Branches, grid: Grid, i: int):
+        """Branch i of a batch as the refinement's :class:`~drake_grasp.grasp_refine.Start`."""
+        from .grasp_refine import Start
+
+        k = int(br.pose[i])
+        sw = None if br.swivel is None else float(br.swivel[i])
+        return Start(int(grid.sign[k]), float(grid.psi[k]), grid.slide[k].copy(), sw, int(br.kind[i]),
+                     br.q[i].copy(), float(br.cost[i]))  # fmt: skip
+
+    def refine(self, g, y, start, check, work: dict) -> tuple:
+        """A verified branch refined locally (:mod:`~drake_grasp.grasp_refine`): ``(q,
+        verification, cost)`` of its posture of least cost nearby when that passes the
+        verification too, else of the branch itself."""
+        from .grasp_refine import Refiner
+
+        if self._refiner is None:
+            self._refiner = Refiner(self)
+        r = self._refiner.refine(g, y, start)
+        work["batches"] += r.batches
+        work["evaluations"] = work.get("evaluations", 0) + r.evaluations
+        # The refined posture, else the last one on the way to it that is clear.
+        for cost, q in [(r.cost, r.q), *reversed(r.path)]:
+            if not cost < start.cost:
+                break
+            work["fk"] += 1
+            check1 = self.gik.verify(self.gik.station.q_full(q), g, y)
+            if check1.ok:
+                return np.asarray(q).copy(), check1, cost
+            if check1.clear:  # not a collision: the steps between do not help
+                break
+        return start.q.copy(), check, start.cost
+
     def _slide_of(self, q, g) -> np.ndarray:
         """Where the couple's line crosses the pad face at posture q (named order) [m]."""
         gik = self.gik
         gik.station.set_q(gik.station.q_full(q))
         return gik.pad_point(gik.hand.CalcPoseInWorld(gik.station.plant_context), g)[1:]
 
-    def _first_verified(self, g, y, br: Branches, max_checks: int | None, work: dict) -> tuple:
+    def _first_verified(
+        self, g, y, br: Branches, max_checks: int | None, work: dict, ceiling=np.inf, hand_id=None
+    ) -> tuple:
         """``(i, verification, miss)``: the least-cost branch that passes
-        :meth:`GraspIK.verify` (at most ``max_checks`` checked, None: all) and its
+        :meth:`GraspIK.verify` (at most ``max_checks`` distance queries, None: all) and its
         verification, or ``(None, verification of the first checked or None, miss)`` when
         none passes; ``miss`` is the least-cost branch checked that missed the collision
         margin by at most ``NEAR_MISS`` and nothing else (or None).
 
-        Not checked: hand poses whose hand is closer to the table than the margin, and the
-        other branches of a hand pose whose hand met the scene. Checked last: branches with a
-        joint inside the table, and, once a kind of branch (elbow up or down, ...) met the
-        scene or the arm itself, that kind until every other kind has failed as often (an
-        elbow-down arm in the pedestal stays there at the next rotations)."""
+        Branches are taken by cost, each first by one distance query (:meth:`_shortfall`),
+        verified only when that is clear. Not checked: hand poses whose hand is closer to
+        the table than the margin, and the other branches of a hand pose whose hand met the
+        scene. Checked last: branches with a joint inside the table. Branches that cost
+        ``ceiling`` or more are not checked. ``hand_id`` (M,) numbers each branch's hand pose for
+        the hand check (default ``br.pose``: rows of one hand pose solved at several swivel
+        angles share it)."""
         gik = self.gik
         if not len(br.q):
             return None, None, None
         miss = None
         clear = self.table_gaps(br.R, br.p) >= gik.options.collision_margin
         blocked = set()
-        failed = np.zeros(8, int)
+        hand_id = br.pose if hand_id is None else hand_id
         first, checks = None, 0
-        order = np.array([i for i in np.argsort(br.cost, kind="stable") if clear[br.pose[i]]], int)
+        keep = clear[br.pose] & (br.cost < ceiling)
+        order = np.array([i for i in np.argsort(br.cost, kind="stable") if keep[i]], int)
         order = order[np.argsort(self._in_table(br.q[order]), kind="stable")].tolist()
-        while order and (max_checks is None or checks < max_checks):
-            least = min(failed[br.kind[i]] for i in order)
-            i = next(i for i in order if failed[br.kind[i]] <= least)
-            order.remove(i)
-            k = int(br.pose[i])
+        for i in order:
+            if max_checks is not None and checks >= max_checks:
+                break
+            k = int(hand_id[i])
             if k in blocked:
                 continue
             checks += 1
@@ -407,8 +473,6 @@ class GraspBranches:
                 miss = i
             if hand:
                 blocked.add(k)
-            else:
-                failed[br.kind[i]] += 1
         return None, first, miss
 
     def _shortfall(self, q_full) -> tuple:
@@ -442,35 +506,45 @@ class GraspBranches:
         """Whether the hand alone is free at some rotation and pad-face point of the hand
         sweep's grid (the same samples as :meth:`HandSweep.sweep`), found lazily: the
         result's one arc is the first free rotation met; with none, ``blocked_by`` is the
-        sweep's own."""
+        sweep's own.
+
+        The table is checked for every pose at once (in numpy), the rest by a distance query
+        per pose, the pinch point first at every rotation (the freest first). A query that
+        finds the hand ``s`` inside the margin rules out, at that rotation, every pad-face
+        point nearer than ``s`` to it: the hand only moves by that much between them."""
         hs, margin = self.gik.hand_sweep, self.gik.options.collision_margin
         g, y = np.asarray(g, float), np.asarray(y, float)
         basis = perpendicular_basis(y)
         slides = self.slides
-        reach = float(np.max(np.linalg.norm(slides - slides[0], axis=1)))
-
-        def free(sign, psi, slide) -> float:
-            """How far the hand misses the margin at that pose [m] (0: free)."""
-            X = hs.X_WH(g, y, sign, psi, basis, tuple(slide))
-            self.gik.counts["hand_queries"] += 1
-            pairs = hs.blocking_pairs(X)
-            return max(0.0, margin - min((d for _, _, d in pairs), default=margin))
-
+        n, m = len(self.psi), len(slides)
+        apart = np.linalg.norm(slides[:, None] - slides[None], axis=-1)  # (m, m) [m]
+        counts = self.gik.counts
         for sign in (1,) if hs.symmetric else (1, -1):
-            grid = Grid.product((sign,), self.psi, slides[:1])
-            gaps = self.table_gaps(*self.hand_poses(g, y, grid))
-            short = np.maximum(0.0, margin - gaps)
-            for k in np.argsort(-gaps, kind="stable"):
-                if short[k] == 0.0:
-                    short[k] = free(sign, self.psi[k], slides[0])
-                    if short[k] == 0.0:
+            R, p = self.hand_poses(g, y, Grid.product((sign,), self.psi, slides))
+            R_WL, p_WL = R @ self.R_HL, p + R @ self.p_HL
+            gaps = hs.table_gaps(R_WL, p_WL)[0].reshape(n, m)
+
+            def short(k, j, R_WL=R_WL, p_WL=p_WL) -> float:
+                """How far the hand misses the margin at pose (k, j) [m], the table aside."""
+                counts["hand_queries"] += 1
+                close = hs._blocked(R_WL[k * m + j], p_WL[k * m + j])[1]
+                return max(0.0, margin - min((d.distance for d in close), default=margin))
+
+            deficit = np.maximum(0.0, margin - gaps[:, 0])
+            for k in np.argsort(-gaps[:, 0], kind="stable"):
+                if deficit[k] == 0.0:
+                    deficit[k] = short(k, 0)
+                    if deficit[k] == 0.0:
                         return self._arc(sign, self.psi[k], slides[0], basis)
-            for k in np.flatnonzero(short <= reach):
-                rest = Grid.product((sign,), self.psi[k : k + 1], slides[1:])
-                gaps = self.table_gaps(*self.hand_poses(g, y, rest))
-                for j in np.flatnonzero(gaps >= margin):
-                    if free(sign, self.psi[k], slides[1 + j]) == 0.0:
-                        return self._arc(sign, self.psi[k], slides[1 + j], basis)
+            for k in np.flatnonzero(deficit <= apart[0].max()):
+                known = [(0, deficit[k])]
+                for j in np.flatnonzero(gaps[k] >= margin):
+                    if j == 0 or any(apart[i, j] < s for i, s in known):
+                        continue
+                    s = short(k, j)
+                    if s == 0.0:
+                        return self._arc(sign, self.psi[k], slides[j], basis)
+                    known.append((j, s))
         # Blocked: what is in the way, in the sweep's own words.
         return SweepResult((), hs.blockers(g, y, ()))
 

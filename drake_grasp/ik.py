@@ -52,8 +52,13 @@ class IKOptions:
     major_iterations_limit: int = 40
     # Arms with a closed form: every branch of a grid of hand poses, checked best first.
     closed_form: bool = True  # False: the SNOPT program for every arm
-    branch_checks: int = 12  # verifications per grid stage before the couple is given up
-    polish: bool = True  # SNOPT from the verified branch (it may use the program's tolerances)
+    branch_checks: int | None = None  # distance queries per grid stage before giving up (None: all)
+    refine: bool = True  # the verified branch refined locally in psi, the pad-face point (and swivel)
+    refine_iterations: int = 6  # Gauss-Newton iterations of the refinement, at most
+    polish: bool = False  # then SNOPT from it (it may use the program's tolerances)
+    rescue: bool = True  # no branch clear: SNOPT with the distance constraint from a near miss
+    # The reference (PlanOptions.exhaustive): every couple on a fine grid, every branch.
+    exhaustive: bool = False
 
     def __post_init__(self):
         checks = {
@@ -70,7 +75,7 @@ class IKOptions:
             "elbow_target_tol": self.elbow_target_tol >= 0,
             "elbow_scale_deg": self.elbow_scale_deg > 0,
             "wrist_scale_deg": self.wrist_scale_deg > 0,
-            "branch_checks": self.branch_checks >= 1,
+            "branch_checks": self.branch_checks is None or self.branch_checks >= 1,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -139,6 +144,7 @@ class GraspIK:
             psi_step_deg=self.options.psi_step_deg,
             pad_inset=self.options.pad_inset,
         )
+        self.exhaustive = None
         self.pad_face = self.hand_sweep.pad_face
         # Frame A of the pad face: origin at the pinch point, axes closing, approach, third.
         e = np.cross(self.a_H, self.c_H)
@@ -157,6 +163,18 @@ class GraspIK:
             from .grasp_branches import GraspBranches
 
             self.branches = GraspBranches.build(self)
+        if self.options.exhaustive:
+            from .grasp_exhaustive import PSI_STEP_DEG, ExhaustiveBranches
+
+            if self.branches is not None:
+                self.exhaustive = ExhaustiveBranches(self.branches)
+            else:  # the SNOPT program, in every free arc of a fine hand sweep
+                self.hand_sweep = HandSweep(
+                    station,
+                    margin=self.options.collision_margin,
+                    psi_step_deg=PSI_STEP_DEG,
+                    pad_inset=self.options.pad_inset,
+                )
 
     # -- human prediction ------------------------------------------------------------------
     def human_elevation(self, p_WR: np.ndarray) -> float:
@@ -263,16 +281,17 @@ class GraspIK:
         return float(np.linalg.norm(q - np.clip(q, lo, hi)))
 
     # -- one candidate ---------------------------------------------------------------------
-    def seeds(self, index: int, warm=None):
+    def seeds(self, index: int, warm=None, restarts: int | None = None):
         """Deterministic seeds for candidate ``index``: a warm start if given (a neighbouring
-        candidate's answer), the home posture, then seeded random postures."""
+        candidate's answer), the home posture, then seeded random postures (``restarts``
+        seeds in all past the warm start, default the options')."""
         st = self.station
         if warm is not None:
             yield np.asarray(warm, float)
         yield st.q_full(st.home_q)
         rng = np.random.default_rng([self.options.seed, index])
         lo, hi = st.q_lower, st.q_upper
-        for _ in range(self.options.restarts - 1):
+        for _ in range((restarts or self.options.restarts) - 1):
             yield rng.uniform(lo, hi)
 
     def _verified(self, g, y, arc, target, q0, collisions, *, resolve=True):
@@ -310,19 +329,25 @@ class GraspIK:
         g = np.asarray(g, float)
         y = np.asarray(y, float) / np.linalg.norm(y)
         if self.branches is not None:
-            sol = self.branches.solve(g, y)
+            sol = (self.exhaustive or self.branches).solve(g, y)
             self.counts["batches"] += sol.closed_form_batches
             return sol
         before = self.counts["verifications"]
         if arcs is None:
             arcs = self.sweep(g, y).arcs
         arcs = self.order_arcs(g, arcs)
+        max_arcs, restarts = o.max_arcs, o.restarts
+        if o.exhaustive:
+            from .grasp_exhaustive import SNOPT_SEEDS, split_arcs
+
+            arcs = split_arcs(arcs, y)
+            max_arcs, restarts = len(arcs), SNOPT_SEEDS
         solves = attempts = 0
         last = None
         best = None
         resolve = True
-        for arc in arcs[: o.max_arcs]:
-            for q0 in self.seeds(index, warm):
+        for arc in arcs[:max_arcs]:
+            for q0 in self.seeds(index, warm, restarts):
                 attempts += 1
                 q, check, cost, n, coll, resolved = self._verified(
                     g, y, arc, None, q0, False, resolve=resolve
@@ -378,5 +403,6 @@ class GraspIK:
         has one arc, or none with what blocks the hand, as the full sweep would say;
         otherwise the full :meth:`HandSweep.sweep`."""
         if self.branches is not None:
-            return self.branches.hand_free(np.asarray(g, float), np.asarray(y, float) / np.linalg.norm(y))
+            lazy = self.exhaustive or self.branches
+            return lazy.hand_free(np.asarray(g, float), np.asarray(y, float) / np.linalg.norm(y))
         return self.hand_sweep.sweep(g, y)
