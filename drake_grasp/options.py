@@ -46,9 +46,15 @@ class PlanOptions:
     progress: bool = False  # tqdm bar over candidates
     workers: int = 1  # processes planning candidates in parallel (each with its own plant)
     block_size: int = 8  # candidates per block: warm starts stay within a block
+    # The reference: every fitting couple planned, each on a fine grid (drake_grasp.grasp_exhaustive).
+    exhaustive: bool = False
 
     def __post_init__(self):
         check_types(self)
+        if self.exhaustive != self.ik.exhaustive:  # one switch: the couples and the IK follow it
+            both = self.exhaustive or self.ik.exhaustive
+            object.__setattr__(self, "exhaustive", both)
+            object.__setattr__(self, "ik", dataclasses.replace(self.ik, exhaustive=both))
         positive = ("alpha_step_deg", "beta_step_deg", "hand_clearance", "friction_coefficient", "density",
                     "human_upper_arm", "human_forearm")  # fmt: skip
         for name in positive:

@@ -1,0 +1,253 @@
+"""The fast grasp IK against the exhaustive reference (``PlanOptions(exhaustive=True)``).
+
+For each case the default planner and the reference plan the same couples (grasp only). The
+reference plans every fitting couple on a fine grid (``drake_grasp.grasp_exhaustive``); its
+best score is the truth the fast planner is held against:
+
+- the best score's gap, absolute and relative (goal: within 1 %, or 0.01, of the
+  reference's; a fast score below the reference's counts as met);
+- whether the best couple agrees;
+- couples the fast planner planned and declared infeasible that the reference solves (goal:
+  none), with examples.
+
+Cases: every shipped object with every shipped robot, every shipped scene, and a grid of 36
+bottle positions for the default arm (x 0.25, 0.35, 0.45 m; y -0.25, -0.10, 0.05, 0.20 m;
+z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x 5 cm box
+from the table up to 1 mm below its base, an obstacle like any other.
+
+``python -m benchmarks.reference [--quick] [--only TEXT ...] [--workers N]`` prints the table
+and writes ``out/bench/reference.json``; ``--quick`` is a slice (the bottle with each robot,
+two scenes, six grid cells).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from .common import table
+
+ROBOTS = ("humanoid_right", "humanoid_left", "humanoid7_right", "ur5e", "ur5_pinch", "panda")
+OBJECTS = ("bottle", "box", "ball", "mug")
+GRID_X = (0.25, 0.35, 0.45)
+GRID_Y = (-0.25, -0.10, 0.05, 0.20)
+GRID_Z = (0.0, 0.175, 0.35)
+SUPPORT = 0.05  # [m] side of the support box under a raised bottle
+REL, ABS = 0.01, 0.01  # the goal: within 1 % or 0.01 of the reference's best score
+INFEASIBLE = ("no_posture", "unverified", "hand_blocked", "elbow_undefined")
+OUT = Path(__file__).resolve().parent.parent / "out" / "bench"
+
+
+@dataclass(frozen=True)
+class Case:
+    robot: str
+    object: str | None = None
+    scene: str | None = None
+    xyz: tuple | None = None
+
+    @property
+    def name(self) -> str:
+        if self.scene:
+            return self.scene
+        if self.xyz is not None:
+            return f"{self.object} at ({self.xyz[0]:.2f}, {self.xyz[1]:.2f}, {self.xyz[2]:.3g})"
+        return self.object
+
+    def plan(self, options):
+        import drake_grasp as dg
+        from drake_grasp.paths import MODELS_DIR
+
+        if self.robot == "panda":  # its short fingers need the smaller margin (README)
+            options = _with_margin(options, 0.005)
+        if self.scene:
+            return dg.plan_scene(MODELS_DIR / "scenes" / self.scene, options=options)
+        path = MODELS_DIR / "objects" / f"{self.object}.obj"
+        if self.xyz is None:
+            return dg.plan_grasp(path, robot=self.robot, options=options)
+        from pydrake.geometry import Box
+        from pydrake.math import RigidTransform
+
+        from drake_grasp.scene import Obstacle
+
+        x, y, z = self.xyz
+        obstacles = ()
+        if z > 0:
+            top = z - 0.001
+            obstacles = (Obstacle("support", Box(SUPPORT, SUPPORT, top), RigidTransform([x, y, top / 2])),)
+        return dg.plan_grasp(path, robot=self.robot, X_WO=RigidTransform([x, y, z]), obstacles=obstacles,
+                             options=options)  # fmt: skip
+
+
+def _with_margin(options, margin: float):
+    import dataclasses
+
+    return dataclasses.replace(options, ik=dataclasses.replace(options.ik, collision_margin=margin))
+
+
+def installed(robot: str) -> bool:
+    if robot not in ("panda", "ur5_pinch"):
+        return True
+    try:
+        metadata.distribution("example-robot-data")
+        return True
+    except metadata.PackageNotFoundError:
+        return False
+
+
+def cases(*, quick: bool = False) -> list:
+    robots = [r for r in ROBOTS if installed(r)]
+    from drake_grasp.paths import MODELS_DIR
+
+    scenes = [p.name for p in sorted((MODELS_DIR / "scenes").glob("*.yaml"))]
+    grid = [(x, y, z) for z in GRID_Z for x in GRID_X for y in GRID_Y]
+    if quick:
+        return (
+            [Case(r, "bottle") for r in robots]
+            + [Case("humanoid_right", scene=s) for s in scenes[:2]]
+            + [Case("humanoid_right", "bottle", xyz=grid[k]) for k in (0, 7, 14, 21, 28, 35)]
+        )
+    return (
+        [Case(r, o) for r in robots for o in OBJECTS]
+        + [Case("humanoid_right", scene=s) for s in scenes]
+        + [Case("humanoid_right", "bottle", xyz=p) for p in grid]
+    )
+
+
+def compare(case: Case, *, workers: int = 1) -> dict:
+    """Plan the case fast and exhaustively and compare them."""
+    import drake_grasp as dg
+    from drake_grasp.evaluate import EVALUATOR
+
+    row = {"robot": case.robot, "case": case.name}
+    plans, seconds = {}, {}
+    for kind, exhaustive in (("fast", False), ("reference", True)):
+        EVALUATOR._idle = None  # each plan builds its station, as a command-line run does
+        t = time.perf_counter()
+        try:
+            plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, exhaustive=exhaustive, workers=workers))
+        except dg.GraspPlanningError as exc:
+            row["error"] = f"{type(exc).__name__}: {exc}"
+            return row
+        seconds[kind] = time.perf_counter() - t
+    fast, ref = plans["fast"], plans["reference"]
+    a = None if fast.best is None else fast.best.score
+    b = None if ref.best is None else ref.best.score
+    missed = [c.index for c in fast.candidates if c.code in INFEASIBLE and ref.candidates[c.index].feasible]
+    row.update(
+        fast_best=fast.best_index,
+        fast_score=a,
+        reference_best=ref.best_index,
+        reference_score=b,
+        gap=None if a is None or b is None else a - b,
+        gap_rel=None if a is None or b is None or b == 0 else (a - b) / b,
+        same_couple=fast.best_index == ref.best_index,
+        fast_feasible=fast.counts["feasible"],
+        reference_feasible=ref.counts["feasible"],
+        declared_infeasible=sum(c.code in INFEASIBLE for c in fast.candidates),
+        missed=len(missed),
+        missed_examples=[
+            f"#{i}: fast '{fast.candidates[i].reason[:80]}', reference score {ref.candidates[i].score:.4g}"
+            for i in missed[:3]
+        ],
+        fast_s=seconds["fast"],
+        reference_s=seconds["reference"],
+    )
+    row["within"] = within(a, b)
+    return row
+
+
+def within(fast_score, reference_score) -> bool:
+    """The goal: the fast best score within 1 % or 0.01 of the reference's (or below it);
+    no grasp where the reference has none."""
+    if reference_score is None:
+        return True
+    if fast_score is None:
+        return False
+    return fast_score <= reference_score + max(ABS, REL * reference_score)
+
+
+def goal_rows(rows: list) -> list:
+    """The two goals of the reference, over every case compared."""
+    done = [r for r in rows if "error" not in r]
+    if not done:
+        return []
+    off = [r for r in done if not r["within"]]
+    worst = max(done, key=lambda r: (r["gap_rel"] or 0.0) if r["gap"] is not None else np.inf)
+    missed = [r for r in done if r["missed"]]
+    return [
+        {
+            "goal": f"fast best score within {REL:.0%} or {ABS:g} of the exhaustive reference "
+            f"({len(done)} cases)",
+            "measured": f"{len(done) - len(off)} of {len(done)} within; worst {worst['robot']} "
+            f"{worst['case']}: {_score(worst['fast_score'])} vs {_score(worst['reference_score'])}",
+            "met": "yes" if not off else "no",
+        },
+        {
+            "goal": "no couple declared infeasible that the reference solves",
+            "measured": f"{sum(r['missed'] for r in done)} couples in {len(missed)} cases"
+            + (
+                f" (e.g. {missed[0]['robot']} {missed[0]['case']} {missed[0]['missed_examples'][0]})"
+                if missed
+                else ""
+            ),
+            "met": "yes" if not missed else "no",
+        },
+    ]
+
+
+def _score(v) -> str:
+    return "none" if v is None else f"{v:.4g}"
+
+
+COLUMNS = [
+    "robot", "case", "fast_score", "reference_score", "gap", "gap_rel", "within", "same_couple",
+    "fast_feasible", "reference_feasible", "declared_infeasible", "missed", "fast_s", "reference_s",
+]  # fmt: skip
+
+
+def run(*, quick: bool = False, only=(), workers: int = 1, out: Path = OUT) -> list:
+    rows = []
+    for case in cases(quick=quick):
+        if only and not any(t in f"{case.robot} {case.name}" for t in only):
+            continue
+        row = compare(case, workers=workers)
+        rows.append(row)
+        if "error" in row:
+            print(f"  {case.robot} {case.name}: {row['error']}", flush=True)
+        else:
+            print(
+                f"  {case.robot:16s} {case.name:30s} fast {_score(row['fast_score']):>8s} reference "
+                f"{_score(row['reference_score']):>8s} missed {row['missed']} ({row['reference_s']:.0f} s)",
+                flush=True,
+            )
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "reference.json").write_text(json.dumps(rows, indent=1, default=str))
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.reference", description=__doc__)
+    ap.add_argument(
+        "--quick", action="store_true", help="a slice: the bottle with each robot, two scenes, six cells"
+    )
+    ap.add_argument("--only", nargs="+", default=(), help="cases whose robot or name contains one of these")
+    ap.add_argument("--workers", type=int, default=1, help="processes per plan")
+    a = ap.parse_args(argv)
+    rows = run(quick=a.quick, only=a.only, workers=a.workers)
+    print(table([r for r in rows if "error" not in r], COLUMNS))
+    for r in rows:
+        for e in r.get("missed_examples", []):
+            print(f"  missed, {r['robot']} {r['case']} {e}")
+    print()
+    print(table(goal_rows(rows), ["goal", "measured", "met"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

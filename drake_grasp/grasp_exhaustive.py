@@ -1,0 +1,254 @@
+"""The exhaustive grasp IK: the reference the fast one is held against (docs/method.md, "IK").
+
+``PlanOptions(exhaustive=True)`` (``--exhaustive``) plans every fitting couple, each on a fine
+grid: the rotation psi about the closing axis every ``PSI_STEP_DEG``, both signs, the pad
+face's points of the hand sweep (the pinch point, its corners, edge midpoints and centre),
+every branch of the arm's closed form (a
+7-joint arm's swivel angle on a fine set about the human-predicted elbow and its mirror,
+and coarsely all round). Postures are taken by cost with the same margins and verification
+as the fast path, until one passes; pad-face points are visited from the pinch point
+outward and left once their pad-face cost alone exceeds the best verified posture's cost
+(nothing there can be better). The best posture found is refined locally as the fast path's
+is (:mod:`~drake_grasp.grasp_refine`), also from the best posture of each other branch kind
+that comes near it.
+
+The hand alone is checked on the same fine grid; a rotation where it misses the margin by
+``s`` also rules out its neighbours within ``s / R`` radians (R: the farthest the hand's
+geometry reaches from the closing axis), so a hand blocked everywhere costs far fewer
+queries than the grid has poses.
+
+Arms without a closed form keep the SNOPT program, from several seeds in every
+collision-free arc of the hand sweep cut into pieces of at most ``ARC_PIECE_DEG``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .grasp_branches import Grid
+from .hand import ApproachArc, SweepResult, perpendicular_basis
+
+PSI_STEP_DEG = 1.0
+SWIVEL_FINE_DEG = np.array([0.0, -5, 5, -10, 10, -20, 20, -30, 30, -45, 45])  # about the
+# human-predicted elbow and its mirror
+SWIVEL_COARSE_DEG = np.arange(-180.0, 180.0, 30.0)  # all round
+CHUNK = 4  # pad-face points per closed-form batch (7-joint arms: 1)
+ARC_PIECE_DEG = 20.0
+SNOPT_SEEDS = 4  # per arc piece: warm start or home, then seeded random postures
+HULL_SLACK = 0.005  # [m] on the hand's reach: primitives are bounded by their hull points plus this
+
+
+class ExhaustiveBranches:
+    """The exhaustive search on the closed form of one
+    :class:`~drake_grasp.grasp_branches.GraspBranches`."""
+
+    def __init__(self, branches):
+        self.B = branches
+        gik = branches.gik
+        self.gik = gik
+        self.psi = np.radians(np.arange(0.0, 360.0, PSI_STEP_DEG))
+        self.step = np.radians(PSI_STEP_DEG)
+        slides = branches.slides
+        cost = branches.c_slide * ((slides - branches.pinch) ** 2).sum(1)
+        order = np.argsort(cost, kind="stable")
+        self.slides, self.slide_cost = slides[order], cost[order]
+        hs = gik.hand_sweep
+        p_H = hs._points_B @ hs.X_HL.rotation().matrix().T + hs.X_HL.translation()
+        reach = np.linalg.norm(p_H - gik.p_HP, axis=1).max()
+        self.hand_reach = float(reach + np.abs(self.slides - branches.pinch).sum(1).max() + HULL_SLACK)
+        self.exact_swivel = branches.srs and _elevation_is_swivel(branches)
+        # Pad-face points in batches: the pinch point alone, then the others by their cost.
+        c = 1 if branches.srs else CHUNK
+        self.chunks = [slice(0, 1)] + [
+            slice(k, min(k + c, len(self.slides))) for k in range(1, len(self.slides), c)
+        ]
+
+    # -- postures ---------------------------------------------------------------------------
+    def rows(self, g, y, slides: np.ndarray, ceiling: float) -> tuple:
+        """The fine grid's hand poses at ``slides`` whose hand clears the table, as a Grid,
+        with their swivel angles (7-joint arms: each pose once per swivel, (M, 1); else None),
+        the hand pose each row is (for the hand check) and each row's least possible cost
+        (its pad-face term, and a 7-joint arm's elevation term, known from the swivel alone:
+        the elbow's elevation is its swivel angle), only rows below ``ceiling``."""
+        B, gik = self.B, self.gik
+        grid = Grid.product((1, -1), self.psi, slides)
+        R, p = B.hand_poses(g, y, grid)
+        keep = B.table_gaps(R, p) >= gik.options.collision_margin
+        bound = B.c_slide * ((grid.slide - B.pinch) ** 2).sum(1)
+        pose = np.arange(len(grid))
+        if not B.srs:
+            keep &= bound < ceiling
+            return Grid(grid.sign[keep], grid.psi[keep], grid.slide[keep]), None, pose[keep], bound[keep]
+        form = B.ik._solver
+        p_WR = R @ form.w0_T + p
+        keep &= form.sp3(np.sqrt(((p_WR - form.S) ** 2).sum(1)))[1]  # the elbow reaches the wrist
+        gamma = np.nan_to_num(gik.human.elevations(gik.X_BW.multiply(p_WR.T).T))
+        fine = np.radians(SWIVEL_FINE_DEG)
+        coarse = np.broadcast_to(np.radians(SWIVEL_COARSE_DEG), (len(gamma), len(SWIVEL_COARSE_DEG)))
+        sw = np.hstack([gamma[:, None] + fine, -gamma[:, None] + fine, coarse])
+        sw = np.angle(np.exp(1j * sw))  # into (-pi, pi]
+        if self.exact_swivel:
+            bound = bound[:, None] + B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2
+        else:
+            bound = np.broadcast_to(bound[:, None], sw.shape)
+        ok = keep[:, None] & (bound < ceiling)
+        k, j = np.nonzero(ok)
+        return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[k, j][:, None], pose[k], bound[k, j]
+
+    def solve(self, g, y):
+        """The least-cost verified posture of the couple on the fine grid, refined, as an
+        :class:`~drake_grasp.ik.IKSolution`."""
+        B = self.B
+        g, y = np.asarray(g, float), np.asarray(y, float)
+        work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
+        exact = within = clear = 0
+        first = None
+        seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
+        best = np.inf
+        for chunk in self.chunks:
+            if self.slide_cost[chunk.start] >= best:
+                break  # the pad-face cost alone of every point left exceeds the best posture's
+            grid, sw, pose, _ = self.rows(g, y, self.slides[chunk], best)
+            clear += len(np.unique(pose))
+            if not len(grid):
+                continue
+            br = B.branches(g, y, grid, sw)
+            work["batches"] += 1
+            work["evaluations"] += len(grid)
+            exact += br.exact
+            within += len(br.q)
+            i, check, _ = B._first_verified(g, y, br, None, work, ceiling=best, hand_id=pose[br.pose])
+            first = first or check
+            if i is None:
+                continue
+            start = B.start(br, grid, i)
+            best = start.cost
+            seeds[(start.sign, start.kind)] = (start, check)
+            # Every other kind's least-cost verified posture near it: seeds of the refinement.
+            for sign, kind in {(int(grid.sign[k]), int(c)) for k, c in zip(br.pose, br.kind, strict=True)}:
+                if (sign, kind) in seeds:
+                    continue
+                pick = np.flatnonzero(
+                    (br.kind == kind) & (grid.sign[br.pose] == sign) & (br.cost < _near(best))
+                )
+                if len(pick):
+                    j, check_j, _ = B._first_verified(
+                        g, y, _subset(br, pick), None, work, hand_id=pose[br.pose[pick]]
+                    )
+                    if j is not None:
+                        seeds[(sign, kind)] = (B.start(br, grid, int(pick[j])), check_j)
+        if not seeds:
+            return B._solution(False, None, self._reason(first, within, exact, clear), first, 0, work)
+        found = min(((s.cost, s.q, c, s.sign) for s, c in seeds.values()), key=lambda f: f[0])
+        if self.gik.options.refine:
+            for start, check in seeds.values():
+                if start.cost < _near(found[0]):
+                    q, check1, cost = B.refine(g, y, start, check, work)
+                    if cost < found[0]:
+                        found = (cost, q, check1, start.sign)
+        return B._solution(True, np.asarray(found[1]).copy(), "", found[2], found[3], work)
+
+    def _reason(self, first, within, exact, clear) -> str:
+        poses = 2 * len(self.psi) * len(self.slides)
+        grid = f"every {PSI_STEP_DEG:g} deg about the axis, both signs, {len(self.slides)} pad-face points"
+        if first is not None:
+            return (
+                f"no verified posture: none of the {within} closed-form postures within the joint limits "
+                f"({grid}) is clear; the best: {first.reason}"
+            )
+        if not clear:
+            return f"no verified posture: the hand meets the table margin at all {poses} hand poses ({grid})"
+        if within:
+            return (
+                f"no verified posture: the hand comes within the table margin at every one of the {within} "
+                f"closed-form postures within the joint limits ({grid})"
+            )
+        if exact:
+            return (
+                f"joint limits: all {exact} closed-form postures that hold the couple where the hand "
+                f"clears the table ({grid}) are outside the joint limits"
+            )
+        return (
+            f"unreachable: no arm posture holds the couple at {clear} hand poses clear of the table ({grid})"
+        )
+
+    # -- the hand alone -----------------------------------------------------------------------
+    def hand_free(self, g, y) -> SweepResult:
+        """Whether the hand alone is free somewhere on the fine grid: the first free pose met
+        as the result's one arc, or, with none, what is in the way (the sweep's words)."""
+        B, gik = self.B, self.gik
+        hs, margin = gik.hand_sweep, gik.options.collision_margin
+        g, y = np.asarray(g, float), np.asarray(y, float)
+        basis = perpendicular_basis(y)
+        n = len(self.psi)
+        for slide in self.slides:
+            for sign in (1,) if hs.symmetric else (1, -1):
+                grid = Grid.product((sign,), self.psi, slide[None])
+                gaps = B.table_gaps(*B.hand_poses(g, y, grid))
+                k = 0
+                while k < n:
+                    if gaps[k] < margin:
+                        k += 1
+                        continue
+                    X = hs.X_WH(g, y, sign, self.psi[k], basis, tuple(slide))
+                    gik.counts["hand_queries"] += 1
+                    d = min((d for _, _, d in hs.blocking_pairs(X)), default=margin)
+                    short = margin - d
+                    if short <= 0.0:
+                        e1, e2 = basis
+                        psi = float(self.psi[k])
+                        arc = ApproachArc(int(sign), psi, self.step / 2, np.cos(psi) * e1 + np.sin(psi) * e2,
+                                          (float(slide[0]), float(slide[1])))  # fmt: skip
+                        return SweepResult((arc,), ())
+                    # Poses nearer than short / reach in psi are blocked by the same pair.
+                    k += max(1, int(np.floor(short / (self.hand_reach * self.step) - 1e-9)))
+        return SweepResult((), hs.blockers(g, y, ()))
+
+
+def _elevation_is_swivel(B) -> bool:
+    """Whether a 7-joint arm's elbow elevation (by its own shoulder, elbow and wrist frames)
+    is the closed form's swivel angle, at random hand poses: then the elevation term of a
+    posture's cost is known before it is solved."""
+    from .elbow import elevations
+
+    rng = np.random.default_rng(2)
+    X = np.tile(np.eye(4), (64, 1, 1))
+    q = rng.uniform(B.ik.lower, B.ik.upper, (64, B.ik.chain.n))
+    X = B.ik.chain.fk(q)
+    sw = rng.uniform(-np.pi, np.pi, (64, 1))
+    b = B.ik.solve(X, swivel=sw)
+    n, k = np.nonzero(b.valid)
+    if len(n) < 8:
+        return False
+    S, E, W = B.points(b.q[n, k])
+    d = np.angle(np.exp(1j * (elevations(S, E, W) - sw[n, 0])))
+    return bool(np.nanmax(np.abs(d)) < 1e-6)
+
+
+def _subset(br, pick):
+    from dataclasses import replace
+
+    sw = None if br.swivel is None else br.swivel[pick]
+    return replace(br, q=br.q[pick], cost=br.cost[pick], pose=br.pose[pick], kind=br.kind[pick], swivel=sw)
+
+
+def _near(cost: float) -> float:
+    """Costs this close to the best are worth a refinement of their own."""
+    return 1.2 * cost + 0.01
+
+
+def split_arcs(arcs, y, piece_deg: float = ARC_PIECE_DEG) -> list:
+    """Collision-free arcs cut into pieces at most ``piece_deg`` wide (each keeps its sign and
+    pad-face point): the SNOPT program's approach bounds for the exhaustive search."""
+    e1, e2 = perpendicular_basis(np.asarray(y, float))
+    piece = np.radians(piece_deg)
+    out = []
+    for a in arcs:
+        width = 2.0 * a.half_width
+        m = max(1, int(np.ceil(width / piece - 1e-9)))
+        for j in range(m):
+            c = a.psi_center - a.half_width + (j + 0.5) * width / m
+            out.append(
+                ApproachArc(a.sign, float(c), width / (2 * m), np.cos(c) * e1 + np.sin(c) * e2, a.slide)
+            )
+    return out
