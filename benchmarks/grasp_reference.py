@@ -63,7 +63,7 @@ def reference(gik, g, y, *, psi_step_deg: float = 3.0, checks: int = 400) -> str
                 k = int(br.pose[i])
                 if not clear[k] or k in tried_hand:
                     continue
-                short, hand = B._shortfall(gik.station.q_full(br.q[i]))
+                short, hand, _ = B._shortfall(gik.station.q_full(br.q[i]))
                 if short <= 0 and gik.verify(gik.station.q_full(br.q[i]), g, y).ok:
                     return "missed"
                 if hand:

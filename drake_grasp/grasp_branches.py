@@ -18,130 +18,22 @@ approach, third axes at the pinch point), T the body frame at the shoulder.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from pydrake.geometry import Box
-from pydrake.multibody.tree import RevoluteJoint
 
 from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
 from .elbow import elevations
+from .grasp_geometry import ArmPoints, Branches, Grid, LinkReach, _turns
 from .hand import ApproachArc, SweepResult, perpendicular_basis
-from .subproblems import Axis, rotate, rotation
 
 SWIVEL_STEP_DEG = 15.0
 SWIVEL_OFFSETS_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)  # about the human-predicted elbow (7 joints)
 UNDEFINED = 1e6  # the cost of a posture whose elbow elevation is undefined
 NEAR_MISS = 0.004  # [m] below the collision margin: SNOPT may clear it within its tolerances
 LIMIT_SLACK = 0.25  # [rad] a branch this near the joint limits is tried at other pad-face points
-
-
-def _turns(w: np.ndarray) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) of the rotation vectors w (N, 3) (Rodrigues)."""
-    th = np.sqrt((w * w).sum(1))
-    k = w / np.where(th > 0, th, 1.0)[:, None]
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K -= np.swapaxes(K, 1, 2)
-    s, c = np.sin(th)[:, None, None], (1.0 - np.cos(th))[:, None, None]
-    return np.eye(3) + s * K + c * (K @ K)
-
-
-class ArmPoints:
-    """Shoulder, elbow and wrist centres as products of exponentials of the joints that move
-    them, batched over postures (joint angles in the robot's joint order)."""
-
-    def __init__(self, station):
-        plant, r = station.plant, station.robot
-        ctx = plant.CreateDefaultContext()
-        plant.SetPositions(ctx, np.zeros(plant.num_positions()))
-        self.axes, self.r = [], []
-        for name in r.joint_names:
-            joint = plant.GetJointByName(name)
-            if not isinstance(joint, RevoluteJoint):
-                raise ValueError(f"joint {name!r} is not revolute")
-            X_WF = joint.frame_on_parent().CalcPoseInWorld(ctx)
-            self.axes.append(Axis(X_WF.rotation().multiply(joint.revolute_axis())))
-            self.r.append(X_WF.translation())
-        self.frames, self.k, self.p0 = [], [], []
-        for name in (r.shoulder_frame, r.elbow_frame, r.wrist_frame):
-            frame = station.frame(name)
-            body = frame.body().index()
-            movers = [
-                i
-                for i, n in enumerate(r.joint_names)
-                if body in plant.GetBodiesKinematicallyAffectedBy([plant.GetJointByName(n).index()])
-            ]
-            if movers != list(range(len(movers))):
-                raise ValueError(f"frame {name!r} is not moved by a prefix of the joints")
-            self.frames.append(frame)
-            self.k.append(len(movers))
-            self.p0.append(frame.CalcPoseInWorld(ctx).translation())
-        rng = np.random.default_rng(1)
-        for q in rng.uniform(-np.pi, np.pi, (3, len(r.joint_names))):
-            full = np.zeros(plant.num_positions())
-            full[station.q_index] = q
-            plant.SetPositions(ctx, full)
-            for frame, p in zip(self.frames, self(q[None]), strict=True):
-                if np.abs(frame.CalcPoseInWorld(ctx).translation() - p[0]).max() > 1e-9:
-                    raise ValueError(f"frame {frame.name()!r} does not follow the joints' exponentials")
-
-    def joints(self, q: np.ndarray) -> np.ndarray:
-        """Where each joint's axis point lies (M, n, 3) at postures q (M, n)."""
-        M, n = q.shape
-        out = np.empty((M, n, 3))
-        R = np.broadcast_to(np.eye(3), (M, 3, 3))
-        t = np.zeros((M, 3))
-        for i in range(n):
-            out[:, i] = R @ self.r[i] + t
-            Ri = rotation(self.axes[i], q[:, i])
-            t = np.einsum("mij,mj->mi", R, self.r[i] - Ri @ self.r[i]) + t
-            R = R @ Ri
-        return out
-
-    def __call__(self, q: np.ndarray) -> tuple:
-        """``(p_WS, p_WE, p_WR)``, each (M, 3), at postures q (M, n)."""
-        out = []
-        for k, p0 in zip(self.k, self.p0, strict=True):
-            p = np.broadcast_to(p0, (len(q), 3))
-            for i in reversed(range(k)):
-                p = self.r[i] + rotate(self.axes[i], q[:, i], p - self.r[i])
-            out.append(p)
-        return tuple(out)
-
-
-@dataclass(frozen=True)
-class Branches:
-    """The branches within the joint limits of a batch of hand poses, with their costs."""
-
-    q: np.ndarray  # (M, n) joint angles, the robot's joint order [rad]
-    cost: np.ndarray  # (M,) the SNOPT program's objective at q
-    pose: np.ndarray  # (M,) index of the hand pose of each branch
-    kind: np.ndarray  # (M,) which of the closed form's 8 sign choices (elbow up or down, ...)
-    swivel: np.ndarray | None  # (M,) [rad], 7-joint arms
-    exact: int  # branches that reach the pose (within the limits or not)
-    R: np.ndarray  # (N, 3, 3) the hand poses, R_WH
-    p: np.ndarray  # (N, 3) p_WH [m]
-    near: np.ndarray  # hand poses with a branch within LIMIT_SLACK of the limits
-
-
-@dataclass(frozen=True)
-class Grid:
-    """Hand poses: closing-axis sign, rotation psi [rad] and pad-face point (a, t) [m]."""
-
-    sign: np.ndarray  # (N,)
-    psi: np.ndarray  # (N,)
-    slide: np.ndarray  # (N, 2)
-
-    @classmethod
-    def product(cls, signs, psi, slides) -> Grid:
-        s, p, k = np.meshgrid(
-            np.asarray(signs, float), np.asarray(psi, float), np.arange(len(slides)), indexing="ij"
-        )
-        return cls(s.ravel(), p.ravel(), np.asarray(slides, float)[k.ravel()])
-
-    def __len__(self) -> int:
-        return len(self.psi)
+# The verified branch at the pinch point costs more than this times the least-cost branch there,
+# plus the slack: collisions forced it, and the rest of the pad face is searched below its cost.
+COLLISION_LIMITED, COLLISION_SLACK = 2.0, 0.5
 
 
 class GraspBranches:
@@ -183,6 +75,7 @@ class GraspBranches:
             st.scene_graph.GetMyContextFromRoot(st.context),
         )
         self._refiner = None
+        self.reach = LinkReach(st, points)
         self.table = None  # (lo, hi) corners of the (lowered) table box [m]
         for name, X_WG, shape, _ in st.environment:
             if name == "table" and isinstance(shape, Box):
@@ -234,26 +127,34 @@ class GraspBranches:
         return self.gik.hand_sweep.table_gaps(R_WH @ self.R_HL, p_WH + R_WH @ self.p_HL)[0]
 
     # -- branches --------------------------------------------------------------------------
-    def branches(self, g, y, grid: Grid, swivel=None) -> Branches:
+    def branches(self, g, y, grid: Grid, swivel=None, *, clear_only: bool = False) -> Branches:
         """Every branch within the joint limits of every hand pose of the grid, scored.
 
         ``swivel`` (N, K) [rad]: a 7-joint arm's swivel angles per pose (default: the
-        human-predicted elbow and ``SWIVEL_OFFSETS_DEG`` about it)."""
+        human-predicted elbow and ``SWIVEL_OFFSETS_DEG`` about it). ``clear_only``: only the
+        poses whose hand clears the table by the margin are solved (no posture of the others
+        can pass); ``pose`` still numbers the grid's poses."""
         gik = self.gik
         R, p = self.hand_poses(g, y, grid)
-        X = np.zeros((len(grid), 4, 4))
-        X[:, :3, :3], X[:, :3, 3], X[:, 3, 3] = R, p, 1.0
-        if self.srs and swivel is None:
-            p_WR = R @ self.ik._solver.w0_T + p  # the wrist centre, fixed by the hand pose
+        solved = np.arange(len(grid))
+        if clear_only:
+            solved = np.flatnonzero(self.table_gaps(R, p) >= gik.options.collision_margin)
+        Rs, ps = R[solved], p[solved]
+        X = np.zeros((len(solved), 4, 4))
+        X[:, :3, :3], X[:, :3, 3], X[:, 3, 3] = Rs, ps, 1.0
+        if swivel is not None:
+            swivel = swivel[solved]
+        elif self.srs:
+            p_WR = Rs @ self.ik._solver.w0_T + ps  # the wrist centre, fixed by the hand pose
             gamma = gik.human.elevations(gik.X_BW.multiply(p_WR.T).T)
             swivel = np.nan_to_num(gamma)[:, None] + np.radians(SWIVEL_OFFSETS_DEG)
         b = self.ik.solve(X, swivel=swivel)
         pose, which = np.nonzero(b.valid)
         q = b.q[pose, which]
         sw = None if b.swivel is None else np.broadcast_to(b.swivel, b.valid.shape)[pose, which]
-        cost = self.cost(q, grid.slide[pose])
-        near = np.flatnonzero((b.exact & (b.excess <= LIMIT_SLACK)).any(-1))
-        return Branches(q, cost, pose, which % 8, sw, int(b.exact.sum()), R, p, near)
+        cost = self.cost(q, grid.slide[solved[pose]])
+        near = solved[np.flatnonzero((b.exact & (b.excess <= LIMIT_SLACK)).any(-1))]
+        return Branches(q, cost, solved[pose], which % 8, sw, int(b.exact.sum()), R, p, near, len(solved))
 
     def cost(self, q: np.ndarray, slide: np.ndarray) -> np.ndarray:
         """What the ranking will say of postures q (M, n) whose couple's line crosses the pad
@@ -282,73 +183,92 @@ class GraspBranches:
 
     # -- one couple ------------------------------------------------------------------------
     def solve(self, g, y):
-        """The least-cost verified branch of the couple (g, y), polished, as an
+        """The least-cost verified branch of the couple (g, y), refined, as an
         :class:`~drake_grasp.ik.IKSolution`.
 
-        First the declared pinch point at every rotation and both signs; when no branch
-        passes, the rest of the pad face at the rotations where a branch came within
-        ``LIMIT_SLACK`` of the joint limits (a pad-face point moves the hand by millimetres:
-        it cannot bring a far-off branch within them). When none passes either, the
+        First the declared pinch point at every rotation and both signs (hand poses whose
+        hand meets the table are not solved). The rest of the pad face follows when no branch
+        passes (at the rotations where a branch came within ``LIMIT_SLACK`` of the joint
+        limits or the hand met the table: a pad-face point moves the hand by centimetres at
+        most), or when the branch that passed costs far more than the least-cost one
+        (``COLLISION_LIMITED``: collisions forced it; at every rotation, below its cost). The
+        least-cost branch that passed is refined (:meth:`refine`). When none passes, the
         least-cost branch that missed the margin by at most ``NEAR_MISS`` is given to the
-        SNOPT program with the distance constraint, which may use the program's tolerances
-        on the pad face and the closing axis to clear it."""
+        SNOPT program with the distance constraint (``rescue``)."""
         o = self.gik.options
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0}
-        exact = within = 0
-        first = miss = None  # the best-cost branch's verification; (cost, q, sign, psi, slide)
-        grid, near = Grid.product((1, -1), self.psi, self.slides[:1]), None
-        for stage in range(2):
-            if stage == 1:
-                if not len(near) or len(self.slides) < 2:
-                    break
-                m = len(self.slides) - 1
-                grid = Grid(
-                    np.repeat(grid.sign[near], m),
-                    np.repeat(grid.psi[near], m),
-                    np.tile(self.slides[1:], (len(near), 1)),
-                )
-            br = self.branches(g, y, grid)
-            near = br.near
-            work["batches"] += 1
-            exact += br.exact
-            within += len(br.q)
-            i, check, j = self._first_verified(g, y, br, o.branch_checks, work)
-            if j is not None and (miss is None or br.cost[j] < miss[0]):
-                k = int(br.pose[j])
-                miss = (br.cost[j], br.q[j], int(grid.sign[k]), float(grid.psi[k]), grid.slide[k])
-            if i is not None:
-                k = int(br.pose[i])
-                q, sign = br.q[i].copy(), int(grid.sign[k])
-                if o.refine:
-                    q, check, _ = self.refine(g, y, self.start(br, grid, i), check, work)
-                if o.polish:
-                    q, check = self._polish(g, y, sign, float(grid.psi[k]), q, grid.slide[k], check, work)
-                return self._solution(True, q, "", check, sign, work)
-            first = first or check
+        tally = {"exact": 0, "within": 0, "clear": 0}
+        pinch = Grid.product((1, -1), self.psi, self.slides[:1])
+        br, found, first, miss = self._stage(g, y, pinch, np.inf, work, tally)
+        rest = None
+        if len(self.slides) > 1:
+            if found is None:
+                blocked = np.flatnonzero(self.table_gaps(br.R, br.p) < o.collision_margin)
+                rest = np.union1d(br.near, blocked)
+            elif found[0] > COLLISION_LIMITED * br.cost.min() + COLLISION_SLACK:
+                rest = np.arange(len(pinch))
+        if rest is not None and len(rest):
+            m = len(self.slides) - 1
+            grid = Grid(np.repeat(pinch.sign[rest], m), np.repeat(pinch.psi[rest], m),
+                        np.tile(self.slides[1:], (len(rest), 1)))  # fmt: skip
+            ceiling = np.inf if found is None else found[0]
+            _, better, first2, miss2 = self._stage(g, y, grid, ceiling, work, tally)
+            found = better or found
+            first = first or first2
+            if miss is None or (miss2 is not None and miss2[0] < miss[0]):
+                miss = miss2
+        if found is not None:
+            _, start, check = found
+            q = start.q.copy()
+            if o.refine:
+                q, check, _ = self.refine(g, y, start, check, work)
+            if o.polish:
+                q, check = self._polish(g, y, start.sign, start.psi, q, start.slide, check, work)
+            return self._solution(True, q, "", check, start.sign, work)
         if o.rescue and miss is not None:
-            found = self._polish(g, y, *miss[2:4], miss[1], miss[4], None, work, collisions=True)
-            if found[1] is not None:
-                return self._solution(True, found[0], "", found[1], miss[2], work)
-        poses = 2 * len(self.psi)
+            start = miss[1]
+            polished = self._polish(
+                g, y, start.sign, start.psi, start.q, start.slide, None, work, collisions=True
+            )
+            if polished[1] is not None:
+                return self._solution(True, polished[0], "", polished[1], start.sign, work)
+        return self._solution(False, None, self._reason(first, tally, work), first, 0, work)
+
+    def _stage(self, g, y, grid: Grid, ceiling: float, work: dict, tally: dict) -> tuple:
+        """One grid of hand poses: ``(branches, found, first, miss)`` with ``found`` the
+        least-cost verified branch below ``ceiling`` as ``(cost, Start, verification)`` (or
+        None), ``first`` the first verification made, ``miss`` ``(cost, Start)`` of the
+        least-cost near miss."""
+        br = self.branches(g, y, grid, clear_only=True)
+        work["batches"] += 1
+        tally["exact"] += br.exact
+        tally["within"] += len(br.q)
+        tally["clear"] += br.solved
+        i, check, j = self._first_verified(g, y, br, self.gik.options.branch_checks, work, ceiling=ceiling)
+        found = None if i is None else (float(br.cost[i]), self.start(br, grid, i), check)
+        miss = None if j is None else (float(br.cost[j]), self.start(br, grid, j))
+        return br, found, check, miss
+
+    def _reason(self, first, tally: dict, work: dict) -> str:
+        """Why no posture of the couple passed, in words."""
+        every = f"both signs, every {np.degrees(self.step):g} deg about its axis"
         if first is not None:
-            reason = (
-                f"no verified posture: none of the {work['fk']} best of {within} closed-form postures "
-                f"within the joint limits is clear; the best: {first.reason}"
+            return (
+                f"no verified posture: none of the {work['fk']} best of {tally['within']} closed-form "
+                f"postures within the joint limits is clear; the best: {first.reason}"
             )
-        elif within:
-            reason = (
-                f"no verified posture: the hand comes within the table margin at every one of the {within} "
-                "closed-form postures within the joint limits"
+        if not tally["clear"]:
+            poses = 2 * len(self.psi)
+            return f"no verified posture: the hand meets the table margin at all {poses} poses ({every})"
+        if tally["exact"]:
+            return (
+                f"joint limits: all {tally['exact']} closed-form postures that hold the couple where the "
+                f"hand clears the table ({every}) are outside the joint limits"
             )
-        elif exact:
-            reason = (
-                f"joint limits: all {exact} closed-form postures that hold the couple (both signs, every "
-                f"{np.degrees(self.step):g} deg about its axis) are outside the joint limits"
-            )
-        else:
-            reason = f"unreachable: no arm posture holds the couple at any of {poses} hand poses"
-        return self._solution(False, None, reason, first, 0, work)
+        return (
+            f"unreachable: no arm posture holds the couple at {tally['clear']} hand poses clear of the table"
+        )
 
     @staticmethod
     def _solution(feasible, q, reason, check, sign, work):
@@ -438,11 +358,11 @@ class GraspBranches:
 
         Branches are taken by cost, each first by one distance query (:meth:`_shortfall`),
         verified only when that is clear. Not checked: hand poses whose hand is closer to
-        the table than the margin, and the other branches of a hand pose whose hand met the
-        scene. Checked last: branches with a joint inside the table. Branches that cost
-        ``ceiling`` or more are not checked. ``hand_id`` (M,) numbers each branch's hand pose for
-        the hand check (default ``br.pose``: rows of one hand pose solved at several swivel
-        angles share it)."""
+        the table than the margin, the other branches of a hand pose whose hand met the
+        scene, postures nearer to a colliding one than its depth (see :class:`LinkReach`),
+        and branches that cost ``ceiling`` or more. Checked last: branches with a joint
+        inside the table. ``hand_id`` (M,) numbers each branch's hand pose for the hand check
+        (default ``br.pose``: rows of one hand pose at several swivel angles share it)."""
         gik = self.gik
         if not len(br.q):
             return None, None, None
@@ -454,15 +374,18 @@ class GraspBranches:
         keep = clear[br.pose] & (br.cost < ceiling)
         order = np.array([i for i in np.argsort(br.cost, kind="stable") if keep[i]], int)
         order = order[np.argsort(self._in_table(br.q[order]), kind="stable")].tolist()
+        deep = _Deep(self.reach.ok and not getattr(self, "no_prune", False))
         for i in order:
             if max_checks is not None and checks >= max_checks:
                 break
             k = int(hand_id[i])
-            if k in blocked:
+            if k in blocked or deep.rules_out(br.q[i]):
                 continue
             checks += 1
             q_full = gik.station.q_full(br.q[i])
-            short, hand = self._shortfall(q_full)
+            short, hand, weights = self._shortfall(q_full)
+            if short > 0.0:
+                deep.add(br.q[i], weights, short)
             if short <= 0.0 or first is None:
                 work["fk"] += 1
                 check = gik.verify(q_full, g, y)
@@ -476,10 +399,10 @@ class GraspBranches:
         return None, first, miss
 
     def _shortfall(self, q_full) -> tuple:
-        """``(short, hand)``: by how much [m] the closest checked pair at the posture misses
-        the collision margin the verification keeps (0 when it keeps it), and whether that
-        pair is the hand against the scene. One distance query, no names: the cheap check
-        before :meth:`GraspIK.verify`."""
+        """``(short, hand, weights)``: by how much [m] the closest checked pair at the posture
+        misses the collision margin the verification keeps (0 when it keeps it), whether that
+        pair is the hand against the scene, and that pair's :class:`LinkReach` weights. One
+        distance query, no names: the cheap check before :meth:`GraspIK.verify`."""
         o = self.gik.options
         keep = o.collision_margin - o.verify_distance_slack
         self.gik.station.set_q(q_full)
@@ -488,10 +411,11 @@ class GraspBranches:
         pairs = port.Eval(ctx).ComputeSignedDistancePairwiseClosestPoints(keep)
         close = [d for d in pairs if d.distance < keep]
         if not close:
-            return 0.0, False
+            return 0.0, False, None
         d = min(close, key=lambda d: d.distance)
         ids = {d.id_A, d.id_B}
-        return keep - d.distance, bool(ids & self.hand_ids and ids & self.scene_ids)
+        hand = bool(ids & self.hand_ids and ids & self.scene_ids)
+        return keep - d.distance, hand, self.reach.pair(d.id_A, d.id_B)
 
     def _in_table(self, q: np.ndarray) -> np.ndarray:
         """Whether some joint's axis point lies inside the table box, per posture (M,)."""
@@ -516,40 +440,71 @@ class GraspBranches:
         g, y = np.asarray(g, float), np.asarray(y, float)
         basis = perpendicular_basis(y)
         slides = self.slides
-        n, m = len(self.psi), len(slides)
+        m = len(slides)
         apart = np.linalg.norm(slides[:, None] - slides[None], axis=-1)  # (m, m) [m]
-        counts = self.gik.counts
         for sign in (1,) if hs.symmetric else (1, -1):
-            R, p = self.hand_poses(g, y, Grid.product((sign,), self.psi, slides))
+            R, p = self.hand_poses(g, y, Grid.product((sign,), self.psi, slides[:1]))
             R_WL, p_WL = R @ self.R_HL, p + R @ self.p_HL
-            gaps = hs.table_gaps(R_WL, p_WL)[0].reshape(n, m)
-
-            def short(k, j, R_WL=R_WL, p_WL=p_WL) -> float:
-                """How far the hand misses the margin at pose (k, j) [m], the table aside."""
-                counts["hand_queries"] += 1
-                close = hs._blocked(R_WL[k * m + j], p_WL[k * m + j])[1]
-                return max(0.0, margin - min((d.distance for d in close), default=margin))
-
-            deficit = np.maximum(0.0, margin - gaps[:, 0])
-            for k in np.argsort(-gaps[:, 0], kind="stable"):
+            gaps = hs.table_gaps(R_WL, p_WL)[0]
+            deficit = np.maximum(0.0, margin - gaps)
+            for k in np.argsort(-gaps, kind="stable"):
                 if deficit[k] == 0.0:
-                    deficit[k] = short(k, 0)
+                    deficit[k] = self._hand_short(R_WL[k], p_WL[k])
                     if deficit[k] == 0.0:
                         return self._arc(sign, self.psi[k], slides[0], basis)
-            for k in np.flatnonzero(deficit <= apart[0].max()):
+            # The other pad-face points, where moving the hand by as much could free it.
+            retry = np.flatnonzero(deficit <= apart[0].max())
+            if not len(retry) or m < 2:
+                continue
+            R, p = self.hand_poses(g, y, Grid.product((sign,), self.psi[retry], slides[1:]))
+            R_WL, p_WL = R @ self.R_HL, p + R @ self.p_HL
+            gaps = hs.table_gaps(R_WL, p_WL)[0].reshape(len(retry), m - 1)
+            for row, k in enumerate(retry):
                 known = [(0, deficit[k])]
-                for j in np.flatnonzero(gaps[k] >= margin):
-                    if j == 0 or any(apart[i, j] < s for i, s in known):
+                for j in np.flatnonzero(gaps[row] >= margin):
+                    if any(apart[i, j + 1] < s for i, s in known):
                         continue
-                    s = short(k, j)
+                    s = self._hand_short(R_WL[row * (m - 1) + j], p_WL[row * (m - 1) + j])
                     if s == 0.0:
-                        return self._arc(sign, self.psi[k], slides[j], basis)
-                    known.append((j, s))
+                        return self._arc(sign, self.psi[k], slides[j + 1], basis)
+                    known.append((j + 1, s))
         # Blocked: what is in the way, in the sweep's own words.
         return SweepResult((), hs.blockers(g, y, ()))
+
+    def _hand_short(self, R_WL, p_WL) -> float:
+        """How far the hand body at (R_WL, p_WL) misses the margin [m], the table aside."""
+        hs, margin = self.gik.hand_sweep, self.gik.options.collision_margin
+        self.gik.counts["hand_queries"] += 1
+        close = hs._blocked(R_WL, p_WL)[1]
+        return max(0.0, margin - min((d.distance for d in close), default=margin))
 
     def _arc(self, sign, psi, slide, basis) -> SweepResult:
         e1, e2 = basis
         arc = ApproachArc(int(sign), float(psi), self.step / 2, np.cos(psi) * e1 + np.sin(psi) * e2,
                           (float(slide[0]), float(slide[1])))  # fmt: skip
         return SweepResult((arc,), ())
+
+
+class _Deep:
+    """Postures found closer than the margin, with the depth and the reach weights of their
+    closest pair: a posture nearer to one of them than its depth is closer too."""
+
+    def __init__(self, on: bool):
+        self.on = on
+        self.q, self.w, self.s = [], [], []
+        self._arrays = None
+
+    def add(self, q, weights, short) -> None:
+        if self.on and weights is not None:
+            self.q.append(np.asarray(q, float))
+            self.w.append(weights)
+            self.s.append(short)
+            self._arrays = None
+
+    def rules_out(self, q) -> bool:
+        if not self.s:
+            return False
+        if self._arrays is None:
+            self._arrays = (np.array(self.q), np.array(self.w), np.array(self.s))
+        Q, W, S = self._arrays
+        return bool(np.any((np.abs(Q - q) * W).sum(1) < S))

@@ -1,0 +1,181 @@
+"""The geometry the closed-form grasp IK works on (docs/method.md, "IK"): the arm's centres
+as products of exponentials, batched over postures; how far each collision geometry of the
+arm can move per unit of each joint; grids of hand poses and the branches solved at them.
+
+Frames: W world, H the hand frame, A the pad-face frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.tree import RevoluteJoint
+
+from .subproblems import Axis, rotate, rotation
+
+
+def _turns(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of the rotation vectors w (N, 3) (Rodrigues)."""
+    th = np.sqrt((w * w).sum(1))
+    k = w / np.where(th > 0, th, 1.0)[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K -= np.swapaxes(K, 1, 2)
+    s, c = np.sin(th)[:, None, None], (1.0 - np.cos(th))[:, None, None]
+    return np.eye(3) + s * K + c * (K @ K)
+
+
+class ArmPoints:
+    """Shoulder, elbow and wrist centres as products of exponentials of the joints that move
+    them, batched over postures (joint angles in the robot's joint order)."""
+
+    def __init__(self, station):
+        plant, r = station.plant, station.robot
+        ctx = plant.CreateDefaultContext()
+        plant.SetPositions(ctx, np.zeros(plant.num_positions()))
+        self.axes, self.r = [], []
+        for name in r.joint_names:
+            joint = plant.GetJointByName(name)
+            if not isinstance(joint, RevoluteJoint):
+                raise ValueError(f"joint {name!r} is not revolute")
+            X_WF = joint.frame_on_parent().CalcPoseInWorld(ctx)
+            self.axes.append(Axis(X_WF.rotation().multiply(joint.revolute_axis())))
+            self.r.append(X_WF.translation())
+        self.frames, self.k, self.p0 = [], [], []
+        for name in (r.shoulder_frame, r.elbow_frame, r.wrist_frame):
+            frame = station.frame(name)
+            body = frame.body().index()
+            movers = [
+                i
+                for i, n in enumerate(r.joint_names)
+                if body in plant.GetBodiesKinematicallyAffectedBy([plant.GetJointByName(n).index()])
+            ]
+            if movers != list(range(len(movers))):
+                raise ValueError(f"frame {name!r} is not moved by a prefix of the joints")
+            self.frames.append(frame)
+            self.k.append(len(movers))
+            self.p0.append(frame.CalcPoseInWorld(ctx).translation())
+        rng = np.random.default_rng(1)
+        for q in rng.uniform(-np.pi, np.pi, (3, len(r.joint_names))):
+            full = np.zeros(plant.num_positions())
+            full[station.q_index] = q
+            plant.SetPositions(ctx, full)
+            for frame, p in zip(self.frames, self(q[None]), strict=True):
+                if np.abs(frame.CalcPoseInWorld(ctx).translation() - p[0]).max() > 1e-9:
+                    raise ValueError(f"frame {frame.name()!r} does not follow the joints' exponentials")
+
+    def joints(self, q: np.ndarray) -> np.ndarray:
+        """Where each joint's axis point lies (M, n, 3) at postures q (M, n)."""
+        M, n = q.shape
+        out = np.empty((M, n, 3))
+        R = np.broadcast_to(np.eye(3), (M, 3, 3))
+        t = np.zeros((M, 3))
+        for i in range(n):
+            out[:, i] = R @ self.r[i] + t
+            Ri = rotation(self.axes[i], q[:, i])
+            t = np.einsum("mij,mj->mi", R, self.r[i] - Ri @ self.r[i]) + t
+            R = R @ Ri
+        return out
+
+    def __call__(self, q: np.ndarray) -> tuple:
+        """``(p_WS, p_WE, p_WR)``, each (M, 3), at postures q (M, n)."""
+        out = []
+        for k, p0 in zip(self.k, self.p0, strict=True):
+            p = np.broadcast_to(p0, (len(q), 3))
+            for i in reversed(range(k)):
+                p = self.r[i] + rotate(self.axes[i], q[:, i], p - self.r[i])
+            out.append(p)
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class Branches:
+    """The branches within the joint limits of a batch of hand poses, with their costs."""
+
+    q: np.ndarray  # (M, n) joint angles, the robot's joint order [rad]
+    cost: np.ndarray  # (M,) the SNOPT program's objective at q
+    pose: np.ndarray  # (M,) index of the hand pose of each branch
+    kind: np.ndarray  # (M,) which of the closed form's 8 sign choices (elbow up or down, ...)
+    swivel: np.ndarray | None  # (M,) [rad], 7-joint arms
+    exact: int  # branches that reach the pose (within the limits or not)
+    R: np.ndarray  # (N, 3, 3) the hand poses, R_WH
+    p: np.ndarray  # (N, 3) p_WH [m]
+    near: np.ndarray  # hand poses with a branch within LIMIT_SLACK of the limits
+    solved: int = -1  # hand poses solved (those clear of the table; -1: all of R)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Hand poses: closing-axis sign, rotation psi [rad] and pad-face point (a, t) [m]."""
+
+    sign: np.ndarray  # (N,)
+    psi: np.ndarray  # (N,)
+    slide: np.ndarray  # (N, 2)
+
+    @classmethod
+    def product(cls, signs, psi, slides) -> Grid:
+        s, p, k = np.meshgrid(
+            np.asarray(signs, float), np.asarray(psi, float), np.arange(len(slides)), indexing="ij"
+        )
+        return cls(s.ravel(), p.ravel(), np.asarray(slides, float)[k.ravel()])
+
+    def __len__(self) -> int:
+        return len(self.psi)
+
+
+class LinkReach:
+    """For each collision geometry of the arm, a bound (n,) on how far [m] any of its points
+    moves per radian of each joint (0 for joints that do not move it, and for the scene):
+    the distance of its farthest point from the joint's axis point along the chain, which no
+    posture changes. Two postures q, q' of a serial arm move a geometry by at most
+    ``w . |q' - q|``, so a pair of geometries closer than the margin by ``s`` at q stays
+    closer than the margin at every q' with ``(w_A + w_B) . |q' - q| < s``.
+
+    ``ok`` is False when the joints are not one chain that moves each body by a prefix of
+    them (then nothing is bounded)."""
+
+    def __init__(self, station, points: ArmPoints):
+        from .hand import _points
+
+        plant, r = station.plant, station.robot
+        inspector = station.scene_graph.model_inspector()
+        ctx = plant.CreateDefaultContext()
+        plant.SetPositions(ctx, np.zeros(plant.num_positions()))
+        n = len(r.joint_names)
+        joints = [plant.GetJointByName(name).index() for name in r.joint_names]
+        moved = [set(plant.GetBodiesKinematicallyAffectedBy([j])) for j in joints]
+        link = np.array([np.linalg.norm(points.r[j + 1] - points.r[j]) for j in range(n - 1)] + [0.0])
+        self.weights = {}
+        self.zero = np.zeros(n)
+        self.ok = True
+        for gid in inspector.GetAllGeometryIds():
+            frame = inspector.GetFrameId(gid)
+            if frame == inspector.world_frame_id():
+                continue
+            body = plant.GetBodyFromFrameId(frame)
+            movers = [i for i in range(n) if body.index() in moved[i]]
+            if not movers:
+                continue
+            k = len(movers)
+            if movers != list(range(k)):
+                self.ok = False
+                return
+            X_WG = body.EvalPoseInWorld(ctx).multiply(inspector.GetPoseInFrame(gid))
+            try:
+                p = X_WG.multiply(_points(inspector.GetShape(gid)).T).T
+            except RuntimeError:  # a mesh Drake cannot take the hull of: no bound
+                self.ok = False
+                return
+            # Hull points of a primitive lie on it; a cylinder's ring misses its rim by
+            # r (1 - cos(pi / 16)) at most: a millimetre's slack covers it.
+            far = float(np.max(np.linalg.norm(p - points.r[k - 1], axis=1))) + 0.001
+            w = np.zeros(n)
+            for i in range(k):
+                w[i] = far + link[i : k - 1].sum()
+            self.weights[gid] = w
+
+    def pair(self, id_A, id_B) -> np.ndarray | None:
+        if not self.ok:
+            return None
+        return self.weights.get(id_A, self.zero) + self.weights.get(id_B, self.zero)
