@@ -92,18 +92,20 @@ def elbow_on_circle(p_S, p_R, phi: float, l_upper: float, l_fore: float, *, down
 
 def elevations(p_S, p_E, p_R, down=DOWN_W) -> np.ndarray:
     """Signed elbow elevations (M,) [rad] of the rows of p_S, p_E, p_R (M, 3), as
-    :func:`elbow_elevation` defines them; NaN where undefined."""
+    :func:`elbow_elevation` defines them; NaN where undefined. (Plain ufuncs: the IK calls
+    this on small batches many times.)"""
     with np.errstate(invalid="ignore", divide="ignore"):
         n = p_R - p_S
-        n = n / np.linalg.norm(n, axis=1, keepdims=True)
+        n = n / np.sqrt((n * n).sum(1))[:, None]
         u = down - (n @ down)[:, None] * n
-        lu = np.linalg.norm(u, axis=1)
+        lu = np.sqrt((u * u).sum(1))
         u = u / lu[:, None]
         se = p_E - p_S
         v = se - (se * n).sum(1)[:, None] * n
-        lv = np.linalg.norm(v, axis=1)
+        lv = np.sqrt((v * v).sum(1))
         v = v / lv[:, None]
-        phi = np.arctan2((n * np.cross(u, v)).sum(1), (u * v).sum(1))
+        cross = u[:, [1, 2, 0]] * v[:, [2, 0, 1]] - u[:, [2, 0, 1]] * v[:, [1, 2, 0]]
+        phi = np.arctan2((n * cross).sum(1), (u * v).sum(1))
     return np.where((lu > 1e-6) & (lv > 1e-9), phi, np.nan)
 
 

@@ -149,6 +149,7 @@ class GraspBranches:
             gamma = gik.human.elevations(gik.X_BW.multiply(p_WR.T).T)
             swivel = np.nan_to_num(gamma)[:, None] + np.radians(SWIVEL_OFFSETS_DEG)
         b = self.ik.solve(X, swivel=swivel)
+        gik.counts["poses"] += len(X)
         pose, which = np.nonzero(b.valid)
         q = b.q[pose, which]
         sw = None if b.swivel is None else np.broadcast_to(b.swivel, b.valid.shape)[pose, which]

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import RevoluteJoint
 
-from .subproblems import Axis, rotate, rotation
+from .subproblems import Axis, rotation
 
 
 def _turns(w: np.ndarray) -> np.ndarray:
@@ -56,6 +56,7 @@ class ArmPoints:
             self.frames.append(frame)
             self.k.append(len(movers))
             self.p0.append(frame.CalcPoseInWorld(ctx).translation())
+        self.k, self.p0 = np.array(self.k), np.array(self.p0)
         rng = np.random.default_rng(1)
         for q in rng.uniform(-np.pi, np.pi, (3, len(r.joint_names))):
             full = np.zeros(plant.num_positions())
@@ -79,14 +80,24 @@ class ArmPoints:
         return out
 
     def __call__(self, q: np.ndarray) -> tuple:
-        """``(p_WS, p_WE, p_WR)``, each (M, 3), at postures q (M, n)."""
-        out = []
-        for k, p0 in zip(self.k, self.p0, strict=True):
-            p = np.broadcast_to(p0, (len(q), 3))
-            for i in reversed(range(k)):
-                p = self.r[i] + rotate(self.axes[i], q[:, i], p - self.r[i])
-            out.append(p)
-        return tuple(out)
+        """``(p_WS, p_WE, p_WR)``, each (M, 3), at postures q (M, n): the three points
+        carried back through the joints together, each joining at the last joint that
+        moves it."""
+        M = len(q)
+        order = np.argsort(self.k)[::-1]  # the point moved by the most joints first
+        top = self.k[order[0]]
+        sin, cos1 = np.sin(q[:, :top]), 1.0 - np.cos(q[:, :top])
+        p = np.empty((0, M, 3))
+        joined = []
+        for i in reversed(range(top)):
+            new = [j for j in order if self.k[j] == i + 1]
+            if new:
+                p = np.concatenate([p, np.broadcast_to(self.p0[new], (M, len(new), 3)).transpose(1, 0, 2)])
+                joined += new
+            a, d = self.axes[i], p - self.r[i]
+            p = self.r[i] + d + sin[:, i, None] * (d @ a.KT) + cos1[:, i, None] * (d @ a.K2T)
+        out = {j: p[n] for n, j in enumerate(joined)}
+        return tuple(out[j] if j in out else np.broadcast_to(self.p0[j], (M, 3)).copy() for j in range(3))
 
 
 @dataclass(frozen=True)

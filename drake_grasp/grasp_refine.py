@@ -55,6 +55,7 @@ class Refiner:
         o = branches.gik.options
         face = branches.gik.pad_face
         self.iterations = o.refine_iterations
+        self.rtol = 1e-4  # stop when an iteration gains less than this fraction of the cost
         self.margin = o.collision_margin
         # The program's own bounds (the verification allows twice them).
         self.tilt = np.radians(o.angle_bound_deg) * 0.999 if tolerances else 0.0
@@ -103,6 +104,7 @@ class Refiner:
         T = np.zeros((M, 4, 4))
         T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, p, 1.0
         b = B.ik.solve(T, swivel=X[:, 3:4] if srs else None)
+        B.gik.counts["poses"] += M
         q = b.q[:, start.kind]
         ok = b.valid[:, start.kind] & (B.table_gaps(R, p) >= self.margin)
         r = np.full((M, 4), np.nan)
@@ -112,13 +114,31 @@ class Refiner:
         return cost, r, q
 
     def refine(self, g, y, start: Start) -> Refined:
-        """Levenberg-Marquardt from the start: each iteration tries the step, its half and
-        its quarter, with the differences about the full step in the same batch."""
+        """Levenberg-Marquardt from the start. The closing axis's tilt is found on the
+        bound's circle (the cost falls linearly with a small tilt, so its least is on the
+        circle): its direction from the differences at no tilt, then its angle is a
+        parameter like the others. A pad-face coordinate or the offset at its bound, with the
+        step pushing out, is held there. Each iteration tries the step, its half and its
+        quarter, with the differences about the full step in the same batch."""
         srs = start.swivel is not None
-        x = np.array([start.psi, *start.slide] + ([start.swivel] if srs else []) + [0.0, 0.0, 0.0], float)
+        j = 4 if srs else 3  # where the tilt starts in the evaluation's rows
+        x0 = np.array([start.psi, *start.slide] + ([start.swivel] if srs else []) + [0.0, 0.0, 0.0], float)
         scale, h = self._layout(srs)
-        d = len(x)
         work = [0, 0]
+        lo = np.full(len(x0), -np.inf)
+        hi = np.full(len(x0), np.inf)
+        lo[1:3], hi[1:3] = self.lo, self.hi
+        lo[j + 2], hi[j + 2] = -self.off, self.off
+
+        def rows_of(Y):
+            """Evaluation rows (psi, a, t, [swivel], tilt a, tilt b, off) of parameters Y
+            (psi, a, t, [swivel], tilt angle, off): the tilt on its circle."""
+            X = np.empty((len(Y), len(x0)))
+            X[:, :j] = Y[:, :j]
+            X[:, j] = self.tilt * np.cos(Y[:, j])
+            X[:, j + 1] = self.tilt * np.sin(Y[:, j])
+            X[:, j + 2] = Y[:, j + 1]
+            return X
 
         def batch(X):
             X = self._project(X, srs)
@@ -126,51 +146,81 @@ class Refiner:
             work[1] += len(X)
             return (X, *self.evaluate(g, y, start, X))
 
-        def fd_rows(x0):
-            """Forward differences, backward at an upper bound."""
-            step = np.where(self._project((x0 + np.diag(h)), srs).diagonal() - x0 > 0.5 * h, h, -h)
-            return x0 + np.diag(step), step
-
-        rows, steps = fd_rows(x)
-        X, f, r, q = batch(np.vstack([x[None], rows]))
-        best = (f[0], X[0], q[0], r[0])
+        # The start and its differences at no tilt: the tilt's direction.
+        X, f, r, q = batch(np.vstack([x0[None], x0 + np.diag(np.where(x0 + h > hi, -h, h))]))
         if not np.isfinite(f[0]):
-            best = (float(start.cost), x, np.asarray(start.q, float), None)
-        path = []
-        fd = (r[1:], steps) if best[3] is not None else None
-        lam = 1e-3
+            return Refined(start.psi, start.slide.copy(), start.swivel, np.zeros(2), 0.0, start.q.copy(),
+                           float(start.cost), *work)  # fmt: skip
+        best = (f[0], X[0], q[0])
+        J0 = np.nan_to_num((r[1:] - r[0]) / np.where(x0 + h > hi, -h, h)[:, None])  # (7, 4) at no tilt
+        grad = J0[j : j + 2] @ r[0]
+        theta = float(np.arctan2(-grad[1], -grad[0])) if self.tilt > 0 else 0.0
+        c, sn = np.cos(theta), np.sin(theta)
+        # Parameters on the circle: psi, a, t, [swivel], tilt angle, off; their first
+        # Jacobian and residuals from the differences at no tilt (the tilt is small).
+        ylo, yhi = np.r_[lo[:j], -np.inf, lo[j + 2]], np.r_[hi[:j], np.inf, hi[j + 2]]
+        ys = np.r_[scale[:j], 0.3, scale[j + 2]]
+        yh = 1e-4 * ys
+        y0 = np.r_[x0[:j], theta, 0.0]
+        r_y0 = r[0] + self.tilt * (c * J0[j] + sn * J0[j + 1])
+        J_y0 = np.vstack([J0[:j], self.tilt * (-sn * J0[j] + c * J0[j + 1]), J0[j + 2]])
+        current = (float((r_y0 * r_y0).sum()), y0, None, r_y0, J_y0)  # (cost, y, q, residuals, Jacobian)
+        path, lam, tried_y0 = [], 1e-3, False
         for _ in range(self.iterations):
-            if fd is None or best[3] is None:
-                break
-            f0, x0, _, r0 = best
-            J = (fd[0] - r0) / fd[1][:, None]  # (d, 4): row j the derivative along parameter j
-            J = np.where(np.isfinite(J), J, 0.0).T * scale  # (4, d) in scaled parameters
-            A = J.T @ J
-            grad = J.T @ r0
-            delta = -np.linalg.solve(A + lam * (np.trace(A) / d + 1e-12) * np.eye(d), grad)
-            delta = delta / max(1.0, float(np.abs(delta).max())) * scale  # a trust region, direction kept
-            trials = x0 + np.array([1.0, 0.5, 0.25])[:, None] * delta
-            rows, steps = fd_rows(self._project(trials[:1], srs)[0])
-            X, f, r, q = batch(np.vstack([trials, rows]))
-            k = int(np.argmin(f[:3]))
+            f0, yc, _, r0, J = current
+            Js = np.where(np.isfinite(J), J, 0.0).T * ys  # (4, d) in scaled parameters
+            delta = self._step(Js, r0, lam, yc, ylo, yhi, ys)
+            trials = yc + np.array([1.0, 0.5, 0.25])[:, None] * delta
+            if not tried_y0:  # the circle's own point, its cost so far only estimated
+                trials = np.vstack([trials, y0])
+            step = np.where(trials[0] + yh > yhi, -yh, yh)
+            Y = np.clip(np.vstack([trials, trials[0] + np.diag(step)]), ylo, yhi)
+            X, f, r, q = batch(rows_of(Y))
+            n = len(trials)
+            if not tried_y0:
+                tried_y0 = True
+                f0 = float(f[n - 1]) if np.isfinite(f[n - 1]) else np.inf
+                current = (f0, y0, q[n - 1], r[n - 1], J_y0)
+                if f0 < best[0]:
+                    best = (f0, X[n - 1], q[n - 1])
+                n -= 1
+            k = int(np.argmin(f[:n]))
             if not f[k] < f0 - 1e-12 - 1e-9 * f0:
                 lam *= 10.0
-                if lam > 1e3:
+                if lam > 1e3 or not np.isfinite(f0):
                     break
                 continue
             gain = f0 - f[k]
-            path.append((best[0], best[2]))
-            best = (f[k], X[k], q[k], r[k])
+            if current[2] is not None:
+                path.append((current[0], current[2]))
+            # The full step's differences; a shorter step keeps the Jacobian it came from.
+            J = (r[len(trials) :] - r[k]) / step[:, None] if k == 0 else J
+            current = (float(f[k]), Y[k], q[k], r[k], J)
+            if f[k] < best[0]:
+                best = (f[k], X[k], q[k])
             lam = max(lam / 3.0, 1e-6)
-            if k == 0:
-                fd = (r[3:], steps)
-            else:
-                rows, steps = fd_rows(X[k])
-                _, _, r2, _ = batch(rows)
-                fd = (r2, steps)
-            if gain < 1e-9 + 1e-6 * f0:
+            if gain < 1e-9 + self.rtol * f0:
                 break
-        f, x, q, _ = best
-        j = 4 if srs else 3
+        f, x, q = best
         return Refined(float(x[0]), x[1:3].copy(), float(x[3]) if srs else None, x[j : j + 2].copy(),
                        float(x[j + 2]), np.asarray(q).copy(), float(f), *work, tuple(path[1:]))  # fmt: skip
+
+    @staticmethod
+    def _step(J, r, lam, y, lo, hi, scale) -> np.ndarray:
+        """The damped Gauss-Newton step, parameters at a bound that it would push out held
+        there, within a trust region of one scale per parameter (direction kept)."""
+        d = J.shape[1]
+        free = np.ones(d, bool)
+        for _ in range(3):
+            A = J[:, free].T @ J[:, free]
+            g = J[:, free].T @ r
+            step = np.zeros(d)
+            step[free] = -np.linalg.solve(
+                A + lam * (np.trace(A) / max(free.sum(), 1) + 1e-12) * np.eye(free.sum()), g
+            )
+            out = free & (((y <= lo + 1e-12) & (step < 0)) | ((y >= hi - 1e-12) & (step > 0)))
+            if not out.any():
+                break
+            free &= ~out
+        step = step / max(1.0, float(np.abs(step).max()))
+        return step * scale

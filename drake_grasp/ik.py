@@ -120,8 +120,9 @@ class GraspIK:
     """The grasp IK of each candidate on one station: on the closed-form branches of an arm
     that has them (:mod:`~drake_grasp.grasp_branches`), else one SNOPT program per candidate.
 
-    ``counts`` adds up the work done (verifications, closed-form batches, SNOPT solves,
-    hand queries): numbers that do not move with the machine's load.
+    ``counts`` adds up the work done (verifications, closed-form batches and the hand poses
+    they solved, SNOPT solves, distance queries of the hand alone and of the arm): numbers
+    that do not move with the machine's load.
     """
 
     def __init__(self, station: Station, human: HumanReference, options: IKOptions | None = None):
@@ -157,7 +158,8 @@ class GraspIK:
             self.solver.solver_id(), "Major iterations limit", self.options.major_iterations_limit
         )
         self.X_BW = station.pose(r.body_frame).inverse()
-        self.counts = {"verifications": 0, "batches": 0, "snopt": 0, "hand_queries": 0, "distance_queries": 0}
+        self.counts = {"verifications": 0, "batches": 0, "poses": 0, "snopt": 0, "hand_queries": 0,
+                       "distance_queries": 0}  # fmt: skip
         self.branches = None
         if self.options.closed_form:
             from .grasp_branches import GraspBranches
