@@ -7,7 +7,7 @@ import json
 import re
 from pathlib import Path
 
-from . import candidates, first_plan, ik, plans, wild
+from . import candidates, first_plan, grasp_ik, ik, plans, reference, wild
 from .common import Probe, machine, table
 
 REPO = Path(__file__).resolve().parent.parent
@@ -46,7 +46,19 @@ def goals(results: dict) -> list:
                     "met": "yes" if r["total_s"] <= limit else "no",
                 }
             )
+    if "grasp_ik" in results:
+        rows += grasp_ik.goal_rows(results["grasp_ik"], drift)
     for r in results.get("first_plan", []):
+        rows.append(
+            {
+                "goal": "time to the first plan of a fresh process (reported, no goal)",
+                "measured": f"Python start {r['python_start_s']:.2f} s, imports {r['imports_s']:.2f} s, "
+                f"first plan {r['first_plan_s']:.2f} s (set-up {r['first_setup_s']:.2f} s, IK "
+                f"{r['first_ik_s']:.2f} s)",
+                "drift": drift(r.get("probe")),
+                "met": "-",
+            }
+        )
         for key, limit, what in (
             ("second_grasp_s", 0.1, "grasp only"),
             ("second_motion_s", 0.5, "with the motion"),
@@ -154,6 +166,33 @@ def probe_line(readings: list) -> str:
     )
 
 
+def grasp_ik_part(results: dict) -> list:
+    """The grasp IK's table (and the reference's), when they were measured."""
+    parts = []
+    g = results.get("grasp_ik")
+    if g:
+        parts += [
+            "",
+            "**Grasp IK per candidate** (every planned couple: the hand check and the solve; wall clock "
+            "and CPU, median; the work per candidate, counts that do not drift with the machine: "
+            "closed-form batches, hand poses they solved, distance queries of the arm and of the hand "
+            "alone, verifications, SNOPT solves; `before`: the best score at e5f387c, the closed form "
+            "with its SNOPT polish)",
+            "",
+            table([r for r in g["rows"] if "error" not in r], grasp_ik.COLUMNS),
+        ]
+    r = results.get("reference")
+    if r:
+        parts += [
+            "",
+            "**The fast planner against the exhaustive reference** (`python -m benchmarks.reference`; "
+            "this run's slice, the full table below)",
+            "",
+            table([x for x in r if "error" not in x], reference.COLUMNS),
+        ]
+    return parts
+
+
 def report(results: dict) -> str:
     m = results["machine"]
     parts = [
@@ -187,6 +226,7 @@ def report(results: dict) -> str:
         "fk_per_target and snopt_per_target: forward-kinematics evaluations (Newton steps and "
         "checks) and SNOPT solves per target, on average: counts of the work that do not move with "
         "the machine's load.",
+        *grasp_ik_part(results),
         "",
         "**Candidate generation** (shape + contacts + couples, median of 5)",
         "",
@@ -272,6 +312,7 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--update-readme", action="store_true", help="write the report into README.md")
     ap.add_argument("--no-wild", action="store_true", help="skip the objects-in-the-wild benchmark")
+    ap.add_argument("--no-reference", action="store_true", help="skip the fast planner against the reference")
     a = ap.parse_args(argv)
     n = a.ik_targets or (20 if a.quick else 1000)
     results = {"machine": machine(), "ik_targets": n, "ik_seeds": a.ik_seeds}
@@ -280,6 +321,14 @@ def main(argv=None) -> int:
     results["ik"] = ik.run(n=n, peers=not a.no_peers, probe=probe, seeds=tuple(a.ik_seeds))
     print("candidate generation", flush=True)
     results["candidates"] = candidates.run(repeat=1 if a.quick else 5, probe=probe)
+    print("grasp IK", flush=True)
+    results["grasp_ik"] = grasp_ik.run(
+        robots=("humanoid_right",) if a.quick else grasp_ik.ROBOTS,
+        objects=("bottle",) if a.quick else grasp_ik.OBJECTS,
+        scenes=not a.quick,
+        repeat=1 if a.quick else 5,
+        probe=probe,
+    )
     print("plans", flush=True)
     results["plans"] = plans.run_plans(repeat=1 if a.quick else 5, probe=probe)
     print("first plan of a fresh process", flush=True)
@@ -290,10 +339,14 @@ def main(argv=None) -> int:
     )
     probe.read("end")
     results["probe"] = probe.readings
+    if not (a.no_reference or a.quick):  # exhaustive plans: minutes each, so a slice
+        print("the fast planner against the exhaustive reference", flush=True)
+        results["reference"] = reference.run(quick=True, out=Path(a.out))
     if not a.no_wild:  # its own plans and checks; its goals join the table, its report follows
         print("objects in the wild", flush=True)
         results["wild"] = wild.run(quick=a.quick, out=Path(a.out))
     results["goals"] = goals(results) + (wild.goal_rows(results["wild"]) if "wild" in results else [])
+    results["goals"] += [dict(g, drift="-") for g in reference.goal_rows(results.get("reference", []))]
     text = report(results)
     if "wild" in results:
         text += "\n\n" + wild.report(results["wild"], full=False)

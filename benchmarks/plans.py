@@ -18,12 +18,12 @@ STAGES = ("shape", "contacts", "couples", "setup", "ik", "ranking", "motion", "t
 def _median_plan(make, repeat: int):
     """The plan whose total time is the median of ``repeat`` runs (this VM's timing is noisy),
     each building its station anew, as one command-line run does; and its SNOPT solves."""
-    from drake_grasp import planner
+    from drake_grasp.evaluate import EVALUATOR
 
     count = SolveCount()
 
     def cold():
-        planner._STATION.clear()
+        EVALUATOR._idle = None  # the kept station: each run builds its own
         with count.counting():
             plan = make()
         return plan, count.solves

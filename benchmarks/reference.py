@@ -15,9 +15,9 @@ bottle positions for the default arm (x 0.25, 0.35, 0.45 m; y -0.25, -0.10, 0.05
 z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x 5 cm box
 from the table up to 1 mm below its base, an obstacle like any other.
 
-``python -m benchmarks.reference [--quick] [--only TEXT ...] [--workers N]`` prints the table
-and writes ``out/bench/reference.json``; ``--quick`` is a slice (the bottle with each robot,
-two scenes, six grid cells).
+``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse]`` prints the table
+and writes ``out/bench/reference.json``; ``--quick`` is a slice (the bottle with the two
+6-joint humanoid arms, two scenes, six grid cells).
 """
 
 from __future__ import annotations
@@ -106,9 +106,9 @@ def cases(*, quick: bool = False) -> list:
 
     scenes = [p.name for p in sorted((MODELS_DIR / "scenes").glob("*.yaml"))]
     grid = [(x, y, z) for z in GRID_Z for x in GRID_X for y in GRID_Y]
-    if quick:
+    if quick:  # the humanoid arms (minutes each); the others' references take far longer
         return (
-            [Case(r, "bottle") for r in robots]
+            [Case(r, "bottle") for r in ("humanoid_right", "humanoid_left")]
             + [Case("humanoid_right", scene=s) for s in scenes[:2]]
             + [Case("humanoid_right", "bottle", xyz=grid[k]) for k in (0, 7, 14, 21, 28, 35)]
         )
@@ -119,22 +119,36 @@ def cases(*, quick: bool = False) -> list:
     )
 
 
-def compare(case: Case, *, workers: int = 1) -> dict:
-    """Plan the case fast and exhaustively and compare them."""
+def _slug(case: Case) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in f"{case.robot}-{case.name}")
+
+
+def compare(case: Case, *, reuse: bool = False, out: Path = OUT) -> dict:
+    """Plan the case fast and exhaustively and compare them. The reference plan is kept in
+    ``out/reference/`` (``reuse``: taken from there when it is, as the fast planner changes
+    and the reference does not)."""
     import drake_grasp as dg
     from drake_grasp.evaluate import EVALUATOR
 
     row = {"robot": case.robot, "case": case.name}
     plans, seconds = {}, {}
+    kept = out / "reference" / f"{_slug(case)}.plan.json"
     for kind, exhaustive in (("fast", False), ("reference", True)):
+        if exhaustive and reuse and kept.is_file():
+            plans[kind] = dg.load_plan(kept)
+            seconds[kind] = float(json.loads(kept.read_text()).get("timings_s", {}).get("total", np.nan))
+            continue
         EVALUATOR._idle = None  # each plan builds its station, as a command-line run does
         t = time.perf_counter()
         try:
-            plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, exhaustive=exhaustive, workers=workers))
+            plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, exhaustive=exhaustive))
         except dg.GraspPlanningError as exc:
             row["error"] = f"{type(exc).__name__}: {exc}"
             return row
         seconds[kind] = time.perf_counter() - t
+        if exhaustive:
+            kept.parent.mkdir(parents=True, exist_ok=True)
+            plans[kind].to_json(kept)
     fast, ref = plans["fast"], plans["reference"]
     a = None if fast.best is None else fast.best.score
     b = None if ref.best is None else ref.best.score
@@ -211,12 +225,12 @@ COLUMNS = [
 ]  # fmt: skip
 
 
-def run(*, quick: bool = False, only=(), workers: int = 1, out: Path = OUT) -> list:
+def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT) -> list:
     rows = []
     for case in cases(quick=quick):
         if only and not any(t in f"{case.robot} {case.name}" for t in only):
             continue
-        row = compare(case, workers=workers)
+        row = compare(case, reuse=reuse, out=out)
         rows.append(row)
         if "error" in row:
             print(f"  {case.robot} {case.name}: {row['error']}", flush=True)
@@ -237,9 +251,9 @@ def main(argv=None) -> int:
         "--quick", action="store_true", help="a slice: the bottle with each robot, two scenes, six cells"
     )
     ap.add_argument("--only", nargs="+", default=(), help="cases whose robot or name contains one of these")
-    ap.add_argument("--workers", type=int, default=1, help="processes per plan")
+    ap.add_argument("--reuse", action="store_true", help="reference plans kept from an earlier run")
     a = ap.parse_args(argv)
-    rows = run(quick=a.quick, only=a.only, workers=a.workers)
+    rows = run(quick=a.quick, only=a.only, reuse=a.reuse)
     print(table([r for r in rows if "error" not in r], COLUMNS))
     for r in rows:
         for e in r.get("missed_examples", []):

@@ -87,6 +87,9 @@ def _plan_options(p, default_out=None, default_plot=None):
         help="human model: soechting-dark (default), soechting-accurate, elbow-down, FILE",
     )
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
+    p.add_argument(
+        "--exhaustive", action="store_true", help="the reference: every fitting couple, finely (minutes)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--workers", type=int, default=1, help="processes planning candidates in parallel")
     p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
@@ -217,6 +220,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         motion=MotionOptions() if args.margin is None else MotionOptions(margin=args.margin),
         ranking=RankingOptions(rule=args.rule),
         strict=args.strict,
+        exhaustive=args.exhaustive,
         **extra,
         plan_motion=not args.no_motion,
         workers=args.workers,

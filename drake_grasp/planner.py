@@ -254,6 +254,10 @@ def _plan_motion(station, solver, records, best, weighted, o: PlanOptions) -> tu
 
 def _notes(shape, solver, station, records, best) -> list:
     notes = []
+    if solver.options.exhaustive:
+        notes.append(
+            "exhaustive reference: every fitting couple planned on a fine grid (drake_grasp.grasp_exhaustive)"
+        )
     if shape.repairs.actions:
         notes.append("the mesh was repaired: " + ", ".join(shape.repairs.actions))
     if not shape.watertight:
