@@ -102,6 +102,15 @@ class Candidate:
         return d
 
     @classmethod
+    def set_aside(cls, **fields) -> Candidate:
+        """A candidate from its fields, the rest at their defaults, as the dataclass would
+        make it, without its per-field ``__init__`` (thousands of couples are set aside in
+        every plan)."""
+        c = object.__new__(cls)
+        c.__dict__.update(_DEFAULTS, criteria={}, **fields)
+        return c
+
+    @classmethod
     def from_dict(cls, d: dict) -> Candidate:
         d = {k: v for k, v in d.items() if k != "friction_cone_max_deg"}
         for k in ("contacts", "grasp_center", "closing_axis"):
@@ -111,6 +120,9 @@ class Candidate:
         if d.get("pad_point") is not None:
             d["pad_point"] = tuple(d["pad_point"])
         return cls(**d)
+
+
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Candidate) if f.default is not dataclasses.MISSING}
 
 
 def search_couples(shape, *, opening_min: float, opening_max: float, options) -> tuple:
@@ -255,7 +267,7 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
     records = [None] * len(kept)
 
     def reject(idx, code, why):
-        records[idx] = Candidate(feasible=False, reason=why, code=code, **bases[idx])
+        records[idx] = Candidate.set_aside(feasible=False, reason=why, code=code, **bases[idx])
 
     fit_index = [i for i, c in enumerate(kept) if c.fits]
     if o.strict:

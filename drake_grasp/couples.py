@@ -9,6 +9,8 @@ inside both contacts' Coulomb friction cones (antipodal), whatever the shape.
 
 from __future__ import annotations
 
+import collections
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,7 +74,11 @@ class CoupleSearch:
         return tuple(c for c in self.couples if c.fits)
 
     def count(self, status: str) -> int:
-        return sum(c.status == status for c in self.couples)
+        return self._statuses.get(status, 0)
+
+    @functools.cached_property
+    def _statuses(self) -> dict:
+        return collections.Counter(c.status for c in self.couples)
 
 
 def perpendicular_rays(contacts: ContactSet, *, eps_deg: float = 5.0) -> tuple:

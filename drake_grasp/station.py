@@ -128,6 +128,7 @@ class Station:
         self.setup = setup
         self.robot = robot
         self.support_offset = float(setup.support_offset)
+        self._labels = {}  # geometry id -> label (a geometry's label never changes)
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         added = add_robot(plant, robot)
@@ -328,12 +329,16 @@ class Station:
         return best, pair
 
     def _geometry_label(self, inspector, gid) -> str:
-        frame = inspector.GetFrameId(gid)
-        body = self.plant.GetBodyFromFrameId(frame)
-        name = inspector.GetName(gid).split("::")[-1]
-        if body is None or body.index() == self.plant.world_body().index():
-            return name
-        return f"{body.name()}/{name}"
+        labels = self._labels
+        if gid not in labels:
+            frame = inspector.GetFrameId(gid)
+            body = self.plant.GetBodyFromFrameId(frame)
+            name = inspector.GetName(gid).split("::")[-1]
+            if body is None or body.index() == self.plant.world_body().index():
+                labels[gid] = name
+            else:
+                labels[gid] = f"{body.name()}/{name}"
+        return labels[gid]
 
     def check_home(self, error=ModelError) -> tuple:
         """Raise ``error`` unless the home posture is within the joint limits and free of

@@ -2,6 +2,7 @@
 planned, its answers by the independent checks, the fast planner held against it on a small
 object, and the pieces it is made of against brute force."""
 
+import itertools
 import json
 
 import numpy as np
@@ -30,7 +31,9 @@ def test_the_reference_plans_every_couple_and_the_fast_planner_comes_within_it(t
     from drake_grasp.cli import main
 
     out = tmp_path / "box.plan.json"
-    code = main(["plan", str(OBJECTS / "box.obj"), "--exhaustive", "--no-motion", "--quiet", "--out", str(out)])
+    code = main(
+        ["plan", str(OBJECTS / "box.obj"), "--exhaustive", "--no-motion", "--quiet", "--out", str(out)]
+    )
     assert code == 0
     raw = json.loads(out.read_text())
     assert raw["options"]["exhaustive"] and raw["options"]["ik"]["exhaustive"]
@@ -55,7 +58,7 @@ def test_the_reference_plans_every_couple_and_the_fast_planner_comes_within_it(t
 def test_the_fine_hand_check_agrees_with_every_pose():
     """The fine hand check skips poses a blocked neighbour rules out; its verdict is that of
     querying every pose of the fine grid."""
-    plan = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(plan_motion=False, max_candidates=2))
+    dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(plan_motion=False, max_candidates=2))
     _st, gik = EVALUATOR._idle[2:4]
     E = ExhaustiveBranches(gik.branches)
     B, hs = gik.branches, gik.hand_sweep
@@ -105,7 +108,7 @@ def test_arcs_cut_into_pieces_cover_them():
         hi = mine[-1].psi_center + mine[-1].half_width
         assert lo == pytest.approx(arc.psi_center - arc.half_width)
         assert hi == pytest.approx(arc.psi_center + arc.half_width)
-        for a, b in zip(mine, mine[1:], strict=False):  # contiguous
+        for a, b in itertools.pairwise(mine):  # contiguous
             assert a.psi_center + a.half_width == pytest.approx(b.psi_center - b.half_width)
         for p in mine:
             want = np.cos(p.psi_center) * e1 + np.sin(p.psi_center) * e2

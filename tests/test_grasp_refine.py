@@ -33,7 +33,7 @@ def _grid_start(B, g, y):
 
 @pytest.mark.parametrize("robot", ["humanoid_right", "humanoid7_right", "ur5e"])
 def test_refined_postures_hold_the_couple_within_the_programs_bounds(robot):
-    plan, st, gik = _solver(robot)
+    plan, _st, gik = _solver(robot)
     B = gik.branches
     o = gik.options
     plant = MultibodyPlant(0.0)
