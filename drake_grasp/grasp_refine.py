@@ -55,7 +55,7 @@ class Refiner:
         o = branches.gik.options
         face = branches.gik.pad_face
         self.iterations = o.refine_iterations
-        self.rtol = 1e-4  # stop when an iteration gains less than this fraction of the cost
+        self.rtol = 1e-3  # stop when an iteration gains less than this fraction of the cost
         self.margin = o.collision_margin
         # The program's own bounds (the verification allows twice them).
         self.tilt = np.radians(o.angle_bound_deg) * 0.999 if tolerances else 0.0
