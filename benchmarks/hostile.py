@@ -135,9 +135,14 @@ def run_case(case: Case, d: Path, base: dict) -> tuple:
 
 # -- cases in processes of their own ------------------------------------------------------------------
 LONG_RUN = """
-import functools, sys
-import drake_grasp
-drake_grasp.PlanOptions = functools.partial(drake_grasp.PlanOptions, alpha_step_deg=5.0, beta_step_deg=2.5)
+import pathlib, sys, time
+from drake_grasp import ik
+solve = ik.GraspIK.solve
+def slowed(self, *args, **kwargs):  # a run long enough to be signalled mid-IK on any machine
+    pathlib.Path("ik-started").touch()
+    time.sleep(0.1)
+    return solve(self, *args, **kwargs)
+ik.GraspIK.solve = slowed
 from drake_grasp.cli import main
 sys.exit(main())
 """
@@ -174,13 +179,13 @@ class SignalRun:
 
 
 def signal_run(d: Path, sig, *, group: bool, batch: bool) -> SignalRun:
-    """Start a long run in ``d`` (a plan of the ball on a fine grid, or a batch of 40 box
+    """Start a long run in ``d`` (a plan of the ball with its grasp IK slowed, or a batch of 400 box
     placements on 2 workers, once a row is done), send it ``sig`` (to its whole process
     group, as a terminal's Ctrl-C does, when ``group``), and see what it leaves."""
     err = open(d / "stderr.txt", "w+")  # read back below
     if batch:
         (d / "m.yaml").write_text(
-            f"- {{object: {OBJECTS / 'box.obj'}, orientations: 40, seed: 3, motion: false}}\n"
+            f"- {{object: {OBJECTS / 'box.obj'}, orientations: 400, seed: 3, motion: false}}\n"
         )
         cli = ["batch", str(d / "m.yaml"), "--out", str(d / "out"), "--workers", "2", "--quiet"]
     else:
@@ -191,8 +196,10 @@ def signal_run(d: Path, sig, *, group: bool, batch: bool) -> SignalRun:
     if batch:  # the cluster started and a row finished
         while proc.poll() is None and time.monotonic() < deadline and _rows(d / "out") < 1:
             time.sleep(0.05)
-    else:  # well into the IK stage (the whole run takes tens of seconds)
-        time.sleep(6.0)
+    else:  # in the IK stage (each candidate slowed by 0.1 s: the run takes several seconds)
+        while proc.poll() is None and time.monotonic() < deadline and not (d / "ik-started").exists():
+            time.sleep(0.05)
+        time.sleep(0.5)
     workers = _children(proc.pid)
     if proc.poll() is None:
         (os.killpg if group else os.kill)(proc.pid, sig)

@@ -302,6 +302,10 @@ def elevation_block(plane) -> dict:
 
 def _notes(shape, solver, station, records, best, weighted) -> list:
     notes = []
+    if solver.options.exhaustive:
+        notes.append(
+            "exhaustive reference: every fitting couple planned on a fine grid (drake_grasp.grasp_exhaustive)"
+        )
     if station.elbow_plane is not None:
         names = ", ".join(w.name for w in weighted)
         notes.append(

@@ -18,8 +18,7 @@ from benchmarks.hostile import signal_run
 )
 def test_signal_mid_plan(tmp_path, sig, to_group, code, line):
     run = signal_run(tmp_path, sig, group=to_group, batch=False)
-    if run.returncode == 0:
-        pytest.skip("the plan finished before the signal")
+    assert run.returncode != 0, "the plan finished before the signal"
     assert run.returncode == code, run.said
     assert run.said == [line]
     assert run.leftovers == []  # no plan, no temporary file
@@ -31,8 +30,7 @@ def test_signal_mid_plan(tmp_path, sig, to_group, code, line):
 )
 def test_signal_mid_batch(tmp_path, sig, to_group, code, what):
     run = signal_run(tmp_path, sig, group=to_group, batch=True)
-    if run.returncode == 0:
-        pytest.skip("the batch finished before the signal")
+    assert run.returncode != 0, "the batch finished before the signal"
     assert run.workers, "no worker process was running"
     assert run.returncode == code, run.said
     assert len(run.said) == 1 and run.said[0].startswith(f"drake-grasp: {what}; the finished rows are in")

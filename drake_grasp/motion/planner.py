@@ -69,7 +69,17 @@ class MotionPlanner:
             q_home = q_turned
         follow = o.human_follow and self.plane is None
         follower = self.follower if (follow and self.redundant) else None
-        approach, shortened, held = approach_path(st, self.hand, self.p_HP, self.c_H, q_grasp, o, follower)
+        try:
+            approach, shortened, held = approach_path(
+                st, self.hand, self.p_HP, self.c_H, q_grasp, o, follower
+            )
+        except MotionPlanningError:
+            if follower is None:
+                raise
+            # The elbow turned toward the human's can meet the body where the held one does
+            # not: the straight stretch with the hand's pose held, then.
+            follower = None
+            approach, shortened, held = approach_path(st, self.hand, self.p_HP, self.c_H, q_grasp, o, None)
         q_pre = approach[0]
         # The optimizer can only end where it keeps its margin: check the straight stretch and
         # the pre-grasp first, which is cheap, rather than let it fail slowly.

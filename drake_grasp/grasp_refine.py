@@ -1,0 +1,226 @@
+"""A local refinement of one closed-form branch of a couple (docs/method.md, "IK").
+
+The grid of hand poses the closed form is solved at is coarse (every 15 deg about the
+closing axis, the declared pinch point). Along one branch, the cost is a smooth sum of
+squares of the hand's free parameters: the rotation psi about the closing axis, the point
+(a, t) of the pad face the couple's line crosses, the elbow's swivel angle (7-joint arms),
+and the tolerances the grasp program allows, the closing axis tilted within
+``angle_bound_deg`` and the line off midway between the pads within ``position_bound``.
+Damped Gauss-Newton steps minimise it, their Jacobian by forward differences, each step and
+its differences one batch of the closed form. Every posture met is exact for its hand pose,
+so the result needs only the verification's distance query.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Start:
+    """A branch to refine: its hand pose, kind and posture."""
+
+    sign: int
+    psi: float  # [rad]
+    slide: np.ndarray  # (2,) (a, t) on the pad face [m]
+    swivel: float | None  # [rad], 7-joint arms
+    kind: int  # which of the closed form's 8 sign choices
+    q: np.ndarray  # (n,) the robot's joint order [rad]
+    cost: float
+
+
+@dataclass(frozen=True)
+class Refined:
+    """The best point met: its parameters, posture and cost, and the work done."""
+
+    psi: float
+    slide: np.ndarray  # (2,) [m]
+    swivel: float | None
+    tilt: np.ndarray  # (2,) of the closing axis about e1, e2 [rad]
+    off: float  # [m] of the line from midway between the pads
+    q: np.ndarray
+    cost: float
+    batches: int  # closed-form calls
+    evaluations: int  # hand poses solved
+    path: tuple = ()  # the postures accepted on the way, (cost, q) from the start's side
+
+
+class Refiner:
+    """Refines branches of one :class:`~drake_grasp.grasp_branches.GraspBranches`."""
+
+    def __init__(self, branches, *, tolerances: bool = True):
+        self.B = branches
+        o = branches.gik.options
+        face = branches.gik.pad_face
+        self.iterations = o.refine_iterations
+        self.rtol = 1e-3  # stop when an iteration gains less than this fraction of the cost
+        self.margin = o.collision_margin
+        # The program's own bounds (the verification allows twice them).
+        self.tilt = np.radians(o.angle_bound_deg) * 0.999 if tolerances else 0.0
+        self.off = o.position_bound * 0.999 if tolerances else 0.0
+        self.lo = np.array([face.approach[0], face.third[0]])
+        self.hi = np.array([face.approach[1], face.third[1]])
+
+    # -- parameters: psi, a, t, [swivel], tilt (2), off ---------------------------------------
+    def _layout(self, srs: bool) -> tuple:
+        """(scale, finite-difference step) per parameter; the steps' scale equalises them."""
+        scale = (
+            [0.15, 0.005, 0.005]
+            + ([0.15] if srs else [])
+            + [max(self.tilt, 1e-9)] * 2
+            + [max(self.off, 1e-9)]
+        )
+        scale = np.array(scale)
+        return scale, 1e-4 * scale
+
+    def _project(self, X: np.ndarray, srs: bool) -> np.ndarray:
+        """Rows onto the allowed set: the pad face, the tilt disk, the off-midway bound."""
+        X = X.copy()
+        X[:, 1:3] = np.clip(X[:, 1:3], self.lo, self.hi)
+        j = 4 if srs else 3
+        tilt = X[:, j : j + 2]
+        n = np.sqrt((tilt * tilt).sum(1))
+        over = n > self.tilt
+        if over.any():
+            tilt[over] *= (self.tilt / n[over])[:, None]
+        X[:, j : j + 2] = tilt
+        X[:, j + 2] = np.clip(X[:, j + 2], -self.off, self.off)
+        return X
+
+    def evaluate(self, g, y, start: Start, X: np.ndarray) -> tuple:
+        """``(cost (M,), residuals (M, 4), q (M, n))`` of the branch ``start.kind`` at
+        parameter rows X; cost inf and residuals NaN where the branch misses the pose, leaves
+        the joint limits or brings the hand within the margin of the table."""
+        from .grasp_branches import Grid
+
+        B = self.B
+        srs = start.swivel is not None
+        j = 4 if srs else 3
+        M = len(X)
+        grid = Grid(np.full(M, float(start.sign)), X[:, 0], X[:, 1:3])
+        R, p = B.hand_poses(g, y, grid, X[:, j : j + 2], X[:, j + 2])
+        T = np.zeros((M, 4, 4))
+        T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, p, 1.0
+        b = B.ik.solve(T, swivel=X[:, 3:4] if srs else None)
+        B.gik.counts["poses"] += M
+        q = b.q[:, start.kind]
+        ok = b.valid[:, start.kind] & (B.table_gaps(R, p) >= self.margin)
+        r = np.full((M, 4), np.nan)
+        if ok.any():
+            r[ok] = B.residuals(q[ok], grid.slide[ok])
+        cost = np.where(np.isfinite(r).all(1), (r * r).sum(1), np.inf)
+        return cost, r, q
+
+    def refine(self, g, y, start: Start) -> Refined:
+        """Levenberg-Marquardt from the start. The closing axis's tilt is found on the
+        bound's circle (the cost falls linearly with a small tilt, so its least is on the
+        circle): its direction from the differences at no tilt, then its angle is a
+        parameter like the others. A pad-face coordinate or the offset at its bound, with the
+        step pushing out, is held there. Each iteration tries the step, its half and its
+        quarter, with the differences about the full step in the same batch."""
+        srs = start.swivel is not None
+        j = 4 if srs else 3  # where the tilt starts in the evaluation's rows
+        x0 = np.array([start.psi, *start.slide] + ([start.swivel] if srs else []) + [0.0, 0.0, 0.0], float)
+        scale, h = self._layout(srs)
+        work = [0, 0]
+        lo = np.full(len(x0), -np.inf)
+        hi = np.full(len(x0), np.inf)
+        lo[1:3], hi[1:3] = self.lo, self.hi
+        lo[j + 2], hi[j + 2] = -self.off, self.off
+
+        def rows_of(Y):
+            """Evaluation rows (psi, a, t, [swivel], tilt a, tilt b, off) of parameters Y
+            (psi, a, t, [swivel], tilt angle, off): the tilt on its circle."""
+            X = np.empty((len(Y), len(x0)))
+            X[:, :j] = Y[:, :j]
+            X[:, j] = self.tilt * np.cos(Y[:, j])
+            X[:, j + 1] = self.tilt * np.sin(Y[:, j])
+            X[:, j + 2] = Y[:, j + 1]
+            return X
+
+        def batch(X):
+            X = self._project(X, srs)
+            work[0] += 1
+            work[1] += len(X)
+            return (X, *self.evaluate(g, y, start, X))
+
+        # The start and its differences at no tilt: the tilt's direction.
+        X, f, r, q = batch(np.vstack([x0[None], x0 + np.diag(np.where(x0 + h > hi, -h, h))]))
+        if not np.isfinite(f[0]):
+            return Refined(start.psi, start.slide.copy(), start.swivel, np.zeros(2), 0.0, start.q.copy(),
+                           float(start.cost), *work)  # fmt: skip
+        best = (f[0], X[0], q[0])
+        J0 = np.nan_to_num((r[1:] - r[0]) / np.where(x0 + h > hi, -h, h)[:, None])  # (7, 4) at no tilt
+        grad = J0[j : j + 2] @ r[0]
+        theta = float(np.arctan2(-grad[1], -grad[0])) if self.tilt > 0 else 0.0
+        c, sn = np.cos(theta), np.sin(theta)
+        # Parameters on the circle: psi, a, t, [swivel], tilt angle, off; their first
+        # Jacobian and residuals from the differences at no tilt (the tilt is small).
+        ylo, yhi = np.r_[lo[:j], -np.inf, lo[j + 2]], np.r_[hi[:j], np.inf, hi[j + 2]]
+        ys = np.r_[scale[:j], 0.3, scale[j + 2]]
+        yh = 1e-4 * ys
+        y0 = np.r_[x0[:j], theta, 0.0]
+        r_y0 = r[0] + self.tilt * (c * J0[j] + sn * J0[j + 1])
+        J_y0 = np.vstack([J0[:j], self.tilt * (-sn * J0[j] + c * J0[j + 1]), J0[j + 2]])
+        current = (float((r_y0 * r_y0).sum()), y0, None, r_y0, J_y0)  # (cost, y, q, residuals, Jacobian)
+        path, lam, tried_y0 = [], 1e-3, False
+        for _ in range(self.iterations):
+            f0, yc, _, r0, J = current
+            Js = np.where(np.isfinite(J), J, 0.0).T * ys  # (4, d) in scaled parameters
+            delta = self._step(Js, r0, lam, yc, ylo, yhi, ys)
+            trials = yc + np.array([1.0, 0.5, 0.25])[:, None] * delta
+            if not tried_y0:  # the circle's own point, its cost so far only estimated
+                trials = np.vstack([trials, y0])
+            step = np.where(trials[0] + yh > yhi, -yh, yh)
+            Y = np.clip(np.vstack([trials, trials[0] + np.diag(step)]), ylo, yhi)
+            X, f, r, q = batch(rows_of(Y))
+            n = len(trials)
+            if not tried_y0:
+                tried_y0 = True
+                f0 = float(f[n - 1]) if np.isfinite(f[n - 1]) else np.inf
+                current = (f0, y0, q[n - 1], r[n - 1], J_y0)
+                if f0 < best[0]:
+                    best = (f0, X[n - 1], q[n - 1])
+                n -= 1
+            k = int(np.argmin(f[:n]))
+            if not f[k] < f0 - 1e-12 - 1e-9 * f0:
+                lam *= 10.0
+                if lam > 1e3 or not np.isfinite(f0):
+                    break
+                continue
+            gain = f0 - f[k]
+            if current[2] is not None:
+                path.append((current[0], current[2]))
+            # The full step's differences; a shorter step keeps the Jacobian it came from.
+            J = (r[len(trials) :] - r[k]) / step[:, None] if k == 0 else J
+            current = (float(f[k]), Y[k], q[k], r[k], J)
+            if f[k] < best[0]:
+                best = (f[k], X[k], q[k])
+            lam = max(lam / 3.0, 1e-6)
+            if gain < 1e-9 + self.rtol * f0:
+                break
+        f, x, q = best
+        return Refined(float(x[0]), x[1:3].copy(), float(x[3]) if srs else None, x[j : j + 2].copy(),
+                       float(x[j + 2]), np.asarray(q).copy(), float(f), *work, tuple(path[1:]))  # fmt: skip
+
+    @staticmethod
+    def _step(J, r, lam, y, lo, hi, scale) -> np.ndarray:
+        """The damped Gauss-Newton step, parameters at a bound that it would push out held
+        there, within a trust region of one scale per parameter (direction kept)."""
+        d = J.shape[1]
+        free = np.ones(d, bool)
+        for _ in range(3):
+            A = J[:, free].T @ J[:, free]
+            g = J[:, free].T @ r
+            step = np.zeros(d)
+            step[free] = -np.linalg.solve(
+                A + lam * (np.trace(A) / max(free.sum(), 1) + 1e-12) * np.eye(free.sum()), g
+            )
+            out = free & (((y <= lo + 1e-12) & (step < 0)) | ((y >= hi - 1e-12) & (step > 0)))
+            if not out.any():
+                break
+            free &= ~out
+        step = step / max(1.0, float(np.abs(step).max()))
+        return step * scale
