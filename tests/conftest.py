@@ -36,6 +36,28 @@ def ur5e_plan():
     )
 
 
+def independent_plant(plan):
+    """``(plant, context)``: the model file named in the plan in a fresh plant, apart from the
+    planner's station (for forward-kinematics checks)."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
+    parser.AddModels(str(REPO / plan.robot["model_file"]))
+    plant.Finalize()
+    return plant, plant.CreateDefaultContext()
+
+
+def plant_positions(plant, plan, q_named):
+    """A posture in the plan's joint order as the plant's position vector (others zero)."""
+    q = np.zeros(plant.num_positions())
+    for name, v in zip(plan.robot["joint_names"], q_named, strict=True):
+        q[plant.GetJointByName(name).position_start()] = v
+    return q
+
+
 def pads_hold(plan, candidate, tol=1e-3):
     """Whether both contacts of a candidate lie between the robot's two finger pads, by an
     independent plant: inside the gap along the pad-to-pad line, and within both pads' faces
@@ -58,10 +80,7 @@ def pads_hold(plan, candidate, tol=1e-3):
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
     pctx = plant.GetMyMutableContextFromRoot(ctx)
-    q = np.zeros(plant.num_positions())
-    for n, v in zip(plan.robot["joint_names"], candidate.q, strict=True):
-        q[plant.GetJointByName(n).position_start()] = v
-    plant.SetPositions(pctx, q)
+    plant.SetPositions(pctx, plant_positions(plant, plan, candidate.q))
     query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
     inspector = query.inspector()
     pads = [

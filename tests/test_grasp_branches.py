@@ -3,9 +3,7 @@ Drake, its answers by an independent plant, and the SNOPT path for arms without 
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO, pads_hold
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
+from conftest import OBJECTS, independent_plant, pads_hold, plant_positions
 
 import drake_grasp as dg
 from drake_grasp.elbow import elbow_elevation, elbow_on_circle, elbows_on_circle, elevations
@@ -25,15 +23,6 @@ def _solver(robot="humanoid_right", options=GRASP):
     plan = dg.plan_grasp(OBJECTS / "bottle.obj", robot=robot, options=options)
     station, solver = EVALUATOR._idle[2:4]
     return plan, station, solver
-
-
-def _independent(plan):
-    plant = MultibodyPlant(0.0)
-    parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
-    parser.AddModels(str(REPO / plan.robot["model_file"]))
-    plant.Finalize()
-    return plant, plant.CreateDefaultContext()
 
 
 def test_batched_elevations_and_elbows_are_the_per_point_ones():
@@ -82,14 +71,12 @@ def test_arm_points_and_hand_poses_agree_with_drake_and_the_sweep():
 def test_closed_form_answers_check_out_by_an_independent_plant(robot):
     plan, st, gik = _solver(robot)
     assert gik.branches is not None and plan.feasible
-    plant, ctx = _independent(plan)
+    plant, ctx = independent_plant(plan)
     frames, a_H = plan.robot["frames"], np.array(plan.robot["closing_axis_in_hand"])
     p_HP = np.array(plan.robot["pinch_point"])
     lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     for c in plan.feasible:
-        q = np.zeros(plant.num_positions())
-        for name, v in zip(plan.robot["joint_names"], c.q, strict=True):
-            q[plant.GetJointByName(name).position_start()] = v
+        q = plant_positions(plant, plan, c.q)
         assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
         plant.SetPositions(ctx, q)
         X_WH = plant.GetFrameByName(frames["hand"]).CalcPoseInWorld(ctx)

@@ -5,9 +5,7 @@ its definition."""
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO, pads_hold
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
+from conftest import OBJECTS, independent_plant, pads_hold, plant_positions
 
 import drake_grasp as dg
 from drake_grasp import couples as C
@@ -36,12 +34,7 @@ def test_refined_postures_hold_the_couple_within_the_programs_bounds(robot):
     plan, _st, gik = _solver(robot)
     B = gik.branches
     o = gik.options
-    plant = MultibodyPlant(0.0)
-    parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
-    parser.AddModels(str(REPO / plan.robot["model_file"]))
-    plant.Finalize()
-    ctx = plant.CreateDefaultContext()
+    plant, ctx = independent_plant(plan)
     hand = plant.GetFrameByName(plan.robot["frames"]["hand"])
     a_H = np.array(plan.robot["closing_axis_in_hand"])
     p_HP = np.array(plan.robot["pinch_point"])
@@ -60,9 +53,7 @@ def test_refined_postures_hold_the_couple_within_the_programs_bounds(robot):
         assert face.approach[0] - 1e-12 <= r.slide[0] <= face.approach[1] + 1e-12
         assert face.third[0] - 1e-12 <= r.slide[1] <= face.third[1] + 1e-12
         # The posture, by an independent plant: the couple's centre where the parameters say.
-        q = np.zeros(plant.num_positions())
-        for name, v in zip(plan.robot["joint_names"], r.q, strict=True):
-            q[plant.GetJointByName(name).position_start()] = v
+        q = plant_positions(plant, plan, r.q)
         plant.SetPositions(ctx, q)
         X_WH = hand.CalcPoseInWorld(ctx)
         p_Hg = X_WH.inverse().multiply(g) - p_HP

@@ -2,10 +2,8 @@
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO
+from conftest import OBJECTS, REPO, independent_plant
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
 
 import drake_grasp as dg
 from drake_grasp.elbow import elbow_elevation
@@ -25,12 +23,7 @@ def redundant():
 def recompute(plan):
     """Signed robot and human elevations [deg] of every stored sample, from an independent
     plant's forward kinematics and the human model evaluated here."""
-    plant = MultibodyPlant(0.0)
-    parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
-    parser.AddModels(str(REPO / plan.robot["model_file"]))
-    plant.Finalize()
-    ctx = plant.CreateDefaultContext()
+    plant, ctx = independent_plant(plan)
     f = plan.robot["frames"]
     names = plan.robot["joint_names"]
 

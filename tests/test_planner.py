@@ -3,37 +3,23 @@ import json
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO, pads_hold
+from conftest import OBJECTS, independent_plant, pads_hold, plant_positions
 from pydrake.math import RigidTransform
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
 
 import drake_grasp as dg
 from drake_grasp.elbow import elbow_elevation
 
 
-def _fk(plan):
-    """An independent plant from the model file named in the plan."""
-    plant = MultibodyPlant(0.0)
-    parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
-    parser.AddModels(str(REPO / plan.robot["model_file"]))
-    plant.Finalize()
-    return plant, plant.CreateDefaultContext()
-
-
 def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
     plan = bottle_plan
     assert plan.best is not None and len(plan.feasible) >= 5
-    plant, ctx = _fk(plan)
+    plant, ctx = independent_plant(plan)
     frames = plan.robot["frames"]
     p_HP = np.array(plan.robot["pinch_point"])
     a_H = np.array(plan.robot["closing_axis_in_hand"])
     lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     for c in plan.feasible:
-        q = np.zeros(plant.num_positions())
-        for name, v in zip(plan.robot["joint_names"], c.q, strict=True):
-            q[plant.GetJointByName(name).position_start()] = v
+        q = plant_positions(plant, plan, c.q)
         assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
         plant.SetPositions(ctx, q)
         X_WH = plant.GetFrameByName(frames["hand"]).CalcPoseInWorld(ctx)

@@ -6,7 +6,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO, pads_hold
+from conftest import OBJECTS, REPO, independent_plant, pads_hold, plant_positions
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -69,15 +69,8 @@ def test_each_robot_grasps_the_bottle(name):
     plan = dg.plan_grasp(OBJECTS / "bottle.obj", robot=name, options=dg.PlanOptions(plan_motion=False))
     best = plan.best
     assert best is not None, name
-    plant = MultibodyPlant(0.0)
-    parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(REPO / "models" / "package.xml"))
-    parser.AddModels(str(REPO / plan.robot["model_file"]))
-    plant.Finalize()
-    ctx = plant.CreateDefaultContext()
-    q = np.zeros(plant.num_positions())
-    for n, v in zip(plan.robot["joint_names"], best.q, strict=True):
-        q[plant.GetJointByName(n).position_start()] = v
+    plant, ctx = independent_plant(plan)
+    q = plant_positions(plant, plan, best.q)
     plant.SetPositions(ctx, q)
     X = plant.GetFrameByName(plan.robot["frames"]["hand"]).CalcPoseInWorld(ctx)
     a_H = np.array(plan.robot["closing_axis_in_hand"])
