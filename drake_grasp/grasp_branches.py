@@ -289,14 +289,11 @@ class GraspBranches:
         e1, e2 = perpendicular_basis(y)
         arc = ApproachArc(sign, psi, self.step, np.cos(psi) * e1 + np.sin(psi) * e2, tuple(self.pinch))
         best = (self.cost(q[None], np.asarray(slide, float)[None])[0] if check else np.inf, q, check)
-        q_full, previous = gik.station.q_full(q), None
+        q_full = gik.station.q_full(q)
+        target = None
         for _ in range(o.elbow_rounds):
-            target = gik.elbow_target(q_full)
-            if target is None or (
-                previous is not None and np.linalg.norm(target - previous) < o.elbow_target_tol
-            ):
+            if (target := gik.elbow_round(q_full, target)) is None:
                 break
-            previous = target
             work["snopt"] += 1
             ok, q_full, _ = gik._solve(g, y, arc, target, q_full, collisions=collisions)
             if not ok:

@@ -361,14 +361,10 @@ class GraspIK:
                 if check is None or not check.ok:
                     last = check or last
                     continue
-                previous = None
+                target = None
                 for _ in range(o.elbow_rounds):
-                    target = self.elbow_target(q)
-                    if target is None or (
-                        previous is not None and np.linalg.norm(target - previous) < o.elbow_target_tol
-                    ):
+                    if (target := self.elbow_round(q, target)) is None:
                         break
-                    previous = target
                     q2, check2, cost2, n, coll, _ = self._verified(g, y, arc, target, q, coll)
                     solves += n
                     if check2 is None or not check2.ok:
@@ -388,6 +384,17 @@ class GraspIK:
         return IKSolution(
             False, None, reason, last, attempts, solves, 0, self.counts["verifications"] - before
         )
+
+    def elbow_round(self, q: np.ndarray, previous) -> np.ndarray | None:
+        """The next elbow round's target for posture q (plant order): None when the elevation
+        is undefined there or the target moved less than ``elbow_target_tol`` from
+        ``previous`` (the last round's, or None)."""
+        target = self.elbow_target(q)
+        if target is None or (
+            previous is not None and np.linalg.norm(target - previous) < self.options.elbow_target_tol
+        ):
+            return None
+        return target
 
     def order_arcs(self, g, arcs) -> list:
         """Arcs whose approach points along the reach (shoulder to grasp) first, then wider.
