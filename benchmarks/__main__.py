@@ -109,7 +109,10 @@ def ik_goals(ik_rows: list, drift) -> list:
         if ours is not None and ours.get("success") is not None:
             goal = f"IK {robot}: success >= max({PEER}'s, 99.9 %), median and p95 <= {PEER}'s"
             mine = f"{100 * ours['success']:.1f} %, {ours['median_ms']:.2f} ms, {ours['p95_ms']:.2f} ms"
-            if peer is None or peer.get("success") is None:
+            if peer is not None and peer.get("note") == ik.NO_URDF:
+                goal = f"IK {robot} (model directives: no URDF for {PEER}): success >= 99.9 %"
+                measured, met = mine, ours["success"] >= MIN_SUCCESS
+            elif peer is None or peer.get("success") is None:
                 measured, met = f"{mine} ({PEER} not measured)", False
             else:
                 med, p95 = ours["median_ms"] / peer["median_ms"], ours["p95_ms"] / peer["p95_ms"]
@@ -305,8 +308,7 @@ def report(results: dict) -> str:
             table(b["rows"], batch.COLUMNS),
             "",
             f"Mean plan {1000 * b['mean_plan_s']:.0f} ms in the loop; per row outside the worker's task "
-            f"(scheduling, sending the row and its plan, writing both) {1000 * b['overhead_s']:.1f} ms. "
-            f"The in-process candidate pool of 2 ran at {b['pool_speedup']:.2f}x the loop.",
+            f"(scheduling, sending the row and its plan, writing both) {1000 * b['overhead_s']:.1f} ms.",
         ]
     return "\n".join(parts)
 

@@ -79,6 +79,9 @@ def _hand_link_pose(station, X_WH: RigidTransform) -> np.ndarray:
     return X_WH.multiply(frame.GetFixedPoseInBodyFrame().inverse()).GetAsMatrix4()
 
 
+NO_URDF = "not run: the peers load one URDF, and this robot is composed by Drake model directives"
+
+
 def _urdf_with_world(station) -> Path:
     """The robot's URDF with a ``world`` link declared: KDL and pybullet want every joint's
     parent to be a link of the file, and ours weld their base to ``world``."""
@@ -195,7 +198,9 @@ def run(n: int = 1000, robots=None, peers: bool = True, probe=None, seeds=SEEDS)
             ours(station, "SNOPT alone", analytic=False, newton=False),
         ]
         closers = []
-        if peers:
+        if peers and station.robot.model_file.suffix.lower() != ".urdf":
+            methods += [Method(label, None, NO_URDF) for label in ("TRAC-IK", "ikpy", "pybullet")]
+        elif peers:
             pb_method, pb_close = pybullet(station)
             methods += [tracik(station), ikpy(station), pb_method]
             closers.append(pb_close)

@@ -1,5 +1,5 @@
 """Whole plans, time per stage, for every shipped object and scene; and the scaling of plan
-time with the number of candidates, serial and in parallel processes."""
+time with the number of candidates, and whether two runs give identical answers."""
 
 from __future__ import annotations
 
