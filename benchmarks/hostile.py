@@ -203,7 +203,12 @@ def signal_run(d: Path, sig, *, group: bool, batch: bool) -> SignalRun:
     workers = _children(proc.pid)
     if proc.poll() is None:
         (os.killpg if group else os.kill)(proc.pid, sig)
-    proc.wait(timeout=120)
+    try:
+        proc.wait(timeout=120)
+    except subprocess.TimeoutExpired:  # it did not stop: a failure, and nothing left running
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        err.write("drake-grasp: the run did not end within 120 s of the signal\n")
     end = time.monotonic() + 20
     while any(_alive(p) for p in workers) and time.monotonic() < end:
         time.sleep(0.05)
