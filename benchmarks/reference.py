@@ -192,7 +192,8 @@ def goal_rows(rows: list) -> list:
     if not done:
         return []
     off = [r for r in done if not r["within"]]
-    worst = max(done, key=lambda r: (r["gap_rel"] or 0.0) if r["gap"] is not None else np.inf)
+    scored = [r for r in done if r["gap"] is not None] or done  # both without a grasp: no gap
+    worst = max(scored, key=lambda r: r["gap_rel"] or 0.0)
     missed = [r for r in done if r["missed"]]
     return [
         {
