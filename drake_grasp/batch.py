@@ -28,6 +28,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import lifetime
 from .batch_table import NAMES, STAGES, BatchError, Journal
 from .candidates import Code
 from .errors import GraspPlanningError
@@ -393,6 +394,7 @@ def _execute(client, todo, journal, bar, *, verify, checker, keep=True, task=Non
     ok = 0
     try:
         for f in done:
+            lifetime.check()  # a signal that a callback of Dask's swallowed
             row, _ = by_key.pop(f.key)
             submit()  # the next row, before this one's plan is written
             try:

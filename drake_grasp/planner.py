@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from . import couples as couples_mod
+from . import lifetime
 from .candidates import Code, prepare, search_couples
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
@@ -244,6 +245,7 @@ def _solve(station, solver, items, records, o: PlanOptions, keep_going=False) ->
 
     try:
         for block in blocks:
+            lifetime.check()  # a signal dropped where it could not propagate
             take(solve_block(station, solver, block, keep_going))
     finally:
         if bar is not None:

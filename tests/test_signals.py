@@ -2,11 +2,13 @@
 half-written output is left; a batch keeps its finished rows, and its worker processes die
 with it, even when it is killed outright."""
 
+import os
 import signal
 
 import pytest
 
 from benchmarks.hostile import signal_run
+from drake_grasp import lifetime
 
 
 @pytest.mark.parametrize(
@@ -44,3 +46,28 @@ def test_batch_workers_die_when_the_parent_is_killed(tmp_path):
     assert run.workers and run.returncode == -signal.SIGKILL
     assert run.survivors == [], "a worker outlived its parent killed by SIGKILL"
     assert run.rows >= 1  # the rows written before the kill stay
+
+
+class _SignalsInDel:
+    """Sends a signal from ``__del__``, where Python drops what the handler raises (as in the
+    garbage-collector callbacks Dask installs)."""
+
+    def __init__(self, sig):
+        self.sig = sig
+
+    def __del__(self):
+        os.kill(os.getpid(), self.sig)
+
+
+@pytest.mark.parametrize(
+    "sig, exc", [(signal.SIGTERM, lifetime.Terminated), (signal.SIGINT, KeyboardInterrupt)]
+)
+def test_a_signal_dropped_where_it_cannot_propagate_is_raised_again(sig, exc, capsys):
+    with lifetime.sigterm_unwinds():
+        obj = _SignalsInDel(sig)
+        del obj  # the handler's exception is dropped here
+        with pytest.raises(exc):
+            lifetime.check()
+        lifetime.check()  # once: nothing more is pending
+    assert capsys.readouterr().err == ""  # the dropped one is not printed
+    lifetime.check()  # outside: a no-op
