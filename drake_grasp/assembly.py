@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 import re
 import xml.etree.ElementTree as ET
 from collections import Counter
@@ -225,13 +226,9 @@ def prepare_urdf(
             ]
         ).encode()
     ).hexdigest()[:24]
-    out = cache_dir() / "models" / key / path.name
-    if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(".tmp")
-        tmp.write_text(f"<?xml version='1.0'?>\n<!-- prepared by drake-grasp from {path} -->\n{body}\n")
-        tmp.replace(out)
-    return out
+    return _cached(
+        key, path.name, f"<?xml version='1.0'?>\n<!-- prepared by drake-grasp from {path} -->\n{body}\n"
+    )
 
 
 def prepare_model(path: Path, packages: dict, fixed_joints: dict, *, base_link: str | None = None) -> Path:
@@ -352,11 +349,17 @@ def compose(
         directives.append({"add_frame": {"name": frame_name, "X_PF": {"base_frame": base, **_X(X)}}})
     text = _dump(directives)
     key = hashlib.sha256((PREPARE_VERSION + text).encode()).hexdigest()[:24]
-    out = cache_dir() / "models" / key / f"{name}{DIRECTIVES_SUFFIX}"
+    return _cached(key, f"{name}{DIRECTIVES_SUFFIX}", f"# drake-grasp: robot {name}\n{text}")
+
+
+def _cached(key: str, name: str, text: str) -> Path:
+    """A prepared model file in the cache, under its content's key, written once (to a
+    temporary name of this process, then renamed: two processes may prepare it at once)."""
+    out = cache_dir() / "models" / key / name
     if not out.is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(".tmp")
-        tmp.write_text(f"# drake-grasp: robot {name}\n{text}")
+        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
+        tmp.write_text(text)
         tmp.replace(out)
     return out
 

@@ -110,3 +110,21 @@ def pads_hold(plan, candidate, tol=1e-3):
         if not (s[0] >= along[0] - tol and s[1] <= -along[1] + tol):
             problems.append(f"contact {k} not between the pads' inner faces: {s}")
     return problems
+
+
+def assert_holds_the_couple(plan, plant, ctx, candidate):
+    """A feasible candidate's posture by an independent plant: within the joint limits, the
+    couple's centre on the pads' mid-plane (within 1 mm along the closing axis), the closing
+    axis within 1 deg of the couple's, both contacts between the pads. Returns X_WH."""
+    q = plant_positions(plant, plan, candidate.q)
+    lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+    plant.SetPositions(ctx, q)
+    X_WH = plant.GetFrameByName(plan.robot["frames"]["hand"]).CalcPoseInWorld(ctx)
+    a_H = np.array(plan.robot["closing_axis_in_hand"])
+    p_HG = X_WH.inverse().multiply(candidate.grasp_center) - np.array(plan.robot["pinch_point"])
+    assert abs(p_HG @ a_H) < 0.001
+    axis = X_WH.rotation().multiply(a_H)
+    assert np.degrees(np.arccos(min(1.0, abs(axis @ candidate.closing_axis)))) < 1.0
+    assert not pads_hold(plan, candidate)
+    return X_WH

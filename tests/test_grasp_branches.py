@@ -3,7 +3,7 @@ Drake, its answers by an independent plant, and the SNOPT path for arms without 
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, independent_plant, pads_hold, plant_positions
+from conftest import OBJECTS, assert_holds_the_couple, independent_plant, pads_hold
 
 import drake_grasp as dg
 from drake_grasp.elbow import elbow_elevation, elbow_on_circle, elbows_on_circle, elevations
@@ -72,18 +72,8 @@ def test_closed_form_answers_check_out_by_an_independent_plant(robot):
     plan, st, gik = _solver(robot)
     assert gik.branches is not None and plan.feasible
     plant, ctx = independent_plant(plan)
-    frames, a_H = plan.robot["frames"], np.array(plan.robot["closing_axis_in_hand"])
-    p_HP = np.array(plan.robot["pinch_point"])
-    lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     for c in plan.feasible:
-        q = plant_positions(plant, plan, c.q)
-        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
-        plant.SetPositions(ctx, q)
-        X_WH = plant.GetFrameByName(frames["hand"]).CalcPoseInWorld(ctx)
-        assert abs((X_WH.inverse().multiply(c.grasp_center) - p_HP) @ a_H) < 0.001
-        axis = X_WH.rotation().multiply(a_H)
-        assert np.degrees(np.arccos(min(1.0, abs(axis @ c.closing_axis)))) < 1.0
-        assert not pads_hold(plan, c)
+        assert_holds_the_couple(plan, plant, ctx, c)
         # The collision margin (1 cm, less the verification's slack) by the station's query.
         assert st.min_distance(st.q_full(c.q), real=False)[0] >= 0.009
 

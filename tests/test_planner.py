@@ -3,7 +3,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, independent_plant, pads_hold, plant_positions
+from conftest import OBJECTS, assert_holds_the_couple, independent_plant
 from pydrake.math import RigidTransform
 
 import drake_grasp as dg
@@ -15,21 +15,10 @@ def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
     assert plan.best is not None and len(plan.feasible) >= 5
     plant, ctx = independent_plant(plan)
     frames = plan.robot["frames"]
-    p_HP = np.array(plan.robot["pinch_point"])
-    a_H = np.array(plan.robot["closing_axis_in_hand"])
-    lo, hi = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     for c in plan.feasible:
-        q = plant_positions(plant, plan, c.q)
-        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
-        plant.SetPositions(ctx, q)
-        X_WH = plant.GetFrameByName(frames["hand"]).CalcPoseInWorld(ctx)
         # The couple's line crosses the pad faces midway between the pads, not always at the
         # pinch point: anywhere on the pads' shared face.
-        p_HG = X_WH.inverse().multiply(c.grasp_center) - p_HP
-        assert abs(p_HG @ a_H) < 0.001
-        assert not pads_hold(plan, c)
-        axis = X_WH.rotation().multiply(a_H)
-        assert np.degrees(np.arccos(min(1.0, abs(axis @ c.closing_axis)))) < 1.0
+        assert_holds_the_couple(plan, plant, ctx, c)
         S, E, W = (
             plant.GetFrameByName(frames[k]).CalcPoseInWorld(ctx).translation()
             for k in ("shoulder", "elbow", "wrist")
@@ -39,6 +28,7 @@ def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
         assert c.elevation_difference_deg == pytest.approx(
             c.human_elbow_elevation_deg - c.elbow_elevation_deg
         )
+        q = plant.GetPositions(ctx)
         assert np.degrees(q[plant.GetJointByName("wrist_flexion").position_start()]) == pytest.approx(
             c.wrist_joint_angle_deg
         )
