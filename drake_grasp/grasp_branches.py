@@ -23,7 +23,7 @@ from pydrake.geometry import Box
 
 from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
 from .elbow import elevations
-from .grasp_geometry import ArmPoints, Branches, Grid, LinkReach, _turns
+from .grasp_geometry import ArmPoints, Branches, DeepPostures, Grid, LinkReach, _turns
 from .hand import ApproachArc, SweepResult, perpendicular_basis
 
 SWIVEL_STEP_DEG = 15.0
@@ -46,6 +46,7 @@ class GraspBranches:
         st = gik.station
         o = gik.options
         self.ik, self.points = analytic, points
+        self.prune = True  # rule out postures by the depth of a colliding one (the reach bound)
         self.srs = analytic.form is ClosedForm.SRS
         self.wrist_col = int(np.flatnonzero(st.q_index == st.wrist_index)[0])
         a, c = gik.a_H, gik.c_H
@@ -372,7 +373,7 @@ class GraspBranches:
         keep = clear[br.pose] & (br.cost < ceiling)
         order = np.array([i for i in np.argsort(br.cost, kind="stable") if keep[i]], int)
         order = order[np.argsort(self._in_table(br.q[order]), kind="stable")].tolist()
-        deep = _Deep(self.reach.ok and not getattr(self, "no_prune", False))
+        deep = DeepPostures(self.reach.ok and self.prune)
         for i in order:
             if max_checks is not None and checks >= max_checks:
                 break
@@ -481,28 +482,3 @@ class GraspBranches:
         arc = ApproachArc(int(sign), float(psi), self.step / 2, np.cos(psi) * e1 + np.sin(psi) * e2,
                           (float(slide[0]), float(slide[1])))  # fmt: skip
         return SweepResult((arc,), ())
-
-
-class _Deep:
-    """Postures found closer than the margin, with the depth and the reach weights of their
-    closest pair: a posture nearer to one of them than its depth is closer too."""
-
-    def __init__(self, on: bool):
-        self.on = on
-        self.q, self.w, self.s = [], [], []
-        self._arrays = None
-
-    def add(self, q, weights, short) -> None:
-        if self.on and weights is not None:
-            self.q.append(np.asarray(q, float))
-            self.w.append(weights)
-            self.s.append(short)
-            self._arrays = None
-
-    def rules_out(self, q) -> bool:
-        if not self.s:
-            return False
-        if self._arrays is None:
-            self._arrays = (np.array(self.q), np.array(self.w), np.array(self.s))
-        Q, W, S = self._arrays
-        return bool(np.any((np.abs(Q - q) * W).sum(1) < S))

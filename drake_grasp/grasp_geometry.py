@@ -190,3 +190,29 @@ class LinkReach:
         if not self.ok:
             return None
         return self.weights.get(id_A, self.zero) + self.weights.get(id_B, self.zero)
+
+
+class DeepPostures:
+    """Postures found closer than the margin, with the depth and the :class:`LinkReach`
+    weights of their closest pair: a posture nearer to one of them (in those weights) than
+    its depth is closer too, and needs no distance query."""
+
+    def __init__(self, on: bool):
+        self.on = on
+        self.q, self.w, self.s = [], [], []
+        self._arrays = None
+
+    def add(self, q, weights, short) -> None:
+        if self.on and weights is not None:
+            self.q.append(np.asarray(q, float))
+            self.w.append(weights)
+            self.s.append(short)
+            self._arrays = None
+
+    def rules_out(self, q) -> bool:
+        if not self.s:
+            return False
+        if self._arrays is None:
+            self._arrays = (np.array(self.q), np.array(self.w), np.array(self.s))
+        Q, W, S = self._arrays
+        return bool(np.any((np.abs(Q - q) * W).sum(1) < S))

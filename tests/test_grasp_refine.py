@@ -120,13 +120,13 @@ def test_pruned_checks_find_what_every_check_finds():
         before = gik.counts["distance_queries"]
         a = gik.solve(c.grasp_center, c.closing_axis)
         pruned = gik.counts["distance_queries"] - before
-        B.no_prune = True
+        B.prune = False
         try:
             before = gik.counts["distance_queries"]
             b = gik.solve(c.grasp_center, c.closing_axis)
             saved += gik.counts["distance_queries"] - before - pruned
         finally:
-            B.no_prune = False
+            B.prune = True
         assert a.feasible == b.feasible
         if a.feasible:
             np.testing.assert_allclose(a.q, b.q, atol=1e-12)
