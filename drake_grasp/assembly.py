@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import os
 import re
 import xml.etree.ElementTree as ET
 from collections import Counter
@@ -27,6 +26,7 @@ import yaml
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from .errors import ModelError
+from .outputs import atomic_write
 from .paths import cache_dir
 
 COLLISION_FORMATS = (".obj", ".gltf", ".vtk")  # what Drake 1.51 takes for proximity
@@ -75,11 +75,7 @@ def converted_mesh(path: Path) -> Path:
     text = trimesh.exchange.obj.export_obj(
         mesh, include_normals=False, include_color=False, include_texture=False
     )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(f".{np.random.default_rng().integers(1 << 30)}.tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
-    return out
+    return atomic_write(out, lambda tmp: tmp.write_text(text))
 
 
 # -- URDF preparation ---------------------------------------------------------------------------
@@ -353,14 +349,11 @@ def compose(
 
 
 def _cached(key: str, name: str, text: str) -> Path:
-    """A prepared model file in the cache, under its content's key, written once (to a
-    temporary name of this process, then renamed: two processes may prepare it at once)."""
+    """A prepared model file in the cache, under its content's key, written once (atomically:
+    two processes may prepare it at once)."""
     out = cache_dir() / "models" / key / name
     if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
-        tmp.write_text(text)
-        tmp.replace(out)
+        atomic_write(out, lambda tmp: tmp.write_text(text))
     return out
 
 

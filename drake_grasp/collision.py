@@ -4,7 +4,6 @@ geometry (table, object, obstacles) every plant of a plan registers the same way
 from __future__ import annotations
 
 import hashlib
-import os
 
 import numpy as np
 import trimesh
@@ -21,6 +20,7 @@ from pydrake.geometry import (
     Sphere,
 )
 
+from .outputs import atomic_write
 from .paths import cache_dir
 
 # CoACD's search trimmed (its defaults took a minute on a dented 5,000-face solid; these take
@@ -69,11 +69,13 @@ def convex_pieces(mesh: trimesh.Trimesh) -> list:
     pieces = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
     arrays = {f"v{k}": p.vertices for k, p in enumerate(pieces)}
     arrays.update({f"f{k}": p.faces for k, p in enumerate(pieces)})
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez(f, n=len(pieces), **arrays)
+
     try:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cache.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez(tmp, n=len(pieces), **arrays)
-        tmp.replace(cache)
+        atomic_write(cache, write)
     except OSError:
         pass  # a read-only home: decompose again next time
     return pieces

@@ -338,15 +338,13 @@ def other_bodies(others_O, X_WO: RigidTransform):
     from pydrake.geometry import Mesh
 
     from .collision import mesh_digest
+    from .outputs import atomic_write
     from .paths import cache_dir
     from .scene import Obstacle
 
     path = cache_dir() / "bodies" / f"{mesh_digest(others_O).hex()[:32]}.obj"
     if not path.is_file():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp.obj")
-        others_O.export(tmp)
-        tmp.replace(path)
+        atomic_write(path, lambda tmp: tmp.write_text(others_O.export(file_type="obj")))
     return Obstacle(name="other_bodies", shape=Mesh(str(path), 1.0), X_WK=X_WO)
 
 

@@ -14,6 +14,7 @@ over the pad face, which this sweep does not.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,19 +44,7 @@ class ElevationRange:
     psi_step_deg: float
 
     def to_dict(self) -> dict:
-        return {
-            "lo_deg": self.lo_deg,
-            "hi_deg": self.hi_deg,
-            "signed_lo_deg": self.signed_lo_deg,
-            "signed_hi_deg": self.signed_hi_deg,
-            "best_difference_deg": self.best_difference_deg,
-            "chosen_deg": self.chosen_deg,
-            "chosen_difference_deg": self.chosen_difference_deg,
-            "postures": self.postures,
-            "hand_poses": self.hand_poses,
-            "method": self.method,
-            "psi_step_deg": self.psi_step_deg,
-        }
+        return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> ElevationRange:

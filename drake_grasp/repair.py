@@ -20,6 +20,7 @@ goes through :func:`repair_mesh`, built on trimesh, which returns the mended mes
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -67,18 +68,7 @@ class RepairReport:
         return tuple(out)
 
     def to_dict(self) -> dict:
-        return {
-            "merged_vertices": self.merged_vertices,
-            "degenerate_faces": self.degenerate_faces,
-            "duplicate_faces": self.duplicate_faces,
-            "flipped_faces": self.flipped_faces,
-            "inverted_faces": self.inverted_faces,
-            "holes_filled": self.holes_filled,
-            "bodies": self.bodies,
-            "body": self.body,
-            "watertight": self.watertight,
-            "actions": list(self.actions),
-        }
+        return {**dataclasses.asdict(self), "actions": list(self.actions)}
 
 
 class Repaired(NamedTuple):
