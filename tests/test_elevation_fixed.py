@@ -101,7 +101,7 @@ def test_check_robot_says_whether_the_elevation_is_fixed(capsys):
     assert main(["check-robot", "humanoid7_right"]) == 0
     out = capsys.readouterr().out
     assert "elbow    not fixed by the joint geometry" in out
-    assert "elbow elevation -13.0 deg at home, the human model's (soechting-dark) 0.4 deg" in out
+    assert "elbow elevation -8.0 deg at home, the human model's (soechting-dark) 0.4 deg" in out
 
 
 def test_a_fixed_arm_is_ranked_elbow_down_and_says_so(ur5e_plan, capsys):

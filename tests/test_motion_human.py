@@ -69,7 +69,7 @@ def test_the_redundant_arm_follows_the_human_model(redundant):
     like = redundant.motion.human_likeness
     assert like.followed
     assert like.rms_deg <= GOAL_DEG and like.reasons == ()
-    # The plain collision-free path, not re-solved, does not: the elbow leaves home 13 deg off.
+    # The plain collision-free path, not re-solved, does not.
     plain = dg.plan_grasp(
         BOTTLE,
         X_WO=X_WO,
@@ -79,6 +79,19 @@ def test_the_redundant_arm_follows_the_human_model(redundant):
     assert plain.best_index == redundant.best_index
     assert plain.motion.human_likeness.rms_deg > like.rms_deg + 1.0
     assert not plain.motion.human_likeness.followed
+
+
+@pytest.mark.parametrize("robot", ["humanoid_right", "humanoid_left"])
+def test_the_six_joint_humanoids_start_human_like_and_follow(robot):
+    """The shipped home is turned toward the human elevation (as far as the torso allows), so
+    the default arm's motion in the empty scene meets the goal without any option."""
+    plan = dg.plan_grasp(BOTTLE, X_WO=X_WO, robot=robot)
+    m, like = plan.motion, plan.motion.human_likeness
+    assert m.start == "home" and like.followed
+    np.testing.assert_allclose(m.q[0], dg.get_robot(robot).home_q, atol=1e-9)
+    d0 = differences_deg(m.elbow_elevation_signed_deg[:1], m.human_elbow_elevation_signed_deg[:1])[0]
+    assert abs(d0) < 9.0  # the old home was 13.4 deg off
+    assert like.rms_deg <= GOAL_DEG and like.reasons == ()
 
 
 def test_the_followed_motion_stays_within_its_checks(redundant):
@@ -98,10 +111,12 @@ def test_likeness_round_trips_through_the_plan_file(redundant, tmp_path):
 
 
 def test_a_human_home_keeps_the_wrist_and_turns_the_elbow():
+    q_home = (0.0, 0.2, 0.0, 2.3, 0.0, 0.0, 0.0)  # elbow -13 deg, the human's 0.4 deg
     plan = dg.plan_grasp(
         BOTTLE,
         X_WO=X_WO,
         robot="humanoid7_right",
+        home_q=q_home,
         options=dg.PlanOptions(motion=dg.MotionOptions(human_home=True)),
     )
     m = plan.motion
@@ -109,7 +124,7 @@ def test_a_human_home_keeps_the_wrist_and_turns_the_elbow():
     from drake_grasp.station import StationSetup, build_station
 
     st = build_station(StationSetup(dg.get_robot("humanoid7_right")))
-    home = st.arm_points(st.q_full(st.home_q))
+    home = st.arm_points(st.q_full(np.array(q_home)))
     start = st.arm_points(st.q_full(m.q[0]))
     np.testing.assert_allclose(start[2], home[2], atol=0.0011)  # the wrist stays
     d0 = differences_deg(m.elbow_elevation_signed_deg[:1], m.human_elbow_elevation_signed_deg[:1])[0]

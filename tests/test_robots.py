@@ -16,6 +16,7 @@ from drake_grasp.cli import main
 
 ROBOTS = REPO / "models" / "robots"
 HUMANOID = (ROBOTS / "humanoid_right.yaml").read_text()
+HOME_LINE = next(line for line in HUMANOID.splitlines() if line.startswith("home: "))
 
 
 def test_shipped_robots_load_and_validate():
@@ -177,7 +178,7 @@ def _robot(tmp_path, text):
             r"my_robot.yaml:\d+: unknown key 'colour'",
         ),
         (
-            ("home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0]", "home: [0.0, 0.2]"),
+            (HOME_LINE, "home: [0.0, 0.2]"),
             dg.RobotFileError,
             r"home must list 6 joint angles \[rad\], one per joint",
         ),
@@ -221,7 +222,7 @@ def test_a_chain_that_does_not_reach_the_hand(tmp_path):
     p.write_text(
         p.read_text()
         .replace("wrist_flexion]", "wrist_flexion, head_pan]")
-        .replace("home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0]", "home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0, 0.0]")
+        .replace(HOME_LINE, "home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0, 0.0]")
     )
     with pytest.raises(dg.ModelError, match=r"joint 'head_pan' does not move the hand frame 'hand_frame'"):
         dg.check_robot(str(p))

@@ -20,6 +20,7 @@ from drake_grasp.station import StationSetup, build_station
 
 ROBOTS = REPO / "models" / "robots"
 HUMANOID = (ROBOTS / "humanoid_right.yaml").read_text()
+HOME_LINE = next(line for line in HUMANOID.splitlines() if line.startswith("home: "))
 try:
     metadata.distribution("example-robot-data")
     ZOO = True
@@ -61,14 +62,14 @@ def _robot(tmp_path, text, name="my_robot.yaml"):
         (
             ("wrist: wrist_center", "wrist: torso_frame"),
             r"frames.wrist 'torso_frame' lies \d+\.\d mm from the nearest last three joint axis \(\w+\); a "
-            r"wrist centre lies on its joints' axes; derived from the axes: \(0.209, -0.023, 0.289\) m",
+            r"wrist centre lies on its joints' axes; derived from the axes: \(0.210, -0.022, 0.288\) m",
         ),
         (
-            ("home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0]", "home: [0.3, 0.0, 0.0, 0.0873, 0.0, 0.0]"),
+            (HOME_LINE, "home: [0.3, 0.0, 0.0, 0.0873, 0.0, 0.0]"),
             r"the home posture is in collision: forearm/forearm and table at -128.7 mm",
         ),
         (
-            ("home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0]", "home: [0.0, 0.2, 0.0, 0.0, 0.0, 0.0]"),
+            (HOME_LINE, "home: [0.0, 0.2, 0.0, 0.0, 0.0, 0.0]"),
             r"the home posture is outside the joint limits: elbow_flexion = 0.0000 not in \[0.0873, 2.5000\]",
         ),
         (

@@ -18,7 +18,9 @@ hand:
   approach_axis: [0.0, 0.0, 1.0]
   opening: {min: 0.005, max: 0.080}
   pads: [pad_a, pad_b]
-# Upper arm down, forearm raised forward and up: the hand above the table, clear of it.
-home: [0.0, 0.2, 0.0, 2.3, 0.0, 0.0, 0.0]
+# Upper arm down, forearm raised forward and up: the hand above the table, clear of it, and
+# the elbow turned toward the human model's elevation for this wrist as far as the torso
+# allows at 2 cm (the start of every reaching motion is itself human-like).
+home: [0.002, 0.124, -0.036, 2.296, 0.032, 0.005, 0.076]
 side: right
 workspace_xy: [0.36, 0.0]
