@@ -258,7 +258,7 @@ class GraspBranches:
         if first is not None:
             return (
                 f"no verified posture: none of the {work['fk']} best of {tally['within']} closed-form "
-                f"postures within the joint limits is clear; the best: {first.reason}"
+                f"postures within the joint limits passes; the best: {first.reason}"
             )
         if not tally["clear"]:
             poses = 2 * len(self.psi)
@@ -390,7 +390,8 @@ class GraspBranches:
                 check = gik.verify(q_full, g, y)
                 if check.ok:
                     return i, check, None
-                first = first or check
+                if first is None or (check.clear and not first.clear):
+                    first = check  # a clear posture's reason (its hand cannot back off) says more
             if miss is None and 0.0 < short <= NEAR_MISS:
                 miss = i
             if hand:

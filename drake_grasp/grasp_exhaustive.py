@@ -167,7 +167,7 @@ class ExhaustiveBranches:
         if first is not None:
             return (
                 f"no verified posture: none of the {within} closed-form postures within the joint limits "
-                f"({grid}) is clear; the best: {first.reason}"
+                f"({grid}) passes; the best: {first.reason}"
             )
         if not clear:
             return f"no verified posture: the hand meets the table margin at all {poses} hand poses ({grid})"

@@ -37,6 +37,11 @@ class IKOptions:
     collision_margin: float = 0.01  # distance kept from the object, obstacles and self [m]
     table_margin: float = 0.003  # distance kept from the support surface (the table) [m]
     pad_inset: float = 0.001  # [m] contacts stay this far inside the pads' edges
+    # The hand alone must back off this far along its approach axis from the grasp, clear by
+    # the margin (checked every backoff_step): a grasp the hand cannot leave it cannot reach
+    # either. 0: not checked.
+    backoff: float = 0.03  # [m]
+    backoff_step: float = 0.01  # [m]
     slide_scale: float = 0.01  # [m] pad-face point off the sweep's free one that costs 1
     restarts: int = 2  # seeds per approach arc: warm start or home, then seeded random
     max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
@@ -69,6 +74,8 @@ class IKOptions:
             "collision_margin": 0 <= self.collision_margin < 0.2,
             "table_margin": 0 <= self.table_margin < 0.2,
             "pad_inset": 0 <= self.pad_inset < 0.02,
+            "backoff": 0 <= self.backoff <= 0.5,
+            "backoff_step": self.backoff_step > 0,
             "slide_scale": self.slide_scale > 0,
             "restarts": self.restarts >= 1,
             "max_arcs": self.max_arcs >= 1,
@@ -267,9 +274,39 @@ class GraspIK:
             kind = "collision" if real < 0 else "too close"
             reasons.append(f"{kind}: {pair[0]} and {pair[1]} at {real * 1000:.1f} mm")
         clear = not dist < o.collision_margin - o.verify_distance_slack
+        if not reasons and o.backoff > 0:
+            blocked = self.backoff_blocked(X_WH)
+            if blocked:
+                reasons.append(
+                    f"the hand cannot back off {o.backoff * 1000:.0f} mm along its approach axis: "
+                    f"{blocked[0]} mm out, {blocked[1]} and {blocked[2]} at {blocked[3] * 1000:.1f} mm"
+                )
         if pair is not None and "table" in pair:
             dist -= st.support_offset  # report the distance to the real table top
         return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons), clear)
+
+    def backoff_blocked(self, X_WH: RigidTransform) -> tuple | None:
+        """The hand alone (the hand sweep's floating copy) backed off along its approach axis
+        from X_WH, every ``backoff_step`` up to ``backoff``: None when it keeps the margin
+        all the way, else ``(mm out, hand geometry, scene geometry, distance [m])`` at the
+        first step that does not (the table in numpy, the rest by a distance query)."""
+        o, hs = self.options, self.hand_sweep
+        X_WL = X_WH.multiply(hs.X_HL)
+        R_WL, p_WL = X_WL.rotation().matrix(), X_WL.translation()
+        c_W = X_WH.rotation().multiply(self.c_H)
+        n = max(1, int(np.ceil(o.backoff / o.backoff_step - 1e-9)))
+        out = o.backoff * np.arange(1, n + 1) / n
+        p = p_WL - out[:, None] * c_W
+        gaps, which = hs.table_gaps(np.broadcast_to(R_WL, (n, 3, 3)), p)
+        slack = o.verify_distance_slack
+        for k in range(n):
+            if gaps[k] < hs.margin - slack:
+                return round(out[k] * 1000), hs._owners[which[k]], "table", float(gaps[k])
+            self.counts["hand_queries"] += 1
+            near = [x for x in hs._pairs(*hs._blocked(R_WL, p[k])) if x[2] < hs.margin - slack]
+            if near:
+                return (round(out[k] * 1000), *min(near, key=lambda x: x[2]))
+        return None
 
     def pad_point(self, X_WH: RigidTransform, g: np.ndarray) -> np.ndarray:
         """Where g lies in the pad-face frame A: (off midway, along approach, across) [m]."""
