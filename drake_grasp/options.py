@@ -32,6 +32,10 @@ class PlanOptions:
     alternates: int = 4  # lines of one axis group tried when the hand cannot be placed
     extra_axes: int | None = 16  # antipodal rule: axis groups beyond the near-perpendicular ones; None: all
     second_look: bool = True  # when no planned couple is feasible, plan every axis group and line
+    # In a scene with obstacles, when the best score exceeds this, the couples left out are
+    # planned too (as the second look): obstacles often leave only poor postures to the
+    # couples planned first. None: off.
+    wider_look_score: float | None = 1.0
     density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
     human: str = "soechting-dark"  # a registered human model, or a fitted model's file
     human_upper_arm: float = 0.30  # [m]
@@ -56,6 +60,8 @@ class PlanOptions:
             object.__setattr__(self, "ik", dataclasses.replace(self.ik, exhaustive=both))
         positive = ("alpha_step_deg", "beta_step_deg", "hand_clearance", "friction_coefficient", "density",
                     "human_upper_arm", "human_forearm")  # fmt: skip
+        if self.wider_look_score is not None and not self.wider_look_score >= 0:
+            raise OptionsError(f"wider_look_score must be at least 0 or None, got {self.wider_look_score!r}")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise OptionsError(f"{name} must be positive, got {getattr(self, name)!r}")

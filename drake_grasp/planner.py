@@ -156,9 +156,23 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
 
         ti = time.perf_counter()
         records = _solve(station, solver, cset.items, list(cset.records), o)
-        second = cset.second_look(records) if o.second_look and not any(r.feasible for r in records) else []
-        if second:  # no planned couple is feasible: plan the rest, every axis group and line
-            records = _solve(station, solver, second, records, o, keep_going=True)
+        look = None
+        if o.second_look and not any(r.feasible for r in records):
+            look = "no planned couple was feasible"
+        elif (
+            o.wider_look_score is not None
+            and scene.obstacles
+            and not o.exhaustive
+            and any(r.feasible for r in records)
+        ):
+            ranked, first = rank_candidates(records, weighted, o.ranking.rule)
+            if ranked[first].score > o.wider_look_score:
+                look = f"the best score {ranked[first].score:.3g} exceeded {o.wider_look_score:g}"
+        second = cset.second_look(records) if look else []
+        if second:  # plan the rest: every line when none was feasible, else as the first look
+            records = _solve(
+                station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
+            )
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
@@ -186,9 +200,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             timings["elevation_range"] = time.perf_counter() - te
         notes = _notes(shape, solver, station, records, best, weighted)
         if second:
-            notes.append(
-                f"no planned couple was feasible: {len(second)} axis groups were planned again, every line"
-            )
+            every = ", every line" if look.startswith("no planned") else ""
+            notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
     return GraspPlan(
