@@ -14,7 +14,6 @@ alone (closed form off), case by case in turn with the default.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -80,8 +79,8 @@ class Timer:
 
 def plan(case: tuple, ik: dg.IKOptions):
     robot, obj, scene = case
-    if robot == "panda":  # its short fingers need the smaller margin (README)
-        ik = dataclasses.replace(ik, collision_margin=0.005)
+    # Every robot at the default margin, the Panda too (its command-line plans take 5 mm for
+    # the motion, README): the baseline was measured so, and its answers compare only alike.
     o = dg.PlanOptions(plan_motion=False, ik=ik)
     if scene:
         return dg.plan_scene(MODELS_DIR / "scenes" / scene, options=o)
