@@ -172,3 +172,54 @@ def test_a_motion_that_does_not_move():
     t, qs = checks.sample(checks.StepBound(station), path, s_of_t, duration, 0.0, o)
     np.testing.assert_allclose(t, [0.0, 0.0])
     np.testing.assert_allclose(qs, [q, q])
+
+
+class _Stalled:
+    """A solver result that says it failed (SNOPT's "cannot be improved") over a real one."""
+
+    def __init__(self, result, infeasible=()):
+        self._result, self._infeasible = result, list(infeasible)
+
+    def is_success(self):
+        return False
+
+    def GetInfeasibleConstraintNames(self, prog, tol=None):
+        return self._infeasible or self._result.GetInfeasibleConstraintNames(prog, tol=tol)
+
+    def __getattr__(self, name):
+        return getattr(self._result, name)
+
+
+@pytest.mark.parametrize("infeasible", [(), ("minimum distance",)])
+def test_a_stalled_transfer_solve_is_kept_only_when_feasible(monkeypatch, infeasible):
+    """SNOPT can stop where it cannot improve (info 41) on a path that meets every
+    constraint: that path is kept (and checked densely after); one that misses a constraint
+    is not a path."""
+    from drake_grasp.motion import MotionOptions, transfer
+    from drake_grasp.motion.errors import MotionPlanningError
+    from drake_grasp.station import StationSetup, build_station
+
+    station = build_station(StationSetup(dg.humanoid_arm()))
+    q_home = station.q_full(station.home_q)
+    q_pre = q_home.copy()
+    q_pre[:2] += 0.3
+    real = transfer.Solve
+    calls = []
+
+    def stalled(prog, *args, **kwargs):
+        result = real(prog, *args, **kwargs)
+        calls.append(result.is_success())
+        return _Stalled(result, infeasible) if kwargs.get("solver_options") else result
+
+    monkeypatch.setattr(transfer, "Solve", stalled)
+    o = MotionOptions()
+    v = np.ones(len(q_home))
+    if infeasible:
+        with pytest.raises(MotionPlanningError, match="found no collision-free path"):
+            transfer.transfer_path(station, q_home, q_pre, v, o, 10)
+        return
+    path = transfer.transfer_path(station, q_home, q_pre, v, o, 10)
+    assert calls and all(calls)  # the real solves succeeded: only the wrapper said no
+    np.testing.assert_allclose(path[0], q_home, atol=1e-6)
+    np.testing.assert_allclose(path[-1], q_pre, atol=1e-6)
+    assert min(station.min_distance(q)[0] for q in path) >= o.margin - 1e-4

@@ -26,6 +26,7 @@ class MotionOptions:
     collision_samples: int = 30  # path points where the optimizer enforces the margin
     collision_refinements: tuple = (1, 2, 4)  # collision_samples times these, until dense check passes
     major_iterations_limit: int = 150  # of the collision-constrained solve (a failure stops there)
+    feasibility_tol: float = 1e-6  # a solve that stops short of optimal is kept if this feasible
     influence_distance: float = 0.01  # of the distance constraint, beyond its bound
     path_samples: int = 100  # of the optimized B-spline, the waypoints timed
     # The elbow along the motion (near the human model's elevation for the current wrist).
@@ -69,6 +70,7 @@ class MotionOptions:
             "pregrasp_distance": self.pregrasp_distance > 0,
             "approach_step": 0 < self.approach_step <= self.pregrasp_distance,
             "min_pregrasp_distance": 0 < self.min_pregrasp_distance <= self.pregrasp_distance,
+            "feasibility_tol": self.feasibility_tol > 0,
             "velocity_scale": 0 < self.velocity_scale <= 1,
             "max_acceleration": self.max_acceleration > 0,
             "num_control_points": self.num_control_points >= 4,

@@ -1,6 +1,7 @@
 """Home to the pre-grasp: Drake's KinematicTrajectoryOptimization (a B-spline with duration
 and path-length costs, position and velocity bounds), solved once free of collisions, then
-with a distance constraint at sampled path points from that first answer."""
+with a distance constraint at sampled path points from that first answer. A solve that stops
+short of optimal with every constraint met is kept: the path is checked densely after."""
 
 from __future__ import annotations
 
@@ -52,7 +53,9 @@ def transfer_path(station, q_home, q_pre, v_max, o, samples: int) -> np.ndarray:
     options = SolverOptions()
     options.SetOption(SnoptSolver.id(), "Major iterations limit", o.major_iterations_limit)
     result = Solve(prog, solver_options=options)
-    if not result.is_success():
+    # SNOPT may stop at a point it cannot improve (info 41) that satisfies every constraint:
+    # a feasible path is all that is needed here (the timed path is checked densely after).
+    if not result.is_success() and result.GetInfeasibleConstraintNames(prog, tol=o.feasibility_tol):
         raise MotionPlanningError(
             "the trajectory optimizer found no collision-free path from home to the pre-grasp",
             MotionPlanningError.OPTIMIZER,
