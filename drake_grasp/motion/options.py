@@ -20,6 +20,7 @@ class MotionOptions:
     line_angle_bound_deg: float = 0.2  # hand orientation tolerance of each waypoint's IK
     # Home to the pre-grasp.
     num_control_points: int = 10
+    retry_control_points: tuple = (16, 6)  # tried in turn when the optimizer finds no path
     initial_duration: float = 2.0  # [s] of the B-spline before it is optimized
     min_duration: float = 0.2  # [s]
     max_duration: float = 20.0  # [s]
@@ -71,6 +72,7 @@ class MotionOptions:
             "approach_step": 0 < self.approach_step <= self.pregrasp_distance,
             "min_pregrasp_distance": 0 < self.min_pregrasp_distance <= self.pregrasp_distance,
             "feasibility_tol": self.feasibility_tol > 0,
+            "retry_control_points": all(int(n) >= 4 for n in self.retry_control_points),
             "velocity_scale": 0 < self.velocity_scale <= 1,
             "max_acceleration": self.max_acceleration > 0,
             "num_control_points": self.num_control_points >= 4,
