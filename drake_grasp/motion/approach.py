@@ -20,7 +20,9 @@ def approach_path(station, hand, p_HP, c_H, q_grasp, o, follower=None) -> tuple:
     pre-grasp), else :class:`MotionPlanningError` says why (reach, joint limits, collision).
     With a ``follower`` (:class:`~.human.ElbowFollower`; for an arm whose elbow can turn with
     the hand's pose held), each waypoint's elbow is also pulled toward the human elevation,
-    the grasp's own difference fading over the back-off.
+    the grasp's own difference fading over the back-off. A waypoint the IK cannot solve is
+    tried again at half the step from the last one solved (``approach_halvings`` times),
+    since a nearer warm start often succeeds where the farther one stalls.
     Returns ``(waypoints, shortened, held)``: ``shortened`` is ``(distance, why)`` or None,
     ``held`` the number of waypoints at which the margin had to be imposed.
     """
@@ -29,31 +31,23 @@ def approach_path(station, hand, p_HP, c_H, q_grasp, o, follower=None) -> tuple:
     X_WH = hand.CalcPoseInWorld(st.plant_context)
     approach = X_WH.rotation().multiply(c_H)
     p_grasp = X_WH.multiply(p_HP)
-    n = int(np.ceil(o.pregrasp_distance / o.approach_step))
+    total = o.pregrasp_distance
     path = [np.asarray(q_grasp, float)]
     held = 0
     offset = 0.0
     if follower is not None:
         phi, gamma = follower.elevations(path[0])
         offset = 0.0 if phi is None or gamma is None else wrap(phi - gamma)
-    for k in range(1, n + 1):
-        out = o.pregrasp_distance * k / n
-        p = p_grasp - approach * out
-        ik = _line_ik(st, hand, p_HP, p, X_WH, o, limits=True)
-        ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(path[-1])), path[-1], ik.q())
-        if follower is not None:
-            # The hand keeps its orientation: the wrist centre moves with it.
-            follower.add_elbow_cost(ik, path[-1], -approach * (o.pregrasp_distance / n),
-                                    offset * (1.0 - smoothstep(k / n)))  # fmt: skip
-        result = Solve(ik.prog(), path[-1])
-        if result.is_success() and st.min_distance(result.GetSolution(ik.q()))[0] < o.margin - o.margin_slack:
-            # A redundant arm can drift into itself or the scene: keep the margin explicitly.
-            ik.AddMinimumDistanceLowerBoundConstraint(o.margin, o.influence_distance)
-            result = Solve(ik.prog(), path[-1])
-            held += 1
-        if not result.is_success():
-            done = o.pregrasp_distance * (k - 1) / n
-            kind, why = why_not(st, hand, p_HP, p, X_WH, path[-1], o)
+    done, step = 0.0, o.approach_step
+    while done < total - 1e-12:
+        out = min(total, done + step)
+        q = _waypoint(st, hand, p_HP, p_grasp - approach * out, X_WH, path[-1], o, follower,
+                      -approach * (out - done), offset * (1.0 - smoothstep(out / total)))  # fmt: skip
+        if q is None and step > o.approach_step / 2**o.approach_halvings * 1.5:
+            step /= 2.0  # a waypoint nearer the last one solved starts the IK closer to it
+            continue
+        if q is None:
+            kind, why = why_not(st, hand, p_HP, p_grasp - approach * out, X_WH, path[-1], o)
             if done >= o.min_pregrasp_distance - 1e-9:
                 return np.array(path[::-1]), (done, why), held
             raise MotionPlanningError(
@@ -62,8 +56,29 @@ def approach_path(station, hand, p_HP, c_H, q_grasp, o, follower=None) -> tuple:
                 kind,
                 stretch=MotionPlanningError.APPROACH,
             )
-        path.append(result.GetSolution(ik.q()))
+        q, was_held = q
+        held += was_held
+        path.append(q)
+        done, step = out, min(o.approach_step, 2.0 * step)
     return np.array(path[::-1]), None, held
+
+
+def _waypoint(st, hand, p_HP, p, X_WH, q_last, o, follower, dp_W, elbow_offset):
+    """The posture holding the pinch point at p with the grasp's orientation, near
+    ``q_last``: ``(q, held)`` with ``held`` 1 when the margin had to be imposed, or None."""
+    ik = _line_ik(st, hand, p_HP, p, X_WH, o, limits=True)
+    ik.get_mutable_prog().AddQuadraticErrorCost(np.eye(len(q_last)), q_last, ik.q())
+    if follower is not None:
+        # The hand keeps its orientation: the wrist centre moves with it.
+        follower.add_elbow_cost(ik, q_last, dp_W, elbow_offset)
+    result = Solve(ik.prog(), q_last)
+    held = 0
+    if result.is_success() and st.min_distance(result.GetSolution(ik.q()))[0] < o.margin - o.margin_slack:
+        # A redundant arm can drift into itself or the scene: keep the margin explicitly.
+        ik.AddMinimumDistanceLowerBoundConstraint(o.margin, o.influence_distance)
+        result = Solve(ik.prog(), q_last)
+        held = 1
+    return (result.GetSolution(ik.q()), held) if result.is_success() else None
 
 
 def _line_ik(st, hand, p_HP, p, X_WH, o, *, limits: bool):

@@ -16,6 +16,7 @@ class MotionOptions:
     pregrasp_distance: float = 0.10  # back-off along the approach axis
     min_pregrasp_distance: float = 0.03  # a shorter back-off is accepted down to this
     approach_step: float = 0.005  # IK waypoint spacing on the straight stretch
+    approach_halvings: int = 2  # a failed waypoint is tried again this many times at half the step
     line_position_bound: float = 0.0002  # pinch point box half-size of each waypoint's IK
     line_angle_bound_deg: float = 0.2  # hand orientation tolerance of each waypoint's IK
     # Home to the pre-grasp.
@@ -72,6 +73,7 @@ class MotionOptions:
             "approach_step": 0 < self.approach_step <= self.pregrasp_distance,
             "min_pregrasp_distance": 0 < self.min_pregrasp_distance <= self.pregrasp_distance,
             "feasibility_tol": self.feasibility_tol > 0,
+            "approach_halvings": self.approach_halvings >= 0,
             "retry_control_points": all(int(n) >= 4 for n in self.retry_control_points),
             "velocity_scale": 0 < self.velocity_scale <= 1,
             "max_acceleration": self.max_acceleration > 0,
