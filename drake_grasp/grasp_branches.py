@@ -317,15 +317,20 @@ class GraspBranches:
         return Start(int(grid.sign[k]), float(grid.psi[k]), grid.slide[k].copy(), sw, int(br.kind[i]),
                      br.q[i].copy(), float(br.cost[i]))  # fmt: skip
 
-    def refine(self, g, y, start, check, work: dict) -> tuple:
+    def refine(self, g, y, start, check, work: dict, *, local: bool = True) -> tuple:
         """A verified branch refined locally (:mod:`~drake_grasp.grasp_refine`): ``(q,
         verification, cost)`` of its posture of least cost nearby when that passes the
-        verification too, else of the branch itself."""
+        verification too, else of the branch itself. ``local``: first the least-cost clear
+        branch of a 1 deg grid of the rotation within half a grid step of it (the cost's
+        least often lies against a collision, where the steps cannot go)."""
         from .grasp_refine import Refiner
 
         if self._refiner is None:
             self._refiner = Refiner(self)
-        r = self._refiner.refine(g, y, start)
+        if local:
+            start, check = self._local(g, y, start, check, work)
+        station = self.gik.station
+        r = self._refiner.refine(g, y, start, clear=lambda q: self._shortfall(station.q_full(q))[0] <= 0.0)
         work["batches"] += r.batches
         work["evaluations"] = work.get("evaluations", 0) + r.evaluations
         # The refined posture, else the last one on the way to it that is clear.
@@ -339,6 +344,19 @@ class GraspBranches:
             if check1.clear:  # not a collision: the steps between do not help
                 break
         return start.q.copy(), check, start.cost
+
+    def _local(self, g, y, start, check, work: dict) -> tuple:
+        """The least-cost clear branch at the start's sign, pad-face point (and swivel),
+        psi within half a grid step of it every 1 deg, if it is cheaper: ``(start, check)``."""
+        half = int(np.floor(np.degrees(self.step) / 2))
+        offsets = np.radians([k for k in range(-half, half + 1) if k])
+        n = len(offsets)
+        grid = Grid(np.full(n, float(start.sign)), start.psi + offsets, np.repeat(start.slide[None], n, 0))
+        swivel = None if start.swivel is None else np.full((n, 1), start.swivel)
+        br = self.branches(g, y, grid, swivel, clear_only=True)
+        work["batches"] += 1
+        i, check_i, _ = self._first_verified(g, y, br, None, work, ceiling=start.cost)
+        return (start, check) if i is None else (self.start(br, grid, i), check_i)
 
     def _slide_of(self, q, g) -> np.ndarray:
         """Where the couple's line crosses the pad face at posture q (named order) [m]."""

@@ -152,7 +152,7 @@ class ExhaustiveBranches:
         if seeds and self.gik.options.refine:
             for start, check in seeds.values():
                 if start.cost < _near(found[0]):
-                    q, check1, cost = B.refine(g, y, start, check, work)
+                    q, check1, cost = B.refine(g, y, start, check, work, local=False)
                     if cost < found[0]:
                         found = (cost, q, check1, start.sign)
         if fast.feasible:

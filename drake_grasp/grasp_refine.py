@@ -113,13 +113,15 @@ class Refiner:
         cost = np.where(np.isfinite(r).all(1), (r * r).sum(1), np.inf)
         return cost, r, q
 
-    def refine(self, g, y, start: Start) -> Refined:
+    def refine(self, g, y, start: Start, clear=None) -> Refined:
         """Levenberg-Marquardt from the start. The closing axis's tilt is found on the
         bound's circle (the cost falls linearly with a small tilt, so its least is on the
         circle): its direction from the differences at no tilt, then its angle is a
         parameter like the others. A pad-face coordinate or the offset at its bound, with the
         step pushing out, is held there. Each iteration tries the step, its half and its
-        quarter, with the differences about the full step in the same batch."""
+        quarter, with the differences about the full step in the same batch. ``clear(q)``
+        (optional): whether a posture keeps the margins; a step is taken only to a clear
+        one, so the result is the best clear posture met on a path of clear ones."""
         srs = start.swivel is not None
         j = 4 if srs else 3  # where the tilt starts in the evaluation's rows
         x0 = np.array([start.psi, *start.slide] + ([start.swivel] if srs else []) + [0.0, 0.0, 0.0], float)
@@ -179,13 +181,14 @@ class Refiner:
             n = len(trials)
             if not tried_y0:
                 tried_y0 = True
-                f0 = float(f[n - 1]) if np.isfinite(f[n - 1]) else np.inf
+                ok = np.isfinite(f[n - 1]) and (clear is None or clear(q[n - 1]))
+                f0 = float(f[n - 1]) if ok else best[0]
                 current = (f0, y0, q[n - 1], r[n - 1], J_y0)
-                if f0 < best[0]:
+                if ok and f0 < best[0]:
                     best = (f0, X[n - 1], q[n - 1])
                 n -= 1
-            k = int(np.argmin(f[:n]))
-            if not f[k] < f0 - 1e-12 - 1e-9 * f0:
+            k = self._pick(f[:n], q[:n], f0, clear)
+            if k is None:
                 lam *= 10.0
                 if lam > 1e3 or not np.isfinite(f0):
                     break
@@ -204,6 +207,16 @@ class Refiner:
         f, x, q = best
         return Refined(float(x[0]), x[1:3].copy(), float(x[3]) if srs else None, x[j : j + 2].copy(),
                        float(x[j + 2]), np.asarray(q).copy(), float(f), *work, tuple(path[1:]))  # fmt: skip
+
+    @staticmethod
+    def _pick(f, q, f0, clear) -> int | None:
+        """The cheapest trial below ``f0`` that is clear, or None."""
+        for k in np.argsort(f, kind="stable"):
+            if not f[k] < f0 - 1e-12 - 1e-9 * f0:
+                return None
+            if clear is None or clear(q[k]):
+                return int(k)
+        return None
 
     @staticmethod
     def _step(J, r, lam, y, lo, hi, scale) -> np.ndarray:
