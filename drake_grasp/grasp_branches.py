@@ -224,7 +224,7 @@ class GraspBranches:
             _, start, check = found
             q = start.q.copy()
             if o.refine:
-                q, check, _ = self.refine(g, y, start, check, work)
+                q, check, _ = self.refine(g, y, start, check, work, local=o.local_search)
             if o.polish:
                 q, check = self._polish(g, y, start.sign, start.psi, q, start.slide, check, work)
             return self._solution(True, q, "", check, start.sign, work)

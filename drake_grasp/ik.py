@@ -60,6 +60,7 @@ class IKOptions:
     closed_form: bool = True  # False: the SNOPT program for every arm
     branch_checks: int | None = None  # distance queries per grid stage before giving up (None: all)
     refine: bool = True  # the verified branch refined locally in psi, the pad-face point (and swivel)
+    local_search: bool = True  # before it, the branch's clear postures every 1 deg within half a step
     refine_iterations: int = 6  # Gauss-Newton iterations of the refinement, at most
     polish: bool = False  # then SNOPT from it (it may use the program's tolerances)
     rescue: bool = True  # no branch clear: SNOPT with the distance constraint from a near miss

@@ -164,3 +164,22 @@ def test_duplicate_search_is_its_definition():
         got = C._first_of_duplicates(axes, centres, np.cos(np.radians(5.0)), 0.004, eligible, rank)
         want = _dedupe_by_definition(axes, centres, np.cos(np.radians(5.0)), 0.004, eligible, rank)
         np.testing.assert_array_equal(got, want, err_msg=f"trial {trial}")
+
+
+def test_the_local_search_finds_the_postures_between_the_grid_points():
+    """The bottle at (0.35, -0.10): the cheapest posture of the chosen couple lies between
+    two 15 deg grid points, against a collision; the 1 deg search about the verified branch
+    finds it, and its posture holds the couple by an independent plant."""
+    from pydrake.math import RigidTransform
+
+    X_WO = RigidTransform([0.35, -0.10, 0.0])
+    coarse = dg.PlanOptions(plan_motion=False, ik=dg.IKOptions(local_search=False))
+    without = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=coarse)
+    plan = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=GRASP)
+    assert plan.best.score < 0.8 * without.best.score
+    for c in plan.feasible:  # couple by couple, worse by 1 % at most (steps only to clear postures)
+        other = without.candidates[c.index]
+        assert other.score is None or c.score <= 1.01 * other.score + 1e-6
+    assert not pads_hold(plan, plan.best)
+    st = EVALUATOR._idle[2]
+    assert st.min_distance(st.q_full(plan.best.q), real=False)[0] >= 0.009
