@@ -191,6 +191,11 @@ class LineContacts:
     n_minus_O: np.ndarray  # (S, H, K, 3) outward unit normal at p_minus
     hit: np.ndarray  # (S, H, K) bool: the line crosses the mesh
     pitch: float  # [m]
+    # (S, H, K, 3, 3): outward normals of the faces across the convex edges of the face met at
+    # p_plus (p_minus) that pass within ``edge_radius`` of it, one row per edge, NaN elsewhere
+    edge_n_plus_O: np.ndarray | None = None
+    edge_n_minus_O: np.ndarray | None = None
+    edge_radius: float = 0.0  # [m]
 
 
 def line_offsets(pitch: float, count: int = 2, step: float | None = None) -> np.ndarray:
@@ -210,12 +215,18 @@ def sample_lines(
     alpha_step_deg: float = 10.0,
     beta_step_deg: float = 5.0,
     offsets=(0.0,),
+    edge_radius: float | None = None,
 ) -> LineContacts:
     """The outermost crossings of every section's lines with the mesh (one Embree batch).
 
     Each line is cast as one ray from beyond the object; its first and last crossings are
     the contacts. On the COM's own line (offset 0) they are the contacts of the two opposite
     rays of :func:`sample_contacts`, whenever the COM lies inside the object.
+
+    A contact within ``edge_radius`` [m] (default: one voxel pitch, the method's resolution)
+    of a convex edge of the face it meets also records the normal of the face across that
+    edge (:func:`edge_normals`): a flat pad pressed there touches the edge, whose normals
+    span both faces'.
     """
     _expect(shape, ObjectShape, "shape")
     alpha, beta, d = ray_directions(alpha_step_deg, beta_step_deg)
@@ -252,6 +263,16 @@ def sample_lines(
         n_plus[ray_idx[last]] = _outward(mesh.face_normals[tri_idx[last]], dirs[ray_idx[last]])
     hit = np.isfinite(p_plus).all(axis=1) & np.isfinite(p_minus).all(axis=1)
     hit &= np.linalg.norm(np.nan_to_num(p_plus - p_minus), axis=1) > 0
+    radius = shape.pitch if edge_radius is None else float(edge_radius)
+    if not (np.isfinite(radius) and radius >= 0):
+        raise OptionsError(f"edge radius must be >= 0 [m], got {edge_radius!r}")
+    tri_plus = np.full(m, -1)
+    tri_minus = np.full(m, -1)
+    if len(ray_idx):
+        tri_minus[ray_idx[first]] = tri_idx[first]
+        tri_plus[ray_idx[last]] = tri_idx[last]
+    edges_plus = edge_normals(mesh, p_plus, n_plus, tri_plus, radius)
+    edges_minus = edge_normals(mesh, p_minus, n_minus, tri_minus, radius)
     shp = (S, H, K, 3)
     return LineContacts(
         alpha_rad=alpha,
@@ -266,7 +287,55 @@ def sample_lines(
         n_minus_O=n_minus.reshape(shp),
         hit=hit.reshape(shp[:3]),
         pitch=shape.pitch,
+        edge_n_plus_O=edges_plus.reshape(*shp[:3], 3, 3),
+        edge_n_minus_O=edges_minus.reshape(*shp[:3], 3, 3),
+        edge_radius=radius,
     )
+
+
+def _edge_neighbours(mesh) -> np.ndarray:
+    """(F, 3) the face across edge k (vertex k to k + 1) of each face, or -1 (an open edge)."""
+    faces = np.asarray(mesh.faces)
+    nb = np.full(faces.shape, -1)
+    adj, edges = np.asarray(mesh.face_adjacency), np.asarray(mesh.face_adjacency_edges)
+    for side in (0, 1):
+        f = adj[:, side]
+        local = faces[f]
+        opposite = np.argmax((local != edges[:, :1]) & (local != edges[:, 1:]), axis=1)
+        nb[f, (opposite + 1) % 3] = adj[:, 1 - side]
+    return nb
+
+
+def edge_normals(mesh, points: np.ndarray, outward: np.ndarray, tri: np.ndarray, radius: float) -> np.ndarray:
+    """For contacts ``points`` (M, 3) on faces ``tri`` (M,) (-1: none) with outward normals
+    ``outward`` (M, 3): the outward normal of the face across each of the face's three edges
+    (M, 3, 3) where that edge is convex and within ``radius`` [m] of the contact, else NaN.
+
+    Convexity and the neighbour's outward side are read from the geometry (each face lies
+    behind the other's plane at a convex edge), not from the file's winding."""
+    out = np.full((len(points), 3, 3), np.nan)
+    ok = np.flatnonzero((tri >= 0) & np.all(np.isfinite(points), axis=1))
+    if radius <= 0 or not len(ok) or len(mesh.faces) < 2:
+        return out
+    v, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    nb = _edge_neighbours(mesh)
+    centroid = np.asarray(mesh.triangles_center)
+    scale = float(np.max(mesh.extents))
+    t, p, n = tri[ok], points[ok], outward[ok]
+    for k in range(3):
+        a, b = v[faces[t, k]], v[faces[t, (k + 1) % 3]]
+        ab = b - a
+        s = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30), 0, 1)
+        near = np.linalg.norm(a + s[:, None] * ab - p, axis=1) <= radius
+        j = nb[t, k]
+        mid = 0.5 * (a + b)
+        m = np.asarray(mesh.face_normals)[np.maximum(j, 0)]
+        away = np.einsum("ij,ij->i", n, centroid[np.maximum(j, 0)] - mid)  # < 0: the neighbour bends away
+        side = np.einsum("ij,ij->i", m, centroid[t] - mid)
+        m = m * np.where(side > 0, -1.0, 1.0)[:, None]  # outward: the contact's face lies behind it
+        keep = near & (j >= 0) & (away < -1e-9 * scale) & (np.abs(side) > 1e-9 * scale)
+        out[ok[keep], k] = m[keep]
+    return out
 
 
 def _expect(value, kind: type, name: str) -> None:

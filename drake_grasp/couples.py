@@ -108,10 +108,46 @@ def perpendicular_rays(contacts: ContactSet, *, eps_deg: float = 5.0) -> tuple:
     return mask, np.degrees(tol)
 
 
-def _cone_angles(axis: np.ndarray, outward: np.ndarray) -> np.ndarray:
-    """Angle between each pushing direction (M, 3) and the inward normal -outward [deg]."""
-    c = -np.einsum("ij,ij->i", axis, outward) / np.linalg.norm(outward, axis=1)
-    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+def _cone_angles(axis: np.ndarray, outward: np.ndarray, edges: np.ndarray | None = None) -> np.ndarray:
+    """Angle between each pushing direction (M, 3) and the inward normal -outward [deg].
+
+    With ``edges`` (M, 3, 3), the outward normals of the faces across convex edges near each
+    contact (NaN rows: none), the angle is to the nearest inward normal of the edge: any
+    direction on the arc between the face's normal and its neighbour's (a flat pad pressed
+    on an edge meets it along any of them)."""
+    n = outward / np.linalg.norm(outward, axis=1, keepdims=True)
+    c = -np.einsum("ij,ij->i", axis, n)
+    angle = np.arccos(np.clip(c, -1.0, 1.0))
+    if edges is not None:
+        for k in range(edges.shape[1]):
+            m = edges[:, k]
+            has = np.all(np.isfinite(m), axis=1)
+            if has.any():
+                angle[has] = np.minimum(angle[has], _arc_angle(axis[has], -n[has], -m[has]))
+    return np.degrees(angle)
+
+
+def _arc_angle(u: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle [rad] between unit vectors u (M, 3) and the shorter great-circle arcs from unit
+    a to unit b (M, 3 each)."""
+    ends = np.minimum(
+        np.arccos(np.clip(np.einsum("ij,ij->i", u, a), -1.0, 1.0)),
+        np.arccos(np.clip(np.einsum("ij,ij->i", u, b), -1.0, 1.0)),
+    )
+    w = np.cross(a, b)
+    norm = np.linalg.norm(w, axis=1)
+    w = w / np.where(norm > 1e-12, norm, 1.0)[:, None]
+    proj = u - np.einsum("ij,ij->i", u, w)[:, None] * w
+    size = np.linalg.norm(proj, axis=1)
+    q = proj / np.where(size > 1e-12, size, 1.0)[:, None]
+    inside = (
+        (norm > 1e-12)
+        & (size > 1e-12)
+        & (np.einsum("ij,ij->i", np.cross(a, q), w) >= 0)
+        & (np.einsum("ij,ij->i", np.cross(q, b), w) >= 0)
+    )
+    on_arc = np.arccos(np.clip(np.einsum("ij,ij->i", u, q), -1.0, 1.0))
+    return np.where(inside, np.minimum(on_arc, ends), ends)
 
 
 def _first_of_duplicates(axes, centres, cos_merge: float, tol: float, eligible, rank=None):
@@ -254,7 +290,11 @@ def find_antipodal_couples(
 
     A line's two contacts are a couple when the line between them lies inside both
     contacts' friction cones, of half-angle atan(mu) about the inward normal (Coulomb
-    friction, coefficient ``mu``): the antipodal condition, for any shape. Couples that
+    friction, coefficient ``mu``): the antipodal condition, for any shape. A contact near a
+    convex edge (``lines.edge_n_plus_O``, within a pitch) has the normals of both faces and
+    every one between them: a flat pad pressed there meets the edge (a carton held across
+    its diagonal, a rounded rim), so its cone is about the nearest of them; the recorded
+    ``cone_angles_deg`` stay the faces' own, which the ranking prefers small. Couples that
     leave a cone are OUTSIDE_CONE; duplicates (same line within ``merge_angle_deg`` and
     centres within a pitch) keep the first, and the COM's own lines come first, then the
     offsets nearest the COM; of near-duplicates the one of least cone angle is kept.
@@ -275,10 +315,14 @@ def find_antipodal_couples(
     p2 = lines.p_minus_O[s_idx, r_idx, k_idx]
     width = np.linalg.norm(p2 - p1, axis=1)
     axes = (p2 - p1) / width[:, None]
-    cone1 = _cone_angles(axes, lines.n_plus_O[s_idx, r_idx, k_idx])
-    cone2 = _cone_angles(-axes, lines.n_minus_O[s_idx, r_idx, k_idx])
+    e1 = None if lines.edge_n_plus_O is None else lines.edge_n_plus_O[s_idx, r_idx, k_idx]
+    e2 = None if lines.edge_n_minus_O is None else lines.edge_n_minus_O[s_idx, r_idx, k_idx]
+    n1, n2 = lines.n_plus_O[s_idx, r_idx, k_idx], lines.n_minus_O[s_idx, r_idx, k_idx]
+    cone1, cone2 = _cone_angles(axes, n1), _cone_angles(-axes, n2)
     cone = np.fmax(cone1, cone2)
-    outside = ~(cone <= np.degrees(np.arctan(mu)))
+    # In the cone: within atan(mu) of the face's normal, or of a near convex edge's normals.
+    edge_cone = np.fmax(_cone_angles(axes, n1, e1), _cone_angles(-axes, n2, e2))
+    outside = ~(edge_cone <= np.degrees(np.arctan(mu)))
     # Of near-identical couples, keep the one met most nearly head-on (then the first).
     rank = np.empty(len(cone), int)
     rank[np.lexsort((np.arange(len(cone)), np.round(np.nan_to_num(cone, nan=180.0), 6)))] = np.arange(

@@ -71,3 +71,70 @@ def test_in_section_test_alone_passes_tilted_rays_on_a_flat_face():
     assert tilted and tilted[0].cone_angles_deg[0] == pytest.approx(10.0, abs=1e-6)
     checked = _search(mesh=trimesh.creation.box((0.05, 0.04, 0.10)), max_cone_deg=5.0)
     assert [c.status for c in checked.couples if c.section == 1 and c.ray == 0] == [C.OBLIQUE]
+
+
+def _prism(polygon, height):
+    """A right prism (z from -height/2 to height/2) over a polygon in x, y [m] that is
+    star-shaped about (-2 mm, 0), wound outward."""
+    poly = np.asarray(polygon, float)
+    n = len(poly)
+    ring = np.vstack([poly, [[-0.002, 0.0]]])
+    v = np.vstack([np.c_[ring, np.full(n + 1, -height / 2)], np.c_[ring, np.full(n + 1, height / 2)]])
+    f = []
+    for i in range(n):
+        j = (i + 1) % n
+        f += [[n, j, i], [2 * n + 1, n + 1 + i, n + 1 + j], [i, j, n + 1 + j], [i, n + 1 + j, n + 1 + i]]
+    mesh = trimesh.Trimesh(v, f, process=True)
+    trimesh.repair.fix_normals(mesh)
+    assert mesh.is_watertight and mesh.volume > 0
+    return mesh
+
+
+def _line_couple(mesh, beta_deg, **kw):
+    """The couple of the line of section alpha 90 deg (the x-y plane), ray ``beta_deg``,
+    0.5 mm beside the COM, by the antipodal rule with mu 0.5."""
+    shape = dg.analyze_object(None, mesh=mesh)
+    lines = dg.contacts.sample_lines(shape, alpha_step_deg=90, beta_step_deg=45, offsets=(0.0005,), **kw)
+    search = C.find_antipodal_couples(lines, opening_max=0.08)
+    return next(c for c in search.couples if c.alpha_deg == 90 and c.beta_deg == beta_deg)
+
+
+def test_a_couple_across_two_convex_edges_is_in_the_cone():
+    """A square bar held across its diagonal: each contact lies 0.7 mm from an edge whose
+    faces' normals are 45 deg either side of the axis. A flat pad meets the edge, whose
+    normals span both faces', so the couple is antipodal; the recorded angles stay the faces'
+    (45 deg) and without the edge (radius 0) it is outside the 26.6 deg cone."""
+    box = trimesh.creation.box((0.02, 0.02, 0.06))
+    c = _line_couple(box, 45.0)
+    assert c.status == C.OK
+    np.testing.assert_allclose(c.cone_angles_deg, (45.0, 45.0), atol=1e-6)
+    np.testing.assert_allclose(np.abs(c.axis_O), [np.sqrt(0.5), np.sqrt(0.5), 0.0], atol=1e-9)
+    assert c.width == pytest.approx(0.02 * np.sqrt(2) - 2 * 0.0005, abs=1e-6)  # beside the corners
+    assert _line_couple(box, 45.0, edge_radius=0.0).status == C.OUTSIDE_CONE
+
+
+def test_a_ridge_widens_the_cone_and_a_groove_does_not():
+    """Two prisms with a 90 deg vertex on the +x side, one pointing out (a ridge, convex) and
+    one cut in (a groove, concave); a line along x 0.5 mm beside the vertex meets its faces
+    45 deg off. A pad can press on the ridge, not into the groove."""
+    side = [(0.01, -0.01), (0.01, -0.005), None, (0.01, 0.005), (0.01, 0.01), (-0.01, 0.01), (-0.01, -0.01)]
+    ridge = _prism([p or (0.015, 0.0) for p in side], 0.06)
+    groove = _prism([p or (0.005, 0.0) for p in side], 0.06)
+    for mesh, status in ((ridge, C.OK), (groove, C.OUTSIDE_CONE)):
+        c = _line_couple(mesh, 0.0)
+        assert sorted(np.round(c.cone_angles_deg, 6)) == [0.0, 45.0]
+        assert c.status == status
+    assert _line_couple(ridge, 0.0, edge_radius=0.0).status == C.OUTSIDE_CONE
+
+
+def test_edge_normals_are_the_neighbours_across_near_convex_edges():
+    box = trimesh.creation.box((0.02, 0.02, 0.02))
+    p = np.array([[0.01, 0.0095, 0.0], [0.01, 0.0, 0.0]])  # 0.5 mm from the edge x = y = 10 mm; mid-face
+    tri = box.nearest.on_surface(p)[2]
+    n = box.face_normals[tri]
+    edges = dg.contacts.edge_normals(box, p, n, tri, radius=0.001)
+    near = edges[0][np.all(np.isfinite(edges[0]), axis=1)]
+    np.testing.assert_allclose(near, [[0.0, 1.0, 0.0]], atol=1e-12)  # the face y = +10 mm
+    assert not np.isfinite(dg.contacts.edge_normals(box, p, n, tri, radius=0.0004)[0]).any()
+    # Mid-face, the only edges within 1 mm are the face's own diagonal (coplanar: none).
+    assert not np.isfinite(edges[1]).any()

@@ -214,3 +214,34 @@ def test_slice_planned_and_checked(tmp_path, meshes):
     wild.check_all(rows, checker)
     for r in rows:
         assert r["verified"] is (True if r["exit"] == 0 else None), r["check"]
+
+
+def test_a_carton_balanced_on_its_edge_is_held_across_its_diagonal(meshes, tmp_path):
+    """robosuite's milk carton, 14.6 mm square and 53 mm long at its drawn size, lying
+    balanced on a long edge (placement #3): each pair of faces is 37 deg or more from
+    horizontal, so a couple between faces tips the lower finger into the table. The couple
+    across the diagonal, between two long edges, is near horizontal and met inside the edges'
+    normal cones: the grasp holds it, checked by an independent plant."""
+    from conftest import assert_holds_the_couple, independent_plant
+
+    import drake_grasp as dg
+
+    item = corpus.robosuite_items((PARENT,))[0]
+    p = corpus.placements([item])[3]
+    plan = dg.plan_grasp(
+        item.path, scale=item.scale, rpy_deg=p.rpy_deg, options=dg.PlanOptions(plan_motion=False)
+    )
+    best = plan.best
+    assert best is not None, [c.reason for c in plan.candidates if c.code != "not_planned"][:3]
+    assert best.width == pytest.approx(0.0146 * np.sqrt(2), abs=0.002)  # the diagonal
+    assert max(best.friction_cone_deg) > np.degrees(np.arctan(0.5))  # the faces alone: outside
+    assert abs(best.closing_axis[2]) < np.sin(np.radians(15.0))
+    plant, ctx = independent_plant(plan)
+    assert_holds_the_couple(plan, plant, ctx, best)
+    feasible = [c for c in plan.candidates if c.feasible]
+    assert all(max(c.friction_cone_deg) > np.degrees(np.arctan(0.5)) for c in feasible)
+    checker = wild.verifier()
+    if checker is not None:  # the command line's plan of it passes the independent checker
+        rows = [wild.plan_one(p, tmp_path)]
+        wild.check_all(rows, checker)
+        assert rows[0]["exit"] == 0 and rows[0]["verified"], rows[0]["check"]
