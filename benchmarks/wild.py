@@ -12,6 +12,7 @@ checked".
 from __future__ import annotations
 
 import argparse
+import functools
 import io
 import json
 import os
@@ -39,6 +40,34 @@ GOAL_SUCCESS, GOAL_MEDIAN_S = 0.90, 1.0
 
 # The couple filter's reasons; every other reason comes from the hand sweep or the IK.
 COUPLE_FILTER = ("too wide", "too narrow", "oblique", "not planned (max_candidates)")
+# The codes of couples that do not fit the hand.
+UNFIT_CODES = ("too_wide", "too_narrow", "oblique", "outside_cone")
+
+
+@functools.lru_cache(maxsize=4)
+def pad_reach(robot: str) -> float:
+    """How far from the grasp centre a couple's line runs through the lower pad [m]: half the
+    gap between the pads' faces and the pad's thickness behind its face (the hand's own
+    geometry, whatever the rotation about the closing axis or the point of the pad face)."""
+    import drake_grasp as dg
+    from drake_grasp.hand import HandSweep
+    from drake_grasp.station import StationSetup, build_station
+
+    face = HandSweep(build_station(StationSetup(dg.get_robot(robot))), margin=0.0).pad_face
+    return 0.5 * face.gap + face.depth
+
+
+def pad_under_table(plan: dict, reach: float | None = None) -> bool:
+    """Whether every couple that fits the hand puts a pad into the table: its line runs
+    through the lower pad down to ``reach`` [m] from the grasp centre along the closing axis
+    (default :func:`pad_reach` of the plan's robot), and there it is below the table top, so
+    no pinch of this hand holds the object so placed (it lies on the only sides that fit
+    between the fingers). False when no couple fits."""
+    reach = pad_reach(plan["robot"]["name"]) if reach is None else reach
+    table = (plan.get("scene") or {}).get("table") or {}
+    top = float(table.get("top_z", 0.0))
+    fits = [c for c in plan["candidates"] if c["code"] not in UNFIT_CODES]
+    return bool(fits) and all(c["grasp_center"][2] - reach * abs(c["closing_axis"][2]) < top for c in fits)
 
 
 def reason_class(reason: str, name: str = "") -> str:
@@ -100,6 +129,7 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
         "plan_s": None,
         "wall_s": wall,
         "plan": None,
+        "pad_under_table": None,  # every fitting couple has a pad under the table (no pinch holds it)
         "verified": None,  # True / False once checked; None: not checked or nothing to check
         "check": "",
         "command": p.command(),
@@ -115,6 +145,7 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
             plan_s=plan["timings_s"]["total"],
             notes=plan["notes"],
             plan=str(out),
+            pad_under_table=pad_under_table(plan),
         )
     return row
 
@@ -226,6 +257,7 @@ def summary(rows: list, key) -> list:
                 "verified": len(good),
                 "success": f"{100 * len(good) / len(fits):.0f} %" if fits else "-",
                 "unverified": sum(r["verified"] is False for r in rs),
+                "pad under": sum(bool(r.get("pad_under_table")) for r in rs),
                 "candidates": _median(r["candidates"] for r in rs),
                 "fitting": _median(r["fitting"] for r in rs),
                 "feasible": _median(r["feasible"] for r in rs),
@@ -269,6 +301,22 @@ def goal_rows(res: dict) -> list:
     ]
 
 
+def pinch_share(res: dict) -> str:
+    """The first goal's share again without the placements where every fitting couple has a
+    pad under the table (reported beside the goal, which counts them)."""
+    rows = [r for r in res["rows"] if (r["fitting"] or 0) > 0]
+    under = [r for r in rows if r.get("pad_under_table")]
+    rest = [r for r in rows if not r.get("pad_under_table")]
+    good = sum(bool(r["verified"]) for r in rest)
+    share = f"{100 * good / len(rest):.1f} % ({good} of {len(rest)})" if rest else "-"
+    held = sum(bool(r["verified"]) for r in under)
+    return (
+        f"{len(under)} of the {len(rows)} placements where some couple fits have every fitting couple "
+        f"with a pad under the table (no pinch of this hand holds them; {held} verified); without "
+        f"them, {share} get a verified grasp."
+    )
+
+
 def _size_bin(r) -> str:
     for lo, hi in SIZE_BINS_MM:
         if r["extent_mm"] <= hi:
@@ -310,7 +358,7 @@ def report(res: dict, *, full: bool = True) -> str:
     """The markdown report; ``full``: with the goals, the table per object and the commands
     reproducing the worst failures (the short form goes into ``make bench``'s report)."""
     rows = res["rows"]
-    cols = ["name", "placements", "exits", "fit", "verified", "success", "unverified"]
+    cols = ["name", "placements", "exits", "fit", "verified", "success", "unverified", "pad under"]
     cols += ["candidates", "fitting", "feasible", "plan_s", "wall_s", "top reasons"]
     reasons, where = Counter(), Counter()
     for r in rows:
@@ -335,12 +383,15 @@ def report(res: dict, *, full: bool = True) -> str:
         f"seed {res['seed']}), planned by the command line with the default robot, grasp only. "
         "fit: placements where some couple fits the hand; verified: the independent checker "
         "passes the plan; unverified: exit 0 but the checker fails; counts and times are "
-        "medians over the placements; plan_s is the plan's own total time. "
+        "medians over the placements; plan_s is the plan's own total time; pad under: every "
+        "fitting couple has a pad under the table. "
         f"Checker: {'present' if res['verifier'] else 'absent (not checked)'}.",
         "",
     ]
     if full:
         parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
+        if res["verifier"] is not None:
+            parts += [pinch_share(res), ""]
     parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]
     by_size = sorted(rows, key=lambda r: r["extent_mm"])
     parts += ["**By size** (largest extent)", "", table(summary(by_size, _size_bin), cols), ""]

@@ -104,12 +104,15 @@ class PadFace:
     ``e_H = closing x approach``, measured from the declared pinch point: a contact line
     through ``p_HP + a c_H + t e_H`` (parallel to the closing axis) crosses both pad faces
     when ``approach[0] <= a <= approach[1]`` and ``third[0] <= t <= third[1]``. ``gap`` is
-    the distance between the pads' inner faces [m].
+    the distance between the pads' inner faces [m]; ``depth`` the pads' thickness behind their
+    faces along the closing axis (the thinner pad's) [m]: a contact line that crosses a pad's
+    face runs through the pad for that far.
     """
 
     approach: tuple  # (lo, hi) [m]
     third: tuple  # (lo, hi) [m]
     gap: float  # [m]
+    depth: float = 0.0  # [m]
 
     @property
     def centre(self) -> np.ndarray:
@@ -157,7 +160,8 @@ def pad_face(geometry, p_HP, closing_H, approach_H, inset: float = 0.001) -> Pad
     if lo_c > hi_c or lo_e > hi_e:
         raise ModelError("the two finger pads do not face each other across the closing axis")
     gap = max(a0.min(), a1.min()) - min(a0.max(), a1.max())
-    return PadFace((float(lo_c), float(hi_c)), (float(lo_e), float(hi_e)), float(gap))
+    depth = min(a0.max() - a0.min(), a1.max() - a1.min())
+    return PadFace((float(lo_c), float(hi_c)), (float(lo_e), float(hi_e)), float(gap), float(depth))
 
 
 def _points(shape) -> np.ndarray:

@@ -245,3 +245,41 @@ def test_a_carton_balanced_on_its_edge_is_held_across_its_diagonal(meshes, tmp_p
         rows = [wild.plan_one(p, tmp_path)]
         wild.check_all(rows, checker)
         assert rows[0]["exit"] == 0 and rows[0]["verified"], rows[0]["check"]
+
+
+def _plan_of(couples):
+    """A plan's fields that pad_under_table reads: couples as (code, grasp centre z, closing axis)."""
+    cands = [{"code": code, "grasp_center": [0.4, 0.0, z], "closing_axis": axis} for code, z, axis in couples]
+    return {
+        "robot": {"name": "humanoid_right"},
+        "scene": {"table": {"size": [1, 1, 0.04]}},
+        "candidates": cands,
+    }
+
+
+def test_a_pad_under_the_table_is_told_from_a_pinch_that_might_hold():
+    assert wild.pad_reach("humanoid_right") == pytest.approx(0.040 + 0.008)  # half the gap, the pad
+    up, level = [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]
+    tilted = [np.cos(np.radians(30)), 0.0, np.sin(np.radians(30))]  # the line 24 mm down at 48 mm
+    assert wild.pad_under_table(_plan_of([("hand_blocked", 0.047, up)]))
+    assert not wild.pad_under_table(_plan_of([("hand_blocked", 0.047, up), ("feasible", 0.03, level)]))
+    assert wild.pad_under_table(_plan_of([("hand_blocked", 0.023, tilted)]))
+    assert not wild.pad_under_table(_plan_of([("hand_blocked", 0.025, tilted)]))
+    assert not wild.pad_under_table(_plan_of([("outside_cone", 0.03, up)]))  # nothing fits: not this class
+    assert wild.pad_under_table(_plan_of([("outside_cone", 0.03, level), ("no_posture", 0.03, up)]))
+
+
+def test_a_disk_lying_flat_has_only_couples_with_a_pad_under_the_table(tmp_path):
+    """convex-8, a disk 74 mm thick and 119 mm across, fits the hand only across its
+    thickness; lying flat (placement #5) every such couple is near vertical: a pad under the
+    table. The report gives the first goal's share without such placements beside it."""
+    item = next(it for it in corpus.superquadrics() if it.name == "convex-8")
+    row = wild.plan_one(corpus.placements([item])[5], tmp_path)
+    assert row["exit"] == 3 and row["fitting"] > 0 and row["pad_under_table"] is True
+    rows = [
+        row,
+        {**_row(0, 3, True), "pad_under_table": False},
+        {**_row(3, 3, None), "pad_under_table": False},
+    ]
+    text = wild.pinch_share({"rows": rows})
+    assert text.startswith("1 of the 3 placements") and "50.0 % (1 of 2)" in text
