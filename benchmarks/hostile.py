@@ -25,10 +25,12 @@ import textwrap
 import time
 from pathlib import Path
 
+from drake_grasp.batch import verifier
+
 from .common import table as _markdown
 from .hostile_cases import DELETE, OBJECTS, REPO, Case, all_cases
 
-VERIFY = Path(os.environ.get("DRAKE_GRASP_VERIFIER", REPO.parent / "shared" / "tools" / "verify_plan.py"))
+VERIFY = verifier()  # the independent plan checker, or None
 GOALS = {"mesh_s": 15.0, "mesh_gb": 1.5, "obstacles_s": 10.0}
 
 
@@ -85,7 +87,7 @@ def _cli(argv, d: Path) -> tuple:
 
 
 def _verified(path: Path) -> str | None:
-    if not VERIFY.is_file():
+    if not VERIFY is not None:
         return None
     res = subprocess.run([sys.executable, str(VERIFY), str(path), "--repo", str(REPO)], capture_output=True,
                          text=True)  # fmt: skip
@@ -144,6 +146,7 @@ def slowed(self, *args, **kwargs):  # a run long enough to be signalled mid-IK o
     return solve(self, *args, **kwargs)
 ik.GraspIK.solve = slowed
 from drake_grasp.cli import main
+from drake_grasp.batch import verifier
 sys.exit(main())
 """
 
@@ -359,7 +362,7 @@ def scale(root: Path) -> list:
     for name in ("scan.plan.json", "pebbles.plan.json"):
         why = _verified(root / name) if (root / name).is_file() else "no plan"
         rows[-2 if name.startswith("scan") else -1]["checker"] = why or (
-            "verified" if VERIFY.is_file() else "-"
+            "verified" if VERIFY is not None else "-"
         )
     return rows
 
@@ -400,7 +403,7 @@ def main(argv=None) -> int:
              "held": sum(r["held"] for r in results if r["class"] == c)} for c in classes]  # fmt: skip
     rows.append({"class": "all", "tried": len(results), "held": sum(r["held"] for r in results)})
     print(f"hostile corpus: {len(results)} cases in {corpus_s:.0f} s"
-          + ("" if VERIFY.is_file() else " (no plan checker: exit-0 plans not verified)"))  # fmt: skip
+          + ("" if VERIFY is not None else " (no plan checker: exit-0 plans not verified)"))  # fmt: skip
     print(table(rows))
     listed = [r for r in results if args.show == "all" or not r["held"]]
     if listed:

@@ -15,7 +15,6 @@ import argparse
 import functools
 import io
 import json
-import os
 import re
 import subprocess
 import sys
@@ -26,6 +25,8 @@ from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import numpy as np
+
+from drake_grasp.batch import verifier
 
 from . import corpus
 from .common import machine, table
@@ -79,13 +80,6 @@ def reason_class(reason: str, name: str = "") -> str:
         head = re.sub(re.escape(name) + r"(?=_piece)", "OBJECT", head)
     head = re.sub(r"\d+(\.\d+)?", "N", head)
     return re.sub(r"(OBJECT_pieceN and )+", "OBJECT_pieceN and ", head) or "(empty)"
-
-
-def verifier() -> Path | None:
-    """The independent plan checker: $DRAKE_GRASP_VERIFIER, else shared/tools beside the repo."""
-    given = os.environ.get(VERIFIER_ENV)
-    path = Path(given) if given else REPO.parent / "shared" / "tools" / "verify_plan.py"
-    return path if path.is_file() else None
 
 
 # -- running ---------------------------------------------------------------------------------

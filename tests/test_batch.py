@@ -14,15 +14,16 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import OBJECTS, REPO
+from conftest import OBJECTS
 
 import drake_grasp as dg
 from drake_grasp import batch
+from drake_grasp.batch import verifier
 from drake_grasp.batch_table import NAMES, RUN_COLUMNS, BatchError, Journal
 from drake_grasp.cli import main
 from drake_grasp.manifest import load_manifest, make_rows
 
-VERIFY = Path(os.environ.get("DRAKE_GRASP_VERIFIER", REPO.parent / "shared" / "tools" / "verify_plan.py"))
+VERIFY = verifier()  # the independent plan checker, or None
 REACHED_IK = ("hand_blocked", "no_posture", "unverified", "elbow_undefined", "no_motion")
 MANIFEST = """\
 defaults: {{motion: false}}
@@ -63,7 +64,7 @@ def batch_run(tmp_path_factory):
     """The command line on the small manifest, 2 local processes, each grasp checked."""
     folder = tmp_path_factory.mktemp("batch")
     manifest = _manifest(folder)
-    env = {batch.VERIFIER_ENV: str(VERIFY)} if VERIFY.is_file() else {}
+    env = {batch.VERIFIER_ENV: str(VERIFY)} if VERIFY is not None else {}
     old = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
     try:
@@ -111,7 +112,7 @@ def test_table_matches_plans_made_directly(batch_run):
             assert rec["theta_6_deg"] == pytest.approx(b.wrist_joint_angle_deg, abs=1e-9)
             assert rec["difference_deg"] == pytest.approx(b.elevation_difference_deg, abs=1e-9)
             assert rec["friction_cone_deg"] == pytest.approx(b.friction_cone_max_deg, abs=1e-9)
-            assert rec["verified"] == ("yes" if VERIFY.is_file() else "not checked"), rec["check"]
+            assert rec["verified"] == ("yes" if VERIFY is not None else "not checked"), rec["check"]
     assert any(r["exit"] == 0 for r in table.values()), "the manifest should hold a grasp"
 
 

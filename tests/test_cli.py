@@ -1,22 +1,21 @@
 import json
-import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from conftest import OBJECTS, REPO, SHIPPED
 
+from drake_grasp.batch import verifier
 from drake_grasp.cli import main
 
 # The independent checker beside the repository (as CI lays it), or where DRAKE_GRASP_VERIFIER says.
-VERIFY = Path(os.environ.get("DRAKE_GRASP_VERIFIER", REPO.parent / "shared" / "tools" / "verify_plan.py"))
+VERIFY = verifier()  # the independent plan checker, or None
 
 
 def _verify(path):
     """The independent checker, when the shared tools are beside the repository."""
-    if not VERIFY.is_file():
+    if not VERIFY is not None:
         pytest.skip("shared/tools/verify_plan.py is not beside the repository")
     out = subprocess.run(
         [sys.executable, str(VERIFY), str(path), "--repo", str(REPO)], capture_output=True, text=True

@@ -6,10 +6,8 @@ Bounded for CI: derandomized (the same examples every run), few examples, no dea
 
 import dataclasses
 import json
-import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,9 +17,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import drake_grasp as dg
+from drake_grasp.batch import verifier
 from drake_grasp.cli import main
 
-VERIFY = Path(os.environ.get("DRAKE_GRASP_VERIFIER", REPO.parent / "shared" / "tools" / "verify_plan.py"))
+VERIFY = verifier()  # the independent plan checker, or None
 PLANS = settings(max_examples=10, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 CHEAP = settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 
@@ -37,7 +36,7 @@ def _run(argv, capsys):
 
 
 def _verified(path):
-    if not VERIFY.is_file():
+    if not VERIFY is not None:
         return
     out = subprocess.run([sys.executable, str(VERIFY), str(path), "--repo", str(REPO)], capture_output=True,
                          text=True)  # fmt: skip

@@ -8,6 +8,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from scipy.spatial.transform import Rotation
 
 from benchmarks import corpus, wild
+from drake_grasp.batch import verifier
 
 PARENT = "milk"
 
@@ -208,7 +209,7 @@ def test_slice_planned_and_checked(tmp_path, meshes):
     assert [r["exit"] in (0, 3) for r in rows] == [True, True], [r["error"] for r in rows]
     assert all(r["plan"] and r["candidates"] == sum(r["reasons"].values()) + r["feasible"] for r in rows)
     assert any(r["exit"] == 0 for r in rows)
-    checker = wild.verifier()
+    checker = verifier()
     if checker is None:
         pytest.skip("no plan checker (shared/tools/verify_plan.py or $DRAKE_GRASP_VERIFIER)")
     wild.check_all(rows, checker)
@@ -240,7 +241,7 @@ def test_a_carton_balanced_on_its_edge_is_held_across_its_diagonal(meshes, tmp_p
     assert_holds_the_couple(plan, plant, ctx, best)
     feasible = [c for c in plan.candidates if c.feasible]
     assert all(max(c.friction_cone_deg) > np.degrees(np.arctan(0.5)) for c in feasible)
-    checker = wild.verifier()
+    checker = verifier()
     if checker is not None:  # the command line's plan of it passes the independent checker
         rows = [wild.plan_one(p, tmp_path)]
         wild.check_all(rows, checker)
