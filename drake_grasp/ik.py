@@ -1,7 +1,7 @@
 """One Drake InverseKinematics program per grasp candidate (docs/method.md, "IK").
 
 The couple's line through its centre g must cross both pad faces (the hand's pad-face
-rectangle, :class:`~drake_grasp.hand.PadFace`), midway between the pads, and the hand's
+rectangle, :class:`~drake_grasp.hand_shape.PadFace`), midway between the pads, and the hand's
 closing axis must lie along the couple axis y_G (either sign, since the hand is symmetric);
 the rotation psi about y_G is left to the optimizer. Costs: the elbow toward the
 human-predicted elbow (a native position cost, re-targeted for a few rounds as the wrist
@@ -289,24 +289,21 @@ class GraspIK:
     def backoff_blocked(self, X_WH: RigidTransform) -> tuple | None:
         """The hand alone (the hand sweep's floating copy) backed off along its approach axis
         from X_WH, every ``backoff_step`` up to ``backoff``: None when it keeps the margin
-        all the way, else ``(mm out, hand geometry, scene geometry, distance [m])`` at the
-        first step that does not (the table in numpy, the rest by a distance query)."""
-        o, hs = self.options, self.hand_sweep
-        X_WL = X_WH.multiply(hs.X_HL)
-        R_WL, p_WL = X_WL.rotation().matrix(), X_WL.translation()
+        (less the verification's slack) all the way, else ``(mm out, hand geometry, scene
+        geometry, distance [m])`` at the first step that does not."""
+        o = self.options
         c_W = X_WH.rotation().multiply(self.c_H)
         n = max(1, int(np.ceil(o.backoff / o.backoff_step - 1e-9)))
-        out = o.backoff * np.arange(1, n + 1) / n
-        p = p_WL - out[:, None] * c_W
-        gaps, which = hs.table_gaps(np.broadcast_to(R_WL, (n, 3, 3)), p)
-        slack = o.verify_distance_slack
-        for k in range(n):
-            if gaps[k] < hs.margin - slack:
-                return round(out[k] * 1000), hs._owners[which[k]], "table", float(gaps[k])
+        for out in o.backoff * np.arange(1, n + 1) / n:
             self.counts["hand_queries"] += 1
-            near = [x for x in hs._pairs(*hs._blocked(R_WL, p[k])) if x[2] < hs.margin - slack]
+            X = RigidTransform(X_WH.rotation(), X_WH.translation() - out * c_W)
+            near = [
+                x
+                for x in self.hand_sweep.blocking_pairs(X)
+                if x[2] < o.collision_margin - o.verify_distance_slack
+            ]
             if near:
-                return (round(out[k] * 1000), *min(near, key=lambda x: x[2]))
+                return (round(out * 1000), *min(near, key=lambda x: x[2]))
         return None
 
     def pad_point(self, X_WH: RigidTransform, g: np.ndarray) -> np.ndarray:
