@@ -24,7 +24,9 @@ from pydrake.geometry import Box
 from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
 from .elbow import elevations
 from .grasp_geometry import ArmPoints, Branches, DeepPostures, Grid, LinkReach, _turns
-from .hand import ApproachArc, SweepResult, perpendicular_basis
+from .grasp_hand import HandFree
+from .hand import ApproachArc
+from .hand_shape import perpendicular_basis
 
 SWIVEL_STEP_DEG = 15.0
 SWIVEL_OFFSETS_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)  # about the human-predicted elbow (7 joints)
@@ -36,7 +38,7 @@ LIMIT_SLACK = 0.25  # [rad] a branch this near the joint limits is tried at othe
 COLLISION_LIMITED, COLLISION_SLACK = 2.0, 0.5
 
 
-class GraspBranches:
+class GraspBranches(HandFree):
     """The closed-form grasp IK of one :class:`~drake_grasp.ik.GraspIK` (its station, human
     model, options and hand sweep). :meth:`build` returns None for an arm without a closed
     form of its hand frame."""
@@ -104,7 +106,7 @@ class GraspBranches:
     # -- hand poses ------------------------------------------------------------------------
     def hand_poses(self, g, y, grid: Grid, tilt=None, off=None) -> tuple:
         """Rotations (N, 3, 3) and positions (N, 3) of H in W: the closing axis along
-        sign * y, the approach at psi from :func:`~drake_grasp.hand.perpendicular_basis`,
+        sign * y, the approach at psi from :func:`~drake_grasp.hand_shape.perpendicular_basis`,
         and the couple's line through g crossing the pad face at (a, t). ``tilt`` (N, 2)
         [rad] turns each hand about g by those small angles about e1 and e2 (the closing
         axis leaves y by their norm); ``off`` (N,) [m] moves the line off midway between the
@@ -442,62 +444,3 @@ class GraspBranches:
         lo, hi = self.table
         p = self.points.joints(q)[:, 1:]
         return ((p >= lo) & (p <= hi)).all(-1).any(-1)
-
-    # -- the hand alone --------------------------------------------------------------------
-    def hand_free(self, g, y) -> SweepResult:
-        """Whether the hand alone is free at some rotation and pad-face point of the hand
-        sweep's grid (the same samples as :meth:`HandSweep.sweep`), found lazily: the
-        result's one arc is the first free rotation met; with none, ``blocked_by`` is the
-        sweep's own.
-
-        The table is checked for every pose at once (in numpy), the rest by a distance query
-        per pose, the pinch point first at every rotation (the freest first). A query that
-        finds the hand ``s`` inside the margin rules out, at that rotation, every pad-face
-        point nearer than ``s`` to it: the hand only moves by that much between them."""
-        hs, margin = self.gik.hand_sweep, self.gik.options.collision_margin
-        g, y = np.asarray(g, float), np.asarray(y, float)
-        basis = perpendicular_basis(y)
-        slides = self.slides
-        m = len(slides)
-        apart = np.linalg.norm(slides[:, None] - slides[None], axis=-1)  # (m, m) [m]
-        for sign in (1,) if hs.symmetric else (1, -1):
-            R, p = self.hand_poses(g, y, Grid.product((sign,), self.psi, slides[:1]))
-            R_WL, p_WL = R @ self.R_HL, p + R @ self.p_HL
-            gaps = hs.table_gaps(R_WL, p_WL)[0]
-            deficit = np.maximum(0.0, margin - gaps)
-            for k in np.argsort(-gaps, kind="stable"):
-                if deficit[k] == 0.0:
-                    deficit[k] = self._hand_short(R_WL[k], p_WL[k])
-                    if deficit[k] == 0.0:
-                        return self._arc(sign, self.psi[k], slides[0], basis)
-            # The other pad-face points, where moving the hand by as much could free it.
-            retry = np.flatnonzero(deficit <= apart[0].max())
-            if not len(retry) or m < 2:
-                continue
-            R, p = self.hand_poses(g, y, Grid.product((sign,), self.psi[retry], slides[1:]))
-            R_WL, p_WL = R @ self.R_HL, p + R @ self.p_HL
-            gaps = hs.table_gaps(R_WL, p_WL)[0].reshape(len(retry), m - 1)
-            for row, k in enumerate(retry):
-                known = [(0, deficit[k])]
-                for j in np.flatnonzero(gaps[row] >= margin):
-                    if any(apart[i, j + 1] < s for i, s in known):
-                        continue
-                    s = self._hand_short(R_WL[row * (m - 1) + j], p_WL[row * (m - 1) + j])
-                    if s == 0.0:
-                        return self._arc(sign, self.psi[k], slides[j + 1], basis)
-                    known.append((j + 1, s))
-        # Blocked: what is in the way, in the sweep's own words.
-        return SweepResult((), hs.blockers(g, y, ()))
-
-    def _hand_short(self, R_WL, p_WL) -> float:
-        """How far the hand body at (R_WL, p_WL) misses the margin [m], the table aside."""
-        hs, margin = self.gik.hand_sweep, self.gik.options.collision_margin
-        self.gik.counts["hand_queries"] += 1
-        close = hs._blocked(R_WL, p_WL)[1]
-        return max(0.0, margin - min((d.distance for d in close), default=margin))
-
-    def _arc(self, sign, psi, slide, basis) -> SweepResult:
-        e1, e2 = basis
-        arc = ApproachArc(int(sign), float(psi), self.step / 2, np.cos(psi) * e1 + np.sin(psi) * e2,
-                          (float(slide[0]), float(slide[1])))  # fmt: skip
-        return SweepResult((arc,), ())

@@ -28,7 +28,8 @@ from __future__ import annotations
 import numpy as np
 
 from .grasp_branches import Grid
-from .hand import ApproachArc, SweepResult, perpendicular_basis
+from .hand import ApproachArc, SweepResult
+from .hand_shape import perpendicular_basis
 
 PSI_STEP_DEG = 1.0
 SWIVEL_FINE_DEG = np.array([0.0, -5, 5, -10, 10, -20, 20, -30, 30, -45, 45])  # about the

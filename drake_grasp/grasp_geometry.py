@@ -147,7 +147,7 @@ class LinkReach:
     them (then nothing is bounded)."""
 
     def __init__(self, station, points: ArmPoints):
-        from .hand import _points
+        from .hand_shape import hull_points
 
         plant, r = station.plant, station.robot
         inspector = station.scene_graph.model_inspector()
@@ -174,7 +174,7 @@ class LinkReach:
                 return
             X_WG = body.EvalPoseInWorld(ctx).multiply(inspector.GetPoseInFrame(gid))
             try:
-                p = X_WG.multiply(_points(inspector.GetShape(gid)).T).T
+                p = X_WG.multiply(hull_points(inspector.GetShape(gid)).T).T
             except RuntimeError:  # a mesh Drake cannot take the hull of: no bound
                 self.ok = False
                 return

@@ -14,7 +14,8 @@ from drake_grasp.candidates import Code
 from drake_grasp.evaluate import EVALUATOR
 from drake_grasp.grasp_exhaustive import ARC_PIECE_DEG, ExhaustiveBranches, split_arcs
 from drake_grasp.grasp_geometry import Grid
-from drake_grasp.hand import ApproachArc, perpendicular_basis
+from drake_grasp.hand import ApproachArc
+from drake_grasp.hand_shape import perpendicular_basis
 
 
 def test_one_switch_for_the_couples_and_the_ik():

@@ -79,7 +79,7 @@ def test_the_planned_answers_pass_the_independent_checks_and_beat_the_grid():
 def test_reach_weights_bound_how_far_the_arm_moves():
     """Every collision geometry moves by at most w . |q' - q| between two postures, by
     Drake's own geometry poses (hull points of its shape)."""
-    from drake_grasp.hand import _points
+    from drake_grasp.hand_shape import hull_points
 
     _, st, gik = _solver()
     reach = gik.branches.reach
@@ -87,7 +87,7 @@ def test_reach_weights_bound_how_far_the_arm_moves():
     inspector = st.scene_graph.model_inspector()
     rng = np.random.default_rng(7)
     lo, hi = st.q_lower[st.q_index], st.q_upper[st.q_index]
-    pts = {gid: _points(inspector.GetShape(gid)) for gid in reach.weights}
+    pts = {gid: hull_points(inspector.GetShape(gid)) for gid in reach.weights}
 
     def world(q):
         st.set_q(st.q_full(q))

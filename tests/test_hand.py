@@ -5,7 +5,8 @@ from pydrake.geometry import Box, Convex, Cylinder, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
 
 import drake_grasp as dg
-from drake_grasp.hand import HandSweep, half_turn_symmetric
+from drake_grasp.hand import HandSweep
+from drake_grasp.hand_shape import half_turn_symmetric
 from drake_grasp.station import ObjectPlacement, StationSetup, build_station
 
 P = np.array([0.0, 0.0, 0.135])  # pinch point
