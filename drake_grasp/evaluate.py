@@ -105,8 +105,13 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> li
 
 def solve_one(station, solver: GraspIK, base: dict, arcs, warm) -> Candidate:
     """One couple's IK, and the numbers of its posture."""
+    sol = solver.solve(base["grasp_center"], base["closing_axis"], index=base["index"], arcs=arcs, warm=warm)
+    return candidate_of(station, solver, base, sol)
+
+
+def candidate_of(station, solver: GraspIK, base: dict, sol) -> Candidate:
+    """The Candidate of a couple's IK answer (an IKSolution), with the numbers of its posture."""
     g = base["grasp_center"]
-    sol = solver.solve(g, base["closing_axis"], index=base["index"], arcs=arcs, warm=warm)
     if not sol.feasible:
         code = Code.NO_POSTURE if sol.verification is None else Code.UNVERIFIED
         return Candidate(feasible=False, reason=sol.reason, code=code, **base)

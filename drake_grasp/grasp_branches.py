@@ -205,6 +205,7 @@ class GraspBranches(HandFree):
         tally = {"exact": 0, "within": 0, "clear": 0}
         pinch = Grid.product((1, -1), self.psi, self.slides[:1])
         br, found, first, miss = self._stage(g, y, pinch, np.inf, work, tally)
+        work["least"] = float(br.cost.min()) if len(br.cost) else np.inf
         rest = None
         if len(self.slides) > 1:
             if found is None:
@@ -279,7 +280,8 @@ class GraspBranches(HandFree):
         from .ik import IKSolution
 
         fk, snopt, batches = work["fk"], work["snopt"], work["batches"]
-        return IKSolution(feasible, q, reason, check, fk, snopt, sign, fk, batches, "closed form")
+        least = work.get("least", np.inf)
+        return IKSolution(feasible, q, reason, check, fk, snopt, sign, fk, batches, "closed form", least)
 
     def _polish(self, g, y, sign: int, psi: float, q, slide, check, work: dict, *, collisions=False) -> tuple:
         """SNOPT from a branch, as the SNOPT path's elbow rounds: the grasp program with the

@@ -98,16 +98,18 @@ class ExhaustiveBranches:
         k, j = np.nonzero(ok)
         return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[k, j][:, None], pose[k], bound[k, j]
 
-    def solve(self, g, y):
+    def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
         """The least-cost verified posture of the couple on the fine grid, refined, as an
-        :class:`~drake_grasp.ik.IKSolution`."""
+        :class:`~drake_grasp.ik.IKSolution`; only postures that cost less than ``ceiling``
+        are looked at (none found: infeasible, with the reason). ``fast``: the fast path's
+        answer is one more candidate."""
         B = self.B
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
         exact = within = clear = 0
         first = None
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
-        best = np.inf
+        best = float(ceiling)
         for chunk in self.chunks:
             if self.slide_cost[chunk.start] >= best:
                 break  # the pad-face cost alone of every point left exceeds the best posture's
@@ -142,10 +144,11 @@ class ExhaustiveBranches:
                         seeds[(sign, kind)] = (B.start(br, grid, int(pick[j])), check_j)
         # The fast path's own answer is one more: its refinement and SNOPT rescue reach
         # postures between the grid's, so the reference holds whatever the fast path finds.
-        fast = B.solve(g, y)
-        work["batches"] += fast.closed_form_batches
-        work["snopt"] += fast.solves
-        if not seeds and not fast.feasible:
+        if fast:
+            fast = B.solve(g, y)
+            work["batches"] += fast.closed_form_batches
+            work["snopt"] += fast.solves
+        if not seeds and not (fast and fast.feasible):
             return B._solution(False, None, self._reason(first, within, exact, clear), first, 0, work)
         found = (np.inf, None, None, 0)
         if seeds:
@@ -156,7 +159,7 @@ class ExhaustiveBranches:
                     q, check1, cost = B.refine(g, y, start, check, work, local=False)
                     if cost < found[0]:
                         found = (cost, q, check1, start.sign)
-        if fast.feasible:
+        if fast and fast.feasible:
             cost = float(B.cost(fast.q[None], B._slide_of(fast.q, g)[None])[0])
             if cost < found[0]:
                 found = (cost, fast.q, fast.verification, fast.sign)

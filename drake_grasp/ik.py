@@ -124,6 +124,9 @@ class IKSolution:
     fk_evaluations: int = 0  # postures checked by Drake's forward kinematics (verifications)
     closed_form_batches: int = 0  # calls of the arm's closed form (each a batch of hand poses)
     method: str = "snopt"  # or "closed form"
+    # The least cost of any posture the closed form found within the joint limits at the
+    # declared pinch point, collisions aside (what a finer search could come near; inf: none).
+    least_cost: float = float("inf")
 
 
 class GraspIK:
@@ -156,6 +159,7 @@ class GraspIK:
             pad_inset=self.options.pad_inset,
         )
         self.exhaustive = None
+        self._fine = None  # the closer look's search (fine_search)
         self.pad_face = self.hand_sweep.pad_face
         # Frame A of the pad face: origin at the pinch point, axes closing, approach, third.
         e = np.cross(self.a_H, self.c_H)
@@ -170,6 +174,7 @@ class GraspIK:
         self.X_BW = station.pose(r.body_frame).inverse()
         self.counts = {"verifications": 0, "batches": 0, "poses": 0, "snopt": 0, "hand_queries": 0,
                        "distance_queries": 0}  # fmt: skip
+        self.least_costs = {}  # candidate index -> IKSolution.least_cost of its last solve
         self.branches = None
         if self.options.closed_form:
             from .grasp_branches import GraspBranches
@@ -187,6 +192,17 @@ class GraspIK:
                     psi_step_deg=PSI_STEP_DEG,
                     pad_inset=self.options.pad_inset,
                 )
+
+    def fine_search(self):
+        """The exhaustive reference's search of the closed form (``ExhaustiveBranches``), for
+        the closer look; built once. None for an arm without a closed form."""
+        if self.exhaustive is not None or self.branches is None:
+            return self.exhaustive
+        if self._fine is None:
+            from .grasp_exhaustive import ExhaustiveBranches
+
+            self._fine = ExhaustiveBranches(self.branches)
+        return self._fine
 
     # -- human prediction ------------------------------------------------------------------
     def human_elevation(self, p_WR: np.ndarray) -> float:
@@ -370,6 +386,7 @@ class GraspIK:
         if self.branches is not None:
             sol = (self.exhaustive or self.branches).solve(g, y)
             self.counts["batches"] += sol.closed_form_batches
+            self.least_costs[index] = sol.least_cost
             return sol
         before = self.counts["verifications"]
         if arcs is None:

@@ -36,6 +36,10 @@ class PlanOptions:
     # planned too (as the second look): obstacles often leave only poor postures to the
     # couples planned first. None: off.
     wider_look_score: float | None = 1.0
+    # After the looks, each feasible couple that could still beat the best score by more than
+    # this (absolute and relative) is searched again on the reference's fine grid. None: off.
+    closer_look: float | None = 0.01
+    closer_look_couples: int = 8  # of them, couples the fast grid found no posture for, at most
     density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
     human: str = "soechting-dark"  # a registered human model, or a fitted model's file
     human_upper_arm: float = 0.30  # [m]
@@ -60,13 +64,15 @@ class PlanOptions:
             object.__setattr__(self, "ik", dataclasses.replace(self.ik, exhaustive=both))
         positive = ("alpha_step_deg", "beta_step_deg", "hand_clearance", "friction_coefficient", "density",
                     "human_upper_arm", "human_forearm")  # fmt: skip
+        if self.closer_look is not None and not self.closer_look > 0:
+            raise OptionsError(f"closer_look must be positive or None, got {self.closer_look!r}")
         if self.wider_look_score is not None and not self.wider_look_score >= 0:
             raise OptionsError(f"wider_look_score must be at least 0 or None, got {self.wider_look_score!r}")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise OptionsError(f"{name} must be positive, got {getattr(self, name)!r}")
         at_least = {"alternates": 1, "line_offsets": 0, "extra_axes": 0, "max_candidates": 1,
-                    "block_size": 1, "motion_attempts": 1}  # fmt: skip
+                    "block_size": 1, "motion_attempts": 1, "closer_look_couples": 0}  # fmt: skip
         for name, low in at_least.items():
             v = getattr(self, name)
             if v is not None and v < low:

@@ -17,6 +17,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from . import couples as couples_mod
 from . import lifetime
 from .candidates import Code, prepare, search_couples
+from .closer_look import closer_look
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
@@ -155,6 +156,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         timings["setup"] = time.perf_counter() - ts
 
         ti = time.perf_counter()
+        solver.least_costs.clear()  # this plan's
         records = _solve(station, solver, cset.items, list(cset.records), o)
         look = None
         if o.second_look and not any(r.feasible for r in records):
@@ -173,6 +175,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             records = _solve(
                 station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
             )
+        records, closer = closer_look(solver, station, records, weighted, o)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
@@ -202,6 +205,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if second:
             every = ", every line" if look.startswith("no planned") else ""
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
+        if closer:
+            notes.append(closer)
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
     return GraspPlan(

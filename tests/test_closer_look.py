@@ -1,0 +1,84 @@
+"""The closer look: couples that could still beat the best score are searched again on the
+reference's fine grid; the postures it finds are real (independent forward kinematics, the
+independent checker), and a plan whose best nothing could beat is left as it was."""
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import OBJECTS, REPO, assert_holds_the_couple, independent_plant
+from pydrake.geometry import Box
+from pydrake.math import RigidTransform
+
+import drake_grasp as dg
+from drake_grasp.batch import verifier
+from drake_grasp.candidates import Code
+from drake_grasp.scene import Obstacle
+
+VERIFY = verifier()
+BOX_IN_FRONT = REPO / "models" / "scenes" / "box_in_front.yaml"
+GRASP = dg.PlanOptions(plan_motion=False)
+OFF = dataclasses.replace(GRASP, closer_look=None)
+
+
+def _checked(plan, tmp_path):
+    """The plan through the independent checker, when it is there."""
+    if VERIFY is None:
+        return
+    path = tmp_path / "plan.json"
+    plan.to_json(path)
+    out = subprocess.run([sys.executable, str(VERIFY), str(path), "--repo", str(REPO)], capture_output=True,
+                         text=True)  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_a_better_posture_of_the_best_couple_between_the_grid_rotations(tmp_path):
+    # The box in front: the best couple's least-cost postures on the 15 deg grid collide, the
+    # fine grid finds one between them that does not.
+    off = dg.plan_scene(BOX_IN_FRONT, options=OFF)
+    on = dg.plan_scene(BOX_IN_FRONT, options=GRASP)
+    assert on.best_index == off.best_index
+    assert on.best.score < 0.99 * off.best.score
+    assert any(n.startswith("closer look:") for n in on.notes)
+    assert not any(n.startswith("closer look:") for n in off.notes)
+    plant, ctx = independent_plant(on)
+    assert_holds_the_couple(on, plant, ctx, on.best)
+    assert on.best.min_distance >= GRASP.ik.collision_margin - GRASP.ik.verify_distance_slack
+    _checked(on, tmp_path)
+
+
+def test_a_couple_the_fast_grid_found_no_posture_for(tmp_path):
+    # A bottle raised on a 5 cm support beside the arm: the couple held best by the fine grid
+    # has a collision-free window narrower than the fast grid's step.
+    top = 0.35 - 0.001
+    support = Obstacle("support", Box(0.05, 0.05, top), RigidTransform([0.25, -0.10, top / 2]))
+    kw = dict(X_WO=RigidTransform([0.25, -0.10, 0.35]), obstacles=(support,))
+    off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF, **kw)
+    on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
+    was = off.candidates[on.best_index]
+    assert was.code in (Code.UNVERIFIED, Code.NO_POSTURE) and on.best.feasible
+    assert on.best.score < off.best.score - 1.0
+    assert any("found feasible there" in n and "(0 found" not in n for n in on.notes)
+    plant, ctx = independent_plant(on)
+    assert_holds_the_couple(on, plant, ctx, on.best)
+    _checked(on, tmp_path)
+
+
+def test_a_plan_nothing_could_beat_is_left_as_it_was():
+    off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF)
+    on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
+    assert not any(n.startswith("closer look:") for n in on.notes)
+    assert on.best_index == off.best_index
+    for a, b in zip(off.candidates, on.candidates, strict=True):
+        assert a.code == b.code
+        if a.q is not None:
+            np.testing.assert_allclose(b.q, a.q, atol=1e-12)
+
+
+def test_its_options_are_checked():
+    with pytest.raises(dg.OptionsError, match="closer_look must be positive or None"):
+        dg.PlanOptions(closer_look=0.0)
+    with pytest.raises(dg.OptionsError, match="closer_look_couples must be at least 0"):
+        dg.PlanOptions(closer_look_couples=-1)
