@@ -2,14 +2,21 @@
 still beat the best score by more than a tolerance are searched again on the exhaustive
 reference's fine grid (:mod:`~drake_grasp.grasp_exhaustive`).
 
-A couple could beat the best when its criteria known before the IK (friction cone, gravity
-torque) plus the least cost the closed form found for it on the fast grid (collisions
-aside) leave more than the tolerance below the best score: the fast grid's postures of
-least cost collide, and the fine grid may find one between them that does not. Feasible
-couples are looked at all; of those the fast grid found no posture for, the
-``closer_look_couples`` most promising (a fine search that finds nothing is the costly
-kind). Only arms with a closed form, and only under the ``score`` rule (the one whose
-numbers the IK's cost shares).
+First the couples the first look left out (other axis groups, a group's later lines) whose
+criteria known before the IK (friction cone, gravity torque) leave more than the tolerance
+below the best score are planned as the first look's were (no other can beat it). Then a
+couple could beat the best when those criteria plus the least cost the closed form found
+for it on the fast grid (collisions aside) leave more than the tolerance below the best:
+its postures of least cost on the grid collide, and the fine grid may find one between them
+that does not. Feasible couples are looked at all; of those the fast grid found no posture
+for, the ``closer_look_couples`` most promising (a fine search that finds nothing is the
+costly kind).
+
+Only for arms with a closed form whose collision geometry the depth bound covers, and when
+the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule,
+theta_6 and the elevation difference at the IK's scales, weights 1): then the cost bounds
+the score. Not for an arm whose geometry fixes its elbow's elevation (its ranking has other
+criteria).
 """
 
 from __future__ import annotations
@@ -24,24 +31,54 @@ from .evaluate import candidate_of
 from .ranking import scores, values
 
 
+def left_out_that_could_win(solver, items: list, records: list, weighted, options) -> tuple:
+    """``(items, look)``: of the axis groups' couples the first look left out (``items``, as
+    :meth:`~drake_grasp.candidates.CandidateSet.second_look` gives them), those whose
+    criteria known before the IK leave more than the tolerance below the best score (none
+    other could beat it), and the reason for the plan's note (None when there are none).
+    Arms with a closed form only (a couple costs milliseconds there)."""
+    o = options
+    feasible = [r for r in records if r.feasible]
+    if not _applies(solver, feasible, weighted, o):
+        return [], None
+    best = float(scores(values(feasible, weighted), weighted).min())
+    bar = best - _tolerance(best, o.closer_look)
+    pre = _pre_ik(weighted)
+    out = [kept for item in items if (kept := tuple((i, b) for i, b in item if pre(b) < bar))]
+    if not out:
+        return [], None
+    return (
+        out,
+        f"by their criteria known before the IK, couples left out could beat the best score {best:.3g}",
+    )
+
+
+def _pre_ik(weighted):
+    """The part of a couple's score known before the IK (friction cone, gravity torque), of
+    its fields (a record or a dict of base fields)."""
+    before = [w for w in weighted if w.criterion.before_ik]
+
+    def pre(couple) -> float:
+        fields = couple if isinstance(couple, dict) else _base(couple)
+        p = Posture(SimpleNamespace(**fields), None, None)
+        v = np.array([[abs(w.criterion.value(p)) for w in before]])
+        return float(scores(v, before)[0]) if before else 0.0
+
+    return pre
+
+
 def closer_look(solver, station, records: list, weighted, options) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
     by its better posture, and a note for the plan (None when nothing was looked at)."""
     o = options
     B = solver.branches
     feasible = [r for r in records if r.feasible]
-    if o.closer_look is None or o.exhaustive or B is None or o.ranking.rule != "score" or not feasible:
+    if not _applies(solver, feasible, weighted, o):
         return records, None
     best = float(scores(values(feasible, weighted), weighted).min())
     start = best
-    before = [w for w in weighted if w.criterion.before_ik]
-    exact = _cost_is_score(weighted, o.ik)
     slide = float((B.c_slide * ((B.slides - B.pinch) ** 2).sum(1)).max())  # the cost's pad-face term, at most
-
-    def pre(r) -> float:
-        p = Posture(SimpleNamespace(**_base(r)), None, None)
-        v = np.array([[abs(w.criterion.value(p)) for w in before]])
-        return float(scores(v, before)[0]) if before else 0.0
+    pre = _pre_ik(weighted)
 
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]
     looks = sorted(
@@ -61,7 +98,7 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
                 continue
             infeasible -= 1
         looked += 1
-        ceiling = best - known + slide if exact else np.inf
+        ceiling = best - known + slide
         sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=ceiling, fast=False)
         solver.counts["batches"] += sol.closed_form_batches
         if not sol.feasible:
@@ -82,6 +119,18 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
         f"searched on the fine grid ({found} found feasible there); best score {start:.4g} -> {best:.4g}"
     )
     return out, note
+
+
+def _applies(solver, feasible, weighted, o) -> bool:
+    """Whether the looks for what could beat the best apply: on, a closed form whose
+    collision geometry the depth bound covers (:class:`~drake_grasp.grasp_geometry.LinkReach`:
+    without it every posture of the fine grid costs a distance query, seconds per couple),
+    something feasible, and a ranking whose terms after the IK are the IK's cost's own."""
+    if o.closer_look is None or o.exhaustive or solver.branches is None or not feasible:
+        return False
+    if not solver.branches.reach.ok:
+        return False
+    return o.ranking.rule == "score" and _cost_is_score(weighted, o.ik)
 
 
 def _tolerance(score: float, tol: float) -> float:

@@ -17,7 +17,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from . import couples as couples_mod
 from . import lifetime
 from .candidates import Code, prepare, search_couples
-from .closer_look import closer_look
+from .closer_look import closer_look, left_out_that_could_win
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
@@ -171,6 +171,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             if ranked[first].score > o.wider_look_score:
                 look = f"the best score {ranked[first].score:.3g} exceeded {o.wider_look_score:g}"
         second = cset.second_look(records) if look else []
+        if look is None:  # the couples left out that could still beat the best: planned too
+            second, look = left_out_that_could_win(solver, cset.second_look(records), records, weighted, o)
         if second:  # plan the rest: every line when none was feasible, else as the first look
             records = _solve(
                 station, solver, second, records, o, keep_going=not any(r.feasible for r in records)

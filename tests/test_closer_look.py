@@ -52,9 +52,7 @@ def test_a_better_posture_of_the_best_couple_between_the_grid_rotations(tmp_path
 def test_a_couple_the_fast_grid_found_no_posture_for(tmp_path):
     # A bottle raised on a 5 cm support beside the arm: the couple held best by the fine grid
     # has a collision-free window narrower than the fast grid's step.
-    top = 0.35 - 0.001
-    support = Obstacle("support", Box(0.05, 0.05, top), RigidTransform([0.25, -0.10, top / 2]))
-    kw = dict(X_WO=RigidTransform([0.25, -0.10, 0.35]), obstacles=(support,))
+    kw = _raised(0.25, -0.10, 0.35)
     off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF, **kw)
     on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
     was = off.candidates[on.best_index]
@@ -66,12 +64,53 @@ def test_a_couple_the_fast_grid_found_no_posture_for(tmp_path):
     _checked(on, tmp_path)
 
 
+def _raised(x, y, z):
+    """A bottle standing on a 5 cm support whose top is 1 mm below its base."""
+    top = z - 0.001
+    support = Obstacle("support", Box(0.05, 0.05, top), RigidTransform([x, y, top / 2]))
+    return dict(X_WO=RigidTransform([x, y, z]), obstacles=(support,))
+
+
+def test_a_couple_the_first_look_left_out_that_could_win(tmp_path):
+    # Raised beside the arm: the best couple is 5.2 deg off head-on, in an axis group the first
+    # look leaves out (16 oblique groups are planned); its cone and torque alone are below the
+    # first look's best score, so it is planned, and wins.
+    kw = _raised(0.45, 0.20, 0.175)
+    off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF, **kw)
+    on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
+    was = off.candidates[on.best_index]
+    assert was.code == Code.NOT_PLANNED and "extra_axes" in was.reason
+    assert on.best.score < 0.9 * off.best.score
+    assert any(
+        n.startswith("by their criteria known before the IK, couples left out could beat") for n in on.notes
+    )
+    plant, ctx = independent_plant(on)
+    assert_holds_the_couple(on, plant, ctx, on.best)
+    _checked(on, tmp_path)
+
+
+def test_not_for_an_arm_whose_elevation_its_geometry_fixes():
+    # The UR5e's ranking has criteria the IK's cost does not (elbow down): no bound.
+    o = dataclasses.replace(GRASP, max_candidates=8)
+    on = dg.plan_grasp(OBJECTS / "bottle.obj", robot="ur5e", options=o)
+    off = dg.plan_grasp(
+        OBJECTS / "bottle.obj", robot="ur5e", options=dataclasses.replace(o, closer_look=None)
+    )
+    assert on.best_index == off.best_index and on.best.score == off.best.score
+    assert not any("closer look" in n or "before the IK" in n for n in on.notes)
+
+
 def test_a_plan_nothing_could_beat_is_left_as_it_was():
+    # The bottle on the table: no couple could beat the best by the tolerance on the fine
+    # grid (the left-out couples that could are planned as the first look's, and lose).
     off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF)
     on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
     assert not any(n.startswith("closer look:") for n in on.notes)
     assert on.best_index == off.best_index
+    assert on.best.score == off.best.score
     for a, b in zip(off.candidates, on.candidates, strict=True):
+        if a.code == Code.NOT_PLANNED:
+            continue
         assert a.code == b.code
         if a.q is not None:
             np.testing.assert_allclose(b.q, a.q, atol=1e-12)
