@@ -27,30 +27,50 @@ import numpy as np
 
 from .candidates import Code
 from .criteria import Posture
-from .evaluate import candidate_of
+from .evaluate import candidate_of, solve_block
 from .ranking import scores, values
 
 
-def left_out_that_could_win(solver, items: list, records: list, weighted, options) -> tuple:
-    """``(items, look)``: of the axis groups' couples the first look left out (``items``, as
-    :meth:`~drake_grasp.candidates.CandidateSet.second_look` gives them), those whose
-    criteria known before the IK leave more than the tolerance below the best score (none
-    other could beat it), and the reason for the plan's note (None when there are none).
-    Arms with a closed form only (a couple costs milliseconds there)."""
+def left_out_that_could_win(solver, station, left_out: list, records: list, weighted, options) -> tuple:
+    """``(records, note)``: the couples the looks left out (``left_out``, axis groups as
+    :meth:`~drake_grasp.candidates.CandidateSet.second_look` gives them) that could beat the
+    best score, planned one by one, most promising first, while they still could; the note
+    is None when none could.
+
+    A couple could when its criteria known before the IK, and those plus the least cost of
+    its closed-form postures on the grid (collisions aside, all couples in one batch), leave
+    more than the tolerance below the best score so far."""
     o = options
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
-        return [], None
-    best = float(scores(values(feasible, weighted), weighted).min())
-    bar = best - _tolerance(best, o.closer_look)
+        return records, None
+    best = start = _best(feasible, weighted)
     pre = _pre_ik(weighted)
-    out = [kept for item in items if (kept := tuple((i, b) for i, b in item if pre(b) < bar))]
-    if not out:
-        return [], None
-    return (
-        out,
-        f"by their criteria known before the IK, couples left out could beat the best score {best:.3g}",
+    bar = best - _tolerance(best, o.closer_look)
+    maybe = [(k, i, b) for item in left_out for i, b in item if (k := pre(b)) < bar]
+    least = solver.branches.least_costs([(b["grasp_center"], b["closing_axis"]) for _, _, b in maybe])
+    order = sorted(
+        ((k + c, i, b) for (k, i, b), c in zip(maybe, least, strict=True)), key=lambda t: (t[0], t[1])
     )
+    out = list(records)
+    planned = 0
+    for bound, i, base in order:
+        if not bound < best - _tolerance(best, o.closer_look):
+            break
+        planned += 1
+        (cand,) = solve_block(station, solver, [((i, base),)])
+        out[i] = cand
+        if cand.feasible:
+            best = min(best, _best([cand], weighted))
+    if not planned:
+        return records, None
+    note = f"{planned} couple(s) left out that could beat the best score were planned"
+    note += f"; best score {start:.4g} -> {best:.4g}"
+    return out, note
+
+
+def _best(feasible, weighted) -> float:
+    return float(scores(values(feasible, weighted), weighted).min())
 
 
 def _pre_ik(weighted):
@@ -75,7 +95,7 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
         return records, None
-    best = float(scores(values(feasible, weighted), weighted).min())
+    best = _best(feasible, weighted)
     start = best
     slide = float((B.c_slide * ((B.slides - B.pinch) ** 2).sum(1)).max())  # the cost's pad-face term, at most
     pre = _pre_ik(weighted)

@@ -142,13 +142,39 @@ class GraspBranches(HandFree):
         solved = np.arange(len(grid))
         if clear_only:
             solved = np.flatnonzero(self.table_gaps(R, p) >= gik.options.collision_margin)
-        Rs, ps = R[solved], p[solved]
-        X = np.zeros((len(solved), 4, 4))
-        X[:, :3, :3], X[:, :3, 3], X[:, 3, 3] = Rs, ps, 1.0
-        if swivel is not None:
-            swivel = swivel[solved]
-        elif self.srs:
-            p_WR = Rs @ self.ik._solver.w0_T + ps  # the wrist centre, fixed by the hand pose
+        sw_in = None if swivel is None else swivel[solved]
+        pose, cost, q, which, sw, b = self.branches_at(R[solved], p[solved], grid.slide[solved], sw_in)
+        near = solved[np.flatnonzero((b.exact & (b.excess <= LIMIT_SLACK)).any(-1))]
+        return Branches(q, cost, solved[pose], which % 8, sw, int(b.exact.sum()), R, p, near, len(solved))
+
+    def least_costs(self, couples) -> np.ndarray:
+        """For each couple (g, y) of ``couples``, the least :meth:`cost` of any branch within
+        the joint limits at the declared pinch point, both signs, every grid rotation where
+        the hand clears the table, collisions aside (inf: none); what :meth:`solve` reports
+        as ``least_cost``, for many couples in one closed-form batch."""
+        grid = Grid.product((1, -1), self.psi, self.slides[:1])
+        if not len(couples):
+            return np.zeros(0)
+        poses = [self.hand_poses(np.asarray(g, float), np.asarray(y, float), grid) for g, y in couples]
+        R = np.concatenate([r for r, _ in poses])
+        p = np.concatenate([t for _, t in poses])
+        owner = np.repeat(np.arange(len(couples)), len(grid))
+        clear = self.table_gaps(R, p) >= self.gik.options.collision_margin
+        R, p, owner = R[clear], p[clear], owner[clear]
+        slides = np.broadcast_to(self.pinch, (len(R), 2))
+        br = self.branches_at(R, p, slides)
+        out = np.full(len(couples), np.inf)
+        np.minimum.at(out, owner[br[0]], br[1])
+        return out
+
+    def branches_at(self, R, p, slides, swivel=None) -> tuple:
+        """``(pose, cost, q, which, swivel, valid)`` of every branch within the joint limits
+        of the hand poses (R, p) whose couple's line crosses the pad face at ``slides``."""
+        gik = self.gik
+        X = np.zeros((len(R), 4, 4))
+        X[:, :3, :3], X[:, :3, 3], X[:, 3, 3] = R, p, 1.0
+        if swivel is None and self.srs:
+            p_WR = R @ self.ik._solver.w0_T + p  # the wrist centre, fixed by the hand pose
             gamma = gik.human.elevations(gik.X_BW.multiply(p_WR.T).T)
             swivel = np.nan_to_num(gamma)[:, None] + np.radians(SWIVEL_OFFSETS_DEG)
         b = self.ik.solve(X, swivel=swivel)
@@ -156,9 +182,7 @@ class GraspBranches(HandFree):
         pose, which = np.nonzero(b.valid)
         q = b.q[pose, which]
         sw = None if b.swivel is None else np.broadcast_to(b.swivel, b.valid.shape)[pose, which]
-        cost = self.cost(q, grid.slide[solved[pose]])
-        near = solved[np.flatnonzero((b.exact & (b.excess <= LIMIT_SLACK)).any(-1))]
-        return Branches(q, cost, solved[pose], which % 8, sw, int(b.exact.sum()), R, p, near, len(solved))
+        return pose, self.cost(q, slides[pose]), q, which, sw, b
 
     def cost(self, q: np.ndarray, slide: np.ndarray) -> np.ndarray:
         """What the ranking will say of postures q (M, n) whose couple's line crosses the pad

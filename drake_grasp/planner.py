@@ -171,12 +171,15 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             if ranked[first].score > o.wider_look_score:
                 look = f"the best score {ranked[first].score:.3g} exceeded {o.wider_look_score:g}"
         second = cset.second_look(records) if look else []
-        if look is None:  # the couples left out that could still beat the best: planned too
-            second, look = left_out_that_could_win(solver, cset.second_look(records), records, weighted, o)
         if second:  # plan the rest: every line when none was feasible, else as the first look
             records = _solve(
                 station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
             )
+        # What could still beat the best: the couples left out by their criteria known before
+        # the IK, then the planned ones on the fine grid.
+        records, could_win = left_out_that_could_win(
+            solver, station, cset.second_look(records), records, weighted, o
+        )
         records, closer = closer_look(solver, station, records, weighted, o)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
@@ -207,8 +210,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if second:
             every = ", every line" if look.startswith("no planned") else ""
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
-        if closer:
-            notes.append(closer)
+        notes.extend(n for n in (could_win, closer) if n)
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
     return GraspPlan(

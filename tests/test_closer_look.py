@@ -73,17 +73,15 @@ def _raised(x, y, z):
 
 def test_a_couple_the_first_look_left_out_that_could_win(tmp_path):
     # Raised beside the arm: the best couple is 5.2 deg off head-on, in an axis group the first
-    # look leaves out (16 oblique groups are planned); its cone and torque alone are below the
-    # first look's best score, so it is planned, and wins.
+    # look leaves out (16 oblique groups are planned); its cone and torque and the least cost
+    # of its postures on the grid are below the first look's best score: it is planned, and wins.
     kw = _raised(0.45, 0.20, 0.175)
     off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF, **kw)
     on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
     was = off.candidates[on.best_index]
     assert was.code == Code.NOT_PLANNED and "extra_axes" in was.reason
     assert on.best.score < 0.9 * off.best.score
-    assert any(
-        n.startswith("by their criteria known before the IK, couples left out could beat") for n in on.notes
-    )
+    assert any("left out that could beat the best score were planned" in n for n in on.notes)
     plant, ctx = independent_plant(on)
     assert_holds_the_couple(on, plant, ctx, on.best)
     _checked(on, tmp_path)
@@ -97,15 +95,14 @@ def test_not_for_an_arm_whose_elevation_its_geometry_fixes():
         OBJECTS / "bottle.obj", robot="ur5e", options=dataclasses.replace(o, closer_look=None)
     )
     assert on.best_index == off.best_index and on.best.score == off.best.score
-    assert not any("closer look" in n or "before the IK" in n for n in on.notes)
+    assert not any("closer look" in n or "could beat" in n for n in on.notes)
 
 
 def test_a_plan_nothing_could_beat_is_left_as_it_was():
-    # The bottle on the table: no couple could beat the best by the tolerance on the fine
-    # grid (the left-out couples that could are planned as the first look's, and lose).
+    # The bottle on the table: no couple could beat the best by the tolerance.
     off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF)
     on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
-    assert not any(n.startswith("closer look:") for n in on.notes)
+    assert not any("closer look" in n or "could beat" in n for n in on.notes)
     assert on.best_index == off.best_index
     assert on.best.score == off.best.score
     for a, b in zip(off.candidates, on.candidates, strict=True):

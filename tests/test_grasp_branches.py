@@ -149,3 +149,16 @@ def test_solutions_count_their_work():
     assert sol.feasible and sol.method == "closed form"
     assert sol.closed_form_batches >= 1 and sol.fk_evaluations >= 1
     np.testing.assert_allclose(sol.q, c.q, atol=1e-12)  # deterministic: the plan's own answer
+
+
+@pytest.mark.parametrize("robot", ["humanoid_right", "humanoid7_right"])
+def test_least_costs_of_many_couples_at_once_are_each_solves_own(robot):
+    # The batch over couples (the looks for what could beat the best) and each couple's own
+    # solve report the same least cost of its postures, collisions aside.
+    plan, _, solver = _solver(robot)
+    couples = [(c.grasp_center, c.closing_axis) for c in plan.candidates if c.code == "feasible"][:6]
+    couples += [(c.grasp_center, c.closing_axis) for c in plan.candidates if c.code == "unverified"][:2]
+    batch = solver.branches.least_costs(couples)
+    each = [solver.branches.solve(g, y).least_cost for g, y in couples]
+    assert np.isfinite(batch).sum() >= 6
+    np.testing.assert_allclose(batch, each, rtol=1e-12, atol=0)
