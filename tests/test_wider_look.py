@@ -14,7 +14,7 @@ CLUTTER = REPO / "models" / "scenes" / "clutter.yaml"
 
 
 def test_a_poor_best_in_a_scene_has_the_left_out_couples_planned():
-    o = dg.PlanOptions(plan_motion=False)
+    o = dg.PlanOptions(plan_motion=False, closer_look=None)  # the wider look alone
     first = dg.plan_scene(CLUTTER, options=dataclasses.replace(o, wider_look_score=None))
     wide = dg.plan_scene(CLUTTER, options=o)
     assert first.best.score > o.wider_look_score
