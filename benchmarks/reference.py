@@ -15,9 +15,10 @@ bottle positions for the default arm (x 0.25, 0.35, 0.45 m; y -0.25, -0.10, 0.05
 z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x 5 cm box
 from the table up to 1 mm below its base, an obstacle like any other.
 
-``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse]`` prints the table
-and writes ``out/bench/reference.json``; ``--quick`` is a slice (the bottle with the two
-6-joint humanoid arms, two scenes, six grid cells).
+``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--no-closer-look]``
+prints the table and writes ``out/bench/reference.json`` (``--no-closer-look``: the fast
+planner with ``PlanOptions(closer_look=None)``, to compare with); ``--quick`` is a slice
+(the bottle with the two 6-joint humanoid arms, two scenes, six grid cells).
 """
 
 from __future__ import annotations
@@ -123,10 +124,10 @@ def _slug(case: Case) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in f"{case.robot}-{case.name}")
 
 
-def compare(case: Case, *, reuse: bool = False, out: Path = OUT) -> dict:
+def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: dict | None = None) -> dict:
     """Plan the case fast and exhaustively and compare them. The reference plan is kept in
     ``out/reference/`` (``reuse``: taken from there when it is, as the fast planner changes
-    and the reference does not)."""
+    and the reference does not). ``fast_options``: PlanOptions fields of the fast plan."""
     import drake_grasp as dg
     from drake_grasp.evaluate import EVALUATOR
 
@@ -141,7 +142,8 @@ def compare(case: Case, *, reuse: bool = False, out: Path = OUT) -> dict:
         EVALUATOR._idle = None  # each plan builds its station, as a command-line run does
         t = time.perf_counter()
         try:
-            plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, exhaustive=exhaustive))
+            more = {} if exhaustive else fast_options or {}
+            plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, exhaustive=exhaustive, **more))
         except dg.GraspPlanningError as exc:
             row["error"] = f"{type(exc).__name__}: {exc}"
             return row
@@ -226,12 +228,12 @@ COLUMNS = [
 ]  # fmt: skip
 
 
-def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT) -> list:
+def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, fast_options=None) -> list:
     rows = []
     for case in cases(quick=quick):
         if only and not any(t in f"{case.robot} {case.name}" for t in only):
             continue
-        row = compare(case, reuse=reuse, out=out)
+        row = compare(case, reuse=reuse, out=out, fast_options=fast_options)
         rows.append(row)
         if "error" in row:
             print(f"  {case.robot} {case.name}: {row['error']}", flush=True)
@@ -253,8 +255,14 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--only", nargs="+", default=(), help="cases whose robot or name contains one of these")
     ap.add_argument("--reuse", action="store_true", help="reference plans kept from an earlier run")
+    ap.add_argument(
+        "--no-closer-look",
+        action="store_true",
+        help="the fast planner without the looks for what could still beat the best (closer_look=None)",
+    )
     a = ap.parse_args(argv)
-    rows = run(quick=a.quick, only=a.only, reuse=a.reuse)
+    fast = {"closer_look": None} if a.no_closer_look else None
+    rows = run(quick=a.quick, only=a.only, reuse=a.reuse, fast_options=fast)
     print(table([r for r in rows if "error" not in r], COLUMNS))
     for r in rows:
         for e in r.get("missed_examples", []):
