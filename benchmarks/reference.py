@@ -17,7 +17,8 @@ from the table up to 1 mm below its base, an obstacle like any other.
 
 ``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--no-closer-look]``
 prints the table and writes ``out/bench/reference.json`` (``--no-closer-look``: the fast
-planner with ``PlanOptions(closer_look=None)``, to compare with); ``--quick`` is a slice
+planner with ``PlanOptions(closer_look=None)``, to compare with, written to
+``reference_no_closer_look.json``); ``--quick`` is a slice
 (the bottle with the two 6-joint humanoid arms, two scenes, six grid cells).
 """
 
@@ -244,7 +245,8 @@ def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, f
                 flush=True,
             )
     out.mkdir(parents=True, exist_ok=True)
-    (out / "reference.json").write_text(json.dumps(rows, indent=1, default=str))
+    name = "reference_no_closer_look.json" if fast_options else "reference.json"
+    (out / name).write_text(json.dumps(rows, indent=1, default=str))
     return rows
 
 

@@ -348,6 +348,11 @@ def _left_out_groups(left_out, bases) -> list:
     return list(groups.values())
 
 
+# The fields of a couple before the IK (what _bases makes, and the IK stage starts from).
+BASE_FIELDS = ("index", "section", "ray", "alpha_deg", "beta_deg", "contacts", "grasp_center", "closing_axis",
+               "width", "friction_cone_deg", "offset", "gravity_torque", "group")  # fmt: skip
+
+
 def _bases(kept, X_WO, p_WC, mass) -> list:
     """The world-frame fields of every couple, one numpy pass over them all."""
     if not kept:
@@ -376,18 +381,26 @@ def _bases(kept, X_WO, p_WC, mass) -> list:
             group=None,
         )
         for idx, c in enumerate(kept)
-    ]
+    ]  # the keys are BASE_FIELDS
+
+
+def pre_ik_scores(bases: list, weighted) -> np.ndarray:
+    """The part of each couple's score known before the IK (the ``before_ik`` criteria of
+    ``weighted``: friction cone, gravity torque), from its base fields (dicts)."""
+    from .criteria import Posture
+
+    pre = np.zeros(len(bases))
+    for w in weighted:
+        if w.criterion.before_ik:
+            v = [w.criterion.value(Posture(SimpleNamespace(**b), None, None)) for b in bases]
+            pre += w.weight * (np.abs(v) / w.scale) ** 2
+    return pre
 
 
 def _groups(bases, fit_index, o, before_ik) -> tuple:
     """Axis groups of the fitting couples, and the couples of the groups left out."""
-    from .criteria import Posture
-
     axes = np.array([bases[i]["closing_axis"] for i in fit_index]).reshape(-1, 3)
-    pre = np.zeros(len(fit_index))
-    for w in before_ik:
-        v = [w.criterion.value(Posture(SimpleNamespace(**bases[i]), None, None)) for i in fit_index]
-        pre += w.weight * (np.abs(v) / w.scale) ** 2
+    pre = pre_ik_scores([bases[i] for i in fit_index], before_ik)
     grouped = axis_groups(axes, pre, o.merge_angle_deg)
     cone = np.array([max(bases[fit_index[g[0]]]["friction_cone_deg"]) for g in grouped])
     near = np.flatnonzero(cone <= o.perpendicular_tol_deg)

@@ -21,14 +21,13 @@ criteria).
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import numpy as np
 
-from .candidates import Code
-from .criteria import Posture
+from .candidates import BASE_FIELDS, Code, pre_ik_scores
 from .evaluate import candidate_of, solve_block
 from .ranking import scores, values
+
+CHUNK = 64  # couples per closed-form batch of their least costs (memory: ~0.1 MB per couple)
 
 
 def left_out_that_could_win(solver, station, left_out: list, records: list, weighted, options) -> tuple:
@@ -37,26 +36,29 @@ def left_out_that_could_win(solver, station, left_out: list, records: list, weig
     best score, planned one by one, most promising first, while they still could; the note
     is None when none could.
 
-    A couple could when its criteria known before the IK, and those plus the least cost of
-    its closed-form postures on the grid (collisions aside, all couples in one batch), leave
-    more than the tolerance below the best score so far."""
+    A couple could when its criteria known before the IK leave more than the tolerance below
+    the best score so far (a bound: nothing else can beat it), and those plus the least cost of
+    its closed-form postures at the pinch point on the grid (collisions aside; where there is
+    none, the least over the pad face of the cost's ranking terms) do too: an estimate, not a
+    bound (a rotation between the grid's may cost less)."""
     o = options
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
         return records, None
     best = start = _best(feasible, weighted)
-    pre = _pre_ik(weighted)
-    bar = best - _tolerance(best, o.closer_look)
-    maybe = [(k, i, b) for item in left_out for i, b in item if (k := pre(b)) < bar]
-    least = solver.branches.least_costs([(b["grasp_center"], b["closing_axis"]) for _, _, b in maybe])
-    order = sorted(
-        ((k + c, i, b) for (k, i, b), c in zip(maybe, least, strict=True)), key=lambda t: (t[0], t[1])
-    )
+    couples = [(i, b) for item in left_out for i, b in item]
+    known = pre_ik_scores([b for _, b in couples], weighted)
+    maybe = np.flatnonzero(known < best - _tolerance(best, o.closer_look))
+    least = _least_costs(solver, [couples[k][1] for k in maybe])
+    none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
+    least[none] = _least_costs(solver, [couples[maybe[j]][1] for j in none], pad_face=True)
+    estimate = known[maybe] + least
     out = list(records)
     planned = 0
-    for bound, i, base in order:
-        if not bound < best - _tolerance(best, o.closer_look):
+    for j in np.argsort(estimate, kind="stable"):
+        if not estimate[j] < best - _tolerance(best, o.closer_look):
             break
+        i, base = couples[maybe[j]]
         planned += 1
         (cand,) = solve_block(station, solver, [((i, base),)])
         out[i] = cand
@@ -69,69 +71,60 @@ def left_out_that_could_win(solver, station, left_out: list, records: list, weig
     return out, note
 
 
+def _least_costs(solver, bases: list, *, pad_face: bool = False) -> np.ndarray:
+    """The closed form's least cost of each couple, collisions aside, in batches of
+    ``CHUNK`` couples (:meth:`~drake_grasp.grasp_branches.GraspBranches.least_costs`)."""
+    pairs = [(b["grasp_center"], b["closing_axis"]) for b in bases]
+    k = CHUNK // 8 if pad_face else CHUNK
+    parts = [
+        solver.branches.least_costs(pairs[j : j + k], pad_face=pad_face) for j in range(0, len(pairs), k)
+    ]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
 def _best(feasible, weighted) -> float:
     return float(scores(values(feasible, weighted), weighted).min())
-
-
-def _pre_ik(weighted):
-    """The part of a couple's score known before the IK (friction cone, gravity torque), of
-    its fields (a record or a dict of base fields)."""
-    before = [w for w in weighted if w.criterion.before_ik]
-
-    def pre(couple) -> float:
-        fields = couple if isinstance(couple, dict) else _base(couple)
-        p = Posture(SimpleNamespace(**fields), None, None)
-        v = np.array([[abs(w.criterion.value(p)) for w in before]])
-        return float(scores(v, before)[0]) if before else 0.0
-
-    return pre
 
 
 def closer_look(solver, station, records: list, weighted, options) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
     by its better posture, and a note for the plan (None when nothing was looked at)."""
     o = options
-    B = solver.branches
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
         return records, None
-    best = _best(feasible, weighted)
-    start = best
-    slide = float((B.c_slide * ((B.slides - B.pinch) ** 2).sum(1)).max())  # the cost's pad-face term, at most
-    pre = _pre_ik(weighted)
-
+    best = start = _best(feasible, weighted)
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]
-    looks = sorted(
-        ((pre(r) + solver.least_costs.get(r.index, np.inf), pre(r), r.index) for r in planned),
-        key=lambda t: t[0],
-    )
+    known = pre_ik_scores([_base(r) for r in planned], weighted)
+    least = np.array([solver.least_costs.get(r.index, np.inf) for r in planned])
+    order = np.argsort(known + least, kind="stable")
     fine = solver.fine_search()
     out = list(records)
     looked = found = 0
     infeasible = o.closer_look_couples
-    for bound, known, i in looks:
-        if not bound < best - _tolerance(best, o.closer_look):
+    for k in order:
+        if not known[k] + least[k] < best - _tolerance(best, o.closer_look):
             break
-        r = out[i]
+        r = out[planned[k].index]
         if not r.feasible:
             if infeasible <= 0:
                 continue
             infeasible -= 1
         looked += 1
-        ceiling = best - known + slide
-        sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=ceiling, fast=False)
+        # Only postures whose score could beat the best (the cost less its pad-face term is
+        # the score's part after the IK).
+        sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=best - known[k], fast=False)
         solver.counts["batches"] += sol.closed_form_batches
         if not sol.feasible:
             continue
         cand = candidate_of(station, solver, _base(r), sol)
         if not cand.feasible:
             continue
-        new = float(scores(values([cand], weighted), weighted)[0])
-        old = float(scores(values([r], weighted), weighted)[0]) if r.feasible else np.inf
-        if not r.feasible or new < old:
+        new = _best([cand], weighted)
+        if new < (_best([r], weighted) if r.feasible else np.inf):
             found += not r.feasible
-            out[i] = cand
-            best = min(best, float(new))
+            out[r.index] = cand
+            best = min(best, new)
     if not looked:
         return records, None
     note = (
@@ -159,17 +152,16 @@ def _tolerance(score: float, tol: float) -> float:
 
 
 def _cost_is_score(weighted, ik) -> bool:
-    """Whether the IK's cost terms are the ranking's own (weights 1, the same scales): then
-    a ceiling on the score is one on the cost."""
+    """Whether the ranking's criteria after the IK are exactly the IK cost's terms (theta_6
+    and the elevation difference, weights 1, the same scales): then a ceiling on the score
+    is one on the cost less its pad-face term."""
     scale = {"theta_6": ik.wrist_scale_deg, "elevation_difference": ik.elbow_scale_deg}
     after = [w for w in weighted if not w.criterion.before_ik]
-    return all(w.name in scale and w.weight == 1.0 and w.scale == scale[w.name] for w in after)
-
-
-BASE = ("index", "section", "ray", "alpha_deg", "beta_deg", "contacts", "grasp_center", "closing_axis",
-        "width", "friction_cone_deg", "offset", "gravity_torque", "group")  # fmt: skip
+    if {w.name for w in after} != set(scale):
+        return False
+    return all(w.weight == 1.0 and w.scale == scale[w.name] for w in after)
 
 
 def _base(record) -> dict:
     """A record's couple fields (what the IK stage starts from)."""
-    return {k: getattr(record, k) for k in BASE}
+    return {k: getattr(record, k) for k in BASE_FIELDS}

@@ -147,12 +147,14 @@ class GraspBranches(HandFree):
         near = solved[np.flatnonzero((b.exact & (b.excess <= LIMIT_SLACK)).any(-1))]
         return Branches(q, cost, solved[pose], which % 8, sw, int(b.exact.sum()), R, p, near, len(solved))
 
-    def least_costs(self, couples) -> np.ndarray:
+    def least_costs(self, couples, *, pad_face: bool = False) -> np.ndarray:
         """For each couple (g, y) of ``couples``, the least :meth:`cost` of any branch within
         the joint limits at the declared pinch point, both signs, every grid rotation where
         the hand clears the table, collisions aside (inf: none); what :meth:`solve` reports
-        as ``least_cost``, for many couples in one closed-form batch."""
-        grid = Grid.product((1, -1), self.psi, self.slides[:1])
+        as ``least_cost``, for many couples in one closed-form batch. ``pad_face``: at every
+        pad-face point of the sweep instead, the cost less its pad-face term (the ranking's
+        own terms)."""
+        grid = Grid.product((1, -1), self.psi, self.slides if pad_face else self.slides[:1])
         if not len(couples):
             return np.zeros(0)
         poses = [self.hand_poses(np.asarray(g, float), np.asarray(y, float), grid) for g, y in couples]
@@ -161,10 +163,12 @@ class GraspBranches(HandFree):
         owner = np.repeat(np.arange(len(couples)), len(grid))
         clear = self.table_gaps(R, p) >= self.gik.options.collision_margin
         R, p, owner = R[clear], p[clear], owner[clear]
-        slides = np.broadcast_to(self.pinch, (len(R), 2))
-        br = self.branches_at(R, p, slides)
+        slides = np.tile(grid.slide, (len(couples), 1))[clear]
+        pose, cost = self.branches_at(R, p, slides)[:2]
+        if pad_face:
+            cost = cost - self.c_slide * ((slides[pose] - self.pinch) ** 2).sum(1)
         out = np.full(len(couples), np.inf)
-        np.minimum.at(out, owner[br[0]], br[1])
+        np.minimum.at(out, owner[pose], cost)
         return out
 
     def branches_at(self, R, p, slides, swivel=None) -> tuple:

@@ -100,16 +100,16 @@ class ExhaustiveBranches:
 
     def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
         """The least-cost verified posture of the couple on the fine grid, refined, as an
-        :class:`~drake_grasp.ik.IKSolution`; only postures that cost less than ``ceiling``
-        are looked at (none found: infeasible, with the reason). ``fast``: the fast path's
-        answer is one more candidate."""
+        :class:`~drake_grasp.ik.IKSolution`; only postures whose cost less its pad-face term
+        (the ranking's own terms) is below ``ceiling`` are looked at (none found:
+        infeasible, with the reason). ``fast``: the fast path's answer is one more candidate."""
         B = self.B
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
         exact = within = clear = 0
         first = None
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
-        best = float(ceiling)
+        best = np.inf
         for chunk in self.chunks:
             if self.slide_cost[chunk.start] >= best:
                 break  # the pad-face cost alone of every point left exceeds the best posture's
@@ -122,7 +122,11 @@ class ExhaustiveBranches:
             work["evaluations"] += len(grid)
             exact += br.exact
             within += len(br.q)
-            i, check, _ = B._first_verified(g, y, br, None, work, ceiling=best, hand_id=pose[br.pose])
+            limit = best
+            if np.isfinite(ceiling):  # per branch: its pad-face term plus the ceiling
+                pad = B.c_slide * ((grid.slide[br.pose] - B.pinch) ** 2).sum(1)
+                limit = np.minimum(best, pad + ceiling)
+            i, check, _ = B._first_verified(g, y, br, None, work, ceiling=limit, hand_id=pose[br.pose])
             first = first or check
             if i is None:
                 continue
@@ -144,11 +148,11 @@ class ExhaustiveBranches:
                         seeds[(sign, kind)] = (B.start(br, grid, int(pick[j])), check_j)
         # The fast path's own answer is one more: its refinement and SNOPT rescue reach
         # postures between the grid's, so the reference holds whatever the fast path finds.
-        if fast:
-            fast = B.solve(g, y)
-            work["batches"] += fast.closed_form_batches
-            work["snopt"] += fast.solves
-        if not seeds and not (fast and fast.feasible):
+        fast_sol = B.solve(g, y) if fast else None
+        if fast_sol is not None:
+            work["batches"] += fast_sol.closed_form_batches
+            work["snopt"] += fast_sol.solves
+        if not seeds and not (fast_sol and fast_sol.feasible):
             return B._solution(False, None, self._reason(first, within, exact, clear), first, 0, work)
         found = (np.inf, None, None, 0)
         if seeds:
@@ -159,10 +163,10 @@ class ExhaustiveBranches:
                     q, check1, cost = B.refine(g, y, start, check, work, local=False)
                     if cost < found[0]:
                         found = (cost, q, check1, start.sign)
-        if fast and fast.feasible:
-            cost = float(B.cost(fast.q[None], B._slide_of(fast.q, g)[None])[0])
+        if fast_sol and fast_sol.feasible:
+            cost = float(B.cost(fast_sol.q[None], B._slide_of(fast_sol.q, g)[None])[0])
             if cost < found[0]:
-                found = (cost, fast.q, fast.verification, fast.sign)
+                found = (cost, fast_sol.q, fast_sol.verification, fast_sol.sign)
         return B._solution(True, np.asarray(found[1]).copy(), "", found[2], found[3], work)
 
     def _reason(self, first, within, exact, clear) -> str:

@@ -118,3 +118,41 @@ def test_its_options_are_checked():
         dg.PlanOptions(closer_look=0.0)
     with pytest.raises(dg.OptionsError, match="closer_look_couples must be at least 0"):
         dg.PlanOptions(closer_look_couples=-1)
+
+
+def test_the_couples_the_grid_found_no_posture_for_are_limited():
+    # At most closer_look_couples of them get the fine search: with none, the raised bottle's
+    # narrow window stays unfound.
+    kw = _raised(0.25, -0.10, 0.35)
+    none = dg.plan_grasp(
+        OBJECTS / "bottle.obj", options=dataclasses.replace(GRASP, closer_look_couples=0), **kw
+    )
+    assert none.best.score > 1.0
+    assert all("(0 found feasible there)" in n for n in none.notes if n.startswith("closer look:"))
+
+
+def test_not_when_the_ranking_is_not_the_iks_cost():
+    # A criterion weighted out, or another rule: the IK's cost no longer bounds the score.
+    for ranking in (
+        dg.RankingOptions(weights={"elevation_difference": 0}),
+        dg.RankingOptions(rule="lexicographic"),
+    ):
+        o = dataclasses.replace(GRASP, ranking=ranking)
+        plan = dg.plan_scene(BOX_IN_FRONT, options=o)
+        assert not any("closer look" in n or "could beat" in n for n in plan.notes)
+
+
+def test_the_fine_search_keeps_to_its_ceiling():
+    from drake_grasp.evaluate import EVALUATOR
+
+    plan = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
+    solver = EVALUATOR._idle[3]
+    fine, B = solver.fine_search(), solver.branches
+    c = plan.best
+    free = fine.solve(c.grasp_center, c.closing_axis, fast=False)
+    assert free.feasible
+    cost = float(B.cost(free.q[None], B._slide_of(free.q, c.grasp_center)[None])[0])
+    fast = float(B.cost(c.q[None], B._slide_of(c.q, c.grasp_center)[None])[0])
+    assert cost <= fast + 1e-9  # the fine grid holds the fast grid's postures
+    nothing = fine.solve(c.grasp_center, c.closing_axis, ceiling=0.0, fast=False)
+    assert not nothing.feasible and "no verified posture" in nothing.reason
