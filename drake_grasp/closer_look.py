@@ -12,11 +12,12 @@ that does not. Feasible couples are looked at all; of those the fast grid found 
 for, the ``closer_look_couples`` most promising (a fine search that finds nothing is the
 costly kind).
 
-Only for arms with a closed form whose collision geometry the depth bound covers, and when
-the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule,
-theta_6 and the elevation difference at the IK's scales, weights 1): then the cost bounds
-the score. Not for an arm whose geometry fixes its elbow's elevation (its ranking has other
-criteria).
+Only in scenes with obstacles (on an open table the fast planner's best is the reference's
+already: every table case of the reference benchmark), for arms with a closed form whose
+collision geometry the depth bound covers, and when the ranking's criteria after the IK are
+the IK cost's own terms (the ``score`` rule, theta_6 and the elevation difference at the
+IK's scales, weights 1): then the cost bounds the score. Not for an arm whose geometry fixes
+its elbow's elevation (its ranking has other criteria).
 """
 
 from __future__ import annotations
@@ -30,7 +31,9 @@ from .ranking import scores, values
 CHUNK = 64  # couples per closed-form batch of their least costs (memory: ~0.1 MB per couple)
 
 
-def left_out_that_could_win(solver, station, left_out: list, records: list, weighted, options) -> tuple:
+def left_out_that_could_win(
+    solver, station, left_out: list, records: list, weighted, options, *, obstacles=True
+) -> tuple:
     """``(records, note)``: the couples the looks left out (``left_out``, axis groups as
     :meth:`~drake_grasp.candidates.CandidateSet.second_look` gives them) that could beat the
     best score, planned one by one, most promising first, while they still could; the note
@@ -43,7 +46,7 @@ def left_out_that_could_win(solver, station, left_out: list, records: list, weig
     bound (a rotation between the grid's may cost less)."""
     o = options
     feasible = [r for r in records if r.feasible]
-    if not _applies(solver, feasible, weighted, o):
+    if not _applies(solver, feasible, weighted, o) or not obstacles:
         return records, None
     best = start = _best(feasible, weighted)
     couples = [(i, b) for item in left_out for i, b in item]
@@ -86,12 +89,12 @@ def _best(feasible, weighted) -> float:
     return float(scores(values(feasible, weighted), weighted).min())
 
 
-def closer_look(solver, station, records: list, weighted, options) -> tuple:
+def closer_look(solver, station, records: list, weighted, options, *, obstacles=True) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
     by its better posture, and a note for the plan (None when nothing was looked at)."""
     o = options
     feasible = [r for r in records if r.feasible]
-    if not _applies(solver, feasible, weighted, o):
+    if not _applies(solver, feasible, weighted, o) or not obstacles:
         return records, None
     best = start = _best(feasible, weighted)
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]

@@ -98,8 +98,8 @@ def test_not_for_an_arm_whose_elevation_its_geometry_fixes():
     assert not any("closer look" in n or "could beat" in n for n in on.notes)
 
 
-def test_a_plan_nothing_could_beat_is_left_as_it_was():
-    # The bottle on the table: no couple could beat the best by the tolerance.
+def test_a_plan_on_an_open_table_is_the_first_looks():
+    # On an open table the fast planner's best is the reference's: no looks there.
     off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF)
     on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
     assert not any("closer look" in n or "could beat" in n for n in on.notes)
