@@ -1,23 +1,22 @@
-"""The closer look (docs/method.md, "IK"): after the fast grasp IK, the couples that could
-still beat the best score by more than a tolerance are searched again on the exhaustive
-reference's fine grid (:mod:`~drake_grasp.grasp_exhaustive`).
+"""What could still beat the best (docs/method.md, "What could still beat the best"): after
+the looks, in a scene with obstacles, the couples that could still beat the best score by
+more than a tolerance.
 
-First the couples the first look left out (other axis groups, a group's later lines) whose
-criteria known before the IK (friction cone, gravity torque) leave more than the tolerance
-below the best score are planned as the first look's were (no other can beat it). Then a
-couple could beat the best when those criteria plus the least cost the closed form found
-for it on the fast grid (collisions aside) leave more than the tolerance below the best:
-its postures of least cost on the grid collide, and the fine grid may find one between them
-that does not. Feasible couples are looked at all; of those the fast grid found no posture
-for, the ``closer_look_couples`` most promising (a fine search that finds nothing is the
-costly kind).
+A couple's criteria known before the IK (friction cone, gravity torque) bound its score from
+below; its estimate adds the least cost the closed form found for it on the fast grid,
+collisions aside. First the couples the looks left out whose bound and estimate could beat
+the best are planned as the first look's were, lowest estimate first, while they still
+could. Then the closer look: planned couples whose estimate could beat the best (their
+least-cost postures on the grid collided) are searched again on the exhaustive reference's
+fine grid (:mod:`~drake_grasp.grasp_exhaustive`); feasible couples all, of those the grid
+found no posture for the ``closer_look_couples`` most promising (a fine search that finds
+nothing is the costly kind).
 
-Only in scenes with obstacles (on an open table the fast planner's best is the reference's
-already: every table case of the reference benchmark), for arms with a closed form whose
-collision geometry the depth bound covers, and when the ranking's criteria after the IK are
-the IK cost's own terms (the ``score`` rule, theta_6 and the elevation difference at the
-IK's scales, weights 1): then the cost bounds the score. Not for an arm whose geometry fixes
-its elbow's elevation (its ranking has other criteria).
+Only for arms with a closed form whose collision geometry the depth bound covers, and when
+the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule, theta_6
+and the elevation difference at the IK's scales, weights 1). Not for an arm whose geometry
+fixes its elbow's elevation (its ranking has other criteria). The planner calls both only
+among obstacles: on an open table its best is the reference's already.
 """
 
 from __future__ import annotations
@@ -31,9 +30,7 @@ from .ranking import scores, values
 CHUNK = 64  # couples per closed-form batch of their least costs (memory: ~0.1 MB per couple)
 
 
-def left_out_that_could_win(
-    solver, station, left_out: list, records: list, weighted, options, *, obstacles=True
-) -> tuple:
+def left_out_that_could_win(solver, station, left_out: list, records: list, weighted, options) -> tuple:
     """``(records, note)``: the couples the looks left out (``left_out``, axis groups as
     :meth:`~drake_grasp.candidates.CandidateSet.second_look` gives them) that could beat the
     best score, planned one by one, most promising first, while they still could; the note
@@ -46,7 +43,7 @@ def left_out_that_could_win(
     bound (a rotation between the grid's may cost less)."""
     o = options
     feasible = [r for r in records if r.feasible]
-    if not _applies(solver, feasible, weighted, o) or not obstacles:
+    if not _applies(solver, feasible, weighted, o):
         return records, None
     best = start = _best(feasible, weighted)
     couples = [(i, b) for item in left_out for i, b in item]
@@ -89,12 +86,12 @@ def _best(feasible, weighted) -> float:
     return float(scores(values(feasible, weighted), weighted).min())
 
 
-def closer_look(solver, station, records: list, weighted, options, *, obstacles=True) -> tuple:
+def closer_look(solver, station, records: list, weighted, options) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
     by its better posture, and a note for the plan (None when nothing was looked at)."""
     o = options
     feasible = [r for r in records if r.feasible]
-    if not _applies(solver, feasible, weighted, o) or not obstacles:
+    if not _applies(solver, feasible, weighted, o):
         return records, None
     best = start = _best(feasible, weighted)
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]

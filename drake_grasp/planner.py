@@ -177,12 +177,11 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             )
         # What could still beat the best, among obstacles (on an open table the first look is
         # the reference's): the couples left out, then the planned ones on the fine grid.
-        busy = bool(scene.obstacles)
-        left = cset.second_look(records)
-        records, could_win = left_out_that_could_win(
-            solver, station, left, records, weighted, o, obstacles=busy
-        )
-        records, closer = closer_look(solver, station, records, weighted, o, obstacles=busy)
+        could_win = closer = None
+        if scene.obstacles:
+            left = cset.second_look(records)
+            records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
+            records, closer = closer_look(solver, station, records, weighted, o)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)

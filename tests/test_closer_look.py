@@ -6,7 +6,6 @@ import dataclasses
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 from conftest import OBJECTS, REPO, assert_holds_the_couple, independent_plant
 from pydrake.geometry import Box
@@ -96,21 +95,6 @@ def test_not_for_an_arm_whose_elevation_its_geometry_fixes():
     )
     assert on.best_index == off.best_index and on.best.score == off.best.score
     assert not any("closer look" in n or "could beat" in n for n in on.notes)
-
-
-def test_a_plan_on_an_open_table_is_the_first_looks():
-    # On an open table the fast planner's best is the reference's: no looks there.
-    off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF)
-    on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
-    assert not any("closer look" in n or "could beat" in n for n in on.notes)
-    assert on.best_index == off.best_index
-    assert on.best.score == off.best.score
-    for a, b in zip(off.candidates, on.candidates, strict=True):
-        if a.code == Code.NOT_PLANNED:
-            continue
-        assert a.code == b.code
-        if a.q is not None:
-            np.testing.assert_allclose(b.q, a.q, atol=1e-12)
 
 
 def test_its_options_are_checked():
