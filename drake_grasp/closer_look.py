@@ -134,6 +134,58 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
     return out, note
 
 
+def last_look(solver, station, records: list, weighted, options) -> tuple:
+    """``(records, note)``: when no couple is feasible, up to ``last_look_couples`` of the
+    planned ones searched again on the fine grid, lowest estimate first (its criteria known
+    before the IK plus the least cost of its closed-form postures over the pad face,
+    collisions aside; couples with none last), while the estimate could still beat what was
+    found; the note is None when nothing was looked at.
+
+    The fast grid's rotations are 15 deg apart: a couple whose clear postures lie in a
+    narrower window between them (a wide object held close to the palm, a hand beside the
+    table) is declared infeasible there and found on the fine grid. Only for an arm with a
+    closed form whose collision geometry the depth bound covers."""
+    o = options
+    B = solver.branches
+    if (o.last_look_couples < 1 or o.exhaustive or B is None or not B.reach.ok
+            or any(r.feasible for r in records)):  # fmt: skip
+        return records, None
+    planned = [r for r in records if r.code in (Code.UNVERIFIED, Code.NO_POSTURE, Code.HAND_BLOCKED)]
+    if not planned:
+        return records, None
+    known = pre_ik_scores([_base(r) for r in planned], weighted)
+    estimate = known + _least_costs(solver, [_base(r) for r in planned], pad_face=True)
+    order = np.lexsort((known, estimate))  # by estimate; couples without a posture by criteria
+    fine = solver.fine_search()
+    bounded = o.ranking.rule == "score" and _cost_is_score(weighted, o.ik)
+    out = list(records)
+    best, looked = np.inf, 0
+    for k in order[: o.last_look_couples]:
+        if np.isfinite(best) and not estimate[k] < best - _tolerance(best, o.closer_look or 0.01):
+            break
+        r = planned[k]
+        looked += 1
+        if r.code == Code.HAND_BLOCKED and not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
+            continue
+        ceiling = best - known[k] if bounded else np.inf
+        sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=ceiling, fast=False)
+        solver.counts["batches"] += sol.closed_form_batches
+        if not sol.feasible:
+            continue
+        cand = candidate_of(station, solver, _base(r), sol)
+        if cand.feasible and (new := _best([cand], weighted)) < best:
+            out[r.index] = cand
+            best = new
+    if not looked:
+        return records, None
+    found = sum(r.feasible for r in out)
+    note = (
+        f"last look: no couple was feasible on the fast grid; {looked} of the {len(planned)} planned "
+        f"searched on the fine grid, most promising first ({found} found feasible there)"
+    )
+    return out, note
+
+
 def _applies(solver, feasible, weighted, o) -> bool:
     """Whether the looks for what could beat the best apply: on, a closed form whose
     collision geometry the depth bound covers (:class:`~drake_grasp.grasp_geometry.LinkReach`:

@@ -42,6 +42,10 @@ class PlanOptions:
     # the best"). None: off.
     closer_look: float | None = 0.01
     closer_look_couples: int = 8  # couples the fast grid found no posture for, searched at most
+    # When no couple is feasible after the looks: this many of the planned couples, the most
+    # promising first, searched again on the reference's fine grid (docs/method.md, "The last
+    # look"). 0: none.
+    last_look_couples: int = 16
     density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
     human: str = "soechting-dark"  # a registered human model, or a fitted model's file
     human_upper_arm: float = 0.30  # [m]
@@ -74,7 +78,8 @@ class PlanOptions:
             if not getattr(self, name) > 0:
                 raise OptionsError(f"{name} must be positive, got {getattr(self, name)!r}")
         at_least = {"alternates": 1, "line_offsets": 0, "extra_axes": 0, "max_candidates": 1,
-                    "block_size": 1, "motion_attempts": 1, "closer_look_couples": 0}  # fmt: skip
+                    "block_size": 1, "motion_attempts": 1, "closer_look_couples": 0,
+                    "last_look_couples": 0}  # fmt: skip
         for name, low in at_least.items():
             v = getattr(self, name)
             if v is not None and v < low:

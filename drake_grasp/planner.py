@@ -17,7 +17,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from . import couples as couples_mod
 from . import lifetime
 from .candidates import Code, prepare, search_couples
-from .closer_look import closer_look, left_out_that_could_win
+from .closer_look import closer_look, last_look, left_out_that_could_win
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
@@ -182,6 +182,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             left = cset.second_look(records)
             records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
             records, closer = closer_look(solver, station, records, weighted, o)
+        records, last = last_look(solver, station, records, weighted, o)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
@@ -211,7 +212,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if second:
             every = ", every line" if look.startswith("no planned") else ""
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
-        notes.extend(n for n in (could_win, closer) if n)
+        notes.extend(n for n in (could_win, closer, last) if n)
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
     return GraspPlan(
