@@ -2,8 +2,14 @@
 command line as a user would (default robot, grasp only), each plan checked by the
 independent plan checker; counts, rejection reasons and plan times per object and overall.
 
-``python -m benchmarks.wild [--quick] [--limit N]`` (``--limit``: N placements spread over the
-corpus) writes ``out/bench/wild.json`` (raw rows) and ``out/bench/wild.md`` (the report), and
+Every placement where some couple fits the hand and no grasp was verified is planned again by
+the exhaustive reference (``--exhaustive``: every fitting couple on the fine grid, every
+branch) and checked too: a failure the reference cannot grasp either is a limit of the hand
+and arm at these margins, one it grasps is a miss of the fast planner (``--no-reference``:
+skipped).
+
+``python -m benchmarks.wild [--quick] [--limit N] [--no-reference]`` (``--limit``: N placements
+spread over the corpus) writes ``out/bench/wild.json`` (raw rows) and ``out/bench/wild.md`` (the report), and
 keeps the plans in ``out/bench/wild/``. The checker is ``../shared/tools/verify_plan.py``
 beside the repository, or ``$DRAKE_GRASP_VERIFIER``; without it, plans are reported "not
 checked".
@@ -83,18 +89,16 @@ def reason_class(reason: str, name: str = "") -> str:
 
 
 # -- running ---------------------------------------------------------------------------------
-def plan_one(p: corpus.Placement, folder: Path) -> dict:
-    """Plan one placement with the command line, in this process; the row of its results."""
+def _cli(argv: list) -> tuple:
+    """``drake-grasp argv`` in this process: (exit code, error line, wall time [s])."""
     from drake_grasp import cli
 
-    out = folder / f"{p.item.name}-{p.index}.plan.json"
-    out.unlink(missing_ok=True)
     stdout, stderr = io.StringIO(), io.StringIO()
     error = ""
     t = time.perf_counter()
     try:
         with redirect_stdout(stdout), redirect_stderr(stderr):
-            code = cli.main(p.argv(out))
+            code = cli.main(argv)
     except SystemExit as exc:  # argparse's own errors
         code = exc.code if isinstance(exc.code, int) else 1
     except Exception as exc:  # a user would see a traceback, and Python exits 1
@@ -104,6 +108,14 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
         lines = stderr.getvalue().strip().splitlines()
         error = (lines[-1] if lines else "").removeprefix("drake-grasp: ")
         error = error.removeprefix("error: ")
+    return code, error, wall
+
+
+def plan_one(p: corpus.Placement, folder: Path) -> dict:
+    """Plan one placement with the command line, in this process; the row of its results."""
+    out = folder / f"{p.item.name}-{p.index}.plan.json"
+    out.unlink(missing_ok=True)
+    code, error, wall = _cli(p.argv(out))
     row = {
         "object": p.item.name,
         "group": p.item.group,
@@ -127,6 +139,7 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
         "verified": None,  # True / False once checked; None: not checked or nothing to check
         "check": "",
         "command": p.command(),
+        "reference": None,  # the exhaustive reference's plan of a fitting placement not verified
     }
     if out.is_file():
         plan = json.loads(out.read_text())
@@ -165,7 +178,27 @@ def check_all(rows: list, checker: Path | None) -> None:
             r["verified"], r["check"] = ok, last
 
 
-def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> dict:
+def reference_all(rows: list, todo: list, folder: Path, checker: Path | None) -> None:
+    """The exhaustive reference of every placement where some couple fits and no grasp was
+    verified, planned and checked: ``row["reference"]`` = {exit, feasible, verified, check,
+    wall_s, command}."""
+    again = [(r, p) for r, p in zip(rows, todo, strict=True) if (r["fitting"] or 0) > 0 and not r["verified"]]
+    for k, (r, p) in enumerate(again):
+        out = folder / f"{p.item.name}-{p.index}.reference.plan.json"
+        out.unlink(missing_ok=True)
+        code, error, wall = _cli([*p.argv(out), "--exhaustive"])
+        ref = {"exit": code, "error": error, "feasible": None, "verified": None, "check": "", "wall_s": wall,
+               "command": p.command() + " --exhaustive"}  # fmt: skip
+        if out.is_file():
+            ref["feasible"] = json.loads(out.read_text())["counts"]["feasible"]
+            if code == 0 and checker is not None:
+                ref["verified"], ref["check"] = _check(checker, str(out))
+        r["reference"] = ref
+        print(f"  reference [{k + 1:>3}/{len(again)}] {p.label:<22} exit {code}  feasible "
+              f"{ref['feasible']!s:>4}  {wall:6.2f} s  {ref['check'][:50]}", flush=True)  # fmt: skip
+
+
+def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT, reference: bool = True) -> dict:
     """Plan every placement (``limit`` of them spread evenly, if given), then check the plans; the
     results, also written to ``out/wild.json`` and the report to ``out/wild.md``."""
     import drake_grasp as dg
@@ -197,6 +230,10 @@ def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> di
         print(f"  checking the {claims} plans that claim a grasp with {checker}", flush=True)
     t1 = time.perf_counter()
     check_all(rows, checker)
+    checking = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    if reference:
+        reference_all(rows, todo, folder, checker)
     res = {
         "machine": machine(),
         "seed": corpus.SEED,
@@ -204,7 +241,8 @@ def run(*, quick: bool = False, limit: int | None = None, out: Path = OUT) -> di
         "corpus": str(corpus.corpus_dir()),
         "verifier": str(checker) if checker else None,
         "planning_s": planning,
-        "checking_s": time.perf_counter() - t1,
+        "checking_s": checking,
+        "reference_s": time.perf_counter() - t2 if reference else None,
         "rows": rows,
     }
     (out / "wild.json").write_text(json.dumps(res, indent=1))
@@ -311,6 +349,34 @@ def pinch_share(res: dict) -> str:
     )
 
 
+def reference_share(res: dict) -> str | None:
+    """What the exhaustive reference made of the fitting placements with no verified grasp
+    (None when it was not run): how many it verifies a grasp for (misses of the fast
+    planner) and how many it finds none for either (limits of the hand and arm), and the
+    first goal's share among the placements that some planner grasps."""
+    fits = [r for r in res["rows"] if (r["fitting"] or 0) > 0]
+    failed = [r for r in fits if not r["verified"]]
+    if any(r.get("reference") is None for r in failed) or res["verifier"] is None:
+        return None
+    missed = [r for r in failed if r["reference"]["verified"]]
+    claimed = [r for r in failed if r["reference"]["exit"] == 0 and not r["reference"]["verified"]]
+    none = len(failed) - len(missed) - len(claimed)
+    graspable = len(fits) - none
+    good = len(fits) - len(failed)
+    share = f"{100 * good / graspable:.1f} % ({good} of {graspable})" if graspable else "-"
+    text = (
+        f"The exhaustive reference (`--exhaustive`: every fitting couple every 1 deg, every branch) "
+        f"planned each of the {len(failed)} placements where some couple fits and no grasp was verified: it "
+        f"finds no posture for {none} of them either (at these margins no fitting couple can be held "
+        f"by this hand and arm), and a verified grasp for {len(missed)}"
+    )
+    if missed:
+        text += " (" + ", ".join(f"{r['object']}#{r['index']}" for r in missed) + ")"
+    if claimed:
+        text += f"; {len(claimed)} of its grasps fail the checker"
+    return text + f". Among the placements some planner grasps, {share} get a verified grasp."
+
+
 def _size_bin(r) -> str:
     for lo, hi in SIZE_BINS_MM:
         if r["extent_mm"] <= hi:
@@ -386,6 +452,9 @@ def report(res: dict, *, full: bool = True) -> str:
         parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
         if res["verifier"] is not None:
             parts += [pinch_share(res), ""]
+
+    if (line := reference_share(res)) is not None:
+        parts += [line, ""]
     parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]
     by_size = sorted(rows, key=lambda r: r["extent_mm"])
     parts += ["**By size** (largest extent)", "", table(summary(by_size, _size_bin), cols), ""]
@@ -434,10 +503,13 @@ def main(argv=None) -> int:
         "--limit", type=int, default=None, help="plan only N placements, spread evenly over the corpus"
     )
     ap.add_argument("--out", default=str(OUT), help="folder for wild.json, wild.md and the plans")
+    ap.add_argument(
+        "--no-reference", action="store_true", help="skip the exhaustive reference of the failures (minutes)"
+    )
     a = ap.parse_args(argv)
     out = Path(a.out)
     try:
-        res = run(quick=a.quick, limit=a.limit, out=out)
+        res = run(quick=a.quick, limit=a.limit, out=out, reference=not a.no_reference)
     except corpus.CorpusError as exc:
         print(f"wild: error: {exc}", file=sys.stderr)
         return 2

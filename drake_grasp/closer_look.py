@@ -136,10 +136,11 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
 
 def last_look(solver, station, records: list, weighted, options) -> tuple:
     """``(records, note)``: when no couple is feasible, up to ``last_look_couples`` of the
-    planned ones searched again on the fine grid, lowest estimate first (its criteria known
-    before the IK plus the least cost of its closed-form postures over the pad face,
-    collisions aside; couples with none last), while the estimate could still beat what was
-    found; the note is None when nothing was looked at.
+    planned ones searched again on the fine grid while their estimate could still beat what
+    was found; the note is None when nothing was looked at. First the couples whose grid
+    postures within the joint limits all collided, by their estimate (criteria known before
+    the IK plus the least cost of their closed-form postures over the pad face, collisions
+    aside), then the others by theirs at the pinch point; couples with no posture last.
 
     The fast grid's rotations are 15 deg apart: a couple whose clear postures lie in a
     narrower window between them (a wide object held close to the palm, a hand beside the
@@ -153,9 +154,19 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     planned = [r for r in records if r.code in (Code.UNVERIFIED, Code.NO_POSTURE, Code.HAND_BLOCKED)]
     if not planned:
         return records, None
-    known = pre_ik_scores([_base(r) for r in planned], weighted)
-    estimate = known + _least_costs(solver, [_base(r) for r in planned], pad_face=True)
-    order = np.lexsort((known, estimate))  # by estimate; couples without a posture by criteria
+    bases = [_base(r) for r in planned]
+    known = pre_ik_scores(bases, weighted)
+    # Couples whose grid postures within the joint limits all collided come first, by their
+    # least cost over the pad face; the others (none within the limits, the hand blocked)
+    # after them, by their least cost at the pinch point (a ninth of the work per couple).
+    collided = np.array([r.code == Code.UNVERIFIED for r in planned])
+    least = _least_costs(solver, [b for b, c in zip(bases, collided, strict=True) if not c])
+    estimate = np.empty(len(planned))
+    estimate[~collided] = least
+    estimate[collided] = _least_costs(solver, [b for b, c in zip(bases, collided, strict=True) if c],
+                                      pad_face=True)  # fmt: skip
+    estimate += known
+    order = np.lexsort((known, estimate, ~collided))  # without a posture: by criteria
     fine = solver.fine_search()
     bounded = o.ranking.rule == "score" and _cost_is_score(weighted, o.ik)
     out = list(records)

@@ -284,3 +284,24 @@ def test_a_disk_lying_flat_has_only_couples_with_a_pad_under_the_table(tmp_path)
     ]
     text = wild.pinch_share({"rows": rows})
     assert text.startswith("1 of the 3 placements") and "50.0 % (1 of 2)" in text
+
+
+def test_reference_share_splits_the_failures_into_limits_and_misses():
+    def failed(ref_exit, ref_verified):
+        row = _row(3, 4, None)
+        row["reference"] = {"exit": ref_exit, "verified": ref_verified, "feasible": int(ref_exit == 0)}
+        return row
+
+    rows = [_row(0, 3, True) for _ in range(6)] + [_row(3, 0, None)]
+    rows += [failed(3, None), failed(3, None), failed(0, True), failed(0, False)]
+    res = {"rows": rows, "verifier": "checker.py", "seed": 1}
+    line = wild.reference_share(res)
+    assert "each of the 4 placements" in line
+    assert "no posture for 2 of them either" in line and "a verified grasp for 1 (o#0)" in line
+    assert "1 of its grasps fail the checker" in line
+    assert line.endswith("75.0 % (6 of 8) get a verified grasp.")  # 10 fitting, 2 ungraspable
+    assert line in wild.report(res)
+    rows[-1]["reference"] = None  # not run for every failure: no line
+    assert wild.reference_share(res) is None
+    res["verifier"] = None
+    assert wild.reference_share(res) is None
