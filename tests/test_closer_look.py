@@ -22,6 +22,15 @@ GRASP = dg.PlanOptions(plan_motion=False)
 OFF = dataclasses.replace(GRASP, closer_look=None)
 
 
+def assert_best_is_real(plan, tmp_path):
+    """The plan's best posture holds its couple by independent forward kinematics, keeps the
+    collision margin, and the plan passes the independent checker (when it is there)."""
+    plant, ctx = independent_plant(plan)
+    assert_holds_the_couple(plan, plant, ctx, plan.best)
+    assert plan.best.min_distance >= GRASP.ik.collision_margin - GRASP.ik.verify_distance_slack
+    _checked(plan, tmp_path)
+
+
 def _checked(plan, tmp_path):
     """The plan through the independent checker, when it is there."""
     if VERIFY is None:
@@ -42,10 +51,7 @@ def test_a_better_posture_of_the_best_couple_between_the_grid_rotations(tmp_path
     assert on.best.score < 0.99 * off.best.score
     assert any(n.startswith("closer look:") for n in on.notes)
     assert not any(n.startswith("closer look:") for n in off.notes)
-    plant, ctx = independent_plant(on)
-    assert_holds_the_couple(on, plant, ctx, on.best)
-    assert on.best.min_distance >= GRASP.ik.collision_margin - GRASP.ik.verify_distance_slack
-    _checked(on, tmp_path)
+    assert_best_is_real(on, tmp_path)
 
 
 def test_a_couple_the_fast_grid_found_no_posture_for(tmp_path):
@@ -58,9 +64,7 @@ def test_a_couple_the_fast_grid_found_no_posture_for(tmp_path):
     assert was.code in (Code.UNVERIFIED, Code.NO_POSTURE) and on.best.feasible
     assert on.best.score < off.best.score - 1.0
     assert any("found feasible there" in n and "(0 found" not in n for n in on.notes)
-    plant, ctx = independent_plant(on)
-    assert_holds_the_couple(on, plant, ctx, on.best)
-    _checked(on, tmp_path)
+    assert_best_is_real(on, tmp_path)
 
 
 def _raised(x, y, z):
@@ -81,9 +85,7 @@ def test_a_couple_the_first_look_left_out_that_could_win(tmp_path):
     assert was.code == Code.NOT_PLANNED and "extra_axes" in was.reason
     assert on.best.score < 0.9 * off.best.score
     assert any("left out that could beat the best score were planned" in n for n in on.notes)
-    plant, ctx = independent_plant(on)
-    assert_holds_the_couple(on, plant, ctx, on.best)
-    _checked(on, tmp_path)
+    assert_best_is_real(on, tmp_path)
 
 
 def test_not_for_an_arm_whose_elevation_its_geometry_fixes():

@@ -5,8 +5,7 @@ forward kinematics, the independent checker), and a plan with a feasible couple 
 import dataclasses
 
 import pytest
-from conftest import assert_holds_the_couple, independent_plant
-from test_closer_look import _checked
+from test_closer_look import assert_best_is_real
 
 import drake_grasp as dg
 from benchmarks import corpus
@@ -33,10 +32,7 @@ def test_a_wide_loaf_the_fast_grid_found_nothing_for(bread, tmp_path):
     (note,) = [n for n in on.notes if n.startswith("last look:")]
     assert f"{GRASP.last_look_couples} of the" in note and "(0 found" not in note
     assert not any(n.startswith("last look:") for n in off.notes)
-    plant, ctx = independent_plant(on)
-    assert_holds_the_couple(on, plant, ctx, on.best)
-    assert on.best.min_distance >= GRASP.ik.collision_margin - GRASP.ik.verify_distance_slack
-    _checked(on, tmp_path)
+    assert_best_is_real(on, tmp_path)
 
 
 def test_a_plan_with_a_feasible_couple_takes_no_last_look(bottle_plan):
