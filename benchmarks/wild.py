@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_grasp.batch import verifier
+from drake_grasp.cli import EXIT_NONE
 
 from . import corpus
 from .common import machine, table
@@ -182,6 +183,8 @@ def reference_all(rows: list, todo: list, folder: Path, checker: Path | None) ->
     """The exhaustive reference of every placement where some couple fits and no grasp was
     verified, planned and checked: ``row["reference"]`` = {exit, feasible, verified, check,
     wall_s, command}."""
+    if checker is None:  # unchecked, nothing is verified: every fitting placement would be planned again
+        return
     again = [(r, p) for r, p in zip(rows, todo, strict=True) if (r["fitting"] or 0) > 0 and not r["verified"]]
     for k, (r, p) in enumerate(again):
         out = folder / f"{p.item.name}-{p.index}.reference.plan.json"
@@ -360,20 +363,23 @@ def reference_share(res: dict) -> str | None:
         return None
     missed = [r for r in failed if r["reference"]["verified"]]
     claimed = [r for r in failed if r["reference"]["exit"] == 0 and not r["reference"]["verified"]]
-    none = len(failed) - len(missed) - len(claimed)
-    graspable = len(fits) - none
+    none = [r for r in failed if r["reference"]["exit"] == EXIT_NONE]
+    other = len(failed) - len(missed) - len(claimed) - len(none)
     good = len(fits) - len(failed)
+    graspable = good + len(missed)  # some planner's grasp is verified
     share = f"{100 * good / graspable:.1f} % ({good} of {graspable})" if graspable else "-"
     text = (
         f"The exhaustive reference (`--exhaustive`: every fitting couple every 1 deg, every branch) "
         f"planned each of the {len(failed)} placements where some couple fits and no grasp was verified: it "
-        f"finds no posture for {none} of them either (at these margins no fitting couple can be held "
+        f"finds no posture for {len(none)} of them either (at these margins no fitting couple can be held "
         f"by this hand and arm), and a verified grasp for {len(missed)}"
     )
     if missed:
         text += " (" + ", ".join(f"{r['object']}#{r['index']}" for r in missed) + ")"
     if claimed:
         text += f"; {len(claimed)} of its grasps fail the checker"
+    if other:
+        text += f"; {other} of its runs ended otherwise (exit 1, 2 or 4: see wild.json)"
     return text + f". Among the placements some planner grasps, {share} get a verified grasp."
 
 

@@ -141,6 +141,8 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     postures within the joint limits all collided, by their estimate (criteria known before
     the IK plus the least cost of their closed-form postures over the pad face, collisions
     aside), then the others by theirs at the pinch point; couples with no posture last.
+    Once one is found, and the IK's cost bounds the score, only couples whose estimate could
+    beat it are searched; every feasible couple found is kept.
 
     The fast grid's rotations are 15 deg apart: a couple whose clear postures lie in a
     narrower window between them (a wide object held close to the palm, a hand beside the
@@ -172,8 +174,10 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     out = list(records)
     best, looked = np.inf, 0
     for k in order[: o.last_look_couples]:
-        if np.isfinite(best) and not estimate[k] < best - _tolerance(best, o.closer_look or 0.01):
-            break
+        # Once something is found, with a cost that bounds the score: only what could beat it
+        # (the order is two groups, each by estimate: skip, do not stop).
+        if bounded and np.isfinite(best) and not estimate[k] < best - _tolerance(best, o.closer_look or 0.01):
+            continue
         r = planned[k]
         looked += 1
         if r.code == Code.HAND_BLOCKED and not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
@@ -184,9 +188,9 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
         if not sol.feasible:
             continue
         cand = candidate_of(station, solver, _base(r), sol)
-        if cand.feasible and (new := _best([cand], weighted)) < best:
+        if cand.feasible:  # every one found is kept: the motion may need another grasp
             out[r.index] = cand
-            best = new
+            best = min(best, _best([cand], weighted))
     if not looked:
         return records, None
     found = sum(r.feasible for r in out)

@@ -1,15 +1,19 @@
 """The last look: when no couple is feasible on the fast grid, the most promising planned
 couples are searched again on the reference's fine grid; what it finds is real (independent
-forward kinematics, the independent checker), and a plan with a feasible couple takes none."""
+forward kinematics, the independent checker); the order, the stop rule and what is kept."""
 
 import dataclasses
+import re
+import types
 
+import numpy as np
 import pytest
 from test_closer_look import assert_best_is_real
 
 import drake_grasp as dg
 from benchmarks import corpus
-from drake_grasp.candidates import Code
+from drake_grasp import closer_look
+from drake_grasp.candidates import BASE_FIELDS, Code
 
 GRASP = dg.PlanOptions(plan_motion=False)
 # robosuite's bread (nobody here wrote it) at 74 mm, lying as the wild benchmark's eighth draw
@@ -30,16 +34,71 @@ def test_a_wide_loaf_the_fast_grid_found_nothing_for(bread, tmp_path):
     assert on.best is not None and on.best.feasible
     assert off.candidates[on.best_index].code in (Code.UNVERIFIED, Code.NO_POSTURE, Code.HAND_BLOCKED)
     (note,) = [n for n in on.notes if n.startswith("last look:")]
-    assert f"{GRASP.last_look_couples} of the" in note and "(0 found" not in note
+    looked = int(re.search(r"; (\d+) of the \d+ planned searched", note).group(1))
+    assert 1 <= looked <= GRASP.last_look_couples and "(0 found" not in note
     assert not any(n.startswith("last look:") for n in off.notes)
     assert_best_is_real(on, tmp_path)
-
-
-def test_a_plan_with_a_feasible_couple_takes_no_last_look(bottle_plan):
-    assert bottle_plan.best is not None
-    assert not any(n.startswith("last look:") for n in bottle_plan.notes)
 
 
 def test_last_look_couples_is_checked():
     with pytest.raises(dg.OptionsError, match=r"last_look_couples must be at least 0, got -1"):
         dg.PlanOptions(last_look_couples=-1)
+
+
+def test_order_stop_rule_and_what_is_kept(monkeypatch):
+    # Four couples: two whose grid postures collided (estimates 1 and 2 over the pad face),
+    # one with no posture within the limits (0.5 at the pinch point), one hand-blocked couple
+    # with no posture at all. The first is found at 1.0: the second cannot beat it and is
+    # skipped, the third still can and is searched (found at 0.4); both found are kept.
+    codes = [Code.UNVERIFIED, Code.UNVERIFIED, Code.NO_POSTURE, Code.HAND_BLOCKED]
+    pad_face_cost = {0: 1.0, 1: 2.0}
+    pinch = {2: 0.5, 3: np.inf}
+    found = {0: 1.0, 2: 0.4}
+    records = []
+    for i, code in enumerate(codes):
+        base = dict.fromkeys(BASE_FIELDS, 0.0)
+        base.update(index=i, grasp_center=np.array([i, 0.0, 0.0]), closing_axis=np.array([0.0, 1.0, 0.0]))
+        records.append(types.SimpleNamespace(code=code, feasible=False, **base))
+    searched = []
+
+    class Fine:
+        def solve(self, g, y, *, ceiling, fast):
+            i = int(g[0])
+            searched.append(i)
+            return types.SimpleNamespace(feasible=i in found, closed_form_batches=0, index=i)
+
+        def hand_free(self, g, y):
+            searched.append(int(g[0]))
+            return types.SimpleNamespace(arcs=[])
+
+    solver = types.SimpleNamespace(
+        branches=types.SimpleNamespace(reach=types.SimpleNamespace(ok=True)),
+        fine_search=lambda: Fine(),
+        counts={"batches": 0},
+    )
+    monkeypatch.setattr(closer_look, "pre_ik_scores", lambda bases, weighted: np.zeros(len(bases)))
+
+    def least_costs(s, bases, pad_face=False):
+        return np.array([(pad_face_cost if pad_face else pinch)[b["index"]] for b in bases])
+
+    def candidate_of(station, s, base, sol):
+        return types.SimpleNamespace(feasible=True, index=sol.index, score=found[sol.index])
+
+    monkeypatch.setattr(closer_look, "_least_costs", least_costs)
+    monkeypatch.setattr(closer_look, "candidate_of", candidate_of)
+    monkeypatch.setattr(closer_look, "_best", lambda cands, weighted: min(c.score for c in cands))
+    weighted = GRASP.ranking.weighted()
+    out, note = closer_look.last_look(solver, None, records, weighted, GRASP)
+    assert searched == [0, 2]
+    assert [r.feasible for r in out] == [True, False, True, False]
+    assert "; 2 of the 4 planned searched" in note and "(2 found feasible there)" in note
+    # A ranking the IK's cost does not bound: no skipping, the blocked hand is looked at too.
+    searched.clear()
+    lexicographic = dataclasses.replace(
+        GRASP, ranking=dataclasses.replace(GRASP.ranking, rule="lexicographic")
+    )
+    out, note = closer_look.last_look(solver, None, records, weighted, lexicographic)
+    assert searched == [0, 1, 2, 3] and "; 4 of the 4 planned searched" in note
+    # Something feasible already: no last look.
+    records[1].feasible = True
+    assert closer_look.last_look(solver, None, records, weighted, GRASP) == (records, None)

@@ -293,13 +293,13 @@ def test_reference_share_splits_the_failures_into_limits_and_misses():
         return row
 
     rows = [_row(0, 3, True) for _ in range(6)] + [_row(3, 0, None)]
-    rows += [failed(3, None), failed(3, None), failed(0, True), failed(0, False)]
+    rows += [failed(3, None), failed(3, None), failed(0, True), failed(0, False), failed(1, None)]
     res = {"rows": rows, "verifier": "checker.py", "seed": 1}
     line = wild.reference_share(res)
-    assert "each of the 4 placements" in line
+    assert "each of the 5 placements" in line
     assert "no posture for 2 of them either" in line and "a verified grasp for 1 (o#0)" in line
-    assert "1 of its grasps fail the checker" in line
-    assert line.endswith("75.0 % (6 of 8) get a verified grasp.")  # 10 fitting, 2 ungraspable
+    assert "1 of its grasps fail the checker" in line and "1 of its runs ended otherwise" in line
+    assert line.endswith("85.7 % (6 of 7) get a verified grasp.")  # verified by one planner or the other
     assert line in wild.report(res)
     rows[-1]["reference"] = None  # not run for every failure: no line
     assert wild.reference_share(res) is None
