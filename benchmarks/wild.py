@@ -194,7 +194,7 @@ def reference_all(rows: list, todo: list, folder: Path, checker: Path | None) ->
                "command": p.command() + " --exhaustive"}  # fmt: skip
         if out.is_file():
             ref["feasible"] = json.loads(out.read_text())["counts"]["feasible"]
-            if code == 0 and checker is not None:
+            if code == 0:
                 ref["verified"], ref["check"] = _check(checker, str(out))
         r["reference"] = ref
         print(f"  reference [{k + 1:>3}/{len(again)}] {p.label:<22} exit {code}  feasible "
@@ -458,7 +458,6 @@ def report(res: dict, *, full: bool = True) -> str:
         parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
         if res["verifier"] is not None:
             parts += [pinch_share(res), ""]
-
     if (line := reference_share(res)) is not None:
         parts += [line, ""]
     parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]

@@ -160,14 +160,11 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     known = pre_ik_scores(bases, weighted)
     # Couples whose grid postures within the joint limits all collided come first, by their
     # least cost over the pad face; the others (none within the limits, the hand blocked)
-    # after them, by their least cost at the pinch point (a ninth of the work per couple).
+    # after them, by their least cost at the pinch point (one pad-face point, not all).
     collided = np.array([r.code == Code.UNVERIFIED for r in planned])
-    least = _least_costs(solver, [b for b, c in zip(bases, collided, strict=True) if not c])
-    estimate = np.empty(len(planned))
-    estimate[~collided] = least
-    estimate[collided] = _least_costs(solver, [b for b, c in zip(bases, collided, strict=True) if c],
-                                      pad_face=True)  # fmt: skip
-    estimate += known
+    estimate = known.copy()
+    for group, pad_face in ((collided, True), (~collided, False)):
+        estimate[group] += _least_costs(solver, [bases[i] for i in np.flatnonzero(group)], pad_face=pad_face)
     order = np.lexsort((known, estimate, ~collided))  # without a posture: by criteria
     fine = solver.fine_search()
     bounded = o.ranking.rule == "score" and _cost_is_score(weighted, o.ik)
@@ -187,7 +184,7 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
         solver.counts["batches"] += sol.closed_form_batches
         if not sol.feasible:
             continue
-        cand = candidate_of(station, solver, _base(r), sol)
+        cand = candidate_of(station, solver, bases[k], sol)
         if cand.feasible:  # every one found is kept: the motion may need another grasp
             out[r.index] = cand
             best = min(best, _best([cand], weighted))
