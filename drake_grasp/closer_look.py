@@ -134,20 +134,31 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
     return out, note
 
 
+#: How many fine sweeps of a blocked hand the last look may spend per couple it searches:
+#: a sweep that finds the hand blocked costs about what a fine search costs (5 to 80 ms on the
+#: wild benchmark's objects) and is not counted as one.
+SWEEPS_PER_COUPLE = 2
+
+
 def last_look(solver, station, records: list, weighted, options) -> tuple:
     """``(records, note)``: when no couple is feasible, up to ``last_look_couples`` of the
     planned ones searched again on the fine grid while their estimate could still beat what
     was found; the note is None when nothing was looked at. First the couples whose grid
     postures within the joint limits all collided, by their estimate (criteria known before
     the IK plus the least cost of their closed-form postures over the pad face, collisions
-    aside), then the others by theirs at the pinch point; couples with no posture last.
-    Once one is found, and the IK's cost bounds the score, only couples whose estimate could
-    beat it are searched; every feasible couple found is kept.
+    aside), then the others by theirs at the pinch point, at equal estimates (none within
+    the limits on the grid) those whose hand was free somewhere first. A couple whose hand
+    was blocked at every grid rotation is swept on the fine grid of the hand alone first;
+    one still blocked there does not count against ``last_look_couples`` (up to
+    ``SWEEPS_PER_COUPLE`` times as many such sweeps). Once one is found, and the IK's cost
+    bounds the score, only couples whose estimate could beat it are searched; every
+    feasible couple found is kept.
 
     The fast grid's rotations are 15 deg apart: a couple whose clear postures lie in a
     narrower window between them (a wide object held close to the palm, a hand beside the
-    table) is declared infeasible there and found on the fine grid. Only for an arm with a
-    closed form whose collision geometry the depth bound covers."""
+    table, an arm near its joint limits) is declared infeasible there and found on the fine
+    grid. Only for an arm with a closed form whose collision geometry the depth bound
+    covers."""
     o = options
     B = solver.branches
     if (o.last_look_couples < 1 or o.exhaustive or B is None or not B.reach.ok
@@ -162,23 +173,30 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     # least cost over the pad face; the others (none within the limits, the hand blocked)
     # after them, by their least cost at the pinch point (one pad-face point, not all).
     collided = np.array([r.code == Code.UNVERIFIED for r in planned])
+    blocked = np.array([r.code == Code.HAND_BLOCKED for r in planned])
     estimate = known.copy()
     for group, pad_face in ((collided, True), (~collided, False)):
         estimate[group] += _least_costs(solver, [bases[i] for i in np.flatnonzero(group)], pad_face=pad_face)
-    order = np.lexsort((known, estimate, ~collided))  # without a posture: by criteria
+    order = np.lexsort((known, blocked, estimate, ~collided))
     fine = solver.fine_search()
     bounded = o.ranking.rule == "score" and _cost_is_score(weighted, o.ik)
     out = list(records)
-    best, looked = np.inf, 0
-    for k in order[: o.last_look_couples]:
+    best, looked, swept = np.inf, 0, 0
+    for k in order:
+        if looked >= o.last_look_couples:
+            break
         # Once something is found, with a cost that bounds the score: only what could beat it
         # (the order is two groups, each by estimate: skip, do not stop).
         if bounded and np.isfinite(best) and not estimate[k] < best - _tolerance(best, o.closer_look or 0.01):
             continue
         r = planned[k]
+        if blocked[k]:
+            if swept >= SWEEPS_PER_COUPLE * o.last_look_couples:
+                continue
+            swept += 1
+            if not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
+                continue
         looked += 1
-        if r.code == Code.HAND_BLOCKED and not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
-            continue
         ceiling = best - known[k] if bounded else np.inf
         sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=ceiling, fast=False)
         solver.counts["batches"] += sol.closed_form_batches
@@ -188,13 +206,15 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
         if cand.feasible:  # every one found is kept: the motion may need another grasp
             out[r.index] = cand
             best = min(best, _best([cand], weighted))
-    if not looked:
+    if not looked and not swept:
         return records, None
     found = sum(r.feasible for r in out)
     note = (
         f"last look: no couple was feasible on the fast grid; {looked} of the {len(planned)} planned "
         f"searched on the fine grid, most promising first ({found} found feasible there)"
     )
+    if swept:
+        note += f"; {swept} blocked hands swept on the fine grid first"
     return out, note
 
 

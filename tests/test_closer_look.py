@@ -24,10 +24,12 @@ OFF = dataclasses.replace(GRASP, closer_look=None)
 
 def assert_best_is_real(plan, tmp_path):
     """The plan's best posture holds its couple by independent forward kinematics, keeps the
-    collision margin, and the plan passes the independent checker (when it is there)."""
+    margins (the table's is the smaller; the independent checker tells the table from the rest),
+    and the plan passes the independent checker (when it is there)."""
     plant, ctx = independent_plant(plan)
     assert_holds_the_couple(plan, plant, ctx, plan.best)
-    assert plan.best.min_distance >= GRASP.ik.collision_margin - GRASP.ik.verify_distance_slack
+    least = min(GRASP.ik.collision_margin, GRASP.ik.table_margin)
+    assert plan.best.min_distance >= least - GRASP.ik.verify_distance_slack
     _checked(plan, tmp_path)
 
 

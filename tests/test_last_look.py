@@ -40,6 +40,28 @@ def test_a_wide_loaf_the_fast_grid_found_nothing_for(bread, tmp_path):
     assert_best_is_real(on, tmp_path)
 
 
+def test_a_carton_at_the_edge_of_the_joint_limits(tmp_path):
+    """robosuite's milk carton with holes punched (the wild benchmark's copy), placed as its
+    fourth draw: every fitting couple but one has its hand blocked at every grid rotation, and
+    that one has no grid posture within the joint limits. Searched first (its hand is free
+    somewhere), the fine grid finds a posture within them between the grid's rotations."""
+    meshes = corpus.robosuite_meshes()
+    item = next(it for it in corpus.defective_copies("milk", meshes["milk"]) if it.kind == "holes")
+    rpy = corpus.placements([item])[3].rpy_deg
+    off = dg.plan_grasp(
+        item.path, scale=item.scale, rpy_deg=rpy, options=dataclasses.replace(GRASP, last_look_couples=0)
+    )
+    on = dg.plan_grasp(item.path, scale=item.scale, rpy_deg=rpy, options=GRASP)
+    assert off.best is None and on.best is not None
+    was = off.candidates[on.best_index]
+    assert was.code == Code.NO_POSTURE and "joint limits" in was.reason
+    blocked = sum(c.code == Code.HAND_BLOCKED for c in off.candidates)
+    assert blocked > 100, blocked
+    (note,) = [n for n in on.notes if n.startswith("last look:")]
+    assert re.search(rf"; 1 of the {blocked + 1} planned searched", note), note
+    assert_best_is_real(on, tmp_path)
+
+
 def test_last_look_couples_is_checked():
     with pytest.raises(dg.OptionsError, match=r"last_look_couples must be at least 0, got -1"):
         dg.PlanOptions(last_look_couples=-1)
@@ -92,13 +114,26 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
     assert searched == [0, 2]
     assert [r.feasible for r in out] == [True, False, True, False]
     assert "; 2 of the 4 planned searched" in note and "(2 found feasible there)" in note
-    # A ranking the IK's cost does not bound: no skipping, the blocked hand is looked at too.
+    # A ranking the IK's cost does not bound: no skipping, the blocked hand is swept too; found
+    # blocked on the fine grid, it is not counted as searched.
     searched.clear()
     lexicographic = dataclasses.replace(
         GRASP, ranking=dataclasses.replace(GRASP.ranking, rule="lexicographic")
     )
     out, note = closer_look.last_look(solver, None, records, weighted, lexicographic)
-    assert searched == [0, 1, 2, 3] and "; 4 of the 4 planned searched" in note
+    assert searched == [0, 1, 2, 3] and "; 3 of the 4 planned searched" in note
+    assert note.endswith("; 1 blocked hands swept on the fine grid first")
+    # At equal estimates (none within the limits) a couple whose hand was free somewhere comes
+    # before a blocked one; the blocked hands' sweeps have their own budget.
+    pinch[2] = np.inf
+    searched.clear()
+    closer_look.last_look(solver, None, records, weighted, lexicographic)
+    assert searched == [0, 1, 2, 3]
+    pinch[2] = 0.5
+    monkeypatch.setattr(closer_look, "SWEEPS_PER_COUPLE", 0)
+    searched.clear()
+    out, note = closer_look.last_look(solver, None, records, weighted, lexicographic)
+    assert searched == [0, 1, 2] and "swept" not in note
     # Something feasible already: no last look.
     records[1].feasible = True
     assert closer_look.last_look(solver, None, records, weighted, GRASP) == (records, None)
