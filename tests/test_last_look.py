@@ -62,6 +62,24 @@ def test_a_carton_at_the_edge_of_the_joint_limits(tmp_path):
     assert_best_is_real(on, tmp_path)
 
 
+def test_a_hand_free_only_between_the_grid_rotations(tmp_path):
+    """A seeded convex superquadric 119 mm long (the wild benchmark's convex-8), placed as its
+    seventh draw: no couple is feasible on the fast grid, and the one the reference grasps had
+    its hand blocked at every grid rotation; swept alone on the fine grid first, it is found."""
+    item = corpus.superquadrics(n_convex=9, n_star=0)[8]
+    rpy = corpus.placements([item])[6].rpy_deg
+    off = dg.plan_grasp(
+        item.path, scale=item.scale, rpy_deg=rpy, options=dataclasses.replace(GRASP, last_look_couples=0)
+    )
+    on = dg.plan_grasp(item.path, scale=item.scale, rpy_deg=rpy, options=GRASP)
+    assert off.best is None and on.best is not None
+    assert off.candidates[on.best_index].code == Code.HAND_BLOCKED
+    (note,) = [n for n in on.notes if n.startswith("last look:")]
+    swept = int(re.search(r"; (\d+) blocked hands swept", note).group(1))
+    assert 1 <= swept <= closer_look.SWEEPS_PER_COUPLE * GRASP.last_look_couples
+    assert_best_is_real(on, tmp_path)
+
+
 def test_last_look_couples_is_checked():
     with pytest.raises(dg.OptionsError, match=r"last_look_couples must be at least 0, got -1"):
         dg.PlanOptions(last_look_couples=-1)
