@@ -42,6 +42,9 @@ class Code:
     ELBOW_UNDEFINED = "elbow_undefined"
     NO_MOTION = "no_motion"
 
+    # What the IK stage declared infeasible (a search could overturn it).
+    NO_IK = ("unverified", "no_posture", "hand_blocked")
+
     ALL = (
         FEASIBLE, TOO_WIDE, TOO_NARROW, OBLIQUE, OUTSIDE_CONE, NOT_PLANNED, OUT_OF_REACH, HAND_BLOCKED,
         NO_POSTURE, UNVERIFIED, ELBOW_UNDEFINED, NO_MOTION,
@@ -82,6 +85,10 @@ class Candidate:
     pinch_error: float | None = None  # [m] of the couple's line from the allowed pad face
     pad_point: tuple | None = None  # (a, t) [m]: where the line crosses the pad face
     axis_error_deg: float | None = None
+    # Which search the IK's answer rests on: "fast" (the fast grid; the reason says what it
+    # tried) or "reference" (the exhaustive reference's own: every rotation 1 deg apart, every
+    # branch); None: not planned.
+    search: str | None = None
 
     @property
     def friction_cone_max_deg(self) -> float:

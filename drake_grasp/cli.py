@@ -128,6 +128,11 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument(
         "--exhaustive", action="store_true", help="the reference: every fitting couple, finely (minutes)"
     )
+    p.add_argument(
+        "--prove-infeasible",
+        action="store_true",
+        help="search every couple the fast search declared infeasible as the reference does",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
     _view_options(p)
@@ -272,6 +277,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         ranking=RankingOptions(rule=args.rule),
         strict=args.strict,
         exhaustive=args.exhaustive,
+        prove_infeasible=args.prove_infeasible,
         **extra,
         plan_motion=not args.no_motion,
         progress=not args.quiet and sys.stderr.isatty(),

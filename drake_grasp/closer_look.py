@@ -21,9 +21,12 @@ among obstacles: on an open table its best is the reference's already.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .candidates import BASE_FIELDS, Code, pre_ik_scores
+from .errors import OptionsError
 from .evaluate import candidate_of, solve_block
 from .ranking import scores, values
 
@@ -117,7 +120,7 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
         solver.counts["batches"] += sol.closed_form_batches
         if not sol.feasible:
             continue
-        cand = candidate_of(station, solver, _base(r), sol)
+        cand = candidate_of(station, solver, _base(r), sol, search="reference")
         if not cand.feasible:
             continue
         new = _best([cand], weighted)
@@ -164,7 +167,7 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     if (o.last_look_couples < 1 or o.exhaustive or B is None or not B.reach.ok
             or any(r.feasible for r in records)):  # fmt: skip
         return records, None
-    planned = [r for r in records if r.code in (Code.UNVERIFIED, Code.NO_POSTURE, Code.HAND_BLOCKED)]
+    planned = [r for r in records if r.code in Code.NO_IK]
     if not planned:
         return records, None
     bases = [_base(r) for r in planned]
@@ -195,17 +198,13 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
                 continue
             swept += 1
             if not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
+                out[r.index] = _by_reference(r)
                 continue
         looked += 1
-        ceiling = best - known[k] if bounded else np.inf
-        sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=ceiling, fast=False)
-        solver.counts["batches"] += sol.closed_form_batches
-        if not sol.feasible:
-            continue
-        cand = candidate_of(station, solver, bases[k], sol)
-        if cand.feasible:  # every one found is kept: the motion may need another grasp
-            out[r.index] = cand
-            best = min(best, _best([cand], weighted))
+        ceiling = best - known[k] if bounded and np.isfinite(best) else np.inf
+        new = out[r.index] = _searched(solver, station, fine, r, bases[k], ceiling)
+        if new.feasible:  # every one found is kept: the motion may need another grasp
+            best = min(best, _best([new], weighted))
     if not looked and not swept:
         return records, None
     found = sum(r.feasible for r in out)
@@ -216,6 +215,65 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     if swept:
         note += f"; {swept} blocked hands swept on the fine grid first"
     return out, note
+
+
+def prove_infeasible(solver, station, records: list, weighted, options) -> tuple:
+    """``(records, note)``: with ``options.prove_infeasible``, every planned couple that the
+    fast search alone declared infeasible searched again as the exhaustive reference searches
+    it (a blocked hand first swept alone on the fine grid): each is then feasible, or
+    infeasible on the reference's own word (``search`` "reference"). The note is None when
+    there was nothing to search. The caller checks :func:`check_provable` before the IK."""
+    o = options
+    if not o.prove_infeasible or o.exhaustive:
+        return records, None
+    todo = [r for r in records if r.code in Code.NO_IK and r.search == "fast"]
+    if not todo:
+        return records, None
+    fine = solver.fine_search()
+    from tqdm.auto import tqdm
+
+    out = list(records)
+    for r in tqdm(todo, desc="proving", unit="cand", disable=not o.progress):
+        if r.code == Code.HAND_BLOCKED and not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
+            out[r.index] = _by_reference(r)
+        else:
+            out[r.index] = _searched(solver, station, fine, r, _base(r), np.inf)
+    found = sum(out[r.index].feasible for r in todo)
+    note = (
+        f"proved: the {len(todo)} couples the fast search declared infeasible searched as the reference "
+        f"does; {found} found feasible there; the other {len(todo) - found} have no posture there either"
+    )
+    return out, note
+
+
+def check_provable(solver, options) -> None:
+    """Raises :class:`OptionsError` when ``prove_infeasible`` is asked of an arm with no
+    closed form (the reference's fine grid is the closed form's; ``exhaustive`` plans such an
+    arm by its optimizer)."""
+    if options.prove_infeasible and not options.exhaustive and solver.fine_search() is None:
+        raise OptionsError(
+            "prove_infeasible needs an arm with a closed form (the reference's fine grid is its); "
+            "this arm has none: plan it with exhaustive=True (--exhaustive) instead"
+        )
+
+
+def _searched(solver, station, fine, record, base: dict, ceiling: float):
+    """A couple searched as the reference does, postures scoring below ``ceiling`` only: its
+    feasible Candidate, or the record, on the reference's word when nothing was left out
+    (no ceiling)."""
+    sol = fine.solve(record.grasp_center, record.closing_axis, ceiling=ceiling, fast=False)
+    solver.counts["batches"] += sol.closed_form_batches
+    if sol.feasible:
+        cand = candidate_of(station, solver, base, sol, search="reference")
+        if cand.feasible:
+            return cand
+    return _by_reference(record) if np.isinf(ceiling) and not sol.feasible else record
+
+
+def _by_reference(record):
+    """An infeasible couple the reference's own search found nothing for either."""
+    why = f"{record.reason}; none on the reference's fine grid either"
+    return dataclasses.replace(record, search="reference", reason=why)
 
 
 def _applies(solver, feasible, weighted, o) -> bool:

@@ -88,7 +88,11 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> li
                 why = "the hand meets the scene at every rotation about the closing axis: " + "; ".join(
                     sweep.blocked_by
                 )
-                out.append(Candidate(feasible=False, reason=why, code=Code.HAND_BLOCKED, **base))
+                out.append(
+                    Candidate(
+                        feasible=False, reason=why, code=Code.HAND_BLOCKED, search=_search(solver), **base
+                    )
+                )
                 continue
             cand = solve_one(station, solver, base, sweep.arcs, warm)
             out.append(cand)
@@ -109,12 +113,19 @@ def solve_one(station, solver: GraspIK, base: dict, arcs, warm) -> Candidate:
     return candidate_of(station, solver, base, sol)
 
 
-def candidate_of(station, solver: GraspIK, base: dict, sol) -> Candidate:
-    """The Candidate of a couple's IK answer (an IKSolution), with the numbers of its posture."""
+def _search(solver: GraspIK) -> str:
+    """The search a plan's IK runs: the reference's (``exhaustive``) or the fast one."""
+    return "reference" if solver.options.exhaustive else "fast"
+
+
+def candidate_of(station, solver: GraspIK, base: dict, sol, search: str | None = None) -> Candidate:
+    """The Candidate of a couple's IK answer (an IKSolution), with the numbers of its posture;
+    ``search``: the one that gave it (default: the plan's own, :func:`_search`)."""
     g = base["grasp_center"]
+    search = search or _search(solver)
     if not sol.feasible:
         code = Code.NO_POSTURE if sol.verification is None else Code.UNVERIFIED
-        return Candidate(feasible=False, reason=sol.reason, code=code, **base)
+        return Candidate(feasible=False, reason=sol.reason, code=code, search=search, **base)
     q_full = station.q_full(sol.q)
     p_WS, p_WE, p_WR = station.arm_points(q_full)
     try:
@@ -122,7 +133,7 @@ def candidate_of(station, solver: GraspIK, base: dict, sol) -> Candidate:
         gamma = solver.human_elevation(p_WR)
     except DegenerateArmError as exc:
         why = f"elbow elevation undefined: {exc}"
-        return Candidate(feasible=False, reason=why, code=Code.ELBOW_UNDEFINED, **base)
+        return Candidate(feasible=False, reason=why, code=Code.ELBOW_UNDEFINED, search=search, **base)
     v = sol.verification
     gamma_deg = float(np.degrees(gamma))
     station.set_q(q_full)
@@ -142,6 +153,7 @@ def candidate_of(station, solver: GraspIK, base: dict, sol) -> Candidate:
         pinch_error=v.position_error,
         pad_point=(float(pad[1]), float(pad[2])),
         axis_error_deg=v.angle_error_deg,
+        search=search,
         **base,
     )
     values = criteria.evaluate(criteria.Posture(cand, q_full, station))

@@ -46,6 +46,10 @@ class PlanOptions:
     # promising first, searched again on the reference's fine grid (docs/method.md, "The last
     # look"). 0: none.
     last_look_couples: int = 16
+    # After the looks: every planned couple the fast search declared infeasible searched again
+    # as the exhaustive reference searches it, so that no infeasible couple rests on the fast
+    # grid alone (docs/method.md, "Proving infeasible"). Needs a closed form.
+    prove_infeasible: bool = False
     density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
     human: str = "soechting-dark"  # a registered human model, or a fitted model's file
     human_upper_arm: float = 0.30  # [m]

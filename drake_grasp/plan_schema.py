@@ -68,6 +68,7 @@ CANDIDATE_OPTIONAL = {
     "min_distance": NUM_OR_NULL,
     "pinch_error": NUM_OR_NULL,
     "pad_point": {"type": ["array", "null"], "items": NUM, "minItems": 2, "maxItems": 2},
+    "search": {"enum": [None, "fast", "reference"]},
     "axis_error_deg": NUM_OR_NULL,
     "friction_cone_max_deg": NUM_OR_NULL,
 }

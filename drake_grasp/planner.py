@@ -17,7 +17,7 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from . import couples as couples_mod
 from . import lifetime
 from .candidates import Code, prepare, search_couples
-from .closer_look import closer_look, last_look, left_out_that_could_win
+from .closer_look import check_provable, closer_look, last_look, left_out_that_could_win, prove_infeasible
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
@@ -155,6 +155,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
                        p_WS=p_WS, reach=station.reach, options=o, weighted=weighted)  # fmt: skip
         timings["setup"] = time.perf_counter() - ts
 
+        check_provable(solver, o)
         ti = time.perf_counter()
         solver.least_costs.clear()  # this plan's
         records = _solve(station, solver, cset.items, list(cset.records), o)
@@ -183,6 +184,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
             records, closer = closer_look(solver, station, records, weighted, o)
         records, last = last_look(solver, station, records, weighted, o)
+        records, proved = prove_infeasible(solver, station, records, weighted, o)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
@@ -212,7 +214,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if second:
             every = ", every line" if look.startswith("no planned") else ""
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
-        notes.extend(n for n in (could_win, closer, last) if n)
+        notes.extend(n for n in (could_win, closer, last, proved) if n)
+        notes.extend(_unproven(records))
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
     return GraspPlan(
@@ -324,6 +327,17 @@ def elevation_block(plane) -> dict:
         "values_deg": [0.0, 180.0] if plane.vertical else None,
         "why": plane.describe(),
     }
+
+
+def _unproven(records) -> list:
+    """A note on the couples whose infeasibility rests on the fast search alone."""
+    fast = sum(r.code in Code.NO_IK and r.search == "fast" for r in records)
+    if not fast:
+        return []
+    return [
+        f"{fast} planned couples were declared infeasible by the fast search alone (each reason says "
+        "what it tried); prove_infeasible (--prove-infeasible) searches them as the reference does"
+    ]
 
 
 def _notes(shape, solver, station, records, best, weighted) -> list:

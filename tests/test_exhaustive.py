@@ -49,9 +49,26 @@ def test_the_reference_plans_every_couple_and_the_fast_planner_comes_within_it(t
     fast = dg.plan_grasp(OBJECTS / "box.obj", options=dg.PlanOptions(plan_motion=False))
     assert ref.counts["fitting"] == fast.counts["fitting"]
     assert within(fast.best.score, ref.best.score)  # the goal: within 1 % or 0.01
-    # Whatever the fast planner declares infeasible, the reference does not solve.
+    # Whatever the fast planner declares infeasible, the reference does not solve; each says
+    # which search it rests on.
     declared = [c.index for c in fast.candidates if c.code in INFEASIBLE]
     assert declared and not [i for i in declared if ref.candidates[i].feasible]
+    assert {fast.candidates[i].search for i in declared} == {"fast"}
+    assert {c.search for c in ref.candidates if c.code in INFEASIBLE or c.feasible} == {"reference"}
+    assert any("declared infeasible by the fast search alone" in n for n in fast.notes)
+    # Proved: every one of them searched as the reference does, which agrees couple by couple.
+    proved = dg.plan_grasp(
+        OBJECTS / "box.obj", options=dg.PlanOptions(plan_motion=False, prove_infeasible=True)
+    )
+    for i in declared:
+        c, r = proved.candidates[i], ref.candidates[i]
+        assert c.search == "reference" and c.feasible == r.feasible, (i, c.reason)
+        if not c.feasible:
+            assert c.reason.endswith("none on the reference's fine grid either")
+    assert proved.best.score <= fast.best.score
+    (note,) = [n for n in proved.notes if n.startswith("proved:")]
+    assert f"the {len(declared)} couples the fast search declared infeasible" in note
+    assert not any("by the fast search alone" in n for n in proved.notes)
     # (Every couple the fast planner solves the reference solves too, by construction: it takes
     # the fast path's answer per couple. So that is not asserted here.)
 

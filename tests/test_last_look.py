@@ -13,7 +13,7 @@ from test_closer_look import assert_best_is_real
 import drake_grasp as dg
 from benchmarks import corpus
 from drake_grasp import closer_look
-from drake_grasp.candidates import BASE_FIELDS, Code
+from drake_grasp.candidates import BASE_FIELDS, Candidate, Code
 
 GRASP = dg.PlanOptions(plan_motion=False)
 # robosuite's bread (nobody here wrote it) at 74 mm, lying as the wild benchmark's eighth draw
@@ -98,7 +98,7 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
     for i, code in enumerate(codes):
         base = dict.fromkeys(BASE_FIELDS, 0.0)
         base.update(index=i, grasp_center=np.array([i, 0.0, 0.0]), closing_axis=np.array([0.0, 1.0, 0.0]))
-        records.append(types.SimpleNamespace(code=code, feasible=False, **base))
+        records.append(Candidate(code=code, feasible=False, reason="none on the grid", search="fast", **base))
     searched = []
 
     class Fine:
@@ -121,8 +121,8 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
     def least_costs(s, bases, pad_face=False):
         return np.array([(pad_face_cost if pad_face else pinch)[b["index"]] for b in bases])
 
-    def candidate_of(station, s, base, sol):
-        return types.SimpleNamespace(feasible=True, index=sol.index, score=found[sol.index])
+    def candidate_of(station, s, base, sol, search=None):
+        return types.SimpleNamespace(feasible=True, index=sol.index, score=found[sol.index], search=search)
 
     monkeypatch.setattr(closer_look, "_least_costs", least_costs)
     monkeypatch.setattr(closer_look, "candidate_of", candidate_of)
@@ -132,6 +132,7 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
     assert searched == [0, 2]
     assert [r.feasible for r in out] == [True, False, True, False]
     assert "; 2 of the 4 planned searched" in note and "(2 found feasible there)" in note
+    assert [r.search for r in out] == ["reference", "fast", "reference", "fast"]  # skipped: the fast word
     # A ranking the IK's cost does not bound: no skipping, the blocked hand is swept too; found
     # blocked on the fine grid, it is not counted as searched.
     searched.clear()
@@ -141,6 +142,10 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
     out, note = closer_look.last_look(solver, None, records, weighted, lexicographic)
     assert searched == [0, 1, 2, 3] and "; 3 of the 4 planned searched" in note
     assert note.endswith("; 1 blocked hands swept on the fine grid first")
+    # What the fine search found nothing for with no ceiling (no score to beat) is the
+    # reference's word.
+    assert [r.search for r in out] == ["reference"] * 4
+    assert out[3].reason == "none on the grid; none on the reference's fine grid either"
     # At equal estimates (none within the limits) a couple whose hand was free somewhere comes
     # before a blocked one; the blocked hands' sweeps have their own budget.
     pinch[2] = np.inf
@@ -152,6 +157,7 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
     searched.clear()
     out, note = closer_look.last_look(solver, None, records, weighted, lexicographic)
     assert searched == [0, 1, 2] and "swept" not in note
+    assert [r.search for r in out] == ["reference", "reference", "reference", "fast"]  # 3: not swept
     # Something feasible already: no last look.
-    records[1].feasible = True
+    records[1] = dataclasses.replace(records[1], feasible=True)
     assert closer_look.last_look(solver, None, records, weighted, GRASP) == (records, None)
