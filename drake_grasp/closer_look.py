@@ -217,7 +217,7 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     return out, note
 
 
-def prove_infeasible(solver, station, records: list, weighted, options) -> tuple:
+def prove_infeasible(solver, station, records: list, options) -> tuple:
     """``(records, note)``: with ``options.prove_infeasible``, every planned couple that the
     fast search alone declared infeasible searched again as the exhaustive reference searches
     it (a blocked hand first swept alone on the fine grid): each is then feasible, or

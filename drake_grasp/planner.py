@@ -184,7 +184,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
             records, closer = closer_look(solver, station, records, weighted, o)
         records, last = last_look(solver, station, records, weighted, o)
-        records, proved = prove_infeasible(solver, station, records, weighted, o)
+        records, proved = prove_infeasible(solver, station, records, o)
         timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
