@@ -42,8 +42,8 @@ class Code:
     ELBOW_UNDEFINED = "elbow_undefined"
     NO_MOTION = "no_motion"
 
-    # What the IK stage declared infeasible (a search could overturn it).
-    NO_IK = ("unverified", "no_posture", "hand_blocked")
+    # What the IK stage declared infeasible (a finer search could overturn it).
+    NO_IK = ("unverified", "no_posture", "hand_blocked", "elbow_undefined")
 
     ALL = (
         FEASIBLE, TOO_WIDE, TOO_NARROW, OBLIQUE, OUTSIDE_CONE, NOT_PLANNED, OUT_OF_REACH, HAND_BLOCKED,

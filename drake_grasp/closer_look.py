@@ -25,7 +25,8 @@ import dataclasses
 
 import numpy as np
 
-from .candidates import BASE_FIELDS, Code, pre_ik_scores
+from . import lifetime
+from .candidates import BASE_FIELDS, Candidate, Code, pre_ik_scores
 from .errors import OptionsError
 from .evaluate import candidate_of, solve_block
 from .ranking import scores, values
@@ -153,9 +154,9 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
     the limits on the grid) those whose hand was free somewhere first. A couple whose hand
     was blocked at every grid rotation is swept on the fine grid of the hand alone first;
     one still blocked there does not count against ``last_look_couples`` (up to
-    ``SWEEPS_PER_COUPLE`` times as many such sweeps). Once one is found, and the IK's cost
-    bounds the score, only couples whose estimate could beat it are searched; every
-    feasible couple found is kept.
+    ``SWEEPS_PER_COUPLE`` times as many sweeps in all, whatever they find). Once one is
+    found, and the IK's cost bounds the score, only couples whose estimate could beat it are
+    searched; every feasible couple found is kept.
 
     The fast grid's rotations are 15 deg apart: a couple whose clear postures lie in a
     narrower window between them (a wide object held close to the palm, a hand beside the
@@ -197,8 +198,9 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
             if swept >= SWEEPS_PER_COUPLE * o.last_look_couples:
                 continue
             swept += 1
-            if not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
-                out[r.index] = _by_reference(r)
+            sweep = fine.hand_free(r.grasp_center, r.closing_axis)
+            if not sweep.arcs:
+                out[r.index] = _blocked_finely(r, sweep)
                 continue
         looked += 1
         ceiling = best - known[k] if bounded and np.isfinite(best) else np.inf
@@ -234,14 +236,16 @@ def prove_infeasible(solver, station, records: list, options) -> tuple:
 
     out = list(records)
     for r in tqdm(todo, desc="proving", unit="cand", disable=not o.progress):
-        if r.code == Code.HAND_BLOCKED and not fine.hand_free(r.grasp_center, r.closing_axis).arcs:
-            out[r.index] = _by_reference(r)
+        lifetime.check()  # seconds of work: a signal is not left waiting
+        sweep = fine.hand_free(r.grasp_center, r.closing_axis) if r.code == Code.HAND_BLOCKED else None
+        if sweep is not None and not sweep.arcs:
+            out[r.index] = _blocked_finely(r, sweep)
         else:
             out[r.index] = _searched(solver, station, fine, r, _base(r), np.inf)
     found = sum(out[r.index].feasible for r in todo)
     note = (
         f"proved: the {len(todo)} couples the fast search declared infeasible searched as the reference "
-        f"does; {found} found feasible there; the other {len(todo) - found} have no posture there either"
+        f"does; {found} found feasible there; the other {len(todo) - found} are infeasible there too"
     )
     return out, note
 
@@ -257,23 +261,28 @@ def check_provable(solver, options) -> None:
         )
 
 
-def _searched(solver, station, fine, record, base: dict, ceiling: float):
-    """A couple searched as the reference does, postures scoring below ``ceiling`` only: its
-    feasible Candidate, or the record, on the reference's word when nothing was left out
-    (no ceiling)."""
-    sol = fine.solve(record.grasp_center, record.closing_axis, ceiling=ceiling, fast=False)
+def _searched(solver, station, fine, record, base: dict, ceiling: float) -> Candidate:
+    """A couple searched as the reference does, postures scoring below ``ceiling`` only: the
+    reference's answer (its Candidate, ``search`` "reference") when it is feasible or when
+    nothing was left out (no ceiling), else the record as it was. A couple whose hand the fast
+    sweep found blocked was never solved: its search takes the fast path too, as the
+    reference's does."""
+    fast = record.code == Code.HAND_BLOCKED
+    sol = fine.solve(record.grasp_center, record.closing_axis, ceiling=ceiling, fast=fast)
     solver.counts["batches"] += sol.closed_form_batches
-    if sol.feasible:
+    if sol.feasible or np.isinf(ceiling):
         cand = candidate_of(station, solver, base, sol, search="reference")
-        if cand.feasible:
+        if cand.feasible or np.isinf(ceiling):
             return cand
-    return _by_reference(record) if np.isinf(ceiling) and not sol.feasible else record
+    return record
 
 
-def _by_reference(record):
-    """An infeasible couple the reference's own search found nothing for either."""
-    why = f"{record.reason}; none on the reference's fine grid either"
-    return dataclasses.replace(record, search="reference", reason=why)
+def _blocked_finely(record, sweep) -> Candidate:
+    """A couple whose hand the reference's fine sweep finds blocked at every rotation too."""
+    why = "the hand meets the scene at every rotation about the closing axis, 1 deg apart: " + "; ".join(
+        sweep.blocked_by
+    )
+    return dataclasses.replace(record, search="reference", reason=why, code=Code.HAND_BLOCKED)
 
 
 def _applies(solver, feasible, weighted, o) -> bool:

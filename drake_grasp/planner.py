@@ -215,7 +215,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             every = ", every line" if look.startswith("no planned") else ""
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
         notes.extend(n for n in (could_win, closer, last, proved) if n)
-        notes.extend(_unproven(records))
+        notes.extend(_unproven(records, provable=solver.fine_search() is not None))
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
     return GraspPlan(
@@ -329,14 +329,19 @@ def elevation_block(plane) -> dict:
     }
 
 
-def _unproven(records) -> list:
+def _unproven(records, *, provable: bool) -> list:
     """A note on the couples whose infeasibility rests on the fast search alone."""
     fast = sum(r.code in Code.NO_IK and r.search == "fast" for r in records)
     if not fast:
         return []
+    how = (
+        "prove_infeasible (--prove-infeasible) searches them as the reference does"
+        if provable
+        else "this arm has no closed form: exhaustive (--exhaustive) plans every couple as the reference"
+    )
     return [
         f"{fast} planned couples were declared infeasible by the fast search alone (each reason says "
-        "what it tried); prove_infeasible (--prove-infeasible) searches them as the reference does"
+        f"what it tried); {how}"
     ]
 
 

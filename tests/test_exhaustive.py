@@ -62,9 +62,11 @@ def test_the_reference_plans_every_couple_and_the_fast_planner_comes_within_it(t
     )
     for i in declared:
         c, r = proved.candidates[i], ref.candidates[i]
-        assert c.search == "reference" and c.feasible == r.feasible, (i, c.reason)
-        if not c.feasible:
-            assert c.reason.endswith("none on the reference's fine grid either")
+        assert c.search == "reference" and (c.feasible, c.code) == (r.feasible, r.code), (
+            i,
+            c.reason,
+            r.reason,
+        )
     assert proved.best.score <= fast.best.score
     (note,) = [n for n in proved.notes if n.startswith("proved:")]
     assert f"the {len(declared)} couples the fast search declared infeasible" in note

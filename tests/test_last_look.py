@@ -109,7 +109,7 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
 
         def hand_free(self, g, y):
             searched.append(int(g[0]))
-            return types.SimpleNamespace(arcs=[])
+            return types.SimpleNamespace(arcs=[], blocked_by=("palm and table at -2.0 mm",))
 
     solver = types.SimpleNamespace(
         branches=types.SimpleNamespace(reach=types.SimpleNamespace(ok=True)),
@@ -122,6 +122,8 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
         return np.array([(pad_face_cost if pad_face else pinch)[b["index"]] for b in bases])
 
     def candidate_of(station, s, base, sol, search=None):
+        if not sol.feasible:  # the reference's own answer, with its own reason
+            return types.SimpleNamespace(feasible=False, index=sol.index, search=search, reason="fine: none")
         return types.SimpleNamespace(feasible=True, index=sol.index, score=found[sol.index], search=search)
 
     monkeypatch.setattr(closer_look, "_least_costs", least_costs)
@@ -145,14 +147,22 @@ def test_order_stop_rule_and_what_is_kept(monkeypatch):
     # What the fine search found nothing for with no ceiling (no score to beat) is the
     # reference's word.
     assert [r.search for r in out] == ["reference"] * 4
-    assert out[3].reason == "none on the grid; none on the reference's fine grid either"
+    assert out[1].reason == "fine: none"
+    assert out[3].reason.endswith(
+        "every rotation about the closing axis, 1 deg apart: palm and table at -2.0 mm"
+    )
     # At equal estimates (none within the limits) a couple whose hand was free somewhere comes
-    # before a blocked one; the blocked hands' sweeps have their own budget.
+    # before a blocked one, whatever their order in the plan.
+    swapped = [
+        dataclasses.replace(records[2], code=Code.HAND_BLOCKED),
+        dataclasses.replace(records[3], code=Code.NO_POSTURE),
+    ]
     pinch[2] = np.inf
     searched.clear()
-    closer_look.last_look(solver, None, records, weighted, lexicographic)
-    assert searched == [0, 1, 2, 3]
+    closer_look.last_look(solver, None, records[:2] + swapped, weighted, lexicographic)
+    assert searched == [0, 1, 3, 2]
     pinch[2] = 0.5
+    # The blocked hands' sweeps have their own budget.
     monkeypatch.setattr(closer_look, "SWEEPS_PER_COUPLE", 0)
     searched.clear()
     out, note = closer_look.last_look(solver, None, records, weighted, lexicographic)

@@ -34,11 +34,16 @@ def test_the_command_line_proves_and_the_plan_says_so(tmp_path):
     planned = [c for c in plan.candidates if c.code in Code.NO_IK]
     assert planned, "the bottle has couples the fast grid finds no posture for"
     assert all(c.search == "reference" for c in planned)
-    assert all(c.reason.endswith("none on the reference's fine grid either") for c in planned)
+    assert all("every 1 deg" in c.reason or "1 deg apart" in c.reason for c in planned), [
+        c.reason for c in planned
+    ][:3]
     assert all(c.search in ("fast", "reference") for c in plan.feasible)
     (note,) = [n for n in plan.notes if n.startswith("proved:")]
     declared, found, other = map(
-        int, re.search(r"the (\d+) couples .*; (\d+) found .*; the other (\d+)", note).groups()
+        int,
+        re.search(
+            r"the (\d+) couples .*; (\d+) found .*; the other (\d+) are infeasible there too", note
+        ).groups(),
     )
     assert other == len(planned) and declared == found + other
     assert sum(c.search == "reference" for c in plan.feasible) == found  # an open table: no other look
