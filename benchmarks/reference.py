@@ -213,7 +213,7 @@ def goal_rows(rows: list) -> list:
         return []
     off = [r for r in done if not r["within"]]
     scored = [r for r in done if r["gap"] is not None] or done  # both without a grasp: no gap
-    worst = max(scored, key=lambda r: r["gap_rel"] or 0.0)
+    worst = max(off or scored, key=lambda r: r["gap_rel"] or 0.0)  # a case off the goal, if any
     missed = [r for r in done if r["missed"] or r.get("proved_missed")]
     fast_only = [r for r in done if r.get("fast_only_solved")]
     return [

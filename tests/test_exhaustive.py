@@ -134,3 +134,17 @@ def test_arcs_cut_into_pieces_cover_them():
             want = np.cos(p.psi_center) * e1 + np.sin(p.psi_center) * e2
             np.testing.assert_allclose(p.approach_W, want, atol=1e-12)
             assert p.slide == arc.slide
+
+
+def test_the_reference_goal_names_a_case_off_it():
+    """The goal row's worst case is one that misses the goal, not the largest relative gap
+    between two scores both near zero."""
+    from benchmarks.reference import goal_rows
+
+    tiny = dict(robot="a", case="tiny", within=True, gap=2e-16, gap_rel=1e3, fast_score=2e-16,
+                reference_score=1e-19, missed=0, missed_examples=[])  # fmt: skip
+    off = dict(robot="b", case="off", within=False, gap=0.1, gap_rel=0.055, fast_score=1.928,
+               reference_score=1.828, missed=0, missed_examples=[])  # fmt: skip
+    row = goal_rows([tiny, off])[0]
+    assert row["met"] == "no" and row["measured"] == "1 of 2 within; worst b off: 1.928 vs 1.828"
+    assert goal_rows([tiny])[0]["measured"].startswith("1 of 1 within; worst a tiny")
