@@ -128,3 +128,34 @@ def assert_holds_the_couple(plan, plant, ctx, candidate):
     assert np.degrees(np.arccos(min(1.0, abs(axis @ candidate.closing_axis)))) < 1.0
     assert not pads_hold(plan, candidate)
     return X_WH
+
+
+def assert_checker_passes(plan, tmp_path):
+    """The plan, written to a file, through the independent checker (when it is there)."""
+    import subprocess
+    import sys
+
+    from drake_grasp.batch import verifier
+
+    checker = verifier()
+    if checker is None:
+        return
+    path = tmp_path / "checked.plan.json"
+    plan.to_json(path)
+    out = subprocess.run([sys.executable, str(checker), str(path), "--repo", str(REPO)], capture_output=True,
+                         text=True)  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def assert_best_is_real(plan, tmp_path):
+    """The plan's best posture holds its couple by independent forward kinematics, keeps the
+    margins (the table's is the smaller; the independent checker tells the table from the rest),
+    and the plan passes the independent checker (when it is there)."""
+    import drake_grasp as dg
+
+    ik = dg.PlanOptions.from_dict(plan.options).ik  # the margins the plan was made with
+    plant, ctx = independent_plant(plan)
+    assert_holds_the_couple(plan, plant, ctx, plan.best)
+    least = min(ik.collision_margin, ik.table_margin)
+    assert plan.best.min_distance >= least - ik.verify_distance_slack
+    assert_checker_passes(plan, tmp_path)

@@ -3,45 +3,19 @@ reference's fine grid; the postures it finds are real (independent forward kinem
 independent checker), and a plan whose best nothing could beat is left as it was."""
 
 import dataclasses
-import subprocess
-import sys
 
 import pytest
-from conftest import OBJECTS, REPO, assert_holds_the_couple, independent_plant
+from conftest import OBJECTS, REPO, assert_best_is_real
 from pydrake.geometry import Box
 from pydrake.math import RigidTransform
 
 import drake_grasp as dg
-from drake_grasp.batch import verifier
 from drake_grasp.candidates import Code
 from drake_grasp.scene import Obstacle
 
-VERIFY = verifier()
 BOX_IN_FRONT = REPO / "models" / "scenes" / "box_in_front.yaml"
 GRASP = dg.PlanOptions(plan_motion=False)
 OFF = dataclasses.replace(GRASP, closer_look=None)
-
-
-def assert_best_is_real(plan, tmp_path):
-    """The plan's best posture holds its couple by independent forward kinematics, keeps the
-    margins (the table's is the smaller; the independent checker tells the table from the rest),
-    and the plan passes the independent checker (when it is there)."""
-    plant, ctx = independent_plant(plan)
-    assert_holds_the_couple(plan, plant, ctx, plan.best)
-    least = min(GRASP.ik.collision_margin, GRASP.ik.table_margin)
-    assert plan.best.min_distance >= least - GRASP.ik.verify_distance_slack
-    _checked(plan, tmp_path)
-
-
-def _checked(plan, tmp_path):
-    """The plan through the independent checker, when it is there."""
-    if VERIFY is None:
-        return
-    path = tmp_path / "plan.json"
-    plan.to_json(path)
-    out = subprocess.run([sys.executable, str(VERIFY), str(path), "--repo", str(REPO)], capture_output=True,
-                         text=True)  # fmt: skip
-    assert out.returncode == 0, out.stdout + out.stderr
 
 
 def test_a_better_posture_of_the_best_couple_between_the_grid_rotations(tmp_path):

@@ -8,7 +8,7 @@ import types
 
 import numpy as np
 import pytest
-from test_closer_look import assert_best_is_real
+from conftest import assert_best_is_real
 
 import drake_grasp as dg
 from benchmarks import corpus
