@@ -26,7 +26,7 @@ import dataclasses
 import numpy as np
 
 from . import lifetime
-from .candidates import BASE_FIELDS, Candidate, Code, pre_ik_scores
+from .candidates import BASE_FIELDS, Code, pre_ik_scores
 from .errors import OptionsError
 from .evaluate import candidate_of, solve_block
 from .ranking import scores, values
@@ -198,13 +198,10 @@ def last_look(solver, station, records: list, weighted, options) -> tuple:
             if swept >= SWEEPS_PER_COUPLE * o.last_look_couples:
                 continue
             swept += 1
-            sweep = fine.hand_free(r.grasp_center, r.closing_axis)
-            if not sweep.arcs:
-                out[r.index] = _blocked_finely(r, sweep)
-                continue
-        looked += 1
         ceiling = best - known[k] if bounded and np.isfinite(best) else np.inf
-        new = out[r.index] = _searched(solver, station, fine, r, bases[k], ceiling)
+        new, solved = _searched(solver, station, fine, r, bases[k], ceiling)
+        out[r.index] = new
+        looked += solved
         if new.feasible:  # every one found is kept: the motion may need another grasp
             best = min(best, _best([new], weighted))
     if not looked and not swept:
@@ -237,11 +234,7 @@ def prove_infeasible(solver, station, records: list, options) -> tuple:
     out = list(records)
     for r in tqdm(todo, desc="proving", unit="cand", disable=not o.progress):
         lifetime.check()  # seconds of work: a signal is not left waiting
-        sweep = fine.hand_free(r.grasp_center, r.closing_axis) if r.code == Code.HAND_BLOCKED else None
-        if sweep is not None and not sweep.arcs:
-            out[r.index] = _blocked_finely(r, sweep)
-        else:
-            out[r.index] = _searched(solver, station, fine, r, _base(r), np.inf)
+        out[r.index] = _searched(solver, station, fine, r, _base(r), np.inf)[0]
     found = sum(out[r.index].feasible for r in todo)
     note = (
         f"proved: the {len(todo)} couples the fast search declared infeasible searched as the reference "
@@ -261,28 +254,26 @@ def check_provable(solver, options) -> None:
         )
 
 
-def _searched(solver, station, fine, record, base: dict, ceiling: float) -> Candidate:
-    """A couple searched as the reference does, postures scoring below ``ceiling`` only: the
-    reference's answer (its Candidate, ``search`` "reference") when it is feasible or when
-    nothing was left out (no ceiling), else the record as it was. A couple whose hand the fast
-    sweep found blocked was never solved: its search takes the fast path too, as the
-    reference's does."""
-    fast = record.code == Code.HAND_BLOCKED
-    sol = fine.solve(record.grasp_center, record.closing_axis, ceiling=ceiling, fast=fast)
+def _searched(solver, station, fine, record, base: dict, ceiling: float) -> tuple:
+    """``(candidate, solved)``: a couple searched as the reference does, postures scoring below
+    ``ceiling`` only. The candidate is the reference's answer (``search`` "reference") when it
+    is feasible or when nothing was left out (no ceiling), else the record as it was. A couple
+    whose hand the fast sweep found blocked is swept alone on the fine grid first (``solved``
+    False when it is blocked there too); it was never solved, so its search takes the fast
+    path too, as the reference's does."""
+    g, y = record.grasp_center, record.closing_axis
+    blocked = record.code == Code.HAND_BLOCKED
+    if blocked and not (sweep := fine.hand_free(g, y)).arcs:
+        why = "the hand meets the scene at every rotation about the closing axis, 1 deg apart: "
+        return dataclasses.replace(
+            record, search="reference", reason=why + "; ".join(sweep.blocked_by)
+        ), False
+    sol = fine.solve(g, y, ceiling=ceiling, fast=blocked)
     solver.counts["batches"] += sol.closed_form_batches
-    if sol.feasible or np.isinf(ceiling):
-        cand = candidate_of(station, solver, base, sol, search="reference")
-        if cand.feasible or np.isinf(ceiling):
-            return cand
-    return record
-
-
-def _blocked_finely(record, sweep) -> Candidate:
-    """A couple whose hand the reference's fine sweep finds blocked at every rotation too."""
-    why = "the hand meets the scene at every rotation about the closing axis, 1 deg apart: " + "; ".join(
-        sweep.blocked_by
-    )
-    return dataclasses.replace(record, search="reference", reason=why, code=Code.HAND_BLOCKED)
+    if not (sol.feasible or np.isinf(ceiling)):
+        return record, True
+    cand = candidate_of(station, solver, base, sol, search="reference")
+    return (cand if cand.feasible or np.isinf(ceiling) else record), True
 
 
 def _applies(solver, feasible, weighted, o) -> bool:

@@ -215,7 +215,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             every = ", every line" if look.startswith("no planned") else ""
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
         notes.extend(n for n in (could_win, closer, last, proved) if n)
-        notes.extend(_unproven(records, provable=solver.fine_search() is not None))
+        notes.extend(_unproven(records, provable=solver.branches is not None))
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
     return GraspPlan(
