@@ -38,7 +38,8 @@ from .ik import IKOptions
 from .motion import Motion, MotionOptions, MotionPlanningError
 from .options import PlanOptions
 from .plan import GraspPlan, load_plan
-from .planner import object_pose, plan_grasp, plan_scene
+from .planner import plan_grasp, plan_scene
+from .poses import object_pose
 from .ranking import RankingOptions
 from .robot import RobotSpec
 from .robots import RobotFileError, check_robot, get_robot, humanoid_arm, load_robot_file, shipped_robots

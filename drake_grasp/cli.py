@@ -397,7 +397,7 @@ def _load(path: str):
 
 
 def _pose(xyz, rpy):
-    from .planner import object_pose
+    from .poses import object_pose
 
     return object_pose(None, xyz=xyz, rpy_deg=rpy)
 

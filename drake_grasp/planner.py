@@ -12,7 +12,7 @@ import os
 import time
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform
 
 from . import couples as couples_mod
 from . import lifetime
@@ -23,6 +23,7 @@ from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
 from .options import PlanOptions
 from .plan import GraspPlan, object_block, robot_block
+from .poses import as_pose, file_path, finite_numbers, home_posture, object_pose, vector3
 from .ranking import rank_candidates
 from .reach import elevation_range
 from .robots import get_robot
@@ -74,10 +75,10 @@ def plan_grasp(
     if X_WO is not None and rpy_deg is not None:
         raise InvalidPoseError("give either X_WO or rpy_deg (the resting pose's turn), not both")
     target = Target(
-        mesh=_path(object_path),
+        mesh=file_path(object_path),
         scale=scale,
         X_WO=None if X_WO is None else as_pose(X_WO),
-        rpy_deg=_vector3(rpy_deg if rpy_deg is not None else (0.0, 0.0, 0.0), "rpy_deg"),
+        rpy_deg=vector3(rpy_deg if rpy_deg is not None else (0.0, 0.0, 0.0), "rpy_deg"),
         body=body,
     )
     scene = Scene(
@@ -85,7 +86,7 @@ def plan_grasp(
         obstacles=obstacles,
         table=table or Table(),
         robot=robot or "humanoid_right",
-        home_q=None if home_q is None else _numbers(home_q, "home_q"),
+        home_q=None if home_q is None else finite_numbers(home_q, "home_q"),
     )
     return plan_scene(scene, options=options, started=started)
 
@@ -104,10 +105,10 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
     if not isinstance(scene, Scene):
         if not isinstance(scene, str | os.PathLike):
             raise SceneError(f"give a Scene or a scene file path, got {type(scene).__name__}: {scene!r:.60}")
-        scene = load_scene(_path(scene))
+        scene = load_scene(file_path(scene))
     spec = get_robot(scene.robot)
     if scene.home_q is not None:
-        spec = dataclasses.replace(spec, home_q=_home(scene.home_q, spec))
+        spec = dataclasses.replace(spec, home_q=home_posture(scene.home_q, spec))
     timings = {}
     t0 = time.perf_counter()
     start = started if started is not None and started <= t_enter else t_enter
@@ -430,84 +431,3 @@ def _check_width(shape, contacts, spec, o: PlanOptions) -> None:
 def _extents(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
     along = points @ directions.T
     return along.max(axis=0) - along.min(axis=0)
-
-
-def _home(home_q, spec) -> tuple:
-    home = np.asarray(home_q, dtype=float)
-    if home.shape != (len(spec.joint_names),) or not np.all(np.isfinite(home)):
-        raise InvalidPoseError(
-            f"home posture must be {len(spec.joint_names)} finite joint angles [rad], got {list(home_q)}"
-        )
-    return tuple(home)
-
-
-def _path(p):
-    from pathlib import Path
-
-    from .errors import MeshLoadError
-
-    if not isinstance(p, str | os.PathLike):
-        raise MeshLoadError(f"give a file path (str or os.PathLike), got {type(p).__name__}: {p!r}")
-    return Path(p)
-
-
-def _numbers(v, name: str) -> tuple:
-    """A flat tuple of finite numbers, or InvalidPoseError naming them."""
-    try:
-        a = None if isinstance(v, str | bytes) else np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        a = None
-    if a is None or a.ndim != 1 or not np.all(np.isfinite(a)):
-        raise InvalidPoseError(f"{name} must be a list of finite numbers, got {v!r:.80}")
-    return tuple(float(x) for x in a)
-
-
-def _vector3(v, name: str) -> tuple:
-    try:
-        if isinstance(v, str | bytes):
-            raise TypeError
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidPoseError(f"{name} must be 3 numbers, got {v!r}") from None
-    if a.shape != (3,):
-        raise InvalidPoseError(f"{name} must have 3 values, got {a.size}")
-    if not np.all(np.isfinite(a)):
-        raise InvalidPoseError(f"{name} has NaN or infinite values: {a.tolist()}")
-    return tuple(float(x) for x in a)
-
-
-# -- poses ------------------------------------------------------------------------------------
-def as_pose(X, *, name: str = "X_WO") -> RigidTransform:
-    """A RigidTransform from a RigidTransform or a 4x4 matrix, checked finite and rigid."""
-    if isinstance(X, RigidTransform):
-        m = X.GetAsMatrix4()
-    else:
-        try:
-            m = np.asarray(X, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidPoseError(f"{name} must be a 4x4 matrix or a RigidTransform") from exc
-    if m.shape != (4, 4):
-        raise InvalidPoseError(f"{name} must be 4x4, got shape {m.shape}")
-    if not np.all(np.isfinite(m)):
-        raise InvalidPoseError(f"{name} has NaN or infinite entries")
-    R = m[:3, :3]
-    if (
-        not np.allclose(R @ R.T, np.eye(3), atol=1e-6)
-        or np.linalg.det(R) < 0
-        or not np.allclose(m[3], [0, 0, 0, 1])
-    ):
-        raise InvalidPoseError(f"{name} is not a rigid transform (rotation not orthonormal)")
-    return RigidTransform(RotationMatrix(R), m[:3, 3])
-
-
-def object_pose(shape_mesh, *, xyz=None, rpy_deg=(0.0, 0.0, 0.0), spot_xy=(0.36, 0.0)) -> RigidTransform:
-    """X_WO from a position and roll-pitch-yaw [deg]; without ``xyz`` the object rests on
-    the table (its lowest point on z = 0) with its bounding-box centre over ``spot_xy``."""
-    rpy = _vector3(rpy_deg, "rpy")
-    R = RotationMatrix(RollPitchYaw(np.radians(rpy)))
-    if xyz is not None:
-        return RigidTransform(R, np.asarray(_vector3(xyz, "xyz")))
-    v = shape_mesh.vertices @ R.matrix().T
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    centre = 0.5 * (lo + hi)
-    return RigidTransform(R, [spot_xy[0] - centre[0], spot_xy[1] - centre[1], -lo[2]])
