@@ -139,8 +139,8 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
 
 
 #: How many fine sweeps of a blocked hand the last look may spend per couple it searches:
-#: a sweep that finds the hand blocked costs about what a fine search costs (5 to 80 ms on the
-#: wild benchmark's objects) and is not counted as one.
+#: a sweep that finds the hand blocked costs about what a fine search costs and is not
+#: counted as one.
 SWEEPS_PER_COUPLE = 2
 
 
