@@ -14,9 +14,9 @@ nothing is the costly kind).
 
 Only for arms with a closed form whose collision geometry the depth bound covers, and when
 the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule, theta_6
-and the elevation difference at the IK's scales, weights 1). Not for an arm whose geometry
-fixes its elbow's elevation (its ranking has other criteria). The planner calls both only
-among obstacles: on an open table its best is the reference's already.
+and the elevation difference at the IK's scales, or elbow-down for an arm whose geometry fixes
+its elbow's elevation; weights 1). The planner calls both only among obstacles: on an open
+table its best is the reference's already.
 """
 
 from __future__ import annotations
@@ -101,6 +101,8 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]
     known = pre_ik_scores([_base(r) for r in planned], weighted)
     least = np.array([solver.least_costs.get(r.index, np.inf) for r in planned])
+    none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
+    least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
     order = np.argsort(known + least, kind="stable")
     fine = solver.fine_search()
     out = list(records)
@@ -115,8 +117,8 @@ def closer_look(solver, station, records: list, weighted, options) -> tuple:
                 continue
             infeasible -= 1
         looked += 1
-        # Only postures whose score could beat the best (the cost less its pad-face term is
-        # the score's part after the IK).
+        # Only postures whose score could beat the best (the IK's cost is the score's part
+        # after the IK).
         sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=best - known[k], fast=False)
         solver.counts["batches"] += sol.closed_form_batches
         if not sol.feasible:
@@ -295,11 +297,15 @@ def _tolerance(score: float, tol: float) -> float:
 
 def _cost_is_score(weighted, ik) -> bool:
     """Whether the ranking's criteria after the IK are exactly the IK cost's terms (theta_6
-    and the elevation difference, weights 1, the same scales): then a ceiling on the score
-    is one on the cost less its pad-face term."""
-    scale = {"theta_6": ik.wrist_scale_deg, "elevation_difference": ik.elbow_scale_deg}
+    and the elevation difference, or elbow-down for an arm whose elevation is fixed; weights
+    1, the same scales): then a ceiling on the score is one on the cost."""
+    from . import criteria
+
+    scale = {"theta_6": ik.wrist_scale_deg, "elevation_difference": ik.elbow_scale_deg,
+             "elbow_down": criteria.get("elbow_down").scale}  # fmt: skip
     after = [w for w in weighted if not w.criterion.before_ik]
-    if {w.name for w in after} != set(scale):
+    names = {w.name for w in after}
+    if names not in ({"theta_6", "elevation_difference"}, {"theta_6", "elbow_down"}):
         return False
     return all(w.weight == 1.0 and w.scale == scale[w.name] for w in after)
 

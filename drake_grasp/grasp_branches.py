@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Box
 
+from . import criteria
 from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
 from .elbow import elevations
 from .grasp_geometry import ArmPoints, Branches, DeepPostures, Grid, LinkReach, _turns
@@ -63,7 +64,11 @@ class GraspBranches(HandFree):
         self.slides = hs.pad_face.samples()
         self.w6 = 1.0 / np.radians(o.wrist_scale_deg) ** 2
         self.w_elbow = 1.0 / np.radians(o.elbow_scale_deg) ** 2
-        self.c_slide = 1.0 / o.slide_scale**2
+        # An arm whose geometry fixes the elevation (0 or 180 deg) is ranked by elbow-down in
+        # place of the difference (criteria/elbow_down.py): its cost's elbow term is that one.
+        self.fixed = st.elbow_plane is not None
+        if self.fixed:
+            self.w_elbow = 1.0 / np.radians(criteria.get("elbow_down").scale) ** 2
         self.psi = np.radians(np.arange(0.0, 360.0, o.psi_step_deg))
         self.step = np.radians(o.psi_step_deg)
         inspector = st.scene_graph.model_inspector()
@@ -152,8 +157,7 @@ class GraspBranches(HandFree):
         the joint limits at the declared pinch point, both signs, every grid rotation where
         the hand clears the table, collisions aside (inf: none); what :meth:`solve` reports
         as ``least_cost``, for many couples in one closed-form batch. ``pad_face``: at every
-        pad-face point of the sweep instead, the cost less its pad-face term (the ranking's
-        own terms)."""
+        pad-face point of the sweep instead."""
         grid = Grid.product((1, -1), self.psi, self.slides if pad_face else self.slides[:1])
         if not len(couples):
             return np.zeros(0)
@@ -165,8 +169,6 @@ class GraspBranches(HandFree):
         R, p, owner = R[clear], p[clear], owner[clear]
         slides = np.tile(grid.slide, (len(couples), 1))[clear]
         pose, cost = self.branches_at(R, p, slides)[:2]
-        if pad_face:
-            cost = cost - self.c_slide * ((slides[pose] - self.pinch) ** 2).sum(1)
         out = np.full(len(couples), np.inf)
         np.minimum.at(out, owner[pose], cost)
         return out
@@ -186,31 +188,36 @@ class GraspBranches(HandFree):
         pose, which = np.nonzero(b.valid)
         q = b.q[pose, which]
         sw = None if b.swivel is None else np.broadcast_to(b.swivel, b.valid.shape)[pose, which]
-        return pose, self.cost(q, slides[pose]), q, which, sw, b
+        return pose, self.cost(q), q, which, sw, b
 
-    def cost(self, q: np.ndarray, slide: np.ndarray) -> np.ndarray:
-        """What the ranking will say of postures q (M, n) whose couple's line crosses the pad
-        face at ``slide`` (M, 2): ``(theta_6 / wrist_scale)^2 + (difference /
-        elbow_scale)^2``, the difference between the human-predicted elevation for the
-        posture's own wrist and the posture's elbow elevation (both unsigned, as ranked),
-        plus the SNOPT program's pad-face cost toward the pinch point. A posture whose
-        elevation is undefined costs ``UNDEFINED`` (the planner would reject it)."""
-        r = self.residuals(q, slide)
-        return np.where(np.isfinite(r[:, 3]), (np.nan_to_num(r) ** 2).sum(1), UNDEFINED)
+    def cost(self, q: np.ndarray) -> np.ndarray:
+        """What the ranking will say of postures q (M, n) after the IK, its own terms at the
+        IK's scales: ``(theta_6 / wrist_scale)^2 + (difference / elbow_scale)^2``, the
+        difference between the human-predicted elevation for the posture's own wrist and the
+        posture's elbow elevation (both unsigned, as ranked); for an arm whose geometry fixes
+        the elevation, ``(elevation / elbow_down scale)^2`` in its place. Where the couple's
+        line crosses the pad face is free (no term: the SNOPT program's pull toward the pinch
+        point would trade score for it). A posture whose elevation is undefined costs
+        ``UNDEFINED`` (the planner would reject it)."""
+        r = self.residuals(q)
+        return np.where(np.isfinite(r[:, 1]), (np.nan_to_num(r) ** 2).sum(1), UNDEFINED)
 
-    def residuals(self, q: np.ndarray, slide: np.ndarray) -> np.ndarray:
-        """The cost's terms before squaring (M, 4): theta_6, the pad-face point's two
-        coordinates off the pinch point, and the elevation difference, each over its scale
-        (NaN where the elevation is undefined)."""
+    def residuals(self, q: np.ndarray) -> np.ndarray:
+        """The cost's terms before squaring (M, 2): theta_6 and the elbow's term (the
+        elevation difference, or the elevation itself for a fixed-elevation arm), each over
+        its scale (NaN where the elevation is undefined)."""
         gik = self.gik
-        r = np.empty((len(q), 4))
+        r = np.empty((len(q), 2))
         r[:, 0] = np.sqrt(self.w6) * q[:, self.wrist_col]
-        r[:, 1:3] = np.sqrt(self.c_slide) * (slide - self.pinch)
         if len(q):
             p_WS, p_WE, p_WR = self.points(q)
             with np.errstate(invalid="ignore", divide="ignore"):
-                gamma = gik.human.elevations(gik.X_BW.multiply(p_WR.T).T)
-                r[:, 3] = np.sqrt(self.w_elbow) * (np.abs(gamma) - np.abs(elevations(p_WS, p_WE, p_WR)))
+                robot = np.abs(elevations(p_WS, p_WE, p_WR))
+                if self.fixed:
+                    r[:, 1] = np.sqrt(self.w_elbow) * robot
+                else:
+                    gamma = gik.human.elevations(gik.X_BW.multiply(p_WR.T).T)
+                    r[:, 1] = np.sqrt(self.w_elbow) * (np.abs(gamma) - robot)
         return r
 
     # -- one couple ------------------------------------------------------------------------
@@ -321,7 +328,7 @@ class GraspBranches(HandFree):
         gik, o = self.gik, self.gik.options
         e1, e2 = perpendicular_basis(y)
         arc = ApproachArc(sign, psi, self.step, np.cos(psi) * e1 + np.sin(psi) * e2, tuple(self.pinch))
-        best = (self.cost(q[None], np.asarray(slide, float)[None])[0] if check else np.inf, q, check)
+        best = (self.cost(q[None])[0] if check else np.inf, q, check)
         q_full = gik.station.q_full(q)
         target = None
         for _ in range(o.elbow_rounds):
@@ -332,7 +339,7 @@ class GraspBranches(HandFree):
             if not ok:
                 break
             named = gik.station.q_named(q_full)
-            cost = self.cost(named[None], self._slide_of(named, g)[None])[0]
+            cost = self.cost(named[None])[0]
             if cost < best[0]:
                 work["fk"] += 1
                 check1 = gik.verify(q_full, g, y)
@@ -389,12 +396,6 @@ class GraspBranches(HandFree):
         work["batches"] += 1
         i, check_i, _ = self._first_verified(g, y, br, None, work, ceiling=start.cost)
         return (start, check) if i is None else (self.start(br, grid, i), check_i)
-
-    def _slide_of(self, q, g) -> np.ndarray:
-        """Where the couple's line crosses the pad face at posture q (named order) [m]."""
-        gik = self.gik
-        gik.station.set_q(gik.station.q_full(q))
-        return gik.pad_point(gik.hand.CalcPoseInWorld(gik.station.plant_context), g)[1:]
 
     def _first_verified(
         self, g, y, br: Branches, max_checks: int | None, work: dict, ceiling=np.inf, hand_id=None

@@ -5,11 +5,12 @@ grid: the rotation psi about the closing axis every ``PSI_STEP_DEG``, both signs
 face's points of the hand sweep (the pinch point, its corners, edge midpoints and centre),
 every branch of the arm's closed form (a
 7-joint arm's swivel angle on a fine set about the human-predicted elbow and its mirror,
-and coarsely all round). Postures are taken by cost with the same margins and verification
-as the fast path, until one passes; pad-face points are visited from the pinch point
-outward and left once their pad-face cost alone exceeds the best verified posture's cost
-(nothing there can be better). The best posture found is refined locally as the fast path's
-is (:mod:`~drake_grasp.grasp_refine`), also from the best posture of each other branch kind
+and coarsely all round). Postures are taken by cost (the ranking's own terms after the IK:
+:meth:`~drake_grasp.grasp_branches.GraspBranches.cost`) with the same margins and
+verification as the fast path, until one passes; pad-face points are visited from the pinch
+point outward (ties go to the nearer), each only below the best verified cost so far. The
+best posture found is refined locally as the fast path's is
+(:mod:`~drake_grasp.grasp_refine`), also from the best posture of each other branch kind
 that comes near it. The fast path's answer for the couple is one more candidate, so the
 reference holds whatever the fast planner finds (its refinement and SNOPT rescue reach
 postures between the grid's).
@@ -52,15 +53,14 @@ class ExhaustiveBranches:
         self.psi = np.radians(np.arange(0.0, 360.0, PSI_STEP_DEG))
         self.step = np.radians(PSI_STEP_DEG)
         slides = branches.slides
-        cost = branches.c_slide * ((slides - branches.pinch) ** 2).sum(1)
-        order = np.argsort(cost, kind="stable")
-        self.slides, self.slide_cost = slides[order], cost[order]
+        order = np.argsort(((slides - branches.pinch) ** 2).sum(1), kind="stable")  # pinch point first
+        self.slides = slides[order]
         hs = gik.hand_sweep
         p_H = hs._points_B @ hs.X_HL.rotation().matrix().T + hs.X_HL.translation()
         reach = np.linalg.norm(p_H - gik.p_HP, axis=1).max()
         self.hand_reach = float(reach + np.abs(self.slides - branches.pinch).sum(1).max() + HULL_SLACK)
         self.exact_swivel = branches.srs and _elevation_is_swivel(branches)
-        # Pad-face points in batches: the pinch point alone, then the others by their cost.
+        # Pad-face points in batches: the pinch point alone, then the others outward.
         c = 1 if branches.srs else CHUNK
         self.chunks = [slice(0, 1)] + [
             slice(k, min(k + c, len(self.slides))) for k in range(1, len(self.slides), c)
@@ -70,18 +70,16 @@ class ExhaustiveBranches:
     def rows(self, g, y, slides: np.ndarray, ceiling: float) -> tuple:
         """The fine grid's hand poses at ``slides`` whose hand clears the table, as a Grid,
         with their swivel angles (7-joint arms: each pose once per swivel, (M, 1); else None),
-        the hand pose each row is (for the hand check) and each row's least possible cost
-        (its pad-face term, and a 7-joint arm's elevation term, known from the swivel alone:
-        the elbow's elevation is its swivel angle), only rows below ``ceiling``."""
+        and the hand pose each row is (for the hand check); for a 7-joint arm only the rows
+        whose elevation term, known from the swivel alone (the elbow's elevation is its swivel
+        angle), is below ``ceiling``."""
         B, gik = self.B, self.gik
         grid = Grid.product((1, -1), self.psi, slides)
         R, p = B.hand_poses(g, y, grid)
         keep = B.table_gaps(R, p) >= gik.options.collision_margin
-        bound = B.c_slide * ((grid.slide - B.pinch) ** 2).sum(1)
         pose = np.arange(len(grid))
         if not B.srs:
-            keep &= bound < ceiling
-            return Grid(grid.sign[keep], grid.psi[keep], grid.slide[keep]), None, pose[keep], bound[keep]
+            return Grid(grid.sign[keep], grid.psi[keep], grid.slide[keep]), None, pose[keep]
         form = B.ik._solver
         p_WR = R @ form.w0_T + p
         keep &= form.sp3(np.sqrt(((p_WR - form.S) ** 2).sum(1)))[1]  # the elbow reaches the wrist
@@ -90,19 +88,17 @@ class ExhaustiveBranches:
         coarse = np.broadcast_to(np.radians(SWIVEL_COARSE_DEG), (len(gamma), len(SWIVEL_COARSE_DEG)))
         sw = np.hstack([gamma[:, None] + fine, -gamma[:, None] + fine, coarse])
         sw = np.angle(np.exp(1j * sw))  # into (-pi, pi]
+        ok = np.broadcast_to(keep[:, None], sw.shape)
         if self.exact_swivel:
-            bound = bound[:, None] + B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2
-        else:
-            bound = np.broadcast_to(bound[:, None], sw.shape)
-        ok = keep[:, None] & (bound < ceiling)
+            ok = ok & (B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2 < ceiling)
         k, j = np.nonzero(ok)
-        return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[k, j][:, None], pose[k], bound[k, j]
+        return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[k, j][:, None], pose[k]
 
     def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
         """The least-cost verified posture of the couple on the fine grid, refined, as an
-        :class:`~drake_grasp.ik.IKSolution`; only postures whose cost less its pad-face term
-        (the ranking's own terms) is below ``ceiling`` are looked at (none found:
-        infeasible, with the reason). ``fast``: the fast path's answer is one more candidate."""
+        :class:`~drake_grasp.ik.IKSolution`; only postures whose cost (the ranking's own
+        terms after the IK) is below ``ceiling`` are looked at (none found: infeasible, with the reason).
+        ``fast``: the fast path's answer is one more candidate."""
         B = self.B
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
@@ -111,9 +107,9 @@ class ExhaustiveBranches:
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
         best = np.inf
         for chunk in self.chunks:
-            if self.slide_cost[chunk.start] >= best:
-                break  # the pad-face cost alone of every point left exceeds the best posture's
-            grid, sw, pose, _ = self.rows(g, y, self.slides[chunk], best)
+            if best <= 0.0:
+                break  # nothing scores below 0
+            grid, sw, pose = self.rows(g, y, self.slides[chunk], best)
             clear += len(np.unique(pose))
             if not len(grid):
                 continue
@@ -122,10 +118,7 @@ class ExhaustiveBranches:
             work["evaluations"] += len(grid)
             exact += br.exact
             within += len(br.q)
-            limit = best
-            if np.isfinite(ceiling):  # per branch: its pad-face term plus the ceiling
-                pad = B.c_slide * ((grid.slide[br.pose] - B.pinch) ** 2).sum(1)
-                limit = np.minimum(best, pad + ceiling)
+            limit = min(best, ceiling)
             i, check, _ = B._first_verified(g, y, br, None, work, ceiling=limit, hand_id=pose[br.pose])
             first = first or check
             if i is None:
@@ -164,7 +157,7 @@ class ExhaustiveBranches:
                     if cost < found[0]:
                         found = (cost, q, check1, start.sign)
         if fast_sol and fast_sol.feasible:
-            cost = float(B.cost(fast_sol.q[None], B._slide_of(fast_sol.q, g)[None])[0])
+            cost = float(B.cost(fast_sol.q[None])[0])
             if cost < found[0]:
                 found = (cost, fast_sol.q, fast_sol.verification, fast_sol.sign)
         return B._solution(True, np.asarray(found[1]).copy(), "", found[2], found[3], work)

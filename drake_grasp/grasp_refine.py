@@ -90,7 +90,7 @@ class Refiner:
         return X
 
     def evaluate(self, g, y, start: Start, X: np.ndarray) -> tuple:
-        """``(cost (M,), residuals (M, 4), q (M, n))`` of the branch ``start.kind`` at
+        """``(cost (M,), residuals (M, 2), q (M, n))`` of the branch ``start.kind`` at
         parameter rows X; cost inf and residuals NaN where the branch misses the pose, leaves
         the joint limits or brings the hand within the margin of the table."""
         from .grasp_branches import Grid
@@ -107,9 +107,9 @@ class Refiner:
         B.gik.counts["poses"] += M
         q = b.q[:, start.kind]
         ok = b.valid[:, start.kind] & (B.table_gaps(R, p) >= self.margin)
-        r = np.full((M, 4), np.nan)
+        r = np.full((M, 2), np.nan)
         if ok.any():
-            r[ok] = B.residuals(q[ok], grid.slide[ok])
+            r[ok] = B.residuals(q[ok])
         cost = np.where(np.isfinite(r).all(1), (r * r).sum(1), np.inf)
         return cost, r, q
 
@@ -154,7 +154,7 @@ class Refiner:
             return Refined(start.psi, start.slide.copy(), start.swivel, np.zeros(2), 0.0, start.q.copy(),
                            float(start.cost), *work)  # fmt: skip
         best = (f[0], X[0], q[0])
-        J0 = np.nan_to_num((r[1:] - r[0]) / np.where(x0 + h > hi, -h, h)[:, None])  # (7, 4) at no tilt
+        J0 = np.nan_to_num((r[1:] - r[0]) / np.where(x0 + h > hi, -h, h)[:, None])  # (7, 2) at no tilt
         grad = J0[j : j + 2] @ r[0]
         theta = float(np.arctan2(-grad[1], -grad[0])) if self.tilt > 0 else 0.0
         c, sn = np.cos(theta), np.sin(theta)

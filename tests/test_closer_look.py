@@ -113,8 +113,8 @@ def test_the_fine_search_keeps_to_its_ceiling():
     c = plan.best
     free = fine.solve(c.grasp_center, c.closing_axis, fast=False)
     assert free.feasible
-    cost = float(B.cost(free.q[None], B._slide_of(free.q, c.grasp_center)[None])[0])
-    fast = float(B.cost(c.q[None], B._slide_of(c.q, c.grasp_center)[None])[0])
+    cost = float(B.cost(free.q[None])[0])
+    fast = float(B.cost(c.q[None])[0])
     assert cost <= fast + 1e-9  # the fine grid holds the fast grid's postures
     nothing = fine.solve(c.grasp_center, c.closing_axis, ceiling=0.0, fast=False)
     assert not nothing.feasible and "no verified posture" in nothing.reason

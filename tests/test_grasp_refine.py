@@ -73,7 +73,7 @@ def test_the_planned_answers_pass_the_independent_checks_and_beat_the_grid():
         assert st.min_distance(st.q_full(c.q), real=False)[0] >= 0.009
     c = plan.best
     start = _grid_start(B, c.grasp_center, c.closing_axis)
-    assert B.cost(c.q[None], np.asarray(c.pad_point)[None])[0] < start.cost
+    assert B.cost(c.q[None])[0] < start.cost
 
 
 def test_reach_weights_bound_how_far_the_arm_moves():
