@@ -87,6 +87,23 @@ def test_the_bottle_keeps_its_best_couple_and_score():
     assert closed.counts["feasible"] >= snopt.counts["feasible"]
 
 
+@pytest.mark.parametrize("robot, elbow", [("humanoid_right", "elevation_difference"), ("ur5e", "elbow_down")])
+def test_the_cost_is_the_ranking_after_the_ik(robot, elbow):
+    """The closed form ranks a couple's postures by what the ranking will say of them: its
+    cost is the score's part after the IK, whatever the pad-face point (no pull toward the
+    pinch point to trade score for), with elbow-down in the difference's place for an arm
+    whose geometry fixes the elevation."""
+    plan, _, solver = _solver(robot)
+    B = solver.branches
+    assert B.fixed == (elbow == "elbow_down")
+    scale = {"theta_6": 30.0, "elevation_difference": 10.0, "elbow_down": 90.0}
+    away = 0
+    for c in plan.feasible:
+        after = sum((c.criteria[k] / scale[k]) ** 2 for k in ("theta_6", elbow))
+        assert B.cost(np.asarray(c.q)[None])[0] == pytest.approx(after, rel=1e-9, abs=1e-12)
+        away += np.hypot(*c.pad_point) > 1e-3
+    assert away  # some postures' contacts lie off the pinch point, and cost nothing for it
+
 def test_an_arm_without_a_closed_form_keeps_the_snopt_program():
     from importlib import metadata
 
