@@ -181,7 +181,8 @@ def grasp_ik_part(results: dict) -> list:
             "and CPU, median; the work per candidate, counts that do not drift with the machine: "
             "closed-form batches, hand poses they solved, distance queries of the arm and of the hand "
             "alone, verifications, SNOPT solves; `before`: the best score at e5f387c, the closed form "
-            "with its SNOPT polish)",
+            "with its SNOPT polish; `before rejected`: today's verification rejects the posture then "
+            "best, for the reason given)",
             "",
             table([r for r in g["rows"] if "error" not in r], grasp_ik.COLUMNS),
         ]

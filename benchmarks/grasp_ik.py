@@ -1,10 +1,11 @@
 """The grasp IK on every shipped object with every shipped robot and on every shipped scene:
 best score against the answers before the closed-form refinement (``grasp_ik_baseline.json``,
-measured at e5f387c), feasible candidates, the IK's time per candidate (the hand check and
-the solve of each planned couple, wall clock and CPU) and its work per candidate: counts
-that do not drift with the machine (closed-form batches and the hand poses they solved,
-distance queries of the arm and of the hand alone, verifications, SNOPT solves); and the
-bottle grasp after the first plan of a process.
+measured at e5f387c, with the posture then best: a lower score before whose posture today's
+verification rejects is reported as such, not as a loss), feasible candidates, the IK's time
+per candidate (the hand check and the solve of each planned couple, wall clock and CPU) and
+its work per candidate: counts that do not drift with the machine (closed-form batches and
+the hand poses they solved, distance queries of the arm and of the hand alone,
+verifications, SNOPT solves); and the bottle grasp after the first plan of a process.
 
 ``python -m benchmarks.grasp_ik [--quick] [--robots NAME ...] [--snopt]`` prints the table and
 writes ``out/bench/grasp_ik.json``; ``--snopt`` also plans each case with the SNOPT program
@@ -119,9 +120,25 @@ def run_case(case: tuple, methods: dict, before: dict) -> list:
             "ik_s": p.timings_s["ik"],
         }
         row.update({k: sum(r[k] for r in t) / n for k in WORK})
-        row["vs_before"] = verdict(row["best_score"], row["before"], known=key in before.get(name, {}))
+        was = before.get(name, {}).get(key, {})
+        row["vs_before"] = verdict(row["best_score"], row["before"], known=bool(was))
+        if row["vs_before"] == "WORSE" and (why := rejected_today(was)):
+            row["vs_before"] = f"before rejected: {why}"
         rows.append(row)
     return rows
+
+
+def rejected_today(was: dict) -> str | None:
+    """Why today's verification rejects the posture recorded as the best before (``q`` of
+    the couple ``grasp_center``, ``closing_axis``), on the station of the plan just made;
+    None when it passes or none was recorded. An answer the checks added since reject is not
+    one today's planner should match."""
+    if "q" not in was:
+        return None
+    station, solver = EVALUATOR._idle[2:4]
+    check = solver.verify(station.q_full(np.asarray(was["q"], float)), np.asarray(was["grasp_center"], float),
+                          np.asarray(was["closing_axis"], float))  # fmt: skip
+    return None if check.ok else check.reason
 
 
 def verdict(score, before, *, known: bool = True) -> str:
@@ -237,11 +254,19 @@ def goal_rows(res: dict, drift=lambda *a: "-") -> list:
     if judged:
         worse = [r for r in judged if r["vs_before"].startswith("WORSE")]
         better = sum(r["vs_before"].startswith("better") for r in judged)
+        gone = [r for r in judged if r["vs_before"].startswith("before rejected")]
+        same = len(judged) - better - len(worse) - len(gone)
         rows.append(
             {
                 "goal": "grasp IK: the same or a better best score than before (e5f387c) on every case",
-                "measured": f"{len(judged) - better - len(worse)} same, {better} better, {len(worse)} worse"
-                + (f" ({', '.join(r['robot'] + ' ' + r['case'] for r in worse)})" if worse else ""),
+                "measured": f"{same} same, {better} better, {len(worse)} worse"
+                + (f" ({', '.join(r['robot'] + ' ' + r['case'] for r in worse)})" if worse else "")
+                + (
+                    f"; {len(gone)} lower before, with a posture today's checks reject "
+                    f"({', '.join(r['robot'] + ' ' + r['case'] for r in gone)})"
+                    if gone
+                    else ""
+                ),
                 "drift": "-",
                 "met": "yes" if not worse else "no",
             }

@@ -114,3 +114,20 @@ def test_hostile_runner_judges_cases(tmp_path):
     held, why = run_case(wrong, tmp_path / "b", {})
     assert not held and "exit 0, not (2,)" in why
     assert run_case(Case(API, "a plain error", call=lambda: int("x")), tmp_path, {})[0] is False
+
+
+def test_a_lower_score_before_whose_posture_todays_checks_reject_is_not_a_loss():
+    """The baseline's best in front of the post scored lower, with a palm that cannot back off
+    past the post (a check added since): the benchmark says so instead of counting a loss."""
+    import drake_grasp as dg
+    from benchmarks import grasp_ik
+
+    was = grasp_ik.baseline()["closed form"]["humanoid_right post_blocks_front.yaml"]
+    plan = grasp_ik.plan(("humanoid_right", None, "post_blocks_front.yaml"), dg.IKOptions())
+    assert plan.best.score > was["best_score"]
+    why = grasp_ik.rejected_today(was)
+    assert why is not None and "cannot back off" in why
+    best = plan.best
+    now = {"q": best.q, "grasp_center": best.grasp_center, "closing_axis": best.closing_axis}
+    assert grasp_ik.rejected_today(now) is None  # today's own answer passes the same check
+    assert grasp_ik.verdict(best.score, was["best_score"]) == "WORSE"

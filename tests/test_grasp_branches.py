@@ -104,6 +104,7 @@ def test_the_cost_is_the_ranking_after_the_ik(robot, elbow):
         away += np.hypot(*c.pad_point) > 1e-3
     assert away  # some postures' contacts lie off the pinch point, and cost nothing for it
 
+
 def test_an_arm_without_a_closed_form_keeps_the_snopt_program():
     from importlib import metadata
 
