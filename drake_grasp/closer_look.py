@@ -15,8 +15,8 @@ nothing is the costly kind).
 Only for arms with a closed form whose collision geometry the depth bound covers, and when
 the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule, theta_6
 and the elevation difference at the IK's scales, or elbow-down for an arm whose geometry fixes
-its elbow's elevation; weights 1). The planner calls both only among obstacles: on an open
-table its best is the reference's already.
+its elbow's elevation; weights 1). The planner calls both among obstacles; on an open table,
+where the first look's couples are the reference's, the closer look of the best couple alone.
 """
 
 from __future__ import annotations
@@ -90,19 +90,28 @@ def _best(feasible, weighted) -> float:
     return float(scores(values(feasible, weighted), weighted).min())
 
 
-def closer_look(solver, station, records: list, weighted, options) -> tuple:
+def closer_look(solver, station, records: list, weighted, options, *, best_only: bool = False) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
-    by its better posture, and a note for the plan (None when nothing was looked at)."""
+    by its better posture, and a note for the plan (None when nothing was looked at).
+    ``best_only``: only the best couple, when the IK's part of its score exceeds the
+    tolerance (on an open table: its posture may be held off a better one by the object, the
+    table or the joint limits, between the grid's rotations or pad-face points; its estimate
+    on the grid does not say so)."""
     o = options
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
         return records, None
     best = start = _best(feasible, weighted)
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]
+    if best_only:
+        planned = [feasible[int(np.argmin(scores(values(feasible, weighted), weighted)))]]
     known = pre_ik_scores([_base(r) for r in planned], weighted)
-    least = np.array([solver.least_costs.get(r.index, np.inf) for r in planned])
-    none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
-    least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
+    if best_only:
+        least = np.zeros(1)  # the cost's own floor
+    else:
+        least = np.array([solver.least_costs.get(r.index, np.inf) for r in planned])
+        none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
+        least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
     order = np.argsort(known + least, kind="stable")
     fine = solver.fine_search()
     out = list(records)

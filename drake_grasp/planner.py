@@ -177,13 +177,14 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             records = _solve(
                 station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
             )
-        # What could still beat the best, among obstacles (on an open table the first look is
-        # the reference's): the couples left out, then the planned ones on the fine grid.
-        could_win = closer = None
+        # What could still beat the best: among obstacles, the couples left out, then the
+        # planned ones on the fine grid; on an open table (where the first look's couples are
+        # the reference's), the best couple alone on the fine grid.
+        could_win = None
         if scene.obstacles:
             left = cset.second_look(records)
             records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
-            records, closer = closer_look(solver, station, records, weighted, o)
+        records, closer = closer_look(solver, station, records, weighted, o, best_only=not scene.obstacles)
         records, last = last_look(solver, station, records, weighted, o)
         records, proved = prove_infeasible(solver, station, records, o)
         timings["ik"] = time.perf_counter() - ti
