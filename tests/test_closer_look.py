@@ -64,15 +64,19 @@ def test_a_couple_the_first_look_left_out_that_could_win(tmp_path):
     assert_best_is_real(on, tmp_path)
 
 
-def test_not_for_an_arm_whose_elevation_its_geometry_fixes():
-    # The UR5e's ranking has criteria the IK's cost does not (elbow down): no bound.
+def test_an_arm_whose_elevation_its_geometry_fixes_takes_it_by_elbow_down():
+    # The UR5e ranks by elbow-down in the difference's place, and its IK cost is that term:
+    # the cost bounds the score, so its best couple on the table gets the fine search too.
     o = dataclasses.replace(GRASP, max_candidates=8)
     on = dg.plan_grasp(OBJECTS / "bottle.obj", robot="ur5e", options=o)
     off = dg.plan_grasp(
         OBJECTS / "bottle.obj", robot="ur5e", options=dataclasses.replace(o, closer_look=None)
     )
-    assert on.best_index == off.best_index and on.best.score == off.best.score
-    assert not any("closer look" in n or "could beat" in n for n in on.notes)
+    assert "elbow_down" in on.best.criteria and "elevation_difference" not in on.best.criteria
+    (note,) = [n for n in on.notes if n.startswith("closer look:")]
+    assert "1 couple(s)" in note
+    assert not any(n.startswith("closer look:") for n in off.notes)
+    assert on.best.score <= off.best.score + 1e-12
 
 
 def test_its_options_are_checked():
