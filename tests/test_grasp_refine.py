@@ -3,6 +3,8 @@ independent plant within the program's own tolerances, the reach bound that lets
 rule out postures near it checked against Drake's own poses, and the duplicate search against
 its definition."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import OBJECTS, independent_plant, pads_hold, plant_positions
@@ -173,9 +175,11 @@ def test_the_local_search_finds_the_postures_between_the_grid_points():
     from pydrake.math import RigidTransform
 
     X_WO = RigidTransform([0.35, -0.10, 0.0])
-    coarse = dg.PlanOptions(plan_motion=False, ik=dg.IKOptions(local_search=False))
+    # The closer look of the best couple (the fine grid) finds it too: off, to see this one.
+    alone = dataclasses.replace(GRASP, closer_look=None)
+    coarse = dataclasses.replace(alone, ik=dg.IKOptions(local_search=False))
     without = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=coarse)
-    plan = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=GRASP)
+    plan = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=alone)
     assert plan.best.score < 0.8 * without.best.score
     for c in plan.feasible:  # couple by couple, worse by 1 % at most (steps only to clear postures)
         other = without.candidates[c.index]
