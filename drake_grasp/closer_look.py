@@ -93,25 +93,26 @@ def _best(feasible, weighted) -> float:
 def closer_look(solver, station, records: list, weighted, options, *, best_only: bool = False) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
     by its better posture, and a note for the plan (None when nothing was looked at).
-    ``best_only``: only the best couple, when the IK's part of its score exceeds the
-    tolerance (on an open table: its posture may be held off a better one by the object, the
-    table or the joint limits, between the grid's rotations or pad-face points; its estimate
-    on the grid does not say so)."""
+    The best couple is searched whenever the IK's part of its score exceeds the tolerance
+    (its posture may be held off a better one by the object, an obstacle, the table or the
+    joint limits, between the grid's rotations or pad-face points; its estimate on the grid
+    does not say so). ``best_only``: that couple alone (on an open table)."""
     o = options
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
         return records, None
     best = start = _best(feasible, weighted)
+    leader = feasible[int(np.argmin(scores(values(feasible, weighted), weighted)))].index
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]
     if best_only:
-        planned = [feasible[int(np.argmin(scores(values(feasible, weighted), weighted)))]]
+        planned = [records[leader]]
     known = pre_ik_scores([_base(r) for r in planned], weighted)
-    if best_only:
-        least = np.zeros(1)  # the cost's own floor
-    else:
-        least = np.array([solver.least_costs.get(r.index, np.inf) for r in planned])
-        none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
-        least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
+    least = np.array([solver.least_costs.get(r.index, np.inf) for r in planned])
+    none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
+    least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
+    # The best couple's own estimate is the cost's floor: its posture may be held off a better
+    # one between the grid's samples, which its grid estimate does not say.
+    least[[k for k, r in enumerate(planned) if r.index == leader]] = 0.0
     order = np.argsort(known + least, kind="stable")
     fine = solver.fine_search()
     out = list(records)

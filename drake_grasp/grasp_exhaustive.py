@@ -96,9 +96,11 @@ class ExhaustiveBranches:
 
     def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
         """The least-cost verified posture of the couple on the fine grid, refined, as an
-        :class:`~drake_grasp.ik.IKSolution`; only postures whose cost (the ranking's own
-        terms after the IK) is below ``ceiling`` are looked at (none found: infeasible, with the reason).
-        ``fast``: the fast path's answer is one more candidate."""
+        :class:`~drake_grasp.ik.IKSolution`; only grid postures whose cost (the ranking's own
+        terms after the IK) could be refined below ``ceiling`` are looked at (below
+        ``_near(ceiling)``: the refinement lowers a cost by up to a few tenths of it), none
+        found: infeasible, with the reason. ``fast``: the fast path's answer is one more
+        candidate."""
         B = self.B
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
@@ -118,7 +120,7 @@ class ExhaustiveBranches:
             work["evaluations"] += len(grid)
             exact += br.exact
             within += len(br.q)
-            limit = min(best, ceiling)
+            limit = min(best, _near(ceiling))
             i, check, _ = B._first_verified(g, y, br, None, work, ceiling=limit, hand_id=pose[br.pose])
             first = first or check
             if i is None:
