@@ -50,6 +50,24 @@ def _raised(x, y, z):
     return dict(X_WO=RigidTransform([x, y, z]), obstacles=(support,))
 
 
+@pytest.mark.parametrize("where", [(0.25, 0.20, 0.0), (0.45, -0.25, 0.35)])
+def test_the_best_couple_held_off_its_better_posture(where, tmp_path):
+    # On the open table at (0.25, 0.20) and raised at (0.45, -0.25, 0.35): the best couple's
+    # refined grid posture is held off a far better one (another pad-face point, between the
+    # grid's rotations) that its estimate on the grid does not show; it is always searched
+    # when the IK's part of its score is above the tolerance.
+    x, y, z = where
+    kw = _raised(x, y, z) if z else {"X_WO": RigidTransform([x, y, 0.0])}
+    off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF, **kw)
+    on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
+    assert on.best_index == off.best_index
+    assert on.best.score < 0.9 * off.best.score
+    assert on.best.search == "reference" and off.best.search == "fast"
+    (note,) = [n for n in on.notes if n.startswith("closer look:")]
+    assert z or "1 couple(s)" in note  # on the open table the best couple alone
+    assert_best_is_real(on, tmp_path)
+
+
 def test_a_couple_the_first_look_left_out_that_could_win(tmp_path):
     # Raised beside the arm: the best couple is 5.2 deg off head-on, in an axis group the first
     # look leaves out (16 oblique groups are planned); its cone and torque and the least cost
