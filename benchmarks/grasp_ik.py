@@ -105,6 +105,7 @@ def run_case(case: tuple, methods: dict, before: dict) -> list:
         t = timer.rows
         n = max(len(t), 1)
         key = f"{p.robot['name']} {case[2] or case[1]}"
+        was = before.get(name, {}).get(key, {})
         row = {
             "robot": p.robot["name"],
             "case": case[2] or case[1],
@@ -113,14 +114,13 @@ def run_case(case: tuple, methods: dict, before: dict) -> list:
             "feasible": p.counts["feasible"],
             "best": p.best_index,
             "best_score": None if p.best is None else p.best.score,
-            "before": before.get(name, {}).get(key, {}).get("best_score"),
+            "before": was.get("best_score"),
             "ik_ms_median": 1000 * float(np.median([r["wall"] for r in t])) if t else None,
             "ik_ms_mean": 1000 * float(np.mean([r["wall"] for r in t])) if t else None,
             "cpu_ms_median": 1000 * float(np.median([r["cpu"] for r in t])) if t else None,
             "ik_s": p.timings_s["ik"],
         }
         row.update({k: sum(r[k] for r in t) / n for k in WORK})
-        was = before.get(name, {}).get(key, {})
         row["vs_before"] = verdict(row["best_score"], row["before"], known=bool(was))
         if row["vs_before"] == "WORSE" and (why := rejected_today(was)):
             row["vs_before"] = f"before rejected: {why}"

@@ -1,16 +1,16 @@
 """What could still beat the best (docs/method.md, "What could still beat the best"): after
-the looks, in a scene with obstacles, the couples that could still beat the best score by
-more than a tolerance.
+the looks, the couples that could still beat the best score by more than a tolerance.
 
 A couple's criteria known before the IK (friction cone, gravity torque) bound its score from
 below; its estimate adds the least cost the closed form found for it on the fast grid,
 collisions aside. First the couples the looks left out whose bound and estimate could beat
 the best are planned as the first look's were, lowest estimate first, while they still
 could. Then the closer look: planned couples whose estimate could beat the best (their
-least-cost postures on the grid collided) are searched again on the exhaustive reference's
-fine grid (:mod:`~drake_grasp.grasp_exhaustive`); feasible couples all, of those the grid
-found no posture for the ``closer_look_couples`` most promising (a fine search that finds
-nothing is the costly kind).
+least-cost postures on the grid collided), and the best couple whenever the IK's part of its
+score exceeds the tolerance, are searched again on the exhaustive reference's fine grid
+(:mod:`~drake_grasp.grasp_exhaustive`); feasible couples all, of those the grid found no
+posture for the ``closer_look_couples`` most promising (a fine search that finds nothing is
+the costly kind).
 
 Only for arms with a closed form whose collision geometry the depth bound covers, and when
 the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule, theta_6
@@ -43,7 +43,7 @@ def left_out_that_could_win(solver, station, left_out: list, records: list, weig
     A couple could when its criteria known before the IK leave more than the tolerance below
     the best score so far (a bound: nothing else can beat it), and those plus the least cost of
     its closed-form postures at the pinch point on the grid (collisions aside; where there is
-    none, the least over the pad face of the cost's ranking terms) do too: an estimate, not a
+    none, the least over the pad face) do too: an estimate, not a
     bound (a rotation between the grid's may cost less)."""
     o = options
     feasible = [r for r in records if r.feasible]
@@ -107,12 +107,11 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     if best_only:
         planned = [records[leader]]
     known = pre_ik_scores([_base(r) for r in planned], weighted)
-    least = np.array([solver.least_costs.get(r.index, np.inf) for r in planned])
-    none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
-    least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
     # The best couple's own estimate is the cost's floor: its posture may be held off a better
     # one between the grid's samples, which its grid estimate does not say.
-    least[[k for k, r in enumerate(planned) if r.index == leader]] = 0.0
+    least = np.array([0.0 if r.index == leader else solver.least_costs.get(r.index, np.inf) for r in planned])
+    none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
+    least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
     order = np.argsort(known + least, kind="stable")
     fine = solver.fine_search()
     out = list(records)
@@ -267,12 +266,12 @@ def check_provable(solver, options) -> None:
 
 
 def _searched(solver, station, fine, record, base: dict, ceiling: float) -> tuple:
-    """``(candidate, solved)``: a couple searched as the reference does, postures scoring below
-    ``ceiling`` only. The candidate is the reference's answer (``search`` "reference") when it
-    is feasible or when nothing was left out (no ceiling), else the record as it was. A couple
-    whose hand the fast sweep found blocked is swept alone on the fine grid first (``solved``
-    False when it is blocked there too); it was never solved, so its search takes the fast
-    path too, as the reference's does."""
+    """``(candidate, solved)``: a couple searched as the reference does, only grid postures
+    that could be refined below ``ceiling``. The candidate is the reference's answer
+    (``search`` "reference") when it is feasible or when nothing was left out (no ceiling),
+    else the record as it was. A couple whose hand the fast sweep found blocked is swept alone
+    on the fine grid first (``solved`` False when it is blocked there too); it was never
+    solved, so its search takes the fast path too, as the reference's does."""
     g, y = record.grasp_center, record.closing_axis
     blocked = record.code == Code.HAND_BLOCKED
     if blocked and not (sweep := fine.hand_free(g, y)).arcs:

@@ -4,9 +4,10 @@ A couple fixes the grasp centre g and the closing axis +-y; the hand's rotation 
 y, the point of the pad face the couple's line crosses (a, t) and, for a 7-joint arm, the
 elbow's swivel angle are free. Every hand pose of a grid over them is solved at once by the
 arm's closed form (:mod:`~drake_grasp.analytic_ik`), all branches; those within the joint
-limits are scored by the costs the per-candidate SNOPT program minimises (theta_6, the
-elbow toward the human-predicted elbow for the posture's own wrist, the pad-face point
-toward the declared pinch point), exactly, since each branch gives its own wrist. The
+limits are scored by what the ranking will say of them after the IK (theta_6 and the
+elevation difference for the posture's own wrist, or elbow-down for an arm whose geometry
+fixes the elevation; where the line crosses the pad face costs nothing), exactly, since each
+branch gives its own wrist. The
 branches are then checked best first, by Drake's forward kinematics, the joint limits and
 the station's distance query, until one passes; a 1-D refinement of psi (and of the
 swivel) on that branch follows. The grid goes from the declared pinch point to the rest of

@@ -154,7 +154,7 @@ class Refiner:
             return Refined(start.psi, start.slide.copy(), start.swivel, np.zeros(2), 0.0, start.q.copy(),
                            float(start.cost), *work)  # fmt: skip
         best = (f[0], X[0], q[0])
-        J0 = np.nan_to_num((r[1:] - r[0]) / np.where(x0 + h > hi, -h, h)[:, None])  # (7, 2) at no tilt
+        J0 = np.nan_to_num((r[1:] - r[0]) / np.where(x0 + h > hi, -h, h)[:, None])  # (params, 2) at no tilt
         grad = J0[j : j + 2] @ r[0]
         theta = float(np.arctan2(-grad[1], -grad[0])) if self.tilt > 0 else 0.0
         c, sn = np.cos(theta), np.sin(theta)
@@ -170,7 +170,7 @@ class Refiner:
         path, lam, tried_y0 = [], 1e-3, False
         for _ in range(self.iterations):
             f0, yc, _, r0, J = current
-            Js = np.where(np.isfinite(J), J, 0.0).T * ys  # (4, d) in scaled parameters
+            Js = np.where(np.isfinite(J), J, 0.0).T * ys  # (2, d) in scaled parameters
             delta = self._step(Js, r0, lam, yc, ylo, yhi, ys)
             trials = yc + np.array([1.0, 0.5, 0.25])[:, None] * delta
             if not tried_y0:  # the circle's own point, its cost so far only estimated

@@ -42,13 +42,13 @@ class IKOptions:
     # either. 0: not checked.
     backoff: float = 0.03  # [m]
     backoff_step: float = 0.01  # [m]
-    slide_scale: float = 0.01  # [m] pad-face point off the sweep's free one that costs 1
+    slide_scale: float = 0.01  # [m] pad-face point off the pinch point that costs 1 (SNOPT program)
     restarts: int = 2  # seeds per approach arc: warm start or home, then seeded random
     max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
     psi_step_deg: float = 15.0  # sampling of the hand's rotation about the closing axis
     elbow_rounds: int = 2  # re-targeting rounds of the elbow cost, at most
     elbow_target_tol: float = 0.002  # [m] re-targeting stops when the elbow target moves less
-    elbow_scale_deg: float = 10.0  # elevation error that costs 1
+    elbow_scale_deg: float = 10.0  # elevation error that costs 1 (a fixed-elevation arm: elbow_down's)
     wrist_scale_deg: float = 30.0  # theta_6 that costs 1
     seed: int = 0
     # Verification (looser than the program's bounds: solvers land on the bound).

@@ -36,10 +36,10 @@ class PlanOptions:
     # planned too (as the second look): obstacles often leave only poor postures to the
     # couples planned first. None: off.
     wider_look_score: float | None = 1.0
-    # After the looks, in a scene with obstacles, what could still beat the best score by more
-    # than this (absolute and relative): the couples left out are planned, and planned couples
-    # are searched again on the reference's fine grid (docs/method.md, "What could still beat
-    # the best"). None: off.
+    # After the looks, what could still beat the best score by more than this (absolute and
+    # relative): among obstacles the couples left out are planned and planned couples are
+    # searched again on the reference's fine grid, the best couple among them; on an open
+    # table, the best couple alone (docs/method.md, "What could still beat the best"). None: off.
     closer_look: float | None = 0.01
     closer_look_couples: int = 8  # couples the fast grid found no posture for, searched at most
     # When no couple is feasible after the looks: this many of the planned couples, the most

@@ -102,7 +102,7 @@ def test_the_cost_is_the_ranking_after_the_ik(robot, elbow):
         after = sum((c.criteria[k] / scale[k]) ** 2 for k in ("theta_6", elbow))
         assert B.cost(np.asarray(c.q)[None])[0] == pytest.approx(after, rel=1e-9, abs=1e-12)
         away += np.hypot(*c.pad_point) > 1e-3
-    assert away  # some postures' contacts lie off the pinch point, and cost nothing for it
+    assert away  # some contacts lie off the pinch point: a pad-face term would show there
 
 
 def test_an_arm_without_a_closed_form_keeps_the_snopt_program():

@@ -46,7 +46,8 @@ def test_the_command_line_proves_and_the_plan_says_so(tmp_path):
         ).groups(),
     )
     assert other == len(planned) and declared == found + other
-    assert sum(c.search == "reference" for c in plan.feasible) == found  # an open table: no other look
+    # An open table, and the best's score all criteria known before the IK: no closer look.
+    assert sum(c.search == "reference" for c in plan.feasible) == found
     for c in plan.feasible:
         assert not pads_hold(plan, c)
     checker = verifier()
