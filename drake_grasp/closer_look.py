@@ -25,7 +25,7 @@ import dataclasses
 
 import numpy as np
 
-from . import lifetime
+from . import criteria, lifetime
 from .candidates import BASE_FIELDS, Code, pre_ik_scores
 from .errors import OptionsError
 from .evaluate import candidate_of, solve_block
@@ -308,8 +308,6 @@ def _cost_is_score(weighted, ik) -> bool:
     """Whether the ranking's criteria after the IK are exactly the IK cost's terms (theta_6
     and the elevation difference, or elbow-down for an arm whose elevation is fixed; weights
     1, the same scales): then a ceiling on the score is one on the cost."""
-    from . import criteria
-
     scale = {"theta_6": ik.wrist_scale_deg, "elevation_difference": ik.elbow_scale_deg,
              "elbow_down": criteria.get("elbow_down").scale}  # fmt: skip
     after = [w for w in weighted if not w.criterion.before_ik]

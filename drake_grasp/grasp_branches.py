@@ -64,12 +64,11 @@ class GraspBranches(HandFree):
         self.pinch = hs.pad_face.samples()[0]
         self.slides = hs.pad_face.samples()
         self.w6 = 1.0 / np.radians(o.wrist_scale_deg) ** 2
-        self.w_elbow = 1.0 / np.radians(o.elbow_scale_deg) ** 2
         # An arm whose geometry fixes the elevation (0 or 180 deg) is ranked by elbow-down in
         # place of the difference (criteria/elbow_down.py): its cost's elbow term is that one.
         self.fixed = st.elbow_plane is not None
-        if self.fixed:
-            self.w_elbow = 1.0 / np.radians(criteria.get("elbow_down").scale) ** 2
+        elbow_deg = criteria.get("elbow_down").scale if self.fixed else o.elbow_scale_deg
+        self.w_elbow = 1.0 / np.radians(elbow_deg) ** 2
         self.psi = np.radians(np.arange(0.0, 360.0, o.psi_step_deg))
         self.step = np.radians(o.psi_step_deg)
         inspector = st.scene_graph.model_inspector()

@@ -109,8 +109,6 @@ class ExhaustiveBranches:
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
         best = np.inf
         for chunk in self.chunks:
-            if best <= 0.0:
-                break  # nothing scores below 0
             grid, sw, pose = self.rows(g, y, self.slides[chunk], best)
             clear += len(np.unique(pose))
             if not len(grid):
