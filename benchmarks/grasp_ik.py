@@ -39,14 +39,20 @@ WORK = ("batches", "poses", "distance_queries", "hand_queries", "verifications",
 
 class Timer:
     """Wall and CPU time and the work of each GraspIK.sweep + GraspIK.solve pair, per
-    planned couple (a couple whose hand is blocked everywhere: its sweep alone)."""
+    planned couple (a couple whose hand is blocked everywhere: its sweep alone), with the
+    couple's deferred refinement (GraspIK.refine) when the planner makes it."""
 
     def __init__(self):
         self.rows = []
         self._open = None
+        self._of = {}  # candidate index -> its row
 
     def __enter__(self):
-        self._sweep, self._solve = ik_module.GraspIK.sweep, ik_module.GraspIK.solve
+        self._sweep, self._solve, self._refine = (
+            ik_module.GraspIK.sweep,
+            ik_module.GraspIK.solve,
+            ik_module.GraspIK.refine,
+        )
         timer = self
 
         def sweep(gik, g, y):
@@ -62,9 +68,21 @@ class Timer:
             t, c = time.perf_counter(), time.process_time()
             sol = timer._solve(gik, g, y, **kw)
             timer._close(gik, time.perf_counter() - t, time.process_time() - c, sol.feasible)
+            timer._of[kw.get("index", 0)] = timer.rows[-1]
             return sol
 
-        ik_module.GraspIK.sweep, ik_module.GraspIK.solve = sweep, solve
+        def refine(gik, index):
+            before = dict(gik.counts)
+            t, c = time.perf_counter(), time.process_time()
+            sol = timer._refine(gik, index)
+            row = timer._of[index]
+            row["wall"] += time.perf_counter() - t
+            row["cpu"] += time.process_time() - c
+            for k in WORK:
+                row[k] += gik.counts[k] - before.get(k, 0)
+            return sol
+
+        ik_module.GraspIK.sweep, ik_module.GraspIK.solve, ik_module.GraspIK.refine = sweep, solve, refine
         return self
 
     def _close(self, gik, wall, cpu, feasible) -> None:
@@ -75,7 +93,11 @@ class Timer:
         self._open = None
 
     def __exit__(self, *exc):
-        ik_module.GraspIK.sweep, ik_module.GraspIK.solve = self._sweep, self._solve
+        ik_module.GraspIK.sweep, ik_module.GraspIK.solve, ik_module.GraspIK.refine = (
+            self._sweep,
+            self._solve,
+            self._refine,
+        )
 
 
 def plan(case: tuple, ik: dg.IKOptions):

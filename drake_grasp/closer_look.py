@@ -34,6 +34,53 @@ from .ranking import scores, values
 CHUNK = 64  # couples per closed-form batch of their least costs (memory: ~0.1 MB per couple)
 
 
+def refine_could_lead(solver, station, records: list, weighted, options) -> tuple:
+    """``(records, (refined, deferred))``: the deferred refinements
+    (:meth:`GraspIK.refine`) of the couples that could still lead made, lowest score on the
+    grid first, the others' grid postures kept; how many were refined of how many deferred.
+
+    A couple could lead while its criteria known before the IK, a bound of its score from
+    below whatever the refinement does, are below the best score so far (of the couples
+    refined, or not deferred). When the ranking's criteria after the IK are not the IK cost's
+    own terms (another rule, weights or scales), a refinement may lower the score by any
+    amount or raise it: every one is made."""
+    pending = [r for r in records if r.feasible and r.index in solver.unrefined]
+    if not pending:
+        solver.unrefined.clear()
+        return records, (0, 0)
+    o = options
+    bounded = o.ranking.rule == "score" and _cost_is_score(weighted, o.ik)
+    done = [r for r in records if r.feasible and r.index not in solver.unrefined]
+    best = _best(done, weighted) if (bounded and done) else np.inf
+    known = pre_ik_scores([_base(r) for r in pending], weighted)
+    grid = scores(values(pending, weighted), weighted)
+    out = list(records)
+    refined = 0
+    for k in np.argsort(grid, kind="stable"):
+        if bounded and not known[k] < best:
+            continue
+        r = pending[k]
+        cand = candidate_of(station, solver, _base(r), solver.refine(r.index))
+        refined += 1
+        out[r.index] = cand if cand.feasible else r
+        if bounded:
+            best = min(best, _best([out[r.index]], weighted))
+    solver.unrefined.clear()  # what was not refined keeps its grid posture
+    return out, (refined, len(pending))
+
+
+def refined_note(counts) -> str | None:
+    """The plan's note on the refinements :func:`refine_could_lead` made (None: all made)."""
+    refined, deferred = counts
+    if refined == deferred:
+        return None
+    return (
+        f"refinement: {refined} of the {deferred} feasible couples refined; the other {deferred - refined}, "
+        "whose criteria known before the IK alone could not beat the best score, keep their posture "
+        "on the grid"
+    )
+
+
 def left_out_that_could_win(solver, station, left_out: list, records: list, weighted, options) -> tuple:
     """``(records, note)``: the couples the looks left out (``left_out``, axis groups as
     :meth:`~drake_grasp.candidates.CandidateSet.second_look` gives them) that could beat the

@@ -68,7 +68,7 @@ def build(setup: PlanSetup) -> tuple:
 
 
 # -- solving ----------------------------------------------------------------------------------
-def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> list:
+def solve_block(station, solver: GraspIK, block, keep_going: bool = False, defer: bool = False) -> list:
     """IK of a block of axis groups (lists of ``(index, base fields)``), each warm-started
     from the block's previous answer.
 
@@ -76,6 +76,7 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> li
     finds a free rotation); that one is solved and the group's later couples are not, unless
     ``keep_going``: then they are, until one is feasible. Warm starts never cross a block
     boundary, so the answers do not depend on how the blocks are shared among processes.
+    ``defer``: the closed form's refinements are deferred (:meth:`GraspIK.refine`).
     Returns the Candidates of every couple of the block.
     """
     out = []
@@ -94,7 +95,7 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> li
                     )
                 )
                 continue
-            cand = solve_one(station, solver, base, sweep.arcs, warm)
+            cand = solve_one(station, solver, base, sweep.arcs, warm, defer)
             out.append(cand)
             if cand.feasible:
                 warm = station.q_full(cand.q)
@@ -107,9 +108,10 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> li
     return out
 
 
-def solve_one(station, solver: GraspIK, base: dict, arcs, warm) -> Candidate:
+def solve_one(station, solver: GraspIK, base: dict, arcs, warm, defer: bool = False) -> Candidate:
     """One couple's IK, and the numbers of its posture."""
-    sol = solver.solve(base["grasp_center"], base["closing_axis"], index=base["index"], arcs=arcs, warm=warm)
+    g, y = base["grasp_center"], base["closing_axis"]
+    sol = solver.solve(g, y, index=base["index"], arcs=arcs, warm=warm, defer_refinement=defer)
     return candidate_of(station, solver, base, sol)
 
 

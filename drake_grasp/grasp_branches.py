@@ -19,6 +19,8 @@ approach, third axes at the pinch point), T the body frame at the shoulder.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydrake.geometry import Box
 
@@ -221,9 +223,10 @@ class GraspBranches(HandFree):
         return r
 
     # -- one couple ------------------------------------------------------------------------
-    def solve(self, g, y):
+    def solve(self, g, y, *, defer: bool = False):
         """The least-cost verified branch of the couple (g, y), refined, as an
-        :class:`~drake_grasp.ik.IKSolution`.
+        :class:`~drake_grasp.ik.IKSolution` (``defer``: unrefined, with what its refinement
+        starts from as ``pending``, for :meth:`refine_pending`; not with ``polish``).
 
         First the declared pinch point at every rotation and both signs (hand poses whose
         hand meets the table are not solved). The rest of the pad face follows when no branch
@@ -261,6 +264,9 @@ class GraspBranches(HandFree):
         if found is not None:
             _, start, check = found
             q = start.q.copy()
+            if defer and o.refine and not o.polish:
+                sol = self._solution(True, q, "", check, start.sign, work)
+                return dataclasses.replace(sol, pending=(start, check))
             if o.refine:
                 q, check, _ = self.refine(g, y, start, check, work, local=o.local_search)
             if o.polish:
@@ -274,6 +280,14 @@ class GraspBranches(HandFree):
             if polished[1] is not None:
                 return self._solution(True, polished[0], "", polished[1], start.sign, work)
         return self._solution(False, None, self._reason(first, tally, work), first, 0, work)
+
+    def refine_pending(self, g, y, pending) -> object:
+        """The refinement :meth:`solve` deferred (``pending``, its ``(Start, verification)``),
+        as an :class:`~drake_grasp.ik.IKSolution` of this work alone."""
+        start, check = pending
+        work = {"batches": 0, "fk": 0, "snopt": 0}
+        q, check, _ = self.refine(g, y, start, check, work, local=self.gik.options.local_search)
+        return self._solution(True, q, "", check, start.sign, work)
 
     def _stage(self, g, y, grid: Grid, ceiling: float, work: dict, tally: dict) -> tuple:
         """One grid of hand poses: ``(branches, found, first, miss)`` with ``found`` the

@@ -12,6 +12,7 @@ before it is accepted.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,6 +128,9 @@ class IKSolution:
     # The least cost of any posture the closed form found within the joint limits at the
     # declared pinch point, collisions aside (what a finer search could come near; inf: none).
     least_cost: float = float("inf")
+    # A verified closed-form branch whose refinement was deferred (``defer_refinement``):
+    # ``(Start, verification)``, for :meth:`GraspIK.refine`; None otherwise.
+    pending: tuple | None = None
 
 
 class GraspIK:
@@ -175,6 +179,7 @@ class GraspIK:
         self.counts = {"verifications": 0, "batches": 0, "poses": 0, "snopt": 0, "hand_queries": 0,
                        "distance_queries": 0}  # fmt: skip
         self.least_costs = {}  # candidate index -> IKSolution.least_cost of its last solve
+        self.unrefined = {}  # candidate index -> (g, y, IKSolution.pending): refinements deferred
         self.branches = None
         if self.options.closed_form:
             from .grasp_branches import GraspBranches
@@ -363,7 +368,9 @@ class GraspIK:
             return q, check, cost, 2, True, True
         return q, check, cost, 1, collisions, False
 
-    def solve(self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None) -> IKSolution:
+    def solve(
+        self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None, defer_refinement=False
+    ) -> IKSolution:
         """Solve the candidate with grasp centre g and closing axis y (world).
 
         An arm with a closed form searches its branches over every rotation about the
@@ -379,14 +386,21 @@ class GraspIK:
         A posture that collides is re-solved with the distance constraint, once per
         candidate in the first stage (such re-solves are slow, and when the first fails the
         others rarely succeed) and at every elbow round.
+
+        ``defer_refinement``: the closed form's verified branch is returned unrefined, its
+        refinement kept for :meth:`refine` (``index`` names it; the fast search only).
         """
         o = self.options
         g = np.asarray(g, float)
         y = np.asarray(y, float) / np.linalg.norm(y)
         if self.branches is not None:
-            sol = (self.exhaustive or self.branches).solve(g, y)
+            defer = defer_refinement and self.exhaustive is None
+            sol = (self.exhaustive or self.branches).solve(g, y, **({"defer": True} if defer else {}))
             self.counts["batches"] += sol.closed_form_batches
             self.least_costs[index] = sol.least_cost
+            self.unrefined.pop(index, None)
+            if sol.pending is not None:
+                self.unrefined[index] = (g, y, sol.pending)
             return sol
         before = self.counts["verifications"]
         if arcs is None:
@@ -436,6 +450,15 @@ class GraspIK:
         return IKSolution(
             False, None, reason, last, attempts, solves, 0, self.counts["verifications"] - before
         )
+
+    def refine(self, index: int) -> IKSolution:
+        """The deferred refinement of candidate ``index`` (:meth:`solve` with
+        ``defer_refinement``): its refined, verified posture (the unrefined one when the
+        refinement finds nothing better that passes)."""
+        g, y, pending = self.unrefined.pop(index)
+        sol = self.branches.refine_pending(g, y, pending)
+        self.counts["batches"] += sol.closed_form_batches
+        return dataclasses.replace(sol, least_cost=self.least_costs.get(index, np.inf))
 
     def elbow_round(self, q: np.ndarray, previous) -> np.ndarray | None:
         """The next elbow round's target for posture q (plant order): None when the elevation

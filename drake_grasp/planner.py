@@ -17,7 +17,15 @@ from pydrake.math import RigidTransform
 from . import couples as couples_mod
 from . import lifetime
 from .candidates import Code, prepare, search_couples
-from .closer_look import check_provable, closer_look, last_look, left_out_that_could_win, prove_infeasible
+from .closer_look import (
+    check_provable,
+    closer_look,
+    last_look,
+    left_out_that_could_win,
+    prove_infeasible,
+    refine_could_lead,
+    refined_note,
+)
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
@@ -159,7 +167,9 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         check_provable(solver, o)
         ti = time.perf_counter()
         solver.least_costs.clear()  # this plan's
+        solver.unrefined.clear()
         records = _solve(station, solver, cset.items, list(cset.records), o)
+        records, refined = refine_could_lead(solver, station, records, weighted, o)
         look = None
         if o.second_look and not any(r.feasible for r in records):
             look = "no planned couple was feasible"
@@ -177,6 +187,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             records = _solve(
                 station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
             )
+            records, more = refine_could_lead(solver, station, records, weighted, o)
+            refined = (refined[0] + more[0], refined[1] + more[1])
         # What could still beat the best: among obstacles, the couples left out, then the
         # planned ones on the fine grid; on an open table (where the first look's couples are
         # the reference's), the best couple alone on the fine grid.
@@ -216,7 +228,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if second:
             every = ", every line" if look.startswith("no planned") else ""
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
-        notes.extend(n for n in (could_win, closer, last, proved) if n)
+        notes.extend(n for n in (refined_note(refined), could_win, closer, last, proved) if n)
         notes.extend(_unproven(records, provable=solver.branches is not None))
         pieces = len(setup.station.object.pieces_O)
     timings["total"] = time.perf_counter() - start
@@ -275,7 +287,7 @@ def _solve(station, solver, items, records, o: PlanOptions, keep_going=False) ->
     try:
         for block in blocks:
             lifetime.check()  # a signal dropped where it could not propagate
-            take(solve_block(station, solver, block, keep_going))
+            take(solve_block(station, solver, block, keep_going, defer=True))
     finally:
         if bar is not None:
             bar.close()
