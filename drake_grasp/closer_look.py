@@ -35,9 +35,10 @@ CHUNK = 64  # couples per closed-form batch of their least costs (memory: ~0.1 M
 
 
 def refine_could_lead(solver, station, records: list, weighted, options) -> tuple:
-    """``(records, (refined, deferred))``: the deferred refinements
+    """``(records, (refined, deferred, second))``: the deferred refinements
     (:meth:`GraspIK.refine`) of the couples that could still lead made, lowest score on the
-    grid first, the others' grid postures kept; how many were refined of how many deferred.
+    grid first, the others' grid postures kept; how many were refined of how many deferred,
+    and how many of the leaders were refined from a second start (:func:`_second_starts`).
 
     A couple could lead while its criteria known before the IK, a bound of its score from
     below whatever the refinement does, are below the best score so far (of the couples
@@ -47,7 +48,7 @@ def refine_could_lead(solver, station, records: list, weighted, options) -> tupl
     pending = [r for r in records if r.feasible and r.index in solver.unrefined]
     if not pending:
         solver.unrefined.clear()
-        return records, (0, 0)
+        return records, (0, 0, 0)
     o = options
     bounded = o.ranking.rule == "score" and _cost_is_score(weighted, o.ik)
     done = [r for r in records if r.feasible and r.index not in solver.unrefined]
@@ -65,20 +66,50 @@ def refine_could_lead(solver, station, records: list, weighted, options) -> tupl
         out[r.index] = cand if cand.feasible else r
         if bounded:
             best = min(best, _best([out[r.index]], weighted))
+    second = _second_starts(solver, station, out, pending, known, best, weighted, o) if bounded else 0
     solver.unrefined.clear()  # what was not refined keeps its grid posture
-    return out, (refined, len(pending))
+    return out, (refined, len(pending), second)
+
+
+#: Refined couples that could lead refined again from a second start, at most.
+SECOND_STARTS = 3
+
+
+def _second_starts(solver, station, out: list, pending: list, known, best: float, weighted, o) -> tuple:
+    """The ``SECOND_STARTS`` refined couples of least score whose criteria known before the
+    IK leave more than the tolerance below the best (the best couple itself: when the IK's
+    part of its score exceeds it) refined again from a second start too (the pad-face pull,
+    :meth:`GraspBranches.refine`), each better posture kept in ``out``. Returns how many."""
+    tol = _tolerance(best, o.closer_look if o.closer_look is not None else 0.01)
+    bound = {r.index: float(b) for r, b in zip(pending, known, strict=True)}
+    refined = [out[r.index] for r in pending if out[r.index].feasible]
+    order = np.argsort(scores(values(refined, weighted), weighted), kind="stable") if refined else []
+    looked = 0
+    for k in order[:SECOND_STARTS]:
+        r = refined[k]
+        if not bound[r.index] < best - tol:
+            continue
+        looked += 1
+        cand = candidate_of(station, solver, _base(r), solver.refine(r.index, pulled=True))
+        if cand.feasible and (new := _best([cand], weighted)) < _best([r], weighted):
+            out[r.index] = cand
+            best = min(best, new)
+    return looked
 
 
 def refined_note(counts) -> str | None:
-    """The plan's note on the refinements :func:`refine_could_lead` made (None: all made)."""
-    refined, deferred = counts
-    if refined == deferred:
-        return None
-    return (
-        f"refinement: {refined} of the {deferred} feasible couples refined; the other {deferred - refined}, "
-        "whose criteria known before the IK alone could not beat the best score, keep their posture "
-        "on the grid"
-    )
+    """The plan's note on the refinements :func:`refine_could_lead` made (None: all made, and
+    no second start)."""
+    refined, deferred, second = counts
+    parts = []
+    if refined < deferred:
+        parts.append(
+            f"{refined} of the {deferred} feasible couples refined; the other {deferred - refined}, whose "
+            "criteria known before the IK alone could not beat the best score, keep their posture on the grid"
+        )
+    if second:
+        parts.append(f"{second} that could lead refined from a second start too")
+    return "refinement: " + "; ".join(parts) if parts else None
 
 
 def left_out_that_could_win(solver, station, left_out: list, records: list, weighted, options) -> tuple:

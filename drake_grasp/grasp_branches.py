@@ -85,6 +85,7 @@ class GraspBranches(HandFree):
             st.scene_graph.GetMyContextFromRoot(st.context),
         )
         self._refiner = None
+        self._pulled = None  # the refiner with the pad-face pull (second starts)
         self.reach = LinkReach(st, points)
         self.table = None  # (lo, hi) corners of the (lowered) table box [m]
         for name, X_WG, shape, _ in st.environment:
@@ -223,10 +224,11 @@ class GraspBranches(HandFree):
         return r
 
     # -- one couple ------------------------------------------------------------------------
-    def solve(self, g, y, *, defer: bool = False):
+    def solve(self, g, y, *, defer: bool = False, pulled: bool = False):
         """The least-cost verified branch of the couple (g, y), refined, as an
         :class:`~drake_grasp.ik.IKSolution` (``defer``: unrefined, with what its refinement
-        starts from as ``pending``, for :meth:`refine_pending`; not with ``polish``).
+        starts from as ``pending``, for :meth:`refine_pending`; not with ``polish``;
+        ``pulled``: the refinement's second start too, :meth:`refine`).
 
         First the declared pinch point at every rotation and both signs (hand poses whose
         hand meets the table are not solved). The rest of the pad face follows when no branch
@@ -268,7 +270,7 @@ class GraspBranches(HandFree):
                 sol = self._solution(True, q, "", check, start.sign, work)
                 return dataclasses.replace(sol, pending=(start, check))
             if o.refine:
-                q, check, _ = self.refine(g, y, start, check, work, local=o.local_search)
+                q, check, _ = self.refine(g, y, start, check, work, local=o.local_search, pulled=pulled)
             if o.polish:
                 q, check = self._polish(g, y, start.sign, start.psi, q, start.slide, check, work)
             return self._solution(True, q, "", check, start.sign, work)
@@ -281,12 +283,15 @@ class GraspBranches(HandFree):
                 return self._solution(True, polished[0], "", polished[1], start.sign, work)
         return self._solution(False, None, self._reason(first, tally, work), first, 0, work)
 
-    def refine_pending(self, g, y, pending) -> object:
+    def refine_pending(self, g, y, pending, *, pulled: bool = False) -> object:
         """The refinement :meth:`solve` deferred (``pending``, its ``(Start, verification)``),
-        as an :class:`~drake_grasp.ik.IKSolution` of this work alone."""
+        as an :class:`~drake_grasp.ik.IKSolution` of this work alone (``pulled``:
+        :meth:`refine`'s)."""
         start, check = pending
         work = {"batches": 0, "fk": 0, "snopt": 0}
-        q, check, _ = self.refine(g, y, start, check, work, local=self.gik.options.local_search)
+        q, check, _ = self.refine(
+            g, y, start, check, work, local=self.gik.options.local_search, pulled=pulled
+        )
         return self._solution(True, q, "", check, start.sign, work)
 
     def _stage(self, g, y, grid: Grid, ceiling: float, work: dict, tally: dict) -> tuple:
@@ -370,33 +375,66 @@ class GraspBranches(HandFree):
         return Start(int(grid.sign[k]), float(grid.psi[k]), grid.slide[k].copy(), sw, int(br.kind[i]),
                      br.q[i].copy(), float(br.cost[i]))  # fmt: skip
 
-    def refine(self, g, y, start, check, work: dict, *, local: bool = True) -> tuple:
+    def refine(self, g, y, start, check, work: dict, *, local: bool = True, pulled: bool = False) -> tuple:
         """A verified branch refined locally (:mod:`~drake_grasp.grasp_refine`): ``(q,
         verification, cost)`` of its posture of least cost nearby when that passes the
         verification too, else of the branch itself. ``local``: first the least-cost clear
         branch of a 1 deg grid of the rotation within half a grid step of it (the cost's
-        least often lies against a collision, where the steps cannot go)."""
-        from .grasp_refine import Refiner
+        least often lies against a collision, where the steps cannot go). ``pulled``: a
+        second start too, where a refinement with the pad-face pull toward the pinch point
+        (the SNOPT program's ``slide_scale``) ends; the cost alone often stops against a
+        collision with the line at the pad face's edge, the pull keeps it off that edge on
+        the way."""
+        from .grasp_refine import Refiner, Start
 
         if self._refiner is None:
             self._refiner = Refiner(self)
         if local:
             start, check = self._local(g, y, start, check, work)
         station = self.gik.station
-        r = self._refiner.refine(g, y, start, clear=lambda q: self._shortfall(station.q_full(q))[0] <= 0.0)
+
+        def clear(q):
+            return self._shortfall(station.q_full(q))[0] <= 0.0
+
+        r = self._run(self._refiner, g, y, start, clear, work)
+        best = self._verified(g, y, [(r.cost, r.q), *reversed(r.path)], start.cost, work)
+        best = best or (start.q.copy(), check, start.cost)
+        if pulled:
+            if self._pulled is None:
+                self._pulled = Refiner(self, pull=1.0 / self.gik.options.slide_scale**2)
+            p = self._run(self._pulled, g, y, start, clear, work)
+            at = Start(
+                start.sign, p.psi, p.slide.copy(), p.swivel, start.kind, p.q, float(self.cost(p.q[None])[0])
+            )
+            r2 = self._run(self._refiner, g, y, at, clear, work)
+            best = (
+                self._verified(g, y, [(r2.cost, r2.q), *reversed(r2.path), (at.cost, at.q)], best[2], work)
+                or best
+            )
+        return best
+
+    @staticmethod
+    def _run(refiner, g, y, start, clear, work: dict):
+        r = refiner.refine(g, y, start, clear=clear)
         work["batches"] += r.batches
         work["evaluations"] = work.get("evaluations", 0) + r.evaluations
-        # The refined posture, else the last one on the way to it that is clear.
-        for cost, q in [(r.cost, r.q), *reversed(r.path)]:
-            if not cost < start.cost:
+        return r
+
+    def _verified(self, g, y, postures, below: float, work: dict) -> tuple | None:
+        """``(q, verification, cost)`` of the first of ``postures`` (``(cost, q)``, from the
+        refined end back along its path) that costs less than ``below`` and passes the
+        verification; None when one that costs ``below`` or more, or one clear of collisions
+        that fails (the steps between do not help), comes first."""
+        for cost, q in postures:
+            if not cost < below:
                 break
             work["fk"] += 1
-            check1 = self.gik.verify(self.gik.station.q_full(q), g, y)
-            if check1.ok:
-                return np.asarray(q).copy(), check1, cost
-            if check1.clear:  # not a collision: the steps between do not help
+            check = self.gik.verify(self.gik.station.q_full(q), g, y)
+            if check.ok:
+                return np.asarray(q).copy(), check, cost
+            if check.clear:
                 break
-        return start.q.copy(), check, start.cost
+        return None
 
     def _local(self, g, y, start, check, work: dict) -> tuple:
         """The least-cost clear branch at the start's sign, pad-face point (and swivel),

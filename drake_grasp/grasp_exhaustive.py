@@ -141,7 +141,7 @@ class ExhaustiveBranches:
                         seeds[(sign, kind)] = (B.start(br, grid, int(pick[j])), check_j)
         # The fast path's own answer is one more: its refinement and SNOPT rescue reach
         # postures between the grid's, so the reference holds whatever the fast path finds.
-        fast_sol = B.solve(g, y) if fast else None
+        fast_sol = B.solve(g, y, pulled=True) if fast else None
         if fast_sol is not None:
             work["batches"] += fast_sol.closed_form_batches
             work["snopt"] += fast_sol.solves
@@ -151,11 +151,16 @@ class ExhaustiveBranches:
         if seeds:
             found = min(((s.cost, s.q, c, s.sign) for s, c in seeds.values()), key=lambda f: f[0])
         if seeds and self.gik.options.refine:
+            # The seed whose refinement ends lowest takes the second start too.
+            lead = min(seeds.values(), key=lambda seed: seed[0].cost)
             for start, check in seeds.values():
                 if start.cost < _near(found[0]):
                     q, check1, cost = B.refine(g, y, start, check, work, local=False)
                     if cost < found[0]:
-                        found = (cost, q, check1, start.sign)
+                        found, lead = (cost, q, check1, start.sign), (start, check)
+            q, check1, cost = B.refine(g, y, *lead, work, local=False, pulled=True)
+            if cost < found[0]:
+                found = (cost, q, check1, lead[0].sign)
         if fast_sol and fast_sol.feasible:
             cost = float(B.cost(fast_sol.q[None])[0])
             if cost < found[0]:

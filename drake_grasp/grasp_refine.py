@@ -48,10 +48,13 @@ class Refined:
 
 
 class Refiner:
-    """Refines branches of one :class:`~drake_grasp.grasp_branches.GraspBranches`."""
+    """Refines branches of one :class:`~drake_grasp.grasp_branches.GraspBranches`. ``pull``
+    [1/m^2]: a pad-face term added to the cost, ``pull * |(a, t) - pinch point|^2`` (0: none),
+    that draws the line toward the declared pinch point."""
 
-    def __init__(self, branches, *, tolerances: bool = True):
+    def __init__(self, branches, *, tolerances: bool = True, pull: float = 0.0):
         self.B = branches
+        self.pull = pull
         o = branches.gik.options
         face = branches.gik.pad_face
         self.iterations = o.refine_iterations
@@ -90,7 +93,7 @@ class Refiner:
         return X
 
     def evaluate(self, g, y, start: Start, X: np.ndarray) -> tuple:
-        """``(cost (M,), residuals (M, 2), q (M, n))`` of the branch ``start.kind`` at
+        """``(cost (M,), residuals (M, 2), with the pull's (M, 4), q (M, n))`` of the branch ``start.kind`` at
         parameter rows X; cost inf and residuals NaN where the branch misses the pose, leaves
         the joint limits or brings the hand within the margin of the table."""
         from .grasp_branches import Grid
@@ -107,9 +110,11 @@ class Refiner:
         B.gik.counts["poses"] += M
         q = b.q[:, start.kind]
         ok = b.valid[:, start.kind] & (B.table_gaps(R, p) >= self.margin)
-        r = np.full((M, 2), np.nan)
+        r = np.full((M, 4 if self.pull else 2), np.nan)
         if ok.any():
-            r[ok] = B.residuals(q[ok])
+            r[ok, :2] = B.residuals(q[ok])
+            if self.pull:
+                r[ok, 2:] = np.sqrt(self.pull) * (X[ok, 1:3] - B.pinch)
         cost = np.where(np.isfinite(r).all(1), (r * r).sum(1), np.inf)
         return cost, r, q
 

@@ -188,7 +188,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
                 station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
             )
             records, more = refine_could_lead(solver, station, records, weighted, o)
-            refined = (refined[0] + more[0], refined[1] + more[1])
+            refined = tuple(a + b for a, b in zip(refined, more, strict=True))
         # What could still beat the best: among obstacles, the couples left out, then the
         # planned ones on the fine grid; on an open table (where the first look's couples are
         # the reference's), the best couple alone on the fine grid.

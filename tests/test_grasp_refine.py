@@ -196,9 +196,9 @@ def _refinements(monkeypatch) -> list:
 
     calls, refine = [], GraspIK.refine
 
-    def counted(self, index):
+    def counted(self, index, **kw):
         calls.append(index)
-        return refine(self, index)
+        return refine(self, index, **kw)
 
     monkeypatch.setattr(GraspIK, "refine", counted)
     return calls
@@ -215,7 +215,7 @@ def test_only_the_couples_that_could_lead_are_refined(monkeypatch, tmp_path):
     (note,) = [n for n in plan.notes if n.startswith("refinement:")]
     refined, deferred = map(int, re.match(r"refinement: (\d+) of the (\d+) ", note).groups())
     kept = [c for c in plan.feasible if c.index not in calls]
-    assert refined == len(calls) and 0 < refined < deferred <= len(plan.feasible)
+    assert refined == len(set(calls)) and 0 < refined < deferred <= len(plan.feasible)
     assert plan.best.index in calls
     assert_best_is_real(plan, tmp_path)
 
