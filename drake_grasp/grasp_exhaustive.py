@@ -11,9 +11,10 @@ verification as the fast path, until one passes; pad-face points are visited fro
 point outward (ties go to the nearer), each only below the best verified cost so far. The
 best posture found is refined locally as the fast path's is
 (:mod:`~drake_grasp.grasp_refine`), also from the best posture of each other branch kind
-that comes near it. The fast path's answer for the couple is one more candidate, so the
-reference holds whatever the fast planner finds (its refinement and SNOPT rescue reach
-postures between the grid's).
+that comes near it, and from the second start (:meth:`GraspBranches.refine`, ``pulled``) for
+the one that ends lowest. The fast path's answer for the couple, with its second start, is
+one more candidate, so the reference holds whatever the fast planner finds (its refinement
+and SNOPT rescue reach postures between the grid's).
 
 The hand alone is checked on the same fine grid; a rotation where it misses the margin by
 ``s`` also rules out its neighbours within ``s / R`` radians (R: the farthest the hand's

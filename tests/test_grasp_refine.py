@@ -246,3 +246,19 @@ def test_every_couple_is_refined_when_the_ik_cost_does_not_bound_the_score(monke
     plan = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
     assert not any(n.startswith("refinement:") for n in plan.notes)
     assert len(deferred) > 10 and sorted(calls) == sorted(deferred)
+
+
+def test_the_couples_that_could_lead_are_refined_from_a_second_start(monkeypatch, tmp_path):
+    # The vendor UR5 with the mug (no closer look there: its vendor meshes have no depth
+    # bound): the refinement from the grid's posture stops against a collision with the line
+    # at the pad face's edge; from where a refinement pulled toward the pinch point ends, it
+    # goes further.
+    from drake_grasp import closer_look
+
+    plan = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=GRASP)
+    monkeypatch.setattr(closer_look, "SECOND_STARTS", 0)
+    one = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=GRASP)
+    assert any(n.startswith("refinement:") and "from a second start" in n for n in plan.notes)
+    assert not any("second start" in n for n in one.notes)
+    assert plan.best.score < 0.95 * one.best.score
+    assert_best_is_real(plan, tmp_path)
