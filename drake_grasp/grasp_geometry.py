@@ -147,6 +147,8 @@ class LinkReach:
     them (then nothing is bounded)."""
 
     def __init__(self, station, points: ArmPoints):
+        from pydrake.geometry import Role
+
         from .hand_shape import hull_points
 
         plant, r = station.plant, station.robot
@@ -160,7 +162,7 @@ class LinkReach:
         self.weights = {}
         self.zero = np.zeros(n)
         self.ok = True
-        for gid in inspector.GetAllGeometryIds():
+        for gid in inspector.GetAllGeometryIds(Role.kProximity):  # what the distance queries see
             frame = inspector.GetFrameId(gid)
             if frame == inspector.world_frame_id():
                 continue

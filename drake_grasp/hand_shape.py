@@ -144,8 +144,14 @@ def hull_points(shape) -> np.ndarray:
         half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
         return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
     if isinstance(shape, Sphere):
-        r = shape.radius()
-        return np.vstack([np.eye(3) * r, -np.eye(3) * r])
+        # An icosahedron whose faces touch the sphere (its inradius is 0.7947 of its
+        # circumradius): 12 points whose hull holds the sphere.
+        phi = (1.0 + 5**0.5) / 2.0
+        ico = np.array([(0, s1, s2 * phi) for s1 in (-1, 1) for s2 in (-1, 1)], float)
+        ico = np.vstack([ico, np.roll(ico, 1, axis=1), np.roll(ico, 2, axis=1)])
+        ico /= np.linalg.norm(ico[0])
+        inradius = phi**2 / (3**0.5 * np.sqrt(1 + phi**2))  # of the unit-circumradius icosahedron
+        return ico * shape.radius() / inradius
     if isinstance(shape, Cylinder | Capsule):
         r, h = shape.radius(), shape.length() / 2 + (shape.radius() if isinstance(shape, Capsule) else 0.0)
         ring = [(r * np.cos(t), r * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 16, endpoint=False)]

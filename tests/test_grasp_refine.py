@@ -79,15 +79,28 @@ def test_the_planned_answers_pass_the_independent_checks_and_beat_the_grid():
     assert B.cost(c.q[None])[0] < start.cost
 
 
-def test_reach_weights_bound_how_far_the_arm_moves():
+@pytest.mark.parametrize("robot", ["humanoid_right", "ur5_pinch"])
+def test_reach_weights_bound_how_far_the_arm_moves(robot):
     """Every collision geometry moves by at most w . |q' - q| between two postures, by
-    Drake's own geometry poses (hull points of its shape)."""
+    Drake's own geometry poses (hull points of its shape); the vendor UR5 too, whose visual
+    meshes (COLLADA, no hull) play no part in the distance queries."""
+    from pydrake.geometry import Role
+
     from drake_grasp.hand_shape import hull_points
 
-    _, st, gik = _solver()
+    _, st, gik = _solver(robot, "ball")
     reach = gik.branches.reach
     assert reach.ok and reach.weights
     inspector = st.scene_graph.model_inspector()
+    arm = st.plant.GetBodiesKinematicallyAffectedBy(
+        [st.plant.GetJointByName(st.robot.joint_names[0]).index()]
+    )
+    moving = {
+        gid
+        for gid in inspector.GetAllGeometryIds(Role.kProximity)
+        if st.plant.GetBodyFromFrameId(inspector.GetFrameId(gid)).index() in arm
+    }
+    assert moving <= set(reach.weights)
     rng = np.random.default_rng(7)
     lo, hi = st.q_lower[st.q_index], st.q_upper[st.q_index]
     pts = {gid: hull_points(inspector.GetShape(gid)) for gid in reach.weights}
@@ -249,15 +262,16 @@ def test_every_couple_is_refined_when_the_ik_cost_does_not_bound_the_score(monke
 
 
 def test_the_couples_that_could_lead_are_refined_from_a_second_start(monkeypatch, tmp_path):
-    # The vendor UR5 with the mug (no closer look there: its vendor meshes have no depth
-    # bound): the refinement from the grid's posture stops against a collision with the line
+    # The vendor UR5 with the mug (the closer look off: its fine search takes a second start
+    # too): the refinement from the grid's posture stops against a collision with the line
     # at the pad face's edge; from where a refinement pulled toward the pinch point ends, it
     # goes further.
     from drake_grasp import closer_look
 
-    plan = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=GRASP)
+    o = dataclasses.replace(GRASP, closer_look=None)
+    plan = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=o)
     monkeypatch.setattr(closer_look, "SECOND_STARTS", 0)
-    one = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=GRASP)
+    one = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=o)
     assert any(n.startswith("refinement:") and "from a second start" in n for n in plan.notes)
     assert not any("second start" in n for n in one.notes)
     assert plan.best.score < 0.95 * one.best.score

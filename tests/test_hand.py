@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 from conftest import OBJECTS
-from pydrake.geometry import Box, Convex, Cylinder, Sphere
+from pydrake.geometry import Box, Capsule, Convex, Cylinder, Sphere
 from pydrake.math import RigidTransform, RollPitchYaw
 
 import drake_grasp as dg
@@ -99,3 +99,31 @@ def test_sweep_arcs_are_free_and_their_edges_blocked(sweep):
     low = sweep.sweep(np.array([0.36, 0.0, 0.005]), np.array([0.0, 1.0, 0.0]))
     assert not low.arcs
     assert "table" in " ".join(low.blocked_by)
+
+
+@pytest.mark.parametrize(
+    "shape",
+    [Sphere(0.03), Box(0.02, 0.04, 0.06), Cylinder(0.02, 0.1), Capsule(0.02, 0.1)],
+    ids=["sphere", "box", "cylinder", "capsule"],
+)
+def test_hull_points_hold_the_shape(shape):
+    # The hand's reach and the arm's depth bound take the farthest of these points: their
+    # hull must hold the shape (a cylinder's ring of 16 misses its rim by r (1 - cos(pi/16))).
+    import trimesh
+
+    from drake_grasp.hand_shape import hull_points
+
+    hull = trimesh.convex.convex_hull(hull_points(shape))
+    c = trimesh.creation
+    if isinstance(shape, Sphere):
+        surface = c.icosphere(subdivisions=4, radius=shape.radius()).vertices
+    elif isinstance(shape, Box):
+        surface = c.box(extents=(shape.width(), shape.depth(), shape.height())).vertices
+    elif isinstance(shape, Capsule):
+        surface = c.capsule(height=shape.length(), radius=shape.radius(), count=[64, 64]).vertices
+    else:
+        surface = c.cylinder(radius=shape.radius(), height=shape.length(), sections=256).vertices
+    ring = isinstance(shape, Cylinder | Capsule)
+    slack = shape.radius() * (1 - np.cos(np.pi / 16)) if ring else 0.0
+    outside = -trimesh.proximity.signed_distance(hull, surface)  # positive outside
+    assert outside.max() <= slack + 1e-9
