@@ -56,38 +56,38 @@ def refine_could_lead(solver, station, records: list, weighted, options) -> tupl
     known = pre_ik_scores([_base(r) for r in pending], weighted)
     grid = scores(values(pending, weighted), weighted)
     out = list(records)
-    refined = 0
+    refined = {}  # candidate index -> its criteria known before the IK
     for k in np.argsort(grid, kind="stable"):
         if bounded and not known[k] < best:
             continue
         r = pending[k]
         cand = candidate_of(station, solver, _base(r), solver.refine(r.index))
-        refined += 1
+        refined[r.index] = float(known[k])
         out[r.index] = cand if cand.feasible else r
         if bounded:
             best = min(best, _best([out[r.index]], weighted))
-    second = _second_starts(solver, station, out, pending, known, best, weighted, o) if bounded else 0
+    second = _second_starts(solver, station, out, refined, best, weighted, o) if bounded else 0
     solver.unrefined.clear()  # what was not refined keeps its grid posture
-    return out, (refined, len(pending), second)
+    return out, (len(refined), len(pending), second)
 
 
 #: Refined couples that could lead refined again from a second start, at most.
 SECOND_STARTS = 3
 
 
-def _second_starts(solver, station, out: list, pending: list, known, best: float, weighted, o) -> tuple:
-    """The ``SECOND_STARTS`` refined couples of least score whose criteria known before the
-    IK leave more than the tolerance below the best (the best couple itself: when the IK's
-    part of its score exceeds it) refined again from a second start too (the pad-face pull,
-    :meth:`GraspBranches.refine`), each better posture kept in ``out``. Returns how many."""
+def _second_starts(solver, station, out: list, refined: dict, best: float, weighted, o) -> int:
+    """The ``SECOND_STARTS`` refined couples (``refined``: index -> criteria known before the
+    IK) of least score whose known criteria leave more than the tolerance below the best (the
+    best couple itself: when the IK's part of its score exceeds it) refined again from a
+    second start too (the pad-face pull, :meth:`GraspBranches.refine`), each better posture
+    kept in ``out``. Returns how many."""
     tol = _tolerance(best, o.closer_look if o.closer_look is not None else 0.01)
-    bound = {r.index: float(b) for r, b in zip(pending, known, strict=True)}
-    refined = [out[r.index] for r in pending if out[r.index].feasible]
-    order = np.argsort(scores(values(refined, weighted), weighted), kind="stable") if refined else []
+    leaders = [out[i] for i in refined if out[i].feasible]
+    order = np.argsort(scores(values(leaders, weighted), weighted), kind="stable") if leaders else []
     looked = 0
     for k in order[:SECOND_STARTS]:
-        r = refined[k]
-        if not bound[r.index] < best - tol:
+        r = leaders[k]
+        if not refined[r.index] < best - tol:
             continue
         looked += 1
         cand = candidate_of(station, solver, _base(r), solver.refine(r.index, pulled=True))
