@@ -71,10 +71,10 @@ class Timer:
             timer._of[kw.get("index", 0)] = timer.rows[-1]
             return sol
 
-        def refine(gik, index):
+        def refine(gik, index, **kw):
             before = dict(gik.counts)
             t, c = time.perf_counter(), time.process_time()
-            sol = timer._refine(gik, index)
+            sol = timer._refine(gik, index, **kw)
             row = timer._of[index]
             row["wall"] += time.perf_counter() - t
             row["cpu"] += time.process_time() - c
