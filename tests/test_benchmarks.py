@@ -129,3 +129,24 @@ def test_a_lower_score_before_whose_posture_todays_checks_reject_is_not_a_loss()
     best = plan.best
     now = {"q": best.q, "grasp_center": best.grasp_center, "closing_axis": best.closing_axis}
     assert grasp_ik.rejected_today(now) is None  # today's own answer passes the same check
+
+
+def test_the_grasp_ik_timer_counts_every_couples_refinement():
+    """Per couple, the timer adds its deferred refinement and second start to its sweep and
+    solve: with the looks off, the rows' closed-form batches are the plan's own."""
+    import dataclasses
+
+    import drake_grasp as dg
+    from benchmarks import grasp_ik
+    from drake_grasp.evaluate import EVALUATOR
+    from drake_grasp.paths import MODELS_DIR
+
+    o = dataclasses.replace(dg.PlanOptions(plan_motion=False), closer_look=None)
+    EVALUATOR._idle = None
+    with grasp_ik.Timer() as timer:
+        plan = dg.plan_grasp(MODELS_DIR / "objects" / "box.obj", robot="ur5_pinch", options=o)
+    solver = EVALUATOR._idle[3]
+    assert any("from a second start" in n for n in plan.notes)
+    assert len(timer.rows) == sum(c.search is not None for c in plan.candidates)  # each planned couple
+    assert sum(r["batches"] for r in timer.rows) == solver.counts["batches"]
+    assert all(r["wall"] > 0 for r in timer.rows)
