@@ -90,7 +90,7 @@ def _second_starts(solver, station, out: list, refined: dict, best: float, weigh
         if not refined[r.index] < best - tol:
             continue
         looked += 1
-        cand = candidate_of(station, solver, _base(r), solver.refine(r.index, pulled=True))
+        cand = candidate_of(station, solver, _base(r), solver.refine(r.index, second_start=True))
         if cand.feasible and (new := _best([cand], weighted)) < _best([r], weighted):
             out[r.index] = cand
             best = min(best, new)

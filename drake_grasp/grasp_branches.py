@@ -283,14 +283,15 @@ class GraspBranches(HandFree):
                 return self._solution(True, polished[0], "", polished[1], start.sign, work)
         return self._solution(False, None, self._reason(first, tally, work), first, 0, work)
 
-    def refine_pending(self, g, y, pending, *, pulled: bool = False) -> object:
+    def refine_pending(self, g, y, pending, *, second_start: bool = False) -> object:
         """The refinement :meth:`solve` deferred (``pending``, its ``(Start, verification)``),
-        as an :class:`~drake_grasp.ik.IKSolution` of this work alone (``pulled``:
-        :meth:`refine`'s)."""
+        as an :class:`~drake_grasp.ik.IKSolution` of this work alone (``second_start``:
+        :meth:`refine`'s second start alone, for a couple already refined)."""
         start, check = pending
         work = {"batches": 0, "fk": 0, "snopt": 0}
+        local = self.gik.options.local_search
         q, check, _ = self.refine(
-            g, y, start, check, work, local=self.gik.options.local_search, pulled=pulled
+            g, y, start, check, work, local=local, pulled=second_start, first=not second_start
         )
         return self._solution(True, q, "", check, start.sign, work)
 
@@ -375,7 +376,9 @@ class GraspBranches(HandFree):
         return Start(int(grid.sign[k]), float(grid.psi[k]), grid.slide[k].copy(), sw, int(br.kind[i]),
                      br.q[i].copy(), float(br.cost[i]))  # fmt: skip
 
-    def refine(self, g, y, start, check, work: dict, *, local: bool = True, pulled: bool = False) -> tuple:
+    def refine(
+        self, g, y, start, check, work: dict, *, local: bool = True, pulled: bool = False, first: bool = True
+    ) -> tuple:
         """A verified branch refined locally (:mod:`~drake_grasp.grasp_refine`): ``(q,
         verification, cost)`` of its posture of least cost nearby when that passes the
         verification too, else of the branch itself. ``local``: first the least-cost clear
@@ -384,7 +387,7 @@ class GraspBranches(HandFree):
         second start too, where a refinement with the pad-face pull toward the pinch point
         (the SNOPT program's ``slide_scale``) ends; the cost alone often stops against a
         collision with the line at the pad face's edge, the pull keeps it off that edge on
-        the way."""
+        the way. ``first=False``: the second start alone (the caller has the first's)."""
         from .grasp_refine import Refiner, Start
 
         if self._refiner is None:
@@ -396,8 +399,10 @@ class GraspBranches(HandFree):
         def clear(q):
             return self._shortfall(station.q_full(q))[0] <= 0.0
 
-        r = self._run(self._refiner, g, y, start, clear, work)
-        best = self._verified(g, y, [(r.cost, r.q), *reversed(r.path)], start.cost, work)
+        best = None
+        if first:
+            r = self._run(self._refiner, g, y, start, clear, work)
+            best = self._verified(g, y, [(r.cost, r.q), *reversed(r.path)], start.cost, work)
         best = best or (start.q.copy(), check, start.cost)
         if pulled:
             if self._pulled is None:

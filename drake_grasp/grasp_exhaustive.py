@@ -159,7 +159,7 @@ class ExhaustiveBranches:
                     q, check1, cost = B.refine(g, y, start, check, work, local=False)
                     if cost < found[0]:
                         found, lead = (cost, q, check1, start.sign), (start, check)
-            q, check1, cost = B.refine(g, y, *lead, work, local=False, pulled=True)
+            q, check1, cost = B.refine(g, y, *lead, work, local=False, pulled=True, first=False)
             if cost < found[0]:
                 found = (cost, q, check1, lead[0].sign)
         if fast_sol and fast_sol.feasible:

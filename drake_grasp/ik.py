@@ -451,13 +451,14 @@ class GraspIK:
             False, None, reason, last, attempts, solves, 0, self.counts["verifications"] - before
         )
 
-    def refine(self, index: int, *, pulled: bool = False) -> IKSolution:
+    def refine(self, index: int, *, second_start: bool = False) -> IKSolution:
         """The deferred refinement of candidate ``index`` (:meth:`solve` with
         ``defer_refinement``; kept in ``unrefined`` until the plan clears it): its refined,
         verified posture (the unrefined one when the refinement finds nothing better that
-        passes). ``pulled``: from a second start too (:meth:`GraspBranches.refine`)."""
+        passes). ``second_start``: from the second start alone, for a candidate already
+        refined (:meth:`GraspBranches.refine`; the caller keeps the better)."""
         g, y, pending = self.unrefined[index]
-        sol = self.branches.refine_pending(g, y, pending, pulled=pulled)
+        sol = self.branches.refine_pending(g, y, pending, second_start=second_start)
         self.counts["batches"] += sol.closed_form_batches
         return dataclasses.replace(sol, least_cost=self.least_costs.get(index, np.inf))
 
