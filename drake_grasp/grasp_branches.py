@@ -36,6 +36,7 @@ SWIVEL_STEP_DEG = 15.0
 SWIVEL_OFFSETS_DEG = (-30.0, -15.0, 0.0, 15.0, 30.0)  # about the human-predicted elbow (7 joints)
 UNDEFINED = 1e6  # the cost of a posture whose elbow elevation is undefined
 NEAR_MISS = 0.004  # [m] below the collision margin: SNOPT may clear it within its tolerances
+DEEP_BLOCK = 256  # branches per block whose deep postures are ruled out at once
 LIMIT_SLACK = 0.25  # [rad] a branch this near the joint limits is tried at other pad-face points
 # The verified branch at the pinch point costs more than this times the least-cost branch there,
 # plus the slack: collisions forced it, and the rest of the pad face is searched below its cost.
@@ -479,31 +480,36 @@ class GraspBranches(HandFree):
         hand_id = br.pose if hand_id is None else hand_id
         first, checks = None, 0
         keep = clear[br.pose] & (br.cost < ceiling)
-        order = np.array([i for i in np.argsort(br.cost, kind="stable") if keep[i]], int)
-        order = order[np.argsort(self._in_table(br.q[order]), kind="stable")].tolist()
+        order = np.argsort(br.cost, kind="stable")
+        order = order[keep[order]]
+        order = order[np.argsort(self._in_table(br.q[order]), kind="stable")]
         deep = DeepPostures(self.reach.ok and self.prune)
-        for i in order:
-            if max_checks is not None and checks >= max_checks:
-                break
-            k = int(hand_id[i])
-            if k in blocked or deep.rules_out(br.q[i]):
-                continue
-            checks += 1
-            q_full = gik.station.q_full(br.q[i])
-            short, hand, weights = self._shortfall(q_full)
-            if short > 0.0:
-                deep.add(br.q[i], weights, short)
-            if short <= 0.0 or first is None:
-                work["fk"] += 1
-                check = gik.verify(q_full, g, y)
-                if check.ok:
-                    return i, check, None
-                if first is None or (check.clear and not first.clear):
-                    first = check  # a clear posture's reason (its hand cannot back off) says more
-            if miss is None and 0.0 < short <= NEAR_MISS:
-                miss = i
-            if hand:
-                blocked.add(k)
+        # Taken in blocks: each block's postures ruled out by the deep postures at once.
+        for b in range(0, len(order), DEEP_BLOCK):
+            block = order[b : b + DEEP_BLOCK]
+            ruled = deep.rules_out(br.q[block])
+            for j, i in enumerate(block.tolist()):
+                if max_checks is not None and checks >= max_checks:
+                    return None, first, miss
+                k = int(hand_id[i])
+                if k in blocked or ruled[j]:
+                    continue
+                checks += 1
+                q_full = gik.station.q_full(br.q[i])
+                short, hand, weights = self._shortfall(q_full)
+                if short > 0.0 and deep.add(br.q[i], weights, short):
+                    ruled |= deep.rules_out(br.q[block], last=True)
+                if short <= 0.0 or first is None:
+                    work["fk"] += 1
+                    check = gik.verify(q_full, g, y)
+                    if check.ok:
+                        return i, check, None
+                    if first is None or (check.clear and not first.clear):
+                        first = check  # a clear posture's reason (its hand cannot back off) says more
+                if miss is None and 0.0 < short <= NEAR_MISS:
+                    miss = i
+                if hand:
+                    blocked.add(k)
         return None, first, miss
 
     def _shortfall(self, q_full) -> tuple:

@@ -202,19 +202,23 @@ class DeepPostures:
     def __init__(self, on: bool):
         self.on = on
         self.q, self.w, self.s = [], [], []
-        self._arrays = None
 
-    def add(self, q, weights, short) -> None:
-        if self.on and weights is not None:
-            self.q.append(np.asarray(q, float))
-            self.w.append(weights)
-            self.s.append(short)
-            self._arrays = None
-
-    def rules_out(self, q) -> bool:
-        if not self.s:
+    def add(self, q, weights, short) -> bool:
+        """Keep a posture found ``short`` [m] closer than the margin; whether it was kept."""
+        if not (self.on and weights is not None):
             return False
-        if self._arrays is None:
-            self._arrays = (np.array(self.q), np.array(self.w), np.array(self.s))
-        Q, W, S = self._arrays
-        return bool(np.any((np.abs(Q - q) * W).sum(1) < S))
+        self.q.append(np.asarray(q, float))
+        self.w.append(weights)
+        self.s.append(short)
+        return True
+
+    def rules_out(self, Q: np.ndarray, *, last: bool = False) -> np.ndarray:
+        """Whether each of the postures ``Q`` (M, n) is ruled out (M,): by any kept posture,
+        or (``last``) by the one kept last."""
+        if not self.s:
+            return np.zeros(len(Q), bool)
+        out = np.zeros(len(Q), bool)
+        for a in range(len(self.s) - 1, len(self.s)) if last else range(0, len(self.s), 64):
+            D, W, S = (np.array(x[a : a + 64]) for x in (self.q, self.w, self.s))  # 64 at a time
+            out |= ((np.abs(Q[:, None, :] - D[None]) * W[None]).sum(-1) < S).any(-1)
+        return out

@@ -180,3 +180,27 @@ def test_least_costs_of_many_couples_at_once_are_each_solves_own(robot):
     each = [solver.branches.solve(g, y).least_cost for g, y in couples]
     assert np.isfinite(batch).sum() >= 6
     np.testing.assert_allclose(batch, each, rtol=1e-12, atol=0)
+
+
+def test_deep_postures_rule_out_what_their_depth_covers():
+    """A posture nearer to a kept one (in its pair's weights) than its depth is ruled out, in
+    blocks and 64 kept postures at a time, as one by one; ``last`` is the last kept alone."""
+    from drake_grasp.grasp_geometry import DeepPostures
+
+    rng = np.random.default_rng(5)
+    deep = DeepPostures(True)
+    assert not DeepPostures(False).add(np.zeros(6), np.ones(6), 0.1)
+    assert not deep.add(np.zeros(6), None, 0.1)  # no weights: no bound
+    kept = [(rng.normal(size=6), rng.uniform(0.1, 1.0, 6), rng.uniform(0.05, 0.6)) for _ in range(150)]
+    Q = rng.normal(size=(300, 6))
+    assert not deep.rules_out(Q).any()
+    for q, w, s in kept:
+        assert deep.add(q, w, s)
+
+    def by_one(of):
+        return np.array([any((np.abs(x - q) * w).sum() < s for q, w, s in of) for x in Q])
+
+    ruled = deep.rules_out(Q)
+    assert 0 < ruled.sum() < len(Q)
+    np.testing.assert_array_equal(ruled, by_one(kept))
+    np.testing.assert_array_equal(deep.rules_out(Q, last=True), by_one(kept[-1:]))
