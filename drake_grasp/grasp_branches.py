@@ -27,7 +27,7 @@ from pydrake.geometry import Box
 from . import criteria
 from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
 from .elbow import elevations
-from .grasp_geometry import ArmPoints, Branches, DeepPostures, Grid, LinkReach, _turns
+from .grasp_geometry import ArmPoints, BlockedHands, Branches, DeepPostures, Grid, LinkReach, _turns
 from .grasp_hand import HandFree
 from .hand import ApproachArc
 from .hand_shape import perpendicular_basis
@@ -81,6 +81,10 @@ class GraspBranches(HandFree):
             for gid in inspector.GetGeometries(st.plant.GetBodyFrameIdOrThrow(b.index()))
         }
         self.scene_ids = set(inspector.GetGeometries(inspector.world_frame_id()))
+        # The farthest the hand's geometry reaches from H's origin (hull points: a millimetre
+        # covers a primitive's, as LinkReach's).
+        p_H = hs._points_B @ self.R_HL.T + self.p_HL
+        self.hand_radius = float(np.linalg.norm(p_H, axis=1).max()) + 0.001
         self._query = (
             st.scene_graph.get_query_output_port(),
             st.scene_graph.GetMyContextFromRoot(st.context),
@@ -484,10 +488,13 @@ class GraspBranches(HandFree):
         order = order[keep[order]]
         order = order[np.argsort(self._in_table(br.q[order]), kind="stable")]
         deep = DeepPostures(self.reach.ok and self.prune)
-        # Taken in blocks: each block's postures ruled out by the deep postures at once.
+        hands = BlockedHands(self.hand_radius, self.prune)
+        # Taken in blocks: each block's postures ruled out by the deep postures and blocked
+        # hands at once.
         for b in range(0, len(order), DEEP_BLOCK):
             block = order[b : b + DEEP_BLOCK]
-            ruled = deep.rules_out(br.q[block])
+            R_b, p_b = br.R[br.pose[block]], br.p[br.pose[block]]
+            ruled = deep.rules_out(br.q[block]) | hands.rules_out(R_b, p_b)
             for j, i in enumerate(block.tolist()):
                 if max_checks is not None and checks >= max_checks:
                     return None, first, miss
@@ -499,6 +506,8 @@ class GraspBranches(HandFree):
                 short, hand, weights = self._shortfall(q_full)
                 if short > 0.0 and deep.add(br.q[i], weights, short):
                     ruled |= deep.rules_out(br.q[block], last=True)
+                if short > 0.0 and hand and hands.add(br.R[br.pose[i]], br.p[br.pose[i]], short):
+                    ruled |= hands.rules_out(R_b, p_b, last=True)
                 if short <= 0.0 or first is None:
                     work["fk"] += 1
                     check = gik.verify(q_full, g, y)

@@ -222,3 +222,36 @@ class DeepPostures:
             D, W, S = (np.array(x[a : a + 64]) for x in (self.q, self.w, self.s))  # 64 at a time
             out |= ((np.abs(Q[:, None, :] - D[None]) * W[None]).sum(-1) < S).any(-1)
         return out
+
+
+class BlockedHands:
+    """Hand poses found closer to the scene than the margin, each with its depth: a hand
+    pose none of whose points is farther from one of them than its depth is closer too,
+    whatever the arm does, and needs no distance query. Between poses (R, p) and (R', p')
+    of the hand frame, a point ``radius`` from its origin moves at most
+    ``2 sin(theta / 2) radius + |p' - p|`` (theta: the angle of R^T R')."""
+
+    def __init__(self, radius: float, on: bool = True):
+        self.radius, self.on = float(radius), on
+        self.R, self.p, self.s = [], [], []
+
+    def add(self, R, p, short) -> bool:
+        """Keep a hand pose found ``short`` [m] closer than the margin; whether it was kept."""
+        if not self.on:
+            return False
+        self.R.append(np.asarray(R, float))
+        self.p.append(np.asarray(p, float))
+        self.s.append(short)
+        return True
+
+    def rules_out(self, R: np.ndarray, p: np.ndarray, *, last: bool = False) -> np.ndarray:
+        """Whether each of the hand poses (R (M, 3, 3), p (M, 3)) is ruled out (M,): by any
+        kept pose, or (``last``) by the one kept last."""
+        out = np.zeros(len(p), bool)
+        for a in range(len(self.s) - 1, len(self.s)) if last else range(0, len(self.s), 64):
+            Rk, pk, sk = (np.array(x[a : a + 64]) for x in (self.R, self.p, self.s))  # 64 at a time
+            trace = np.einsum("mij,kij->mk", R, Rk)  # tr(R^T R_k)
+            turn = np.sqrt(np.clip(3.0 - trace, 0.0, None))  # 2 sin(theta / 2)
+            move = np.linalg.norm(p[:, None, :] - pk[None], axis=-1)
+            out |= (turn * self.radius + move < sk).any(-1)
+        return out

@@ -204,3 +204,34 @@ def test_deep_postures_rule_out_what_their_depth_covers():
     assert 0 < ruled.sum() < len(Q)
     np.testing.assert_array_equal(ruled, by_one(kept))
     np.testing.assert_array_equal(deep.rules_out(Q, last=True), by_one(kept[-1:]))
+
+
+def test_blocked_hands_bound_how_far_the_hand_moves():
+    """The bound between hand poses holds every point within the radius (the largest
+    displacement, over points, of random rigid moves), and a pose is ruled out exactly when
+    the bound, by the rotation's angle from scipy, is below a kept pose's depth."""
+    from scipy.spatial.transform import Rotation
+
+    from drake_grasp.grasp_geometry import BlockedHands
+
+    rng = np.random.default_rng(6)
+    radius = 0.12
+    x = rng.normal(size=(400, 3))
+    x *= radius * rng.uniform(0.0, 1.0, (400, 1)) / np.linalg.norm(x, axis=1, keepdims=True)
+    R0, p0 = Rotation.random(random_state=1).as_matrix(), rng.normal(scale=0.1, size=3)
+    turn = Rotation.from_rotvec(rng.normal(scale=0.2, size=(200, 3)))
+    R = (Rotation.from_matrix(R0) * turn).as_matrix()
+    p = p0 + rng.normal(scale=0.01, size=(200, 3))
+    moved = np.linalg.norm((x @ R.transpose(0, 2, 1) + p[:, None]) - (x @ R0.T + p0), axis=-1).max(1)
+    bound = 2 * np.sin(turn.magnitude() / 2) * radius + np.linalg.norm(p - p0, axis=1)
+    assert (moved <= bound + 1e-12).all() and (moved > 0.8 * bound).mean() > 0.5  # tight, too
+
+    hands = BlockedHands(radius)
+    assert not BlockedHands(radius, on=False).add(R0, p0, 0.05)
+    assert not hands.rules_out(R, p).any()
+    depths = (0.03, 0.01)
+    for s in depths:
+        hands.add(R0, p0, s)
+    np.testing.assert_array_equal(hands.rules_out(R, p), bound < max(depths))
+    np.testing.assert_array_equal(hands.rules_out(R, p, last=True), bound < depths[-1])
+    assert 0 < (bound < max(depths)).sum() < len(p)
