@@ -19,10 +19,11 @@ bottle positions for the default arm (x 0.25, 0.35, 0.45 m; y -0.25, -0.10, 0.05
 z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x 5 cm box
 from the table up to 1 mm below its base, an obstacle like any other.
 
-``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--no-closer-look]``
-prints the table and writes ``out/bench/reference.json`` (``--no-closer-look``: the fast
-planner with ``PlanOptions(closer_look=None)``, to compare with, written to
-``reference_no_closer_look.json``); ``--quick`` is a slice
+``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--no-closer-look]
+[--best-couple-only]`` prints the table and writes ``out/bench/reference.json``
+(``--no-closer-look``: the fast planner with ``PlanOptions(closer_look=None)``, to compare with,
+written to ``reference_no_closer_look.json``; ``--best-couple-only``: with
+``full_looks=False``, to ``reference_best_couple_only.json``); ``--quick`` is a slice
 (the bottle with the two 6-joint humanoid arms, two scenes, six grid cells).
 """
 
@@ -252,6 +253,9 @@ COLUMNS = [
 ]  # fmt: skip
 
 
+_OPTION_FILES = {"closer_look": "no_closer_look", "full_looks": "best_couple_only"}
+
+
 def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, fast_options=None) -> list:
     rows = []
     for case in cases(quick=quick):
@@ -270,7 +274,9 @@ def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, f
                 flush=True,
             )
     out.mkdir(parents=True, exist_ok=True)
-    name = "reference_no_closer_look.json" if fast_options else "reference.json"
+    name = "reference.json"
+    if fast_options:
+        name = "reference_" + "_".join(_OPTION_FILES[k] for k in sorted(fast_options)) + ".json"
     (out / name).write_text(json.dumps(rows, indent=1, default=str))
     return rows
 
@@ -287,8 +293,15 @@ def main(argv=None) -> int:
         action="store_true",
         help="the fast planner without the looks for what could still beat the best (closer_look=None)",
     )
+    ap.add_argument(
+        "--best-couple-only",
+        action="store_true",
+        help="the fast planner with full_looks=False (on an open table the best couple alone searched again)",
+    )
     a = ap.parse_args(argv)
     fast = {"closer_look": None} if a.no_closer_look else None
+    if a.best_couple_only:
+        fast = {**(fast or {}), "full_looks": False}
     rows = run(quick=a.quick, only=a.only, reuse=a.reuse, fast_options=fast)
     print(table([r for r in rows if "error" not in r], COLUMNS))
     for r in rows:

@@ -133,6 +133,11 @@ def _plan_options(p, default_out=None, default_plot=None):
         action="store_true",
         help="search every couple the fast search declared infeasible as the reference does",
     )
+    p.add_argument(
+        "--best-couple-only",
+        action="store_true",
+        help="on an open table, search only the best couple again on the fine grid (faster, may miss)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
     _view_options(p)
@@ -278,6 +283,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         strict=args.strict,
         exhaustive=args.exhaustive,
         prove_infeasible=args.prove_infeasible,
+        full_looks=not args.best_couple_only,
         **extra,
         plan_motion=not args.no_motion,
         progress=not args.quiet and sys.stderr.isatty(),

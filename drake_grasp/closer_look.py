@@ -15,8 +15,9 @@ the costly kind).
 Only for arms with a closed form whose collision geometry the depth bound covers, and when
 the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule, theta_6
 and the elevation difference at the IK's scales, or elbow-down for an arm whose geometry fixes
-its elbow's elevation; weights 1). The planner calls both among obstacles; on an open table,
-where the first look's couples are the reference's, the closer look of the best couple alone.
+its elbow's elevation; weights 1). The planner calls both; with ``full_looks`` off, on an open
+table, the closer look of the best couple alone (the first look's couples hold the reference's
+best for the humanoid arms there, not for the UR family: docs/method.md).
 """
 
 from __future__ import annotations
@@ -188,7 +189,8 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     # The best couple's own estimate is the cost's floor: its posture may be held off a better
     # one between the grid's samples, which its grid estimate does not say.
     least = np.array([0.0 if r.index == leader else solver.least_costs.get(r.index, np.inf) for r in planned])
-    none = np.flatnonzero(~np.isfinite(least))  # no posture at the pinch point: the whole pad face
+    # No posture at the pinch point: the whole pad face, for the couples whose bound could win.
+    none = np.flatnonzero(~np.isfinite(least) & (known < best - _tolerance(best, o.closer_look)))
     least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
     order = np.argsort(known + least, kind="stable")
     fine = solver.fine_search()

@@ -37,10 +37,13 @@ class PlanOptions:
     # couples planned first. None: off.
     wider_look_score: float | None = 1.0
     # After the looks, what could still beat the best score by more than this (absolute and
-    # relative): among obstacles the couples left out are planned and planned couples are
-    # searched again on the reference's fine grid, the best couple among them; on an open
-    # table, the best couple alone (docs/method.md, "What could still beat the best"). None: off.
+    # relative): the couples left out are planned and planned couples are searched again on
+    # the reference's fine grid, the best couple among them (docs/method.md, "What could still
+    # beat the best"). None: off.
     closer_look: float | None = 0.01
+    # False: on an open table, the best couple alone is searched again (faster for the UR
+    # family, whose best posture the fast grid often misses there: docs/method.md).
+    full_looks: bool = True
     closer_look_couples: int = 8  # couples the fast grid found no posture for, searched at most
     # When no couple is feasible after the looks: this many of the planned couples, the most
     # promising first, searched again on the reference's fine grid (docs/method.md, "The last

@@ -189,14 +189,14 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             )
             records, more = refine_could_lead(solver, station, records, weighted, o)
             refined = tuple(a + b for a, b in zip(refined, more, strict=True))
-        # What could still beat the best: among obstacles, the couples left out, then the
-        # planned ones on the fine grid; on an open table (where the first look's couples are
-        # the reference's), the best couple alone on the fine grid.
+        # What could still beat the best: the couples left out, then the planned ones on the
+        # fine grid; without full_looks on an open table, the best couple alone on the fine grid.
         could_win = None
-        if scene.obstacles:
+        full = bool(scene.obstacles) or o.full_looks
+        if full:
             left = cset.second_look(records)
             records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
-        records, closer = closer_look(solver, station, records, weighted, o, best_only=not scene.obstacles)
+        records, closer = closer_look(solver, station, records, weighted, o, best_only=not full)
         records, last = last_look(solver, station, records, weighted, o)
         records, proved = prove_infeasible(solver, station, records, o)
         timings["ik"] = time.perf_counter() - ti

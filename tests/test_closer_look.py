@@ -16,6 +16,7 @@ from drake_grasp.scene import Obstacle
 BOX_IN_FRONT = REPO / "models" / "scenes" / "box_in_front.yaml"
 GRASP = dg.PlanOptions(plan_motion=False)
 OFF = dataclasses.replace(GRASP, closer_look=None)
+BEST_ONLY = dataclasses.replace(GRASP, full_looks=False)
 
 
 def test_a_better_posture_of_the_best_couple_between_the_grid_rotations(tmp_path):
@@ -63,8 +64,13 @@ def test_the_best_couple_held_off_its_better_posture(where, tmp_path):
     assert on.best_index == off.best_index
     assert on.best.score < 0.9 * off.best.score
     assert on.best.search == "reference" and off.best.search == "fast"
-    (note,) = [n for n in on.notes if n.startswith("closer look:")]
-    assert z or "1 couple(s)" in note  # on the open table the best couple alone
+    assert [n for n in on.notes if n.startswith("closer look:")]
+    if not z:  # with full_looks off, on the open table the best couple alone, to the same posture
+        alone = dg.plan_grasp(OBJECTS / "bottle.obj", options=BEST_ONLY, **kw)
+        (note,) = [n for n in alone.notes if n.startswith("closer look:")]
+        assert "1 couple(s)" in note
+        assert alone.best_index == on.best_index
+        assert alone.best.score == pytest.approx(on.best.score, rel=1e-9)
     assert_best_is_real(on, tmp_path)
 
 
@@ -84,8 +90,9 @@ def test_a_couple_the_first_look_left_out_that_could_win(tmp_path):
 
 def test_an_arm_whose_elevation_its_geometry_fixes_takes_it_by_elbow_down():
     # The UR5e ranks by elbow-down in the difference's place, and its IK cost is that term:
-    # the cost bounds the score, so its best couple on the table gets the fine search too.
-    o = dataclasses.replace(GRASP, max_candidates=8)
+    # the cost bounds the score, so its best couple on the table gets the fine search too
+    # (alone, with full_looks off).
+    o = dataclasses.replace(BEST_ONLY, max_candidates=8)
     on = dg.plan_grasp(OBJECTS / "bottle.obj", robot="ur5e", options=o)
     off = dg.plan_grasp(
         OBJECTS / "bottle.obj", robot="ur5e", options=dataclasses.replace(o, closer_look=None)
@@ -95,6 +102,20 @@ def test_an_arm_whose_elevation_its_geometry_fixes_takes_it_by_elbow_down():
     assert "1 couple(s)" in note
     assert not any(n.startswith("closer look:") for n in off.notes)
     assert on.best.score <= off.best.score + 1e-12
+
+
+def test_the_ur_family_on_an_open_table_gets_its_later_lines(tmp_path):
+    # The vendor UR5 and the box: its best couple (the reference's) is a later line of an axis
+    # group whose first line is feasible with a poor posture; with the best couple alone
+    # searched again it is never planned.
+    alone = dg.plan_grasp(OBJECTS / "box.obj", robot="ur5_pinch", options=BEST_ONLY)
+    full = dg.plan_grasp(OBJECTS / "box.obj", robot="ur5_pinch", options=GRASP)
+    was = alone.candidates[full.best_index]
+    assert was.code == Code.NOT_PLANNED and "of its axis group was" in was.reason
+    assert full.best.score < 0.6 * alone.best.score
+    assert any("left out that could beat the best score were planned" in n for n in full.notes)
+    assert not any("left out" in n for n in alone.notes)
+    assert_best_is_real(full, tmp_path)
 
 
 def test_its_options_are_checked():
@@ -140,3 +161,22 @@ def test_the_fine_search_keeps_to_its_ceiling():
     assert cost <= fast + 1e-9  # the fine grid holds the fast grid's postures
     nothing = fine.solve(c.grasp_center, c.closing_axis, ceiling=0.0, fast=False)
     assert not nothing.feasible and "no verified posture" in nothing.reason
+
+
+def test_the_command_line_searches_the_best_couple_alone_when_asked(tmp_path):
+    # The bottle on the open table at (0.25, 0.20): the full looks search every planned couple
+    # that could beat the best; --best-couple-only the best couple alone, and the plan says so.
+    import json
+
+    from drake_grasp.cli import main
+
+    notes = {}
+    for flag in ("", "--best-couple-only"):
+        out = tmp_path / f"bottle{flag}.plan.json"
+        args = ["plan", str(OBJECTS / "bottle.obj"), "--xyz", "0.25", "0.20", "0", "--no-motion", "--quiet"]
+        assert main([*args, *([flag] if flag else []), "--out", str(out)]) == 0
+        raw = json.loads(out.read_text())
+        assert raw["options"]["full_looks"] is (not flag)
+        (notes[flag],) = [n for n in raw["notes"] if n.startswith("closer look:")]
+    assert notes["--best-couple-only"].startswith("closer look: 1 couple(s)")
+    assert not notes[""].startswith("closer look: 1 couple(s)")
