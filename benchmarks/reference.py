@@ -12,7 +12,8 @@ best score is the truth the fast planner is held against:
   looks'; ``search`` "reference"); ``fast_only``, those whose infeasibility rests on the fast
   search alone (the plan says so), and ``fast_only_solved``, how many of them the reference
   solves; then the fast planner once more with ``prove_infeasible`` (every such couple
-  searched as the reference does): ``proved_missed`` (goal: none), its score and time.
+  searched as the reference does): ``proved_missed`` (goal: none), its score and time (none
+  for an arm without a closed form, whose fast plan has no fine grid to prove on).
 
 Cases: every shipped object with every shipped robot, every shipped scene, and a grid of 36
 bottle positions for the default arm (x 0.25, 0.35, 0.45 m; y -0.25, -0.10, 0.05, 0.20 m;
@@ -150,6 +151,12 @@ def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: d
         try:
             more = {} if exhaustive else dict(fast_options or {}, prove_infeasible=kind == "proved")
             plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, exhaustive=exhaustive, **more))
+        except dg.OptionsError as exc:
+            if kind != "proved":
+                row["error"] = f"{type(exc).__name__}: {exc}"
+                return row
+            plans[kind] = seconds[kind] = None  # an arm without a closed form: nothing to prove on
+            continue
         except dg.GraspPlanningError as exc:
             row["error"] = f"{type(exc).__name__}: {exc}"
             return row
@@ -167,7 +174,7 @@ def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: d
 
     missed = solved(fast, ("reference", None))
     fast_only = sum(c.code in INFEASIBLE and c.search == "fast" for c in fast.candidates)
-    proved_missed = solved(proved, ("fast", "reference", None))
+    proved_missed = None if proved is None else solved(proved, ("fast", "reference", None))
     row.update(
         fast_best=fast.best_index,
         fast_score=a,
@@ -186,14 +193,14 @@ def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: d
         ],
         fast_only=fast_only,
         fast_only_solved=len(solved(fast, ("fast",))),
-        proved_missed=len(proved_missed),
-        proved_score=None if proved.best is None else proved.best.score,
+        proved_missed=None if proved is None else len(proved_missed),
+        proved_score=None if proved is None or proved.best is None else proved.best.score,
         fast_s=seconds["fast"],
         proved_s=seconds["proved"],
         reference_s=seconds["reference"],
     )
     row["within"] = within(a, b)
-    row["proved_within"] = within(row["proved_score"], b)
+    row["proved_within"] = None if proved is None else within(row["proved_score"], b)
     return row
 
 
@@ -228,7 +235,7 @@ def goal_rows(rows: list) -> list:
         {
             "goal": "no couple declared infeasible that the reference solves",
             "measured": f"{sum(r['missed'] for r in done)} couples in default plans (on the reference's "
-            f"search), {sum(r.get('proved_missed', 0) for r in done)} with prove_infeasible, in "
+            f"search), {sum(r.get('proved_missed') or 0 for r in done)} with prove_infeasible, in "
             f"{len(missed)} cases; default plans leave {sum(r.get('fast_only', 0) for r in done)} "
             f"to the fast search alone, saying so, of which the reference solves "
             f"{sum(r.get('fast_only_solved', 0) for r in done)} (in {len(fast_only)} cases)"
@@ -240,6 +247,10 @@ def goal_rows(rows: list) -> list:
             "met": "yes" if not missed else "no",
         },
     ]
+
+
+def _seconds(v) -> str:
+    return "n/a" if v is None else f"{v:.1f} s"
 
 
 def _score(v) -> str:
@@ -270,7 +281,7 @@ def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, f
                 f"  {case.robot:16s} {case.name:30s} fast {_score(row['fast_score']):>8s} reference "
                 f"{_score(row['reference_score']):>8s} missed {row['missed']} fast only {row['fast_only']} "
                 f"({row['fast_only_solved']} solved) proved missed {row['proved_missed']} "
-                f"({row['proved_s']:.1f} s, reference {row['reference_s']:.0f} s)",
+                f"({_seconds(row['proved_s'])}, reference {_seconds(row['reference_s'])})",
                 flush=True,
             )
     out.mkdir(parents=True, exist_ok=True)
