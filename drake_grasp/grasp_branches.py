@@ -9,9 +9,9 @@ elevation difference for the posture's own wrist, or elbow-down for an arm whose
 fixes the elevation; where the line crosses the pad face costs nothing), exactly, since each
 branch gives its own wrist. The
 branches are then checked best first, by Drake's forward kinematics, the joint limits and
-the station's distance query, until one passes; a 1-D refinement of psi (and of the
-swivel) on that branch follows. The grid goes from the declared pinch point to the rest of
-the pad face only when the first finds nothing.
+the station's distance query, until one passes; a local refinement of that branch follows
+(:mod:`~drake_grasp.grasp_refine`, which drives it from its verified start). The grid goes
+from the declared pinch point to the rest of the pad face only when the first finds nothing.
 
 Frames: W world, H the hand frame, B the hand's body, A the pad-face frame (closing,
 approach, third axes at the pinch point), T the body frame at the shoulder.
@@ -29,6 +29,7 @@ from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
 from .elbow import elevations
 from .grasp_geometry import ArmPoints, BlockedHands, Branches, DeepPostures, Grid, LinkReach, _turns
 from .grasp_hand import HandFree
+from .grasp_refine import BranchRefinement
 from .hand import ApproachArc
 from .hand_shape import perpendicular_basis
 
@@ -43,7 +44,7 @@ LIMIT_SLACK = 0.25  # [rad] a branch this near the joint limits is tried at othe
 COLLISION_LIMITED, COLLISION_SLACK = 2.0, 0.5
 
 
-class GraspBranches(HandFree):
+class GraspBranches(HandFree, BranchRefinement):
     """The closed-form grasp IK of one :class:`~drake_grasp.ik.GraspIK` (its station, human
     model, options and hand sweep). :meth:`build` returns None for an arm without a closed
     form of its hand frame."""
@@ -288,18 +289,6 @@ class GraspBranches(HandFree):
                 return self._solution(True, polished[0], "", polished[1], start.sign, work)
         return self._solution(False, None, self._reason(first, tally, work), first, 0, work)
 
-    def refine_pending(self, g, y, pending, *, second_start: bool = False) -> object:
-        """The refinement :meth:`solve` deferred (``pending``, its ``(Start, verification)``),
-        as an :class:`~drake_grasp.ik.IKSolution` of this work alone (``second_start``:
-        :meth:`refine`'s second start alone, for a couple already refined)."""
-        start, check = pending
-        work = {"batches": 0, "fk": 0, "snopt": 0}
-        local = self.gik.options.local_search
-        q, check, _ = self.refine(
-            g, y, start, check, work, local=local, pulled=second_start, first=not second_start
-        )
-        return self._solution(True, q, "", check, start.sign, work)
-
     def _stage(self, g, y, grid: Grid, ceiling: float, work: dict, tally: dict) -> tuple:
         """One grid of hand poses: ``(branches, found, first, miss)`` with ``found`` the
         least-cost verified branch below ``ceiling`` as ``(cost, Start, verification)`` (or
@@ -371,93 +360,6 @@ class GraspBranches(HandFree):
                 if check1.ok:
                     best = (cost, named, check1)
         return (None, None) if best[2] is None else (best[1].copy(), best[2])
-
-    def start(self, br: Branches, grid: Grid, i: int):
-        """Branch i of a batch as the refinement's :class:`~drake_grasp.grasp_refine.Start`."""
-        from .grasp_refine import Start
-
-        k = int(br.pose[i])
-        sw = None if br.swivel is None else float(br.swivel[i])
-        return Start(int(grid.sign[k]), float(grid.psi[k]), grid.slide[k].copy(), sw, int(br.kind[i]),
-                     br.q[i].copy(), float(br.cost[i]))  # fmt: skip
-
-    def refine(
-        self, g, y, start, check, work: dict, *, local: bool = True, pulled: bool = False, first: bool = True
-    ) -> tuple:
-        """A verified branch refined locally (:mod:`~drake_grasp.grasp_refine`): ``(q,
-        verification, cost)`` of its posture of least cost nearby when that passes the
-        verification too, else of the branch itself. ``local``: first the least-cost clear
-        branch of a 1 deg grid of the rotation within half a grid step of it (the cost's
-        least often lies against a collision, where the steps cannot go). ``pulled``: a
-        second start too, where a refinement with the pad-face pull toward the pinch point
-        (the SNOPT program's ``slide_scale``) ends; the cost alone often stops against a
-        collision with the line at the pad face's edge, the pull keeps it off that edge on
-        the way. ``first=False``: the second start alone (the caller has the first's)."""
-        from .grasp_refine import Refiner, Start
-
-        if self._refiner is None:
-            self._refiner = Refiner(self)
-        if local:
-            start, check = self._local(g, y, start, check, work)
-        station = self.gik.station
-
-        def clear(q):
-            return self._shortfall(station.q_full(q))[0] <= 0.0
-
-        best = None
-        if first:
-            r = self._run(self._refiner, g, y, start, clear, work)
-            best = self._verified(g, y, [(r.cost, r.q), *reversed(r.path)], start.cost, work)
-        best = best or (start.q.copy(), check, start.cost)
-        if pulled:
-            if self._pulled is None:
-                self._pulled = Refiner(self, pull=1.0 / self.gik.options.slide_scale**2)
-            p = self._run(self._pulled, g, y, start, clear, work)
-            at = Start(
-                start.sign, p.psi, p.slide.copy(), p.swivel, start.kind, p.q, float(self.cost(p.q[None])[0])
-            )
-            r2 = self._run(self._refiner, g, y, at, clear, work)
-            best = (
-                self._verified(g, y, [(r2.cost, r2.q), *reversed(r2.path), (at.cost, at.q)], best[2], work)
-                or best
-            )
-        return best
-
-    @staticmethod
-    def _run(refiner, g, y, start, clear, work: dict):
-        r = refiner.refine(g, y, start, clear=clear)
-        work["batches"] += r.batches
-        work["evaluations"] = work.get("evaluations", 0) + r.evaluations
-        return r
-
-    def _verified(self, g, y, postures, below: float, work: dict) -> tuple | None:
-        """``(q, verification, cost)`` of the first of ``postures`` (``(cost, q)``, from the
-        refined end back along its path) that costs less than ``below`` and passes the
-        verification; None when one that costs ``below`` or more, or one clear of collisions
-        that fails (the steps between do not help), comes first."""
-        for cost, q in postures:
-            if not cost < below:
-                break
-            work["fk"] += 1
-            check = self.gik.verify(self.gik.station.q_full(q), g, y)
-            if check.ok:
-                return np.asarray(q).copy(), check, cost
-            if check.clear:
-                break
-        return None
-
-    def _local(self, g, y, start, check, work: dict) -> tuple:
-        """The least-cost clear branch at the start's sign, pad-face point (and swivel),
-        psi within half a grid step of it every 1 deg, if it is cheaper: ``(start, check)``."""
-        half = int(np.floor(np.degrees(self.step) / 2))
-        offsets = np.radians([k for k in range(-half, half + 1) if k])
-        n = len(offsets)
-        grid = Grid(np.full(n, float(start.sign)), start.psi + offsets, np.repeat(start.slide[None], n, 0))
-        swivel = None if start.swivel is None else np.full((n, 1), start.swivel)
-        br = self.branches(g, y, grid, swivel, clear_only=True)
-        work["batches"] += 1
-        i, check_i, _ = self._first_verified(g, y, br, None, work, ceiling=start.cost)
-        return (start, check) if i is None else (self.start(br, grid, i), check_i)
 
     def _first_verified(
         self, g, y, br: Branches, max_checks: int | None, work: dict, ceiling=np.inf, hand_id=None
