@@ -138,20 +138,31 @@ def left_out_that_could_win(solver, station, left_out: list, records: list, weig
     estimate = known[maybe] + least
     out = list(records)
     planned = 0
-    for j in np.argsort(estimate, kind="stable"):
-        if not estimate[j] < best - _tolerance(best, o.closer_look):
-            break
-        i, base = couples[maybe[j]]
-        planned += 1
-        (cand,) = solve_block(station, solver, [((i, base),)])
-        out[i] = cand
-        if cand.feasible:
-            best = min(best, _best([cand], weighted))
+    with _bar(o, int((estimate < best - _tolerance(best, o.closer_look)).sum()), "left out") as bar:
+        for j in np.argsort(estimate, kind="stable"):
+            if not estimate[j] < best - _tolerance(best, o.closer_look):
+                break
+            lifetime.check()  # a signal is not left waiting through many couples
+            i, base = couples[maybe[j]]
+            planned += 1
+            (cand,) = solve_block(station, solver, [((i, base),)])
+            out[i] = cand
+            if cand.feasible:
+                best = min(best, _best([cand], weighted))
+            bar.update(1)
     if not planned:
         return records, None
     note = f"{planned} couple(s) left out that could beat the best score were planned"
     note += f"; best score {start:.4g} -> {best:.4g}"
     return out, note
+
+
+def _bar(o, total: int, desc: str):
+    """A progress bar over at most ``total`` couples (``o.progress``; a stage may end early,
+    when nothing left could beat the best)."""
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="cand", disable=not o.progress, leave=False)
 
 
 def _least_costs(solver, bases: list, *, pad_face: bool = False) -> np.ndarray:
@@ -197,29 +208,32 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     out = list(records)
     looked = found = 0
     infeasible = o.closer_look_couples
-    for k in order:
-        if not known[k] + least[k] < best - _tolerance(best, o.closer_look):
-            break
-        r = out[planned[k].index]
-        if not r.feasible:
-            if infeasible <= 0:
+    with _bar(o, int((known + least < best - _tolerance(best, o.closer_look)).sum()), "closer look") as bar:
+        for k in order:
+            if not known[k] + least[k] < best - _tolerance(best, o.closer_look):
+                break
+            bar.update(1)
+            r = out[planned[k].index]
+            if not r.feasible:
+                if infeasible <= 0:
+                    continue
+                infeasible -= 1
+            lifetime.check()  # a signal is not left waiting through many fine searches
+            looked += 1
+            # Only postures whose score could beat the best (the IK's cost is the score's part
+            # after the IK).
+            sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=best - known[k], fast=False)
+            solver.counts["batches"] += sol.closed_form_batches
+            if not sol.feasible:
                 continue
-            infeasible -= 1
-        looked += 1
-        # Only postures whose score could beat the best (the IK's cost is the score's part
-        # after the IK).
-        sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=best - known[k], fast=False)
-        solver.counts["batches"] += sol.closed_form_batches
-        if not sol.feasible:
-            continue
-        cand = candidate_of(station, solver, _base(r), sol, search="reference")
-        if not cand.feasible:
-            continue
-        new = _best([cand], weighted)
-        if new < (_best([r], weighted) if r.feasible else np.inf):
-            found += not r.feasible
-            out[r.index] = cand
-            best = min(best, new)
+            cand = candidate_of(station, solver, _base(r), sol, search="reference")
+            if not cand.feasible:
+                continue
+            new = _best([cand], weighted)
+            if new < (_best([r], weighted) if r.feasible else np.inf):
+                found += not r.feasible
+                out[r.index] = cand
+                best = min(best, new)
     if not looked:
         return records, None
     note = (

@@ -180,3 +180,17 @@ def test_the_command_line_searches_the_best_couple_alone_when_asked(tmp_path):
         (notes[flag],) = [n for n in raw["notes"] if n.startswith("closer look:")]
     assert notes["--best-couple-only"].startswith("closer look: 1 couple(s)")
     assert not notes[""].startswith("closer look: 1 couple(s)")
+
+
+def test_the_looks_show_their_progress(capsys):
+    # Raised beside the arm: couples left out are planned and planned ones searched on the fine
+    # grid, each stage with its own bar when progress is asked (minutes on some arms).
+    kw = _raised(0.45, 0.20, 0.175)
+    plan = dg.plan_grasp(OBJECTS / "bottle.obj", options=dataclasses.replace(GRASP, progress=True), **kw)
+    err = capsys.readouterr().err
+    assert any("left out that could beat the best score were planned" in n for n in plan.notes)
+    assert any(n.startswith("closer look:") for n in plan.notes)
+    for desc in ("candidates", "left out", "closer look"):
+        assert f"{desc}:" in err, err[-500:]
+    dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
+    assert "closer look:" not in capsys.readouterr().err  # no bar unless asked
