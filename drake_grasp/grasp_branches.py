@@ -82,10 +82,10 @@ class GraspBranches(HandFree, BranchRefinement):
             for gid in inspector.GetGeometries(st.plant.GetBodyFrameIdOrThrow(b.index()))
         }
         self.scene_ids = set(inspector.GetGeometries(inspector.world_frame_id()))
-        # The farthest the hand's geometry reaches from H's origin (hull points: a millimetre
-        # covers a primitive's, as LinkReach's).
-        p_H = hs._points_B @ self.R_HL.T + self.p_HL
-        self.hand_radius = float(np.linalg.norm(p_H, axis=1).max()) + 0.001
+        # The hull points of the hand's geometry in H, and the farthest of them from H's origin
+        # (a millimetre covers a primitive's, as LinkReach's).
+        self.p_H_hull = hs._points_B @ self.R_HL.T + self.p_HL
+        self.hand_radius = float(np.linalg.norm(self.p_H_hull, axis=1).max()) + 0.001
         self._query = (
             st.scene_graph.get_query_output_port(),
             st.scene_graph.GetMyContextFromRoot(st.context),

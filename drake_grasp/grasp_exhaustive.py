@@ -56,9 +56,7 @@ class ExhaustiveBranches:
         slides = branches.slides
         order = np.argsort(((slides - branches.pinch) ** 2).sum(1), kind="stable")  # pinch point first
         self.slides = slides[order]
-        hs = gik.hand_sweep
-        p_H = hs._points_B @ hs.X_HL.rotation().matrix().T + hs.X_HL.translation()
-        reach = np.linalg.norm(p_H - gik.p_HP, axis=1).max()
+        reach = np.linalg.norm(branches.p_H_hull - gik.p_HP, axis=1).max()
         self.hand_reach = float(reach + np.abs(self.slides - branches.pinch).sum(1).max() + HULL_SLACK)
         self.exact_swivel = branches.srs and _elevation_is_swivel(branches)
         # Pad-face points in batches: the pinch point alone, then the others outward.

@@ -194,6 +194,14 @@ class LinkReach:
         return self.weights.get(id_A, self.zero) + self.weights.get(id_B, self.zero)
 
 
+def _kept(n: int, last: bool) -> list:
+    """Slices of ``n`` kept items to test against: the last alone (``last``), or all, 64 at a
+    time (memory: a block of postures times 64)."""
+    if last:
+        return [slice(n - 1, n)] if n else []
+    return [slice(a, a + 64) for a in range(0, n, 64)]
+
+
 class DeepPostures:
     """Postures found closer than the margin, with the depth and the :class:`LinkReach`
     weights of their closest pair: a posture nearer to one of them (in those weights) than
@@ -215,11 +223,9 @@ class DeepPostures:
     def rules_out(self, Q: np.ndarray, *, last: bool = False) -> np.ndarray:
         """Whether each of the postures ``Q`` (M, n) is ruled out (M,): by any kept posture,
         or (``last``) by the one kept last."""
-        if not self.s:
-            return np.zeros(len(Q), bool)
         out = np.zeros(len(Q), bool)
-        for a in range(len(self.s) - 1, len(self.s)) if last else range(0, len(self.s), 64):
-            D, W, S = (np.array(x[a : a + 64]) for x in (self.q, self.w, self.s))  # 64 at a time
+        for k in _kept(len(self.s), last):
+            D, W, S = (np.array(x[k]) for x in (self.q, self.w, self.s))
             out |= ((np.abs(Q[:, None, :] - D[None]) * W[None]).sum(-1) < S).any(-1)
         return out
 
@@ -248,8 +254,8 @@ class BlockedHands:
         """Whether each of the hand poses (R (M, 3, 3), p (M, 3)) is ruled out (M,): by any
         kept pose, or (``last``) by the one kept last."""
         out = np.zeros(len(p), bool)
-        for a in range(len(self.s) - 1, len(self.s)) if last else range(0, len(self.s), 64):
-            Rk, pk, sk = (np.array(x[a : a + 64]) for x in (self.R, self.p, self.s))  # 64 at a time
+        for k in _kept(len(self.s), last):
+            Rk, pk, sk = (np.array(x[k]) for x in (self.R, self.p, self.s))
             trace = np.einsum("mij,kij->mk", R, Rk)  # tr(R^T R_k)
             turn = np.sqrt(np.clip(3.0 - trace, 0.0, None))  # 2 sin(theta / 2)
             move = np.linalg.norm(p[:, None, :] - pk[None], axis=-1)
