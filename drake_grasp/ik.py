@@ -24,7 +24,7 @@ from .elbow import elbow_on_circle
 from .errors import DegenerateArmError, OptionsError
 from .hand import ApproachArc, HandSweep, SweepResult
 from .humans import HumanReference
-from .pose_ik import PoseIK  # noqa: F401  (it lived here: kept importable)
+from .pose_ik import PoseIK
 from .settings import check_types
 from .station import Station
 
@@ -43,9 +43,14 @@ class IKOptions:
     # either. 0: not checked.
     backoff: float = 0.03  # [m]
     backoff_step: float = 0.01  # [m]
+    # The arm must follow the hand there too: Newton steps from the grasp posture, one
+    # backoff_step at a time, reach the backed-off hand pose within the joint limits.
+    pregrasp_reach: bool = True
     slide_scale: float = 0.01  # [m] pad-face point off the pinch point that costs 1 (SNOPT program)
-    restarts: int = 2  # seeds per approach arc: warm start or home, then seeded random
-    max_arcs: int = 2  # collision-free approach arcs tried per candidate; the best is kept
+    # The SNOPT program (arms without a closed form): on the Panda's bottle, 2 seeds on 2
+    # arcs ended 78-80 deg off the human elbow; 4 on 4 find the grasps the reference finds.
+    restarts: int = 4  # seeds per approach arc: warm start or home, then seeded random
+    max_arcs: int = 4  # collision-free approach arcs tried per candidate; the best is kept
     psi_step_deg: float = 15.0  # sampling of the hand's rotation about the closing axis
     elbow_rounds: int = 2  # re-targeting rounds of the elbow cost, at most
     elbow_target_tol: float = 0.002  # [m] re-targeting stops when the elbow target moves less
@@ -169,6 +174,7 @@ class GraspIK:
         e = np.cross(self.a_H, self.c_H)
         self.X_HA = RigidTransform(RotationMatrix(np.column_stack([self.a_H, self.c_H, e])), self.p_HP)
         self._plain = None  # (key, ik, prog) of the last program without an elbow target
+        self._follower = None  # PoseIK of the hand frame, Newton steps only (backoff_unreachable)
         self.l_upper, self.l_fore = station.arm_length()
         self.solver = SnoptSolver()
         self.solver_options = SolverOptions()
@@ -177,7 +183,7 @@ class GraspIK:
         )
         self.X_BW = station.pose(r.body_frame).inverse()
         self.counts = {"verifications": 0, "batches": 0, "poses": 0, "snopt": 0, "hand_queries": 0,
-                       "distance_queries": 0}  # fmt: skip
+                       "distance_queries": 0, "follow_steps": 0}  # fmt: skip
         self.least_costs = {}  # candidate index -> IKSolution.least_cost of its last solve
         self.unrefined = {}  # candidate index -> (g, y, IKSolution.pending): refinements deferred
         self.branches = None
@@ -303,6 +309,13 @@ class GraspIK:
                     f"the hand cannot back off {o.backoff * 1000:.0f} mm along its approach axis: "
                     f"{blocked[0]} mm out, {blocked[1]} and {blocked[2]} at {blocked[3] * 1000:.1f} mm"
                 )
+        if not reasons and o.backoff > 0 and o.pregrasp_reach:
+            lost = self.backoff_unreachable(q_full, X_WH)
+            if lost is not None:
+                reasons.append(
+                    f"the arm cannot follow the hand backing off {o.backoff * 1000:.0f} mm along its "
+                    f"approach axis: lost {lost} mm out (out of reach or joint limits)"
+                )
         if pair is not None and "table" in pair:
             dist -= st.support_offset  # report the distance to the real table top
         return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons), clear)
@@ -325,6 +338,25 @@ class GraspIK:
             ]
             if near:
                 return (round(out * 1000), *min(near, key=lambda x: x[2]))
+        return None
+
+    def backoff_unreachable(self, q_full: np.ndarray, X_WH: RigidTransform) -> int | None:
+        """Where [mm out] the arm loses the hand backing off along its approach axis from the
+        grasp posture (Newton steps from the last posture reached, every ``backoff_step`` up
+        to ``backoff``), or None when it follows all the way. The grasp posture's own arm is
+        kept: a posture of another branch would not be reached by the straight motion."""
+        o = self.options
+        if self._follower is None:
+            hand = self.station.robot.hand_frame
+            self._follower = PoseIK(self.station, hand, analytic=False, library_size=0)
+        c_W = X_WH.rotation().multiply(self.c_H)
+        n = max(1, int(np.ceil(o.backoff / o.backoff_step - 1e-9)))
+        q = np.asarray(q_full, float)
+        for out in o.backoff * np.arange(1, n + 1) / n:
+            self.counts["follow_steps"] += 1
+            q = self._follower.follow(RigidTransform(X_WH.rotation(), X_WH.translation() - out * c_W), q)
+            if q is None:
+                return round(out * 1000)
         return None
 
     def pad_point(self, X_WH: RigidTransform, g: np.ndarray) -> np.ndarray:

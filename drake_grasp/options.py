@@ -34,7 +34,8 @@ class PlanOptions:
     second_look: bool = True  # when no planned couple is feasible, plan every axis group and line
     # In a scene with obstacles, when the best score exceeds this, the couples left out are
     # planned too (as the second look): obstacles often leave only poor postures to the
-    # couples planned first. None: off.
+    # couples planned first. With full_looks, an arm without a closed form (whose SNOPT
+    # program tries few rotations per couple) does so on an open table too. None: off.
     wider_look_score: float | None = 1.0
     # After the looks, what could still beat the best score by more than this (absolute and
     # relative): the couples left out are planned and planned couples are searched again on

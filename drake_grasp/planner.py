@@ -175,7 +175,9 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             look = "no planned couple was feasible"
         elif (
             o.wider_look_score is not None
-            and scene.obstacles
+            # An arm without a closed form searches few rotations per couple: on an open
+            # table too, a poor best calls for the couples the first look left out.
+            and (scene.obstacles or (o.full_looks and solver.branches is None))
             and not o.exhaustive
             and any(r.feasible for r in records)
         ):

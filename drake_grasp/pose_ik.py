@@ -199,8 +199,15 @@ class PoseIK:
         while True:
             yield rng.uniform(self.lower, self.upper)
 
-    def _newton(self, T, index) -> tuple:
-        """Damped least squares from seeds in turn. Returns (q or None, best q, iterations)."""
+    def follow(self, X_WT: RigidTransform, q0: np.ndarray) -> np.ndarray | None:
+        """The posture Newton steps reach from ``q0`` alone (no other seed), or None: the
+        continuation of a posture to a nearby target, as a straight hand motion needs."""
+        q, _, _ = self._newton(X_WT.GetAsMatrix4(), 0, seeds=(q0,))
+        return q
+
+    def _newton(self, T, index, seeds=None) -> tuple:
+        """Damped least squares from seeds in turn (default :meth:`_seeds`). Returns
+        (q or None, best q, iterations)."""
         st = self.station
         plant, ctx, frame = st.plant, st.plant_context, self.frame
         R_T = RotationMatrix(T[:3, :3])
@@ -210,7 +217,7 @@ class PoseIK:
         e = np.empty(6)
         used = 0
         best, best_err = None, np.inf
-        for q in self._seeds(T, index):
+        for q in self._seeds(T, index) if seeds is None else seeds:
             if used >= self.newton_budget:
                 break
             q = np.array(q, float)

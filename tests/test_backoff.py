@@ -1,5 +1,8 @@
 """A grasp the hand cannot leave along its approach axis is no grasp: the verification backs
-the hand alone off from the grasp and keeps the margin all the way."""
+the hand alone off from the grasp and keeps the margin all the way, and the arm must follow
+it there within its joint limits."""
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -10,6 +13,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 import drake_grasp as dg
 from drake_grasp.evaluate import human_reference
 from drake_grasp.ik import GraspIK, IKOptions
+from drake_grasp.motion.approach import approach_path
+from drake_grasp.motion.errors import MotionPlanningError
+from drake_grasp.motion.options import MotionOptions
 from drake_grasp.scene import Obstacle
 from drake_grasp.station import StationSetup, build_station
 
@@ -50,3 +56,37 @@ def test_a_wedged_grasp_is_rejected_before_the_motion():
     assert all("post" in c.reason for c in wedged)
     assert not [c for c in plan.candidates if c.code == "no_motion"]
     assert plan.motion is not None and plan.best.feasible
+
+
+def test_a_grasp_the_arm_cannot_back_off_from_is_rejected():
+    """The bottle raised at (0.25, -0.10, 0.35) m beside the arm: without the check, the best
+    posture has its elbow at the end of its range, and the motion's own straight stretch
+    (SNOPT, 0.2 mm and 0.2 deg at each waypoint) cannot back the hand off 3 cm from it. With
+    the check (the default) the best posture can be backed off, by both."""
+    top = 0.35 - 0.001
+    kw = dict(
+        X_WO=RigidTransform([0.25, -0.10, 0.35]),
+        obstacles=(Obstacle("support", Box(0.05, 0.05, top), RigidTransform([0.25, -0.10, top / 2])),),
+    )
+    grasp = dg.PlanOptions(plan_motion=False)
+    loose = dataclasses.replace(grasp, ik=dataclasses.replace(grasp.ik, pregrasp_reach=False))
+    plans = {o.ik.pregrasp_reach: dg.plan_grasp(REPO / "models" / "objects" / "bottle.obj", options=o, **kw)
+             for o in (grasp, loose)}  # fmt: skip
+    station = build_station(StationSetup(dg.get_robot("humanoid_right")))
+    gik = GraspIK(station, human_reference(station, "soechting-dark", 0.3, 0.3), IKOptions())
+    hand = station.frame(station.robot.hand_frame)
+    motion = MotionOptions(pregrasp_distance=0.03)
+    for reach, plan in plans.items():
+        q = station.q_full(np.asarray(plan.best.q))
+        station.set_q(q)
+        X_WH_grasp = hand.CalcPoseInWorld(station.plant_context)
+        lost = gik.backoff_unreachable(q, X_WH_grasp)
+        if reach:
+            assert lost is None
+            path, shortened, _ = approach_path(station, hand, gik.p_HP, gik.c_H, q, motion)
+            assert shortened is None and len(path) > 1
+        else:
+            assert lost is not None and lost <= 30
+            with pytest.raises(MotionPlanningError, match="joint limits"):
+                approach_path(station, hand, gik.p_HP, gik.c_H, q, motion)
+    assert plans[True].best.score > plans[False].best.score

@@ -33,10 +33,13 @@ def test_a_better_posture_of_the_best_couple_between_the_grid_rotations(tmp_path
 
 def test_a_couple_the_fast_grid_found_no_posture_for(tmp_path):
     # A bottle raised on a 5 cm support beside the arm: the couple held best by the fine grid
-    # has a collision-free window narrower than the fast grid's step.
+    # has a collision-free window narrower than the fast grid's step. That posture's elbow
+    # leaves its range 4 mm out along the approach axis, so the check that the arm follows
+    # the hand backing off (on by default) is off here: the window is what is tested.
     kw = _raised(0.25, -0.10, 0.35)
-    off = dg.plan_grasp(OBJECTS / "bottle.obj", options=OFF, **kw)
-    on = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
+    ik = dataclasses.replace(GRASP.ik, pregrasp_reach=False)
+    off = dg.plan_grasp(OBJECTS / "bottle.obj", options=dataclasses.replace(OFF, ik=ik), **kw)
+    on = dg.plan_grasp(OBJECTS / "bottle.obj", options=dataclasses.replace(GRASP, ik=ik), **kw)
     was = off.candidates[on.best_index]
     assert was.code in (Code.UNVERIFIED, Code.NO_POSTURE) and on.best.feasible
     assert on.best.score < off.best.score - 1.0

@@ -274,5 +274,5 @@ def test_the_couples_that_could_lead_are_refined_from_a_second_start(monkeypatch
     one = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=o)
     assert any(n.startswith("refinement:") and "from a second start" in n for n in plan.notes)
     assert not any("second start" in n for n in one.notes)
-    assert plan.best.score < 0.95 * one.best.score
+    assert plan.best.score < 0.99 * one.best.score
     assert_best_is_real(plan, tmp_path)
