@@ -280,7 +280,9 @@ def cluster_client(*, workers: int | None = None, scheduler: str | None = None):
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
-            silence_logs=logging.ERROR,
+            # A worker outliving the scheduler on Ctrl-C logs heartbeat failures at ERROR;
+            # a row's own failure comes back as its exception, so only CRITICAL is shown.
+            silence_logs=logging.CRITICAL,
         )
     finally:
         if main:

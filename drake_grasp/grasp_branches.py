@@ -250,7 +250,7 @@ class GraspBranches(HandFree, BranchRefinement):
         work = {"batches": 0, "fk": 0, "snopt": 0}
         tally = {"exact": 0, "within": 0, "clear": 0}
         pinch = Grid.product((1, -1), self.psi, self.slides[:1])
-        br, found, first, miss = self._stage(g, y, pinch, np.inf, work, tally)
+        br, found, first, miss, held = self._stage(g, y, pinch, np.inf, work, tally)
         work["least"] = float(br.cost.min()) if len(br.cost) else np.inf
         rest = None
         if len(self.slides) > 1:
@@ -264,11 +264,20 @@ class GraspBranches(HandFree, BranchRefinement):
             grid = Grid(np.repeat(pinch.sign[rest], m), np.repeat(pinch.psi[rest], m),
                         np.tile(self.slides[1:], (len(rest), 1)))  # fmt: skip
             ceiling = np.inf if found is None else found[0]
-            _, better, first2, miss2 = self._stage(g, y, grid, ceiling, work, tally)
+            _, better, first2, miss2, held2 = self._stage(g, y, grid, ceiling, work, tally)
             found = better or found
+            if held is None or (held2 is not None and held2[0] < held[0]):
+                held = held2
             first = first or first2
             if miss is None or (miss2 is not None and miss2[0] < miss[0]):
                 miss = miss2
+        if o.refine and held is not None and (found is None or held[0] < found[0]):
+            # The least-cost branch failed only because the arm cannot follow the hand backing
+            # off from it; its refinement, verified again, often can (the refined posture
+            # moves the joint off its limit), and the branch that passed costs more.
+            q, check, cost = self.refine(g, y, held[1], held[2], work, local=o.local_search, pulled=pulled)
+            if check.ok and (found is None or cost < found[0]):
+                return self._solution(True, q, "", check, held[1].sign, work)
         if found is not None:
             _, start, check = found
             q = start.q.copy()
@@ -290,19 +299,23 @@ class GraspBranches(HandFree, BranchRefinement):
         return self._solution(False, None, self._reason(first, tally, work), first, 0, work)
 
     def _stage(self, g, y, grid: Grid, ceiling: float, work: dict, tally: dict) -> tuple:
-        """One grid of hand poses: ``(branches, found, first, miss)`` with ``found`` the
+        """One grid of hand poses: ``(branches, found, first, miss, held)`` with ``found`` the
         least-cost verified branch below ``ceiling`` as ``(cost, Start, verification)`` (or
         None), ``first`` the first verification made, ``miss`` ``(cost, Start)`` of the
-        least-cost near miss."""
+        least-cost near miss, ``held`` ``(cost, Start, verification)`` of a cheaper branch
+        that failed only because the arm cannot follow the hand backing off (or None)."""
         br = self.branches(g, y, grid, clear_only=True)
         work["batches"] += 1
         tally["exact"] += br.exact
         tally["within"] += len(br.q)
         tally["clear"] += br.solved
+        work.pop("held", None)
         i, check, j = self._first_verified(g, y, br, self.gik.options.branch_checks, work, ceiling=ceiling)
         found = None if i is None else (float(br.cost[i]), self.start(br, grid, i), check)
         miss = None if j is None else (float(br.cost[j]), self.start(br, grid, j))
-        return br, found, check, miss
+        h = work.pop("held", None)
+        held = None if h is None else (float(br.cost[h[0]]), self.start(br, grid, h[0]), h[1])
+        return br, found, check, miss, held
 
     def _reason(self, first, tally: dict, work: dict) -> str:
         """Why no posture of the couple passed, in words."""
@@ -415,6 +428,8 @@ class GraspBranches(HandFree, BranchRefinement):
                     check = gik.verify(q_full, g, y)
                     if check.ok:
                         return i, check, None
+                    if check.follow_lost is not None and "held" not in work:
+                        work["held"] = (i, check)  # the cheapest that failed only there
                     if first is None or (check.clear and not first.clear):
                         first = check  # a clear posture's reason (its hand cannot back off) says more
                 if miss is None and 0.0 < short <= NEAR_MISS:

@@ -114,6 +114,9 @@ class Verification:
     ok: bool
     reason: str  # empty when ok
     clear: bool = True  # the margins are kept
+    # [mm] out along the approach axis where the arm loses the hand backing off, when that
+    # alone fails (``pregrasp_reach``): a refinement from the posture may still pass.
+    follow_lost: int | None = None
 
 
 @dataclass(frozen=True)
@@ -309,6 +312,7 @@ class GraspIK:
                     f"the hand cannot back off {o.backoff * 1000:.0f} mm along its approach axis: "
                     f"{blocked[0]} mm out, {blocked[1]} and {blocked[2]} at {blocked[3] * 1000:.1f} mm"
                 )
+        lost = None
         if not reasons and o.backoff > 0 and o.pregrasp_reach:
             lost = self.backoff_unreachable(q_full, X_WH)
             if lost is not None:
@@ -318,7 +322,7 @@ class GraspIK:
                 )
         if pair is not None and "table" in pair:
             dist -= st.support_offset  # report the distance to the real table top
-        return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons), clear)
+        return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons), clear, lost)
 
     def backoff_blocked(self, X_WH: RigidTransform) -> tuple | None:
         """The hand alone (the hand sweep's floating copy) backed off along its approach axis
