@@ -309,11 +309,9 @@ class GraspBranches(HandFree, BranchRefinement):
         tally["exact"] += br.exact
         tally["within"] += len(br.q)
         tally["clear"] += br.solved
-        work.pop("held", None)
-        i, check, j = self._first_verified(g, y, br, self.gik.options.branch_checks, work, ceiling=ceiling)
+        i, check, j, h = self._first_verified(g, y, br, self.gik.options.branch_checks, work, ceiling=ceiling)
         found = None if i is None else (float(br.cost[i]), self.start(br, grid, i), check)
         miss = None if j is None else (float(br.cost[j]), self.start(br, grid, j))
-        h = work.pop("held", None)
         held = None if h is None else (float(br.cost[h[0]]), self.start(br, grid, h[0]), h[1])
         return br, found, check, miss, held
 
@@ -377,11 +375,13 @@ class GraspBranches(HandFree, BranchRefinement):
     def _first_verified(
         self, g, y, br: Branches, max_checks: int | None, work: dict, ceiling=np.inf, hand_id=None
     ) -> tuple:
-        """``(i, verification, miss)``: the least-cost branch that passes
+        """``(i, verification, miss, held)``: the least-cost branch that passes
         :meth:`GraspIK.verify` (at most ``max_checks`` distance queries, None: all) and its
-        verification, or ``(None, verification of the first checked or None, miss)`` when
-        none passes; ``miss`` is the least-cost branch checked that missed the collision
-        margin by at most ``NEAR_MISS`` and nothing else (or None).
+        verification, or ``(None, verification of the first checked or None, miss, held)``
+        when none passes; ``miss`` is the least-cost branch checked that missed the collision
+        margin by at most ``NEAR_MISS`` and nothing else (or None), ``held`` ``(branch,
+        verification)`` of the least-cost one checked that failed only because the arm cannot
+        follow the hand backing off (``Verification.follow_lost``; or None).
 
         Branches are taken by cost, each first by one distance query (:meth:`_shortfall`),
         verified only when that is clear. Not checked: hand poses whose hand is closer to
@@ -392,8 +392,8 @@ class GraspBranches(HandFree, BranchRefinement):
         (default ``br.pose``: rows of one hand pose at several swivel angles share it)."""
         gik = self.gik
         if not len(br.q):
-            return None, None, None
-        miss = None
+            return None, None, None, None
+        miss = held = None
         clear = self.table_gaps(br.R, br.p) >= gik.options.collision_margin
         blocked = set()
         hand_id = br.pose if hand_id is None else hand_id
@@ -412,7 +412,7 @@ class GraspBranches(HandFree, BranchRefinement):
             ruled = deep.rules_out(br.q[block]) | hands.rules_out(R_b, p_b)
             for j, i in enumerate(block.tolist()):
                 if max_checks is not None and checks >= max_checks:
-                    return None, first, miss
+                    return None, first, miss, held
                 k = int(hand_id[i])
                 if k in blocked or ruled[j]:
                     continue
@@ -427,16 +427,16 @@ class GraspBranches(HandFree, BranchRefinement):
                     work["fk"] += 1
                     check = gik.verify(q_full, g, y)
                     if check.ok:
-                        return i, check, None
-                    if check.follow_lost is not None and "held" not in work:
-                        work["held"] = (i, check)  # the cheapest that failed only there
+                        return i, check, None, held
+                    if check.follow_lost is not None and held is None:
+                        held = (i, check)
                     if first is None or (check.clear and not first.clear):
                         first = check  # a clear posture's reason (its hand cannot back off) says more
                 if miss is None and 0.0 < short <= NEAR_MISS:
                     miss = i
                 if hand:
                     blocked.add(k)
-        return None, first, miss
+        return None, first, miss, held
 
     def _shortfall(self, q_full) -> tuple:
         """``(short, hand, weights)``: by how much [m] the closest checked pair at the posture

@@ -118,7 +118,7 @@ class ExhaustiveBranches:
             exact += br.exact
             within += len(br.q)
             limit = min(best, _near(ceiling))
-            i, check, _ = B._first_verified(g, y, br, None, work, ceiling=limit, hand_id=pose[br.pose])
+            i, check, _, _ = B._first_verified(g, y, br, None, work, ceiling=limit, hand_id=pose[br.pose])
             first = first or check
             if i is None:
                 continue
@@ -133,7 +133,7 @@ class ExhaustiveBranches:
                     (br.kind == kind) & (grid.sign[br.pose] == sign) & (br.cost < _near(best))
                 )
                 if len(pick):
-                    j, check_j, _ = B._first_verified(
+                    j, check_j, _, _ = B._first_verified(
                         g, y, _subset(br, pick), None, work, hand_id=pose[br.pose[pick]]
                     )
                     if j is not None:

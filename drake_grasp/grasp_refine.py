@@ -345,5 +345,5 @@ class BranchRefinement:
         swivel = None if start.swivel is None else np.full((n, 1), start.swivel)
         br = self.branches(g, y, grid, swivel, clear_only=True)
         work["batches"] += 1
-        i, check_i, _ = self._first_verified(g, y, br, None, work, ceiling=start.cost)
+        i, check_i, _, _ = self._first_verified(g, y, br, None, work, ceiling=start.cost)
         return (start, check) if i is None else (self.start(br, grid, i), check_i)
