@@ -12,8 +12,12 @@ frame there (:class:`Chain`). Which closed form applies is decided from that geo
   family), or the same read backwards.
 - ``SRS`` (7 joints): a spherical shoulder and a spherical wrist; the elbow's swivel angle
   about the shoulder-wrist line is a free parameter, sampled by the caller.
+- ``GIVEN_JOINT`` (7 joints): with the last joint's angle given (or the first's), the other
+  six have one of the 6-joint forms above (the Franka Panda: its wrist is offset, but its
+  first six joints are a spherical shoulder with two meeting axes at the wrist). The given
+  angle is the free parameter, sampled by the caller as the swivel angle is.
 
-Each form gives up to 8 branches per target pose (per swivel angle). Branches come back
+Each form gives up to 8 branches per target pose (per value of the free angle). Branches come back
 wrapped by whole turns into the joint limits (the representative nearest a reference
 posture) with a flag saying whether they are exact and within limits. Angles are solved by
 Paden-Kahan subproblems (:mod:`~drake_grasp.subproblems`), batched over many targets.
@@ -39,6 +43,12 @@ class ClosedForm(enum.Enum):
     SPHERICAL_SHOULDER = "spherical shoulder"
     THREE_PARALLEL = "three parallel axes"
     SRS = "spherical shoulder and wrist, swivel angle free"
+    GIVEN_JOINT = "one end joint's angle given, the other six a closed form"
+
+    @property
+    def free(self) -> bool:
+        """Whether the form has a free angle the caller samples (7-joint arms)."""
+        return self in (ClosedForm.SRS, ClosedForm.GIVEN_JOINT)
 
 
 @dataclass(frozen=True)
@@ -120,7 +130,9 @@ class Branches:
 
     q: np.ndarray  # (N, B, n) joint angles in the chain's order, wrapped into the limits [rad]
     valid: np.ndarray  # (N, B) exact and within the joint limits
-    swivel: np.ndarray | None = None  # (B,) or (N, B) swivel angle of each branch (SRS only) [rad]
+    # (B,) or (N, B) the free angle of each branch (7-joint arms: the swivel angle, or the
+    # given joint's angle) [rad]
+    swivel: np.ndarray | None = None
     exact: np.ndarray | None = None  # (N, B) exact, within the limits or not
     excess: np.ndarray | None = None  # (N, B) how far outside the limits [rad] (0 inside)
 
@@ -170,6 +182,11 @@ class _Form:
         """A point p (world, q = 0) of the last link in the target frame's coordinates."""
         return self.Minv[:3, :3] @ p + self.Minv[:3, 3]
 
+    def reaches(self, R, p) -> np.ndarray:
+        """Whether a target (N,) may have a solution: False only where none can (a cheap
+        test before the whole solve; default: every target)."""
+        return np.ones(len(R), bool)
+
 
 class _SphericalWrist(_Form):
     """6 joints, axes 3, 4, 5 meet at W0; axes 0 and 1 meet at P01 (or, if None, axes 1 and
@@ -189,6 +206,11 @@ class _SphericalWrist(_Form):
             self.d0 = float(a[1].k @ (W0 - r[0]))  # preserved by the parallel joints 1, 2
             self.sp4 = SP4(a[1].k, a[0])
             self.sp3 = SP3(a[2], W0 - r[2], r[1] - r[2])
+
+    def reaches(self, R, p) -> np.ndarray:
+        if self.P01 is None:
+            return super().reaches(R, p)
+        return self.sp3(norm(R @ self.w0_T + p - self.P01))[1]  # the elbow spans the wrist
 
     def solve(self, R, p, swivel=None):
         a, r, W0, P01 = self.ax, self.r, self.W0, self.P01
@@ -318,6 +340,67 @@ class _SRS(_Form):
         return Q.reshape(N, K * 8, 7), np.broadcast_to(ok, (N, K, 2, 2, 2)).reshape(N, K * 8)
 
 
+class _GivenJoint:
+    """7 joints, the last one's angle t given (the first one's when ``first``): the other
+    six are a 6-joint form on the sub-chain with the target frame at the identity,
+    X(q) M^-1 e^(-w_7 t) = e^(w_1 q_1) ... e^(w_6 q_6) (``first``: e^(-w_1 t) X(q) =
+    e^(w_2 q_2) ... e^(w_7 q_7) M). Per given angle the six's 8 branches."""
+
+    def __init__(self, chain: Chain, first: bool, form: ClosedForm, reverse: bool, solver):
+        self.chain, self.first = chain, first
+        self.form, self.reverse, self.solver = form, reverse, solver
+        j = 0 if first else chain.n - 1
+        self.axis, self.r_j = Axis(chain.w[j]), chain.r[j]
+        self.Minv = np.linalg.inv(chain.M)
+
+    @classmethod
+    def detect(cls, chain: Chain) -> _GivenJoint | None:
+        for first in (False, True):
+            if first:
+                sub = Chain(chain.w[1:], chain.r[1:], chain.M)
+            else:
+                sub = Chain(chain.w[:-1], chain.r[:-1], np.eye(4))
+            form, reverse, solver = _detect(sub)
+            if form is not None:
+                return cls(chain, first, form, reverse, solver)
+        return None
+
+    def solve(self, R, p, t):
+        N = len(R)
+        t = np.broadcast_to(np.asarray(t, float), (N, np.shape(t)[-1]))
+        K = t.shape[-1]
+        Rj = rotation(self.axis, -t)  # (N, K, 3, 3): the given joint undone
+        pj = self.r_j - Rj @ self.r_j
+        if self.first:  # e^(-w_1 t) X
+            R6 = Rj @ R[:, None]
+            p6 = (Rj @ p[:, None, :, None])[..., 0] + pj
+        else:  # X M^-1 e^(-w_7 t)
+            RM = R @ self.Minv[:3, :3]
+            pM = (R @ self.Minv[:3, 3]) + p
+            R6 = RM[:, None] @ Rj
+            p6 = (RM[:, None] @ pj[..., None])[..., 0] + pM[:, None]
+        R6, p6 = R6.reshape(N * K, 3, 3), p6.reshape(N * K, 3)
+        if self.reverse:
+            R6 = _t(R6)
+            p6 = -(R6 @ p6[..., None])[..., 0]
+        # Only the targets the six's elbow can span are solved (about a third of a grasp's
+        # rows are not).
+        q6 = np.full((N * K, 8, 6), np.nan)
+        ok = np.zeros((N * K, 8), bool)
+        live = np.flatnonzero(self.solver.reaches(R6, p6))
+        if len(live):
+            q6[live], ok[live] = self.solver.solve(R6[live], p6[live], None)
+        if self.reverse:
+            q6 = q6[..., ::-1]
+        Q = np.empty((N, K, 8, 7))
+        tq = np.broadcast_to(t[:, :, None], (N, K, 8))
+        if self.first:
+            Q[..., 0], Q[..., 1:] = tq, q6.reshape(N, K, 8, 6)
+        else:
+            Q[..., :6], Q[..., 6] = q6.reshape(N, K, 8, 6), tq
+        return Q.reshape(N, K * 8, 7), ok.reshape(N, K * 8)
+
+
 X_W = np.array([1.0, 0.0, 0.0])
 
 
@@ -375,8 +458,9 @@ class AnalyticIK:
     def solve(self, X_WT, *, swivel=None, reference=None) -> Branches:
         """All branches for target poses X_WT (N, 4, 4) or (4, 4) of the chain's frame.
 
-        ``swivel``: the elbow's swivel angles [rad] to solve at (SRS only; default every
-        30 deg), (K,) for every target or (N, K) for each its own; each gives 8 branches.
+        ``swivel``: the free angles [rad] to solve at (7-joint arms: the elbow's swivel
+        angle, or the given joint's; default every 30 deg), (K,) for every target or (N, K)
+        for each its own; each gives 8 branches.
         ``reference``: the posture whose turn each angle is
         wrapped to (default the one given at construction).
         """
@@ -387,7 +471,7 @@ class AnalyticIK:
         X = np.asarray(X_WT, float).reshape(-1, 4, 4)
         R, p = X[:, :3, :3], X[:, :3, 3]
         sw = None
-        if self.form is ClosedForm.SRS:
+        if self.form.free:
             sw = np.radians(np.arange(-180.0, 180.0, 30.0)) if swivel is None else np.atleast_1d(swivel)
             sw = np.asarray(sw, float)
         if self.reverse:
@@ -416,6 +500,9 @@ def _detect(chain: Chain) -> tuple:
             E0 = r3 + ((S - r3) @ k3) * k3
             if min(np.linalg.norm(E0 - S), np.linalg.norm(E0 - W0)) > GEOMETRY_TOL:
                 return ClosedForm.SRS, False, _SRS(chain, S, W0)
+        given = _GivenJoint.detect(chain)
+        if given is not None:
+            return ClosedForm.GIVEN_JOINT, False, given
     if chain.n != 6:
         return None, False, None
     for reverse, form in ((False, ClosedForm.SPHERICAL_WRIST), (True, ClosedForm.SPHERICAL_SHOULDER)):

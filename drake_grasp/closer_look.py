@@ -186,11 +186,15 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     The best couple is searched whenever the IK's part of its score exceeds the tolerance
     (its posture may be held off a better one by the object, an obstacle, the table or the
     joint limits, between the grid's rotations or pad-face points; its estimate on the grid
-    does not say so). ``best_only``: that couple alone (on an open table)."""
+    does not say so). ``best_only``: that couple alone (on an open table). An arm whose
+    closed form has a given joint's angle (the Panda) has the best couple alone searched
+    always: no bound rules out a row of that angle before its IK, and the fine search of the
+    dozens of couples that could still win took minutes there (docs/method.md)."""
     o = options
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
         return records, None
+    best_only = best_only or solver.branches.given
     best = start = _best(feasible, weighted)
     leader = feasible[int(np.argmin(scores(values(feasible, weighted), weighted)))].index
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]
@@ -333,7 +337,7 @@ def prove_infeasible(solver, station, records: list, options) -> tuple:
     todo = [r for r in records if r.code in Code.NO_IK and r.search == "fast"]
     if not todo:
         return records, None
-    fine = solver.fine_search()
+    fine = solver.fine_search(proof=True)
     from tqdm.auto import tqdm
 
     out = list(records)

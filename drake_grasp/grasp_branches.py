@@ -56,6 +56,8 @@ class GraspBranches(HandFree, BranchRefinement):
         self.ik, self.points = analytic, points
         self.prune = True  # rule out postures by the depth of a colliding one (the reach bound)
         self.srs = analytic.form is ClosedForm.SRS
+        self.free = analytic.form.free  # a 7-joint arm's free angle (swivel, or a given joint's)
+        self.given = analytic.form is ClosedForm.GIVEN_JOINT
         self.wrist_col = int(np.flatnonzero(st.q_index == st.wrist_index)[0])
         a, c = gik.a_H, gik.c_H
         c = c - (c @ a) * a
@@ -147,8 +149,9 @@ class GraspBranches(HandFree, BranchRefinement):
     def branches(self, g, y, grid: Grid, swivel=None, *, clear_only: bool = False) -> Branches:
         """Every branch within the joint limits of every hand pose of the grid, scored.
 
-        ``swivel`` (N, K) [rad]: a 7-joint arm's swivel angles per pose (default: the
-        human-predicted elbow and ``SWIVEL_OFFSETS_DEG`` about it). ``clear_only``: only the
+        ``swivel`` (N, K) [rad]: a 7-joint arm's free angles per pose (default: the
+        human-predicted elbow and ``SWIVEL_OFFSETS_DEG`` about it for a swivel angle, every
+        ``SWIVEL_STEP_DEG`` within its limits for a given joint's angle). ``clear_only``: only the
         poses whose hand clears the table by the margin are solved (no posture of the others
         can pass); ``pose`` still numbers the grid's poses."""
         gik = self.gik
@@ -192,12 +195,22 @@ class GraspBranches(HandFree, BranchRefinement):
             p_WR = R @ self.ik._solver.w0_T + p  # the wrist centre, fixed by the hand pose
             gamma = gik.human.elevations(gik.X_BW.multiply(p_WR.T).T)
             swivel = np.nan_to_num(gamma)[:, None] + np.radians(SWIVEL_OFFSETS_DEG)
+        elif swivel is None and self.free:
+            swivel = self.given_angles(SWIVEL_STEP_DEG)
         b = self.ik.solve(X, swivel=swivel)
         gik.counts["poses"] += len(X)
         pose, which = np.nonzero(b.valid)
         q = b.q[pose, which]
         sw = None if b.swivel is None else np.broadcast_to(b.swivel, b.valid.shape)[pose, which]
         return pose, self.cost(q), q, which, sw, b
+
+    def given_angles(self, step_deg: float) -> np.ndarray:
+        """A given joint's angles (``ClosedForm.GIVEN_JOINT``) every ``step_deg`` within its
+        limits, 0 among them [rad]."""
+        j = 0 if self.ik._solver.first else self.ik.chain.n - 1
+        lo, hi = self.ik.lower[j], self.ik.upper[j]
+        step = np.radians(step_deg)
+        return np.arange(np.ceil(lo / step), np.floor(hi / step) + 1) * step
 
     def cost(self, q: np.ndarray) -> np.ndarray:
         """What the ranking will say of postures q (M, n) after the IK, its own terms at the
@@ -394,11 +407,15 @@ class GraspBranches(HandFree, BranchRefinement):
         if not len(br.q):
             return None, None, None, None
         miss = held = None
-        clear = self.table_gaps(br.R, br.p) >= gik.options.collision_margin
         blocked = set()
         hand_id = br.pose if hand_id is None else hand_id
+        # The table gap once per hand pose (rows of one hand pose at several free angles
+        # share it).
+        _, rep, inv = np.unique(hand_id, return_index=True, return_inverse=True)
+        R_u, p_u = br.R[br.pose[rep]], br.p[br.pose[rep]]
+        clear = self.table_gaps(R_u, p_u) >= gik.options.collision_margin
         first, checks = None, 0
-        keep = clear[br.pose] & (br.cost < ceiling)
+        keep = clear[inv] & (br.cost < ceiling)
         order = np.argsort(br.cost, kind="stable")
         order = order[keep[order]]
         order = order[np.argsort(self._in_table(br.q[order]), kind="stable")]

@@ -3,9 +3,9 @@
 ``PlanOptions(exhaustive=True)`` (``--exhaustive``) plans every fitting couple, each on a fine
 grid: the rotation psi about the closing axis every ``PSI_STEP_DEG``, both signs, the pad
 face's points of the hand sweep (the pinch point, its corners, edge midpoints and centre),
-every branch of the arm's closed form (a
-7-joint arm's swivel angle on a fine set about the human-predicted elbow and its mirror,
-and coarsely all round). Postures are taken by cost (the ranking's own terms after the IK:
+every branch of the arm's closed form (a 7-joint arm's swivel angle on a fine set about the
+human-predicted elbow and its mirror, and coarsely all round; a given joint's angle every
+``GIVEN_STEP_DEG`` within its limits). Postures are taken by cost (the ranking's own terms after the IK:
 :meth:`~drake_grasp.grasp_branches.GraspBranches.cost`) with the same margins and
 verification as the fast path, until one passes; pad-face points are visited from the pinch
 point outward (ties go to the nearer), each only below the best verified cost so far. The
@@ -37,6 +37,11 @@ PSI_STEP_DEG = 1.0
 SWIVEL_FINE_DEG = np.array([0.0, -5, 5, -10, 10, -20, 20, -30, 30, -45, 45])  # about the
 # human-predicted elbow and its mirror
 SWIVEL_COARSE_DEG = np.arange(-180.0, 180.0, 30.0)  # all round
+GIVEN_STEP_DEG = 5.0  # a given joint's angle (ClosedForm.GIVEN_JOINT)
+# The closer look's step of it: every row of a given joint's angle is solved (no bound prunes
+# it before the IK as a swivel angle's elevation does), so the closer look of many couples
+# takes a coarser grid and leaves the rest to the refinement.
+CLOSER_GIVEN_STEP_DEG = 10.0
 CHUNK = 4  # pad-face points per closed-form batch (7-joint arms: 1)
 ARC_PIECE_DEG = 20.0
 SNOPT_SEEDS = 4  # per arc piece: warm start or home, then seeded random postures
@@ -47,8 +52,9 @@ class ExhaustiveBranches:
     """The exhaustive search on the closed form of one
     :class:`~drake_grasp.grasp_branches.GraspBranches`."""
 
-    def __init__(self, branches):
+    def __init__(self, branches, *, given_step_deg: float = GIVEN_STEP_DEG):
         self.B = branches
+        self.given_step_deg = given_step_deg
         gik = branches.gik
         self.gik = gik
         self.psi = np.radians(np.arange(0.0, 360.0, PSI_STEP_DEG))
@@ -60,7 +66,7 @@ class ExhaustiveBranches:
         self.hand_reach = float(reach + np.abs(self.slides - branches.pinch).sum(1).max() + HULL_SLACK)
         self.exact_swivel = branches.srs and _elevation_is_swivel(branches)
         # Pad-face points in batches: the pinch point alone, then the others outward.
-        c = 1 if branches.srs else CHUNK
+        c = 1 if branches.free else CHUNK
         self.chunks = [slice(0, 1)] + [
             slice(k, min(k + c, len(self.slides))) for k in range(1, len(self.slides), c)
         ]
@@ -77,8 +83,16 @@ class ExhaustiveBranches:
         R, p = B.hand_poses(g, y, grid)
         keep = B.table_gaps(R, p) >= gik.options.collision_margin
         pose = np.arange(len(grid))
-        if not B.srs:
+        if not B.free:
             return Grid(grid.sign[keep], grid.psi[keep], grid.slide[keep]), None, pose[keep]
+        if not B.srs:  # a given joint's angle: its own cost term is known when it is the wrist's
+            t = B.given_angles(self.given_step_deg)
+            ok = np.broadcast_to(keep[:, None], (len(keep), len(t)))
+            j = 0 if B.ik._solver.first else B.ik.chain.n - 1
+            if j == B.wrist_col:
+                ok = ok & (B.w6 * t**2 < ceiling)[None]
+            k, i = np.nonzero(ok)
+            return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), t[i][:, None], pose[k]
         form = B.ik._solver
         p_WR = R @ form.w0_T + p
         keep &= form.sp3(np.sqrt(((p_WR - form.S) ** 2).sum(1)))[1]  # the elbow reaches the wrist
@@ -108,7 +122,7 @@ class ExhaustiveBranches:
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
         best = np.inf
         for chunk in self.chunks:
-            grid, sw, pose = self.rows(g, y, self.slides[chunk], best)
+            grid, sw, pose = self.rows(g, y, self.slides[chunk], min(best, _near(ceiling)))
             clear += len(np.unique(pose))
             if not len(grid):
                 continue

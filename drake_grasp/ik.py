@@ -171,7 +171,7 @@ class GraspIK:
             pad_inset=self.options.pad_inset,
         )
         self.exhaustive = None
-        self._fine = None  # the closer look's search (fine_search)
+        self._fine = {}  # proof -> the closer look's or the proof's search (fine_search)
         self.pad_face = self.hand_sweep.pad_face
         # Frame A of the pad face: origin at the pinch point, axes closing, approach, third.
         e = np.cross(self.a_H, self.c_H)
@@ -207,16 +207,19 @@ class GraspIK:
                     pad_inset=self.options.pad_inset,
                 )
 
-    def fine_search(self):
+    def fine_search(self, *, proof: bool = False):
         """The exhaustive reference's search of the closed form (``ExhaustiveBranches``), for
-        the closer look; built once. None for an arm without a closed form."""
+        the closer and last looks (a given joint's angle on their coarser step) and, with
+        ``proof``, for proving couples infeasible (the reference's own grid); built once. None
+        for an arm without a closed form."""
         if self.exhaustive is not None or self.branches is None:
             return self.exhaustive
-        if self._fine is None:
-            from .grasp_exhaustive import ExhaustiveBranches
+        if proof not in self._fine:
+            from .grasp_exhaustive import CLOSER_GIVEN_STEP_DEG, GIVEN_STEP_DEG, ExhaustiveBranches
 
-            self._fine = ExhaustiveBranches(self.branches)
-        return self._fine
+            step = GIVEN_STEP_DEG if proof else CLOSER_GIVEN_STEP_DEG
+            self._fine[proof] = ExhaustiveBranches(self.branches, given_step_deg=step)
+        return self._fine[proof]
 
     # -- human prediction ------------------------------------------------------------------
     def human_elevation(self, p_WR: np.ndarray) -> float:

@@ -8,8 +8,8 @@ before it is returned:
 2. Newton steps (damped least squares) on Drake's Jacobian, bounded and clamped to the
    joint limits, from the library postures whose frame pose is nearest the target, then the
    reference posture, then seeded random postures; a seed that stalls is abandoned for the
-   next. For a 7-joint arm, whose closed form needs its swivel angle searched on grids of
-   growing density, these go first and the swivel grids second.
+   next. For a 7-joint arm, whose closed form needs its free angle (the swivel angle, or a
+   given joint's) searched on grids of growing density, these go first and the grids second.
 3. SNOPT on one InverseKinematics program built once per solver: three points of the
    frame held in boxes about their targets, whose bounds are updated per target.
 
@@ -112,6 +112,11 @@ class PoseIK:
         """The closed form used, or None (numeric only)."""
         return None if self.analytic is None else self.analytic.form
 
+    @property
+    def free(self) -> bool:
+        """Whether the closed form has a free angle to search (7-joint arms)."""
+        return self.form is not None and self.form.free
+
     # -- checks ----------------------------------------------------------------------------
     def check(self, q_full: np.ndarray, X_WT: RigidTransform) -> bool:
         """Within the joint limits, and the frame within the tolerances of X_WT by Drake's
@@ -133,11 +138,11 @@ class PoseIK:
     # -- closed form -----------------------------------------------------------------------
     def branches(self, X_WT: RigidTransform, *, swivel=None) -> list:
         """Every closed-form posture (plant positions) within the limits that passes the
-        check, nearest the reference first. ``swivel`` [rad]: the elbow's swivel angles of a
-        7-joint arm (default every 10 deg)."""
+        check, nearest the reference first. ``swivel`` [rad]: a 7-joint arm's free angles (its
+        elbow's swivel angle, or its given joint's; default every 10 deg)."""
         if self.analytic is None:
             return []
-        if swivel is None and self.form is ClosedForm.SRS:
+        if swivel is None and self.free:
             swivel = np.radians(np.arange(-180.0, 180.0, 10.0))
         b = self.analytic.solve(X_WT.GetAsMatrix4(), swivel=swivel)
         T = X_WT.GetAsMatrix4()
@@ -154,7 +159,7 @@ class PoseIK:
 
     def _closed_form(self, T) -> tuple:
         """(q or None, fk evaluations, batches)."""
-        grids = SWIVEL_GRIDS_DEG if self.form is ClosedForm.SRS else (None,)
+        grids = SWIVEL_GRIDS_DEG if self.free else (None,)
         fk = 0
         for k, grid in enumerate(grids, start=1):
             b = self.analytic.solve(T, swivel=None if grid is None else np.radians(grid))
@@ -291,7 +296,7 @@ class PoseIK:
         T = X_WT.GetAsMatrix4()
         fk = snopt = batches = 0
         best = None
-        newton_first = self.form is ClosedForm.SRS
+        newton_first = self.free
         for stage in ("newton", "analytic") if newton_first else ("analytic", "newton"):
             if stage == "analytic" and self.analytic is not None:
                 q, n, batches = self._closed_form(T)

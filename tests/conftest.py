@@ -159,3 +159,19 @@ def assert_best_is_real(plan, tmp_path):
     least = min(ik.collision_margin, ik.table_margin)
     assert plan.best.min_distance >= least - ik.verify_distance_slack
     assert_checker_passes(plan, tmp_path)
+
+
+def tilted_robot(tmp_path):
+    """The humanoid with the shoulder's second axis raised 1 cm off the first: no closed form
+    applies (the SNOPT path's arm)."""
+    import dataclasses
+
+    import drake_grasp as dg
+
+    spec = dg.get_robot("humanoid_right")
+    text = spec.model_file.read_text()
+    old = '<child link="shoulder_link2"/><origin xyz="0 0 0"'
+    assert old in text
+    path = tmp_path / "tilted.urdf"
+    path.write_text(text.replace(old, '<child link="shoulder_link2"/><origin xyz="0 0 0.01"'))
+    return dataclasses.replace(spec, model_file=path)

@@ -3,7 +3,7 @@ Drake, its answers by an independent plant, and the SNOPT path for arms without 
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, assert_holds_the_couple, independent_plant, pads_hold
+from conftest import OBJECTS, assert_holds_the_couple, independent_plant, pads_hold, tilted_robot
 
 import drake_grasp as dg
 from drake_grasp.elbow import elbow_elevation, elbow_on_circle, elbows_on_circle, elevations
@@ -105,14 +105,8 @@ def test_the_cost_is_the_ranking_after_the_ik(robot, elbow):
     assert away  # some contacts lie off the pinch point: a pad-face term would show there
 
 
-def test_an_arm_without_a_closed_form_keeps_the_snopt_program():
-    from importlib import metadata
-
-    try:
-        metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed (the dev extra installs it)")
-    plan, _st, gik = _solver("panda")
+def test_an_arm_without_a_closed_form_keeps_the_snopt_program(tmp_path):
+    plan, _st, gik = _solver(tilted_robot(tmp_path))
     assert gik.branches is None
     assert gik.counts["batches"] == 0 and gik.counts["snopt"] > 0
     assert plan.best is not None and not pads_hold(plan, plan.best)

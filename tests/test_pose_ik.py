@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import tilted_robot
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -228,20 +229,8 @@ def test_subproblems_against_their_definitions():
         assert exact and all(h @ sp.rotate(a1, x, p) == pytest.approx(h @ q1) for x in th)
 
 
-def _tilted_robot(tmp_path):
-    """The humanoid with the shoulder's second axis raised 1 cm off the first: no closed form
-    applies."""
-    spec = dg.get_robot("humanoid_right")
-    text = spec.model_file.read_text()
-    old = '<child link="shoulder_link2"/><origin xyz="0 0 0"'
-    assert old in text
-    path = tmp_path / "tilted.urdf"
-    path.write_text(text.replace(old, '<child link="shoulder_link2"/><origin xyz="0 0 0.01"'))
-    return dataclasses.replace(spec, model_file=path)
-
-
 def test_model_without_a_closed_form_falls_back(tmp_path):
-    spec = _tilted_robot(tmp_path)
+    spec = tilted_robot(tmp_path)
     station = build_station(StationSetup(spec))
     ik = PoseIK(station, spec.hand_frame)
     assert ik.form is None and ik.branches(station.pose(spec.hand_frame)) == []

@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import OBJECTS, REPO, pads_hold
+from conftest import OBJECTS, REPO, pads_hold, tilted_robot
 
 import drake_grasp as dg
 from drake_grasp.batch import verifier
@@ -58,17 +58,13 @@ def test_the_command_line_proves_and_the_plan_says_so(tmp_path):
         assert run.returncode == 0, run.stdout + run.stderr
 
 
-def test_an_arm_without_a_closed_form_is_refused():
-    from benchmarks.reference import installed
-
-    if not installed("panda"):
-        pytest.skip("example-robot-data is not installed (the dev extra installs it)")
+def test_an_arm_without_a_closed_form_is_refused(tmp_path):
     with pytest.raises(
         dg.OptionsError, match=r"prove_infeasible needs an arm with a closed form.*--exhaustive"
     ):
         dg.plan_grasp(
             OBJECTS / "bottle.obj",
-            robot="panda",
+            robot=tilted_robot(tmp_path),
             options=dg.PlanOptions(plan_motion=False, prove_infeasible=True),
         )
 

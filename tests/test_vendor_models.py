@@ -341,3 +341,52 @@ def test_shipped_hands_ship_on_their_own():
     for path in hands.values():
         info = dg.robots.load_hand_file(path)
         assert info["model"].is_file()
+
+
+@zoo
+def test_the_pandas_closed_form_gives_its_last_joint_and_solves_the_rest():
+    """The Panda's wrist is offset (no SRS form), but with panda_joint7's angle given its first
+    six joints are a spherical shoulder with two meeting wrist axes: every branch, checked on a
+    plant of the vendor's URDF built here, puts the hand at the target with the given angle."""
+    from drake_grasp.analytic_ik import AnalyticIK, Chain, ClosedForm
+
+    spec = dg.get_robot("panda")
+    st = build_station(StationSetup(spec))
+    chain = Chain.from_station(st, spec.hand_frame)
+    idx = st.q_index
+    lo, hi = st.q_lower[idx], st.q_upper[idx]
+    ik = AnalyticIK(chain, lo, hi)
+    assert ik.form is ClosedForm.GIVEN_JOINT and ik.form.free
+    assert ik._solver.form is ClosedForm.SPHERICAL_SHOULDER and not ik._solver.first
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    for name, path in spec.packages:
+        parser.package_map().Add(name, str(path))
+    urdf = dict(spec.packages)["example-robot-data"] / "robots/panda_description/urdf/panda.urdf"
+    parser.AddModels(str(urdf))
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    joints = [plant.GetJointByName(n) for n in spec.joint_names]
+    hand = plant.GetFrameByName(spec.hand_frame)
+
+    def fk(q):
+        for j, v in zip(joints, q, strict=True):
+            j.set_angle(ctx, float(v))
+        return hand.CalcPoseInWorld(ctx).GetAsMatrix4()
+
+    rng = np.random.default_rng(8)
+    q = rng.uniform(lo, hi, (30, 7))
+    X = np.array([fk(qk) for qk in q])  # the vendor's base at the origin: the plant's own frame
+    X_base = st.plant.GetFrameByName(spec.base_link).CalcPoseInWorld(st.plant_context).GetAsMatrix4()
+    given = np.radians([-100.0, 0.0, 40.0])
+    b = ik.solve(X_base @ X, swivel=np.column_stack([q[:, 6], np.broadcast_to(given, (30, 3))]))
+    assert b.q.shape == (30, 32, 7)
+    found = 0
+    for n in range(30):
+        for k in np.flatnonzero(b.valid[n]):
+            qk = b.q[n, k]
+            assert np.all(qk >= lo) and np.all(qk <= hi)
+            assert qk[6] == pytest.approx(b.swivel[n, k])  # the angle given
+            assert np.abs(fk(qk) - X[n]).max() < 1e-9
+        found += np.abs(b.q[n, :8] - q[n]).max(-1).min() < 1e-9  # the posture itself, at its own q7
+    assert found == 30
