@@ -342,9 +342,9 @@ class _SRS(_Form):
 
 class _GivenJoint:
     """7 joints, the last one's angle t given (the first one's when ``first``): the other
-    six are a 6-joint form on the sub-chain with the target frame at the identity,
-    X(q) M^-1 e^(-w_7 t) = e^(w_1 q_1) ... e^(w_6 q_6) (``first``: e^(-w_1 t) X(q) =
-    e^(w_2 q_2) ... e^(w_7 q_7) M). Per given angle the six's 8 branches."""
+    six are a 6-joint form on the sub-chain, its target frame at the identity,
+    X(q) M^-1 e^(-w_7 t) = e^(w_1 q_1) ... e^(w_6 q_6), or with ``first`` at M,
+    e^(-w_1 t) X(q) = e^(w_2 q_2) ... e^(w_7 q_7) M. Per given angle the six's 8 branches."""
 
     def __init__(self, chain: Chain, first: bool, form: ClosedForm, reverse: bool, solver):
         self.chain, self.first = chain, first
@@ -484,7 +484,7 @@ class AnalyticIK:
         wrapped, inside = wrap_into_limits(q, self.lower, self.upper, ref)
         # How far each branch lies outside the limits, on the turn wrapping chose [rad].
         excess = np.nan_to_num(np.abs(q - wrapped), nan=np.inf)
-        excess = np.minimum(excess, 2.0 * np.pi - excess).max(-1)
+        excess = np.where(np.isinf(excess), np.inf, np.minimum(excess, 2.0 * np.pi - excess)).max(-1)
         q = wrapped
         swivel_b = None if sw is None else np.repeat(sw, 8, axis=-1)
         exact = ok & np.isfinite(q).all(-1)

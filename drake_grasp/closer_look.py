@@ -188,8 +188,9 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     joint limits, between the grid's rotations or pad-face points; its estimate on the grid
     does not say so). ``best_only``: that couple alone (on an open table). An arm whose
     closed form has a given joint's angle (the Panda) has the best couple alone searched
-    always: no bound rules out a row of that angle before its IK, and the fine search of the
-    dozens of couples that could still win took minutes there (docs/method.md)."""
+    always, with that angle on a coarser grid: no bound rules out a row by its elevation
+    before its IK (a swivel angle's is known), and the fine search of the dozens of couples
+    that could still win took minutes there (docs/method.md)."""
     o = options
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
@@ -208,7 +209,7 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     none = np.flatnonzero(~np.isfinite(least) & (known < best - _tolerance(best, o.closer_look)))
     least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
     order = np.argsort(known + least, kind="stable")
-    fine = solver.fine_search()
+    fine = solver.fine_search(coarse=True)
     out = list(records)
     looked = found = 0
     infeasible = o.closer_look_couples
@@ -337,7 +338,7 @@ def prove_infeasible(solver, station, records: list, options) -> tuple:
     todo = [r for r in records if r.code in Code.NO_IK and r.search == "fast"]
     if not todo:
         return records, None
-    fine = solver.fine_search(proof=True)
+    fine = solver.fine_search()
     from tqdm.auto import tqdm
 
     out = list(records)

@@ -2,11 +2,12 @@
 
 A couple fixes the grasp centre g and the closing axis +-y; the hand's rotation psi about
 y, the point of the pad face the couple's line crosses (a, t) and, for a 7-joint arm, the
-elbow's swivel angle are free. Every hand pose of a grid over them is solved at once by the
-arm's closed form (:mod:`~drake_grasp.analytic_ik`), all branches; those within the joint
-limits are scored by what the ranking will say of them after the IK (theta_6 and the
-elevation difference for the posture's own wrist, or elbow-down for an arm whose geometry
-fixes the elevation; where the line crosses the pad face costs nothing), exactly, since each
+elbow's swivel angle (or the given joint's angle: the Panda) are free. Every hand pose of a
+grid over them is solved at once by the arm's closed form (:mod:`~drake_grasp.analytic_ik`),
+all branches; those within the joint limits are scored by what the ranking will say of them
+after the IK (theta_6 and the elevation difference for the posture's own wrist, or
+elbow-down for an arm whose geometry fixes the elevation; where the line crosses the pad
+face costs nothing), exactly, since each
 branch gives its own wrist. The
 branches are then checked best first, by Drake's forward kinematics, the joint limits and
 the station's distance query, until one passes; a local refinement of that branch follows
@@ -58,6 +59,7 @@ class GraspBranches(HandFree, BranchRefinement):
         self.srs = analytic.form is ClosedForm.SRS
         self.free = analytic.form.free  # a 7-joint arm's free angle (swivel, or a given joint's)
         self.given = analytic.form is ClosedForm.GIVEN_JOINT
+        self.given_joint = (0 if analytic._solver.first else analytic.chain.n - 1) if self.given else None
         self.wrist_col = int(np.flatnonzero(st.q_index == st.wrist_index)[0])
         a, c = gik.a_H, gik.c_H
         c = c - (c @ a) * a
@@ -207,8 +209,7 @@ class GraspBranches(HandFree, BranchRefinement):
     def given_angles(self, step_deg: float) -> np.ndarray:
         """A given joint's angles (``ClosedForm.GIVEN_JOINT``) every ``step_deg`` within its
         limits, 0 among them [rad]."""
-        j = 0 if self.ik._solver.first else self.ik.chain.n - 1
-        lo, hi = self.ik.lower[j], self.ik.upper[j]
+        lo, hi = self.ik.lower[self.given_joint], self.ik.upper[self.given_joint]
         step = np.radians(step_deg)
         return np.arange(np.ceil(lo / step), np.floor(hi / step) + 1) * step
 

@@ -38,9 +38,9 @@ SWIVEL_FINE_DEG = np.array([0.0, -5, 5, -10, 10, -20, 20, -30, 30, -45, 45])  # 
 # human-predicted elbow and its mirror
 SWIVEL_COARSE_DEG = np.arange(-180.0, 180.0, 30.0)  # all round
 GIVEN_STEP_DEG = 5.0  # a given joint's angle (ClosedForm.GIVEN_JOINT)
-# The closer look's step of it: every row of a given joint's angle is solved (no bound prunes
-# it before the IK as a swivel angle's elevation does), so the closer look of many couples
-# takes a coarser grid and leaves the rest to the refinement.
+# The closer look's step of it: a row of a given joint's angle is ruled out before its IK by
+# its theta_6 term alone (when it is the wrist joint), not by its elevation as a swivel
+# angle's is, so the closer look takes a coarser grid and leaves the rest to the refinement.
 CLOSER_GIVEN_STEP_DEG = 10.0
 CHUNK = 4  # pad-face points per closed-form batch (7-joint arms: 1)
 ARC_PIECE_DEG = 20.0
@@ -74,10 +74,11 @@ class ExhaustiveBranches:
     # -- postures ---------------------------------------------------------------------------
     def rows(self, g, y, slides: np.ndarray, ceiling: float) -> tuple:
         """The fine grid's hand poses at ``slides`` whose hand clears the table, as a Grid,
-        with their swivel angles (7-joint arms: each pose once per swivel, (M, 1); else None),
-        and the hand pose each row is (for the hand check); for a 7-joint arm only the rows
-        whose elevation term, known from the swivel alone (the elbow's elevation is its swivel
-        angle), is below ``ceiling``."""
+        with their free angles (7-joint arms: each pose once per swivel or given joint's
+        angle, (M, 1); else None), and the hand pose each row is (for the hand check); for a
+        7-joint arm only the rows whose cost term known from that angle alone is below
+        ``ceiling``: the elevation term for a swivel (the elbow's elevation is its swivel
+        angle), the theta_6 term for a given joint that is the wrist's."""
         B, gik = self.B, self.gik
         grid = Grid.product((1, -1), self.psi, slides)
         R, p = B.hand_poses(g, y, grid)
@@ -88,8 +89,7 @@ class ExhaustiveBranches:
         if not B.srs:  # a given joint's angle: its own cost term is known when it is the wrist's
             t = B.given_angles(self.given_step_deg)
             ok = np.broadcast_to(keep[:, None], (len(keep), len(t)))
-            j = 0 if B.ik._solver.first else B.ik.chain.n - 1
-            if j == B.wrist_col:
+            if B.given_joint == B.wrist_col:
                 ok = ok & (B.w6 * t**2 < ceiling)[None]
             k, i = np.nonzero(ok)
             return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), t[i][:, None], pose[k]

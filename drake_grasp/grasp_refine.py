@@ -3,7 +3,8 @@
 The grid of hand poses the closed form is solved at is coarse (every 15 deg about the
 closing axis, the declared pinch point). Along one branch, the cost is a smooth sum of
 squares of the hand's free parameters: the rotation psi about the closing axis, the point
-(a, t) of the pad face the couple's line crosses, the elbow's swivel angle (7-joint arms),
+(a, t) of the pad face the couple's line crosses, the 7-joint arms' free angle (the elbow's
+swivel angle, or a given joint's within its limits),
 and the tolerances the grasp program allows, the closing axis tilted within
 ``angle_bound_deg`` and the line off midway between the pads within ``position_bound``.
 Damped Gauss-Newton steps minimise it, their Jacobian by forward differences, each step and
@@ -29,7 +30,7 @@ class Start:
     sign: int
     psi: float  # [rad]
     slide: np.ndarray  # (2,) (a, t) on the pad face [m]
-    swivel: float | None  # [rad], 7-joint arms
+    swivel: float | None  # [rad], 7-joint arms: the swivel or the given joint's angle
     kind: int  # which of the closed form's 8 sign choices
     q: np.ndarray  # (n,) the robot's joint order [rad]
     cost: float
@@ -139,6 +140,8 @@ class Refiner:
         hi = np.full(len(x0), np.inf)
         lo[1:3], hi[1:3] = self.lo, self.hi
         lo[j + 2], hi[j + 2] = -self.off, self.off
+        if srs and self.B.given:  # a given joint's angle stays within its limits
+            lo[3], hi[3] = self.B.ik.lower[self.B.given_joint], self.B.ik.upper[self.B.given_joint]
 
         def rows_of(Y):
             """Evaluation rows (psi, a, t, [swivel], tilt a, tilt b, off) of parameters Y

@@ -65,7 +65,7 @@ class IKOptions:
     # Arms with a closed form: every branch of a grid of hand poses, checked best first.
     closed_form: bool = True  # False: the SNOPT program for every arm
     branch_checks: int | None = None  # distance queries per grid stage before giving up (None: all)
-    refine: bool = True  # the verified branch refined locally in psi, the pad-face point (and swivel)
+    refine: bool = True  # the verified branch refined locally in psi, the pad-face point (and free angle)
     local_search: bool = True  # before it, the branch's clear postures every 1 deg within half a step
     refine_iterations: int = 6  # Gauss-Newton iterations of the refinement, at most
     polish: bool = False  # then SNOPT from it (it may use the program's tolerances)
@@ -171,7 +171,7 @@ class GraspIK:
             pad_inset=self.options.pad_inset,
         )
         self.exhaustive = None
-        self._fine = {}  # proof -> the closer look's or the proof's search (fine_search)
+        self._fine = {}  # coarse -> the reference's search, or the closer look's (fine_search)
         self.pad_face = self.hand_sweep.pad_face
         # Frame A of the pad face: origin at the pinch point, axes closing, approach, third.
         e = np.cross(self.a_H, self.c_H)
@@ -207,19 +207,20 @@ class GraspIK:
                     pad_inset=self.options.pad_inset,
                 )
 
-    def fine_search(self, *, proof: bool = False):
+    def fine_search(self, *, coarse: bool = False):
         """The exhaustive reference's search of the closed form (``ExhaustiveBranches``), for
-        the closer and last looks (a given joint's angle on their coarser step) and, with
-        ``proof``, for proving couples infeasible (the reference's own grid); built once. None
-        for an arm without a closed form."""
+        the last look and for proving couples infeasible, whose answers are the reference's
+        own; ``coarse``: the closer look's, a given joint's angle on its coarser step (the
+        same search for other arms). Built once; None for an arm without a closed form."""
         if self.exhaustive is not None or self.branches is None:
             return self.exhaustive
-        if proof not in self._fine:
+        coarse = coarse and self.branches.given
+        if coarse not in self._fine:
             from .grasp_exhaustive import CLOSER_GIVEN_STEP_DEG, GIVEN_STEP_DEG, ExhaustiveBranches
 
-            step = GIVEN_STEP_DEG if proof else CLOSER_GIVEN_STEP_DEG
-            self._fine[proof] = ExhaustiveBranches(self.branches, given_step_deg=step)
-        return self._fine[proof]
+            step = CLOSER_GIVEN_STEP_DEG if coarse else GIVEN_STEP_DEG
+            self._fine[coarse] = ExhaustiveBranches(self.branches, given_step_deg=step)
+        return self._fine[coarse]
 
     # -- human prediction ------------------------------------------------------------------
     def human_elevation(self, p_WR: np.ndarray) -> float:

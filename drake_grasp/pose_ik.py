@@ -290,8 +290,8 @@ class PoseIK:
         """A posture putting the frame at X_WT. ``index`` seeds the random restarts.
 
         The closed form goes first where it gives the posture outright; for a 7-joint arm,
-        whose swivel angle must be searched, Newton steps go first (fewer numpy calls) and
-        the swivel grids follow them.
+        whose free angle (swivel or given joint's) must be searched, Newton steps go first
+        (fewer numpy calls) and the grids follow them.
         """
         T = X_WT.GetAsMatrix4()
         fk = snopt = batches = 0

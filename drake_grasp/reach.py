@@ -6,7 +6,7 @@ rotation psi about that axis free. The hand is turned about the axis through g f
 chosen posture's own pose (psi = 0 and its sign give the chosen hand pose back) in steps, for
 both signs, and every closed-form posture of the arm for each hand pose
 (:meth:`~drake_grasp.pose_ik.PoseIK.branches`: elbow and shoulder sides, wrist flips, and a
-7-joint arm's swivel angle on a grid) within the joint limits is kept when it clears the
+7-joint arm's swivel or given joint's angle on a grid) within the joint limits is kept when it clears the
 scene by the margin. An arm without a closed form gets one numeric posture per hand pose.
 The contact line is held where it crosses the chosen posture's pads; the IK may also slide it
 over the pad face, which this sweep does not.

@@ -290,3 +290,61 @@ def test_unreachable_target_is_reported_not_raised():
     ik = PoseIK(station, station.robot.hand_frame, newton_budget=20, snopt_restarts=0)
     s = ik.solve(RigidTransform([3.0, 0.0, 0.5]))
     assert not s.ok and s.method == "" and s.closed_form_batches == 1
+
+
+def _seven_joint_chains() -> dict:
+    """Synthetic 7-joint chains with a joint given: the first (a spherical wrist after it, or
+    a spherical shoulder read backwards) or the last (the UR family's parallel axes, or a
+    spherical wrist before it). (chain, which joint is given) by name."""
+    rng = np.random.default_rng(12)
+
+    def axes():
+        w = rng.normal(size=(7, 3))
+        return w / np.linalg.norm(w, axis=1, keepdims=True)
+
+    M = np.eye(4)
+    M[:3, :3] = sp.rotation(sp.Axis(np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])), 1.1)
+    M[:3, 3] = [0.05, -0.02, 0.12]
+    P, W = [0.0, 0.0, 0.3], [0.4, 0.1, 0.6]
+    r_wrist = np.array([[0.1, -0.2, 0.05], P, P, [0.2, 0.1, 0.5], W, W, W])
+    r_shoulder = np.array([[0.1, -0.2, 0.05], P, P, P, [0.3, 0.1, 0.5], W, W])
+    w_ur = np.array([[0, 0, 1], [0, 1, 0], [0, 1, 0], [0, 1, 0], [0, 0, 1], [0, 1, 0], [0.6, 0, 0.8]], float)
+    r_ur = np.array([[0, 0, 0], [0, 0, 0.1], [0.4, 0, 0.1], [0.8, 0.1, 0.1], [0.8, 0.2, 0], [0.8, 0.2, -0.1],
+                     [0.9, 0.3, -0.2]])  # fmt: skip
+    r_last = np.array([P, P, [0.3, 0.0, 0.4], W, W, W, [0.6, 0.2, 0.5]])
+    return {
+        "first given, spherical wrist": (Chain(axes(), r_wrist, M), 0),
+        "first given, spherical shoulder": (Chain(axes(), r_shoulder, M), 0),
+        "last given, three parallel": (Chain(w_ur, r_ur, M), 6),
+        "last given, spherical wrist": (Chain(axes(), r_last, M), 6),
+    }
+
+
+@pytest.mark.parametrize("name", sorted(_seven_joint_chains()))
+def test_a_given_joint_leaves_six_in_closed_form(name):
+    chain, j = _seven_joint_chains()[name]
+    ik = AnalyticIK(chain, np.full(7, -4.0), np.full(7, 4.0), reference=np.zeros(7))
+    assert ik.form is ClosedForm.GIVEN_JOINT and ik._solver.first == (j == 0)
+    rng = np.random.default_rng(13)
+    q = rng.uniform(-np.pi, np.pi, (100, 7))
+    X = chain.fk(q)
+    given = np.column_stack([q[:, j], rng.uniform(-np.pi, np.pi, (100, 2))])
+    b = ik.solve(X, swivel=given)
+    assert b.q.shape == (100, 24, 7) and b.exact.sum() >= 100
+    n, k = np.nonzero(b.exact)
+    assert np.abs(chain.fk(b.q[n, k]) - X[n]).max() < 1e-9  # each exact branch holds the pose
+    turned = np.angle(np.exp(1j * (b.q[n, k, j] - b.swivel[n, k])))
+    assert np.abs(turned).max() < 1e-12  # at the angle given
+    own = np.abs(np.angle(np.exp(1j * (b.q[:, :8] - q[:, None])))).max(-1).min(-1)
+    assert (own < 1e-7).all()  # the posture itself among the branches at its own angle
+    # The prefilter rules out only targets without an exact branch: the six's form solved on
+    # every target gives the same exact branches.
+    form = ik._solver
+    every = form.solver.reaches
+    form.solver.reaches = lambda R, p: np.ones(len(R), bool)
+    try:
+        b_all = ik.solve(X, swivel=given)
+    finally:
+        form.solver.reaches = every
+    assert (b_all.exact == b.exact).all()
+    assert np.allclose(b_all.q[b.exact], b.q[b.exact])
