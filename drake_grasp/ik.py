@@ -22,9 +22,9 @@ from pydrake.solvers import SnoptSolver, SolverOptions
 
 from .elbow import elbow_on_circle
 from .errors import DegenerateArmError, OptionsError
+from .grasp_backoff import Backoff
 from .hand import ApproachArc, HandSweep, SweepResult
 from .humans import HumanReference
-from .pose_ik import PoseIK
 from .settings import check_types
 from .station import Station
 
@@ -177,7 +177,7 @@ class GraspIK:
         e = np.cross(self.a_H, self.c_H)
         self.X_HA = RigidTransform(RotationMatrix(np.column_stack([self.a_H, self.c_H, e])), self.p_HP)
         self._plain = None  # (key, ik, prog) of the last program without an elbow target
-        self._follower = None  # PoseIK of the hand frame, Newton steps only (backoff_unreachable)
+        self.backoff = Backoff(self)  # the grasp must be one the arm can back off from
         self.l_upper, self.l_fore = station.arm_length()
         self.solver = SnoptSolver()
         self.solver_options = SolverOptions()
@@ -309,63 +309,13 @@ class GraspIK:
             kind = "collision" if real < 0 else "too close"
             reasons.append(f"{kind}: {pair[0]} and {pair[1]} at {real * 1000:.1f} mm")
         clear = not dist < o.collision_margin - o.verify_distance_slack
-        if not reasons and o.backoff > 0:
-            blocked = self.backoff_blocked(X_WH)
-            if blocked:
-                reasons.append(
-                    f"the hand cannot back off {o.backoff * 1000:.0f} mm along its approach axis: "
-                    f"{blocked[0]} mm out, {blocked[1]} and {blocked[2]} at {blocked[3] * 1000:.1f} mm"
-                )
         lost = None
-        if not reasons and o.backoff > 0 and o.pregrasp_reach:
-            lost = self.backoff_unreachable(q_full, X_WH)
-            if lost is not None:
-                reasons.append(
-                    f"the arm cannot follow the hand backing off {o.backoff * 1000:.0f} mm along its "
-                    f"approach axis: lost {lost} mm out (out of reach or joint limits)"
-                )
+        if not reasons:
+            why, lost = self.backoff.check(q_full, X_WH)
+            reasons += [why] if why else []
         if pair is not None and "table" in pair:
             dist -= st.support_offset  # report the distance to the real table top
         return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons), clear, lost)
-
-    def backoff_blocked(self, X_WH: RigidTransform) -> tuple | None:
-        """The hand alone (the hand sweep's floating copy) backed off along its approach axis
-        from X_WH, every ``backoff_step`` up to ``backoff``: None when it keeps the margin
-        (less the verification's slack) all the way, else ``(mm out, hand geometry, scene
-        geometry, distance [m])`` at the first step that does not."""
-        o = self.options
-        c_W = X_WH.rotation().multiply(self.c_H)
-        n = max(1, int(np.ceil(o.backoff / o.backoff_step - 1e-9)))
-        for out in o.backoff * np.arange(1, n + 1) / n:
-            self.counts["hand_queries"] += 1
-            X = RigidTransform(X_WH.rotation(), X_WH.translation() - out * c_W)
-            near = [
-                x
-                for x in self.hand_sweep.blocking_pairs(X)
-                if x[2] < o.collision_margin - o.verify_distance_slack
-            ]
-            if near:
-                return (round(out * 1000), *min(near, key=lambda x: x[2]))
-        return None
-
-    def backoff_unreachable(self, q_full: np.ndarray, X_WH: RigidTransform) -> int | None:
-        """Where [mm out] the arm loses the hand backing off along its approach axis from the
-        grasp posture (Newton steps from the last posture reached, every ``backoff_step`` up
-        to ``backoff``), or None when it follows all the way. The grasp posture's own arm is
-        kept: a posture of another branch would not be reached by the straight motion."""
-        o = self.options
-        if self._follower is None:
-            hand = self.station.robot.hand_frame
-            self._follower = PoseIK(self.station, hand, analytic=False, library_size=0)
-        c_W = X_WH.rotation().multiply(self.c_H)
-        n = max(1, int(np.ceil(o.backoff / o.backoff_step - 1e-9)))
-        q = np.asarray(q_full, float)
-        for out in o.backoff * np.arange(1, n + 1) / n:
-            self.counts["follow_steps"] += 1
-            q = self._follower.follow(RigidTransform(X_WH.rotation(), X_WH.translation() - out * c_W), q)
-            if q is None:
-                return round(out * 1000)
-        return None
 
     def pad_point(self, X_WH: RigidTransform, g: np.ndarray) -> np.ndarray:
         """Where g lies in the pad-face frame A: (off midway, along approach, across) [m]."""

@@ -35,14 +35,14 @@ X_WH = RigidTransform(RotationMatrix.MakeYRotation(np.pi), P_WH)
 
 def test_backing_off_toward_a_plate_stops_where_the_margin_is_lost():
     # 25 mm above the palm: 10 mm out leaves 15 mm, 20 mm out leaves 5 mm < the 10 mm margin.
-    out_mm, hand, scene, d = _ik(0.025).backoff_blocked(X_WH)
+    out_mm, hand, scene, d = _ik(0.025).backoff.blocked(X_WH)
     assert (out_mm, hand, scene) == (20, "hand/palm", "plate")
     assert d == pytest.approx(0.005, abs=1e-6)
 
 
 def test_a_plate_beyond_the_backoff_and_margin_does_not_block():
-    assert _ik(0.045).backoff_blocked(X_WH) is None  # 30 mm out leaves 15 mm
-    assert _ik(0.025, backoff=0.01).backoff_blocked(X_WH) is None  # only 10 mm asked
+    assert _ik(0.045).backoff.blocked(X_WH) is None  # 30 mm out leaves 15 mm
+    assert _ik(0.025, backoff=0.01).backoff.blocked(X_WH) is None  # only 10 mm asked
     with pytest.raises(dg.OptionsError, match=r"backoff=-0.01"):
         IKOptions(backoff=-0.01)
 
@@ -80,7 +80,7 @@ def test_a_grasp_the_arm_cannot_back_off_from_is_rejected():
         q = station.q_full(np.asarray(plan.best.q))
         station.set_q(q)
         X_WH_grasp = hand.CalcPoseInWorld(station.plant_context)
-        lost = gik.backoff_unreachable(q, X_WH_grasp)
+        lost = gik.backoff.unreachable(q, X_WH_grasp)
         if reach:
             assert lost is None
             path, shortened, _ = approach_path(station, hand, gik.p_HP, gik.c_H, q, motion)
