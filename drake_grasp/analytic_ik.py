@@ -20,35 +20,22 @@ frame there (:class:`Chain`). Which closed form applies is decided from that geo
 Each form gives up to 8 branches per target pose (per value of the free angle). Branches come back
 wrapped by whole turns into the joint limits (the representative nearest a reference
 posture) with a flag saying whether they are exact and within limits. Angles are solved by
-Paden-Kahan subproblems (:mod:`~drake_grasp.subproblems`), batched over many targets.
+Paden-Kahan subproblems (:mod:`~drake_grasp.subproblems`), batched over many targets; the
+forms and their detection are in :mod:`~drake_grasp.closed_forms`.
 """
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.tree import RevoluteJoint
 
+from .closed_forms import GEOMETRY_TOL, ClosedForm, _t, detect
 from .errors import ModelError
-from .subproblems import SIGNS, SP2, SP3, SP4, Axis, dot, norm, rotate, rotation, sp1
+from .subproblems import Axis, rotation
 
-GEOMETRY_TOL = 1e-6  # [m] and [rad]: axes this close meet or are parallel
-DOWN_W = np.array([0.0, 0.0, -1.0])  # swivel 0: the elbow below the shoulder-wrist line
-
-
-class ClosedForm(enum.Enum):
-    SPHERICAL_WRIST = "spherical wrist"
-    SPHERICAL_SHOULDER = "spherical shoulder"
-    THREE_PARALLEL = "three parallel axes"
-    SRS = "spherical shoulder and wrist, swivel angle free"
-    GIVEN_JOINT = "one end joint's angle given, the other six a closed form"
-
-    @property
-    def free(self) -> bool:
-        """Whether the form has a free angle the caller samples (7-joint arms)."""
-        return self in (ClosedForm.SRS, ClosedForm.GIVEN_JOINT)
+__all__ = ["AnalyticIK", "Branches", "Chain", "ClosedForm", "wrap_into_limits"]
 
 
 @dataclass(frozen=True)
@@ -137,295 +124,6 @@ class Branches:
     excess: np.ndarray | None = None  # (N, B) how far outside the limits [rad] (0 inside)
 
 
-def _t(R):
-    return np.swapaxes(R, -1, -2)
-
-
-class _Euler:
-    """Three rotations about axes a, b, c through one point (a, b and b, c not parallel):
-    ``angles(R)`` gives (ta, tb, tc), each (..., 2), with rot(a) rot(b) rot(c) = R, and
-    exactness (...). a . R c = a . rot(b) c fixes tb; then ta and tc are subproblem 1."""
-
-    def __init__(self, a: Axis, b: Axis, c: Axis):
-        self.a, self.b, self.c = a, b, c
-        ka, kc = a.k, c.k
-        self.ac = np.outer(ka, kc)
-        kp, hk = kc @ b.k, ka @ b.k
-        A = ka @ kc - kp * hk  # a . rot(b, t) c = A cos t + B sin t + kp hk
-        B = ka @ b.cross(kc)
-        self.offset, self.rho, self.phi = kp * hk, np.hypot(A, B), np.arctan2(B, A)
-        self.bc, self.bbc = b.cross(kc), b.cross(b.cross(kc))
-        self.ba, self.bba = b.cross(ka), b.cross(b.cross(ka))
-
-    def angles(self, R) -> tuple:
-        x = ((R * self.ac).sum((-1, -2)) - self.offset) / self.rho
-        ok = np.abs(x) <= 1.0 + 1e-9
-        tb = self.phi + np.arccos(np.minimum(np.maximum(x, -1.0), 1.0))[..., None] * SIGNS
-        s, c1 = np.sin(tb)[..., None], (1.0 - np.cos(tb))[..., None]
-        Rc = (R @ self.c.k)[..., None, :]
-        ta = sp1(self.a, self.c.k + s * self.bc + c1 * self.bbc, Rc)
-        tc = -sp1(self.c, self.a.k - s * self.ba + c1 * self.bba, (self.a.k @ R)[..., None, :])
-        return ta, tb, tc, ok
-
-
-class _Form:
-    """One closed form on one chain: ``solve(R, p, swivel)`` for target rotations (N,3,3)
-    and positions (N,3) returns q (N, B, n) and exactness (N, B)."""
-
-    def __init__(self, chain: Chain):
-        self.ax = [Axis(w) for w in chain.w]
-        self.r = chain.r
-        self.RMT = chain.M[:3, :3].T.copy()
-        self.Minv = np.linalg.inv(chain.M)
-
-    def in_target(self, p) -> np.ndarray:
-        """A point p (world, q = 0) of the last link in the target frame's coordinates."""
-        return self.Minv[:3, :3] @ p + self.Minv[:3, 3]
-
-    def reaches(self, R, p) -> np.ndarray:
-        """Whether a target (N,) may have a solution: False only where none can (a cheap
-        test before the whole solve; default: every target)."""
-        return np.ones(len(R), bool)
-
-
-class _SphericalWrist(_Form):
-    """6 joints, axes 3, 4, 5 meet at W0; axes 0 and 1 meet at P01 (or, if None, axes 1 and
-    2 are parallel). 8 branches: 2 for the position's first angle, 2 for the next two, 2 for
-    the wrist."""
-
-    def __init__(self, chain, W0, P01):
-        super().__init__(chain)
-        a, r = self.ax, self.r
-        self.W0, self.P01 = W0, P01
-        self.w0_T = self.in_target(W0)
-        self.wrist = _Euler(*a[3:6])
-        if P01 is not None:
-            self.sp3 = SP3(a[2], W0 - r[2], P01 - r[2])  # |e2 W0 - P01| = |W - P01|
-            self.sp2 = SP2(a[0], a[1])
-        else:
-            self.d0 = float(a[1].k @ (W0 - r[0]))  # preserved by the parallel joints 1, 2
-            self.sp4 = SP4(a[1].k, a[0])
-            self.sp3 = SP3(a[2], W0 - r[2], r[1] - r[2])
-
-    def reaches(self, R, p) -> np.ndarray:
-        if self.P01 is None:
-            return super().reaches(R, p)
-        return self.sp3(norm(R @ self.w0_T + p - self.P01))[1]  # the elbow spans the wrist
-
-    def solve(self, R, p, swivel=None):
-        a, r, W0, P01 = self.ax, self.r, self.W0, self.P01
-        N = len(R)
-        W = R @ self.w0_T + p  # wrist centre of each target
-        if P01 is not None:
-            q2, ok2 = self.sp3(norm(W - P01))  # (N,2)
-            W2 = (r[2] - P01) + rotate(a[2], q2, W0 - r[2])  # (N,2,3), from P01
-            q0, q1, ok01 = self.sp2(W2, (W - P01)[:, None, :])  # (N,2,2)
-            q2 = q2[..., None]
-            ok = ok2[:, None, None] & ok01[..., None]
-        else:
-            t, ok0 = self.sp4(W - r[0], self.d0)  # t = -q0, (N,2)
-            c = r[0] + rotate(a[0], t, (W - r[0])[:, None, :])  # (N,2,3): joint 0 undone
-            q2, ok2 = self.sp3(norm(c - r[1]))  # (N,2,2)
-            W2 = r[2] + rotate(a[2], q2, W0 - r[2])  # (N,2,2,3)
-            q1 = sp1(a[1], W2 - r[1], c[:, :, None, :] - r[1])
-            q0 = -t[..., None]
-            ok = ok0[:, None, None] & ok2[..., None]
-        Q = np.empty((N, 2, 2, 2, 6))
-        Q[..., 0] = q0[..., None]
-        Q[..., 1] = q1[..., None]
-        Q[..., 2] = q2[..., None]
-        R012 = rotation(a[0], q0) @ rotation(a[1], q1) @ rotation(a[2], q2)  # (N,2,2,3,3)
-        R345 = _t(R012) @ (R @ self.RMT)[:, None, None]
-        Q[..., 3], Q[..., 4], Q[..., 5], oke = self.wrist.angles(R345)
-        return Q.reshape(N, 8, 6), (ok & oke)[..., None].repeat(2, -1).reshape(N, 8)
-
-
-class _ThreeParallel(_Form):
-    """6 joints, axes 1, 2, 3 parallel and axes 4, 5 meeting at P45 (the UR family). 8
-    branches: 2 for the first joint, 2 for the fifth, 2 for the elbow (the third)."""
-
-    def __init__(self, chain, P45):
-        super().__init__(chain)
-        a, r = self.ax, self.r
-        self.P45 = P45
-        self.c_T = self.in_target(P45)
-        self.d0 = float(a[1].k @ (P45 - r[0]))  # preserved by the parallel joints 1, 2, 3
-        self.sp4_0 = SP4(a[1].k, a[0])
-        self.sp4_4 = SP4(a[1].k, a[4])
-        self.sp3 = SP3(a[2], r[3] - r[2], r[1] - r[2])
-
-    def solve(self, R, p, swivel=None):
-        a, r, P45 = self.ax, self.r, self.P45
-        N = len(R)
-        k1 = a[1].k
-        c = R @ self.c_T + p  # where axes 4 and 5 meet, (N,3)
-        t, ok0 = self.sp4_0(c - r[0], self.d0)  # t = -q0, (N,2)
-        R0T = rotation(a[0], t)  # (N,2,3,3)
-        A = R0T @ (R @ self.RMT)[:, None]  # R123 R4 R5
-        q4, ok4 = self.sp4_4(a[5].k, A @ a[5].k @ k1)  # (N,2,2)
-        R4 = rotation(a[4], q4)
-        q5 = -sp1(a[5], k1 @ R4, (k1 @ A)[:, :, None, :])
-        R123 = A[:, :, None] @ rotation(a[5], -q5) @ _t(R4)  # (N,2,2,3,3)
-        c1 = r[0] + rotate(a[0], t, (c - r[0])[:, None, :])  # (N,2,3): joint 0 undone
-        c2 = c1[:, :, None, :] - R123 @ (P45 - r[3])  # (N,2,2,3): where joints 1, 2 put r3
-        q2, ok2 = self.sp3(norm(c2 - r[1]))  # (N,2,2,2)
-        E2 = r[2] + rotate(a[2], q2, r[3] - r[2])
-        q1 = sp1(a[1], E2 - r[1], c2[..., None, :] - r[1])
-        R12 = rotation(a[1], q1) @ rotation(a[2], q2)
-        v = a[3].normal
-        q3 = sp1(a[3], v, (R123 @ v)[..., None, None, :] @ R12)[..., 0]
-        Q = np.empty((N, 2, 2, 2, 6))
-        Q[..., 0] = -t[:, :, None, None]
-        Q[..., 1] = q1
-        Q[..., 2] = q2
-        Q[..., 3] = q3
-        Q[..., 4] = q4[..., None]
-        Q[..., 5] = q5[..., None]
-        ok = ok0[:, None, None, None] & ok4[:, :, None, None] & ok2[..., None]
-        return Q.reshape(N, 8, 6), np.broadcast_to(ok, (N, 2, 2, 2)).reshape(N, 8)
-
-
-class _SRS(_Form):
-    """7 joints, axes 0-2 meet at S, axes 4-6 at W0. The elbow E (the point of axis 3 nearest
-    S) turns about the shoulder-wrist line by the swivel angle, 0 below it; per swivel angle
-    8 branches: 2 for the elbow joint, 2 for the shoulder, 2 for the wrist."""
-
-    def __init__(self, chain, S, W0):
-        super().__init__(chain)
-        a, r = self.ax, self.r
-        self.S, self.W0 = S, W0
-        self.w0_T = self.in_target(W0)
-        self.shoulder = _Euler(*a[0:3])
-        self.wrist = _Euler(*a[4:7])
-        self.sp3 = SP3(a[3], W0 - r[3], S - r[3])  # |e3 W0 - S| = |W - S|
-        self.E0 = r[3] + ((S - r[3]) @ a[3].k) * a[3].k
-
-    def solve(self, R, p, swivel):
-        ax, r, S, W0, E0 = self.ax, self.r, self.S, self.W0, self.E0
-        N, K = len(R), swivel.shape[-1]
-        W = R @ self.w0_T + p
-        SW = W - S
-        L = norm(SW)
-        q3, ok3 = self.sp3(L)  # (N,2)
-        W3 = r[3] + rotate(ax[3], q3, W0 - r[3])  # (N,2,3): the wrist, shoulder at zero
-        n = SW / (L[:, None] + 1e-300)
-        u = DOWN_W - (n @ DOWN_W)[:, None] * n
-        lu = norm(u)
-        flat = lu < 1e-9  # a vertical shoulder-wrist line: x for reference
-        if flat.any():
-            u[flat] = X_W - n[flat, :1] * n[flat]
-            lu = norm(u)
-        u /= lu[:, None]
-        # The shoulder's rotation at swivel 0 maps W3 onto W and puts E0 in the half-plane of
-        # n and u (the frame (n, u, n x u)); a swivel turns it about n.
-        F1 = np.empty((N, 3, 3))
-        F1[..., 0], F1[..., 1], F1[..., 2] = n, u, _cross(n, u)
-        R_ref = F1[:, None] @ _t(_frame(W3 - S, E0 - S))  # (N,2,3,3)
-        NR = _cross(n[:, None, :, None], R_ref, axis=-2)  # n x each column
-        NNR = _cross(n[:, None, :, None], NR, axis=-2)
-        sw = swivel[..., None, None, None]  # (K,) for every target or (N, K) each its own
-        Rsh = R_ref[:, None] + np.sin(sw) * NR[:, None] + (1.0 - np.cos(sw)) * NNR[:, None]  # (N,K,2,3,3)
-        Q = np.empty((N, K, 2, 2, 2, 7))
-        s0, s1, s2, oks = self.shoulder.angles(Rsh)  # (N,K,2,2)
-        Q[..., 0] = s0[..., None]
-        Q[..., 1] = s1[..., None]
-        Q[..., 2] = s2[..., None]
-        Q[..., 3] = q3[:, None, :, None, None]
-        R456 = _t(Rsh @ rotation(ax[3], q3)[:, None]) @ (R @ self.RMT)[:, None, None]
-        w4, w5, w6, okw = self.wrist.angles(R456)  # (N,K,2,2)
-        Q[..., 4] = w4[:, :, :, None]
-        Q[..., 5] = w5[:, :, :, None]
-        Q[..., 6] = w6[:, :, :, None]
-        ok = ok3[:, None, None, None, None] & (oks & okw)[:, :, :, None, None]
-        return Q.reshape(N, K * 8, 7), np.broadcast_to(ok, (N, K, 2, 2, 2)).reshape(N, K * 8)
-
-
-class _GivenJoint:
-    """7 joints, the last one's angle t given (the first one's when ``first``): the other
-    six are a 6-joint form on the sub-chain, its target frame at the identity,
-    X(q) M^-1 e^(-w_7 t) = e^(w_1 q_1) ... e^(w_6 q_6), or with ``first`` at M,
-    e^(-w_1 t) X(q) = e^(w_2 q_2) ... e^(w_7 q_7) M. Per given angle the six's 8 branches."""
-
-    def __init__(self, chain: Chain, first: bool, form: ClosedForm, reverse: bool, solver):
-        self.chain, self.first = chain, first
-        self.form, self.reverse, self.solver = form, reverse, solver
-        j = 0 if first else chain.n - 1
-        self.axis, self.r_j = Axis(chain.w[j]), chain.r[j]
-        self.Minv = np.linalg.inv(chain.M)
-
-    @classmethod
-    def detect(cls, chain: Chain) -> _GivenJoint | None:
-        for first in (False, True):
-            if first:
-                sub = Chain(chain.w[1:], chain.r[1:], chain.M)
-            else:
-                sub = Chain(chain.w[:-1], chain.r[:-1], np.eye(4))
-            form, reverse, solver = _detect(sub)
-            if form is not None:
-                return cls(chain, first, form, reverse, solver)
-        return None
-
-    def solve(self, R, p, t):
-        N = len(R)
-        t = np.broadcast_to(np.asarray(t, float), (N, np.shape(t)[-1]))
-        K = t.shape[-1]
-        Rj = rotation(self.axis, -t)  # (N, K, 3, 3): the given joint undone
-        pj = self.r_j - Rj @ self.r_j
-        if self.first:  # e^(-w_1 t) X
-            R6 = Rj @ R[:, None]
-            p6 = (Rj @ p[:, None, :, None])[..., 0] + pj
-        else:  # X M^-1 e^(-w_7 t)
-            RM = R @ self.Minv[:3, :3]
-            pM = (R @ self.Minv[:3, 3]) + p
-            R6 = RM[:, None] @ Rj
-            p6 = (RM[:, None] @ pj[..., None])[..., 0] + pM[:, None]
-        R6, p6 = R6.reshape(N * K, 3, 3), p6.reshape(N * K, 3)
-        if self.reverse:
-            R6 = _t(R6)
-            p6 = -(R6 @ p6[..., None])[..., 0]
-        # Only the targets the six's elbow can span are solved (about a third of a grasp's
-        # rows are not).
-        q6 = np.full((N * K, 8, 6), np.nan)
-        ok = np.zeros((N * K, 8), bool)
-        live = np.flatnonzero(self.solver.reaches(R6, p6))
-        if len(live):
-            q6[live], ok[live] = self.solver.solve(R6[live], p6[live], None)
-        if self.reverse:
-            q6 = q6[..., ::-1]
-        Q = np.empty((N, K, 8, 7))
-        tq = np.broadcast_to(t[:, :, None], (N, K, 8))
-        if self.first:
-            Q[..., 0], Q[..., 1:] = tq, q6.reshape(N, K, 8, 6)
-        else:
-            Q[..., :6], Q[..., 6] = q6.reshape(N, K, 8, 6), tq
-        return Q.reshape(N, K * 8, 7), ok.reshape(N, K * 8)
-
-
-X_W = np.array([1.0, 0.0, 0.0])
-
-
-def _cross(a, b, axis=-1) -> np.ndarray:
-    """a x b along ``axis`` (numpy's cross costs tens of microseconds on small arrays)."""
-    a, b = np.broadcast_arrays(np.moveaxis(a, axis, -1), np.moveaxis(b, axis, -1))
-    out = np.empty(a.shape)
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return np.moveaxis(out, -1, axis)
-
-
-def _frame(x, y) -> np.ndarray:
-    """Rotations whose columns are x and y orthonormalised, and their cross product."""
-    e1 = x / norm(x)[..., None]
-    e2 = y - dot(y, e1)[..., None] * e1
-    e2 = e2 / (norm(e2)[..., None] + 1e-300)
-    F = np.empty((*e2.shape, 3))
-    F[..., 0] = e1
-    F[..., 1] = e2
-    F[..., 2] = _cross(e1, e2)
-    return F
-
-
 def wrap_into_limits(q, lower, upper, reference) -> tuple:
     """Each angle moved by whole turns into [lower, upper], to the turn nearest
     ``reference`` when that is inside; returns ``(q, inside)``, ``inside`` (...) false where
@@ -453,7 +151,7 @@ class AnalyticIK:
         if reference is None:
             reference = 0.5 * (self.lower + self.upper)
         self.reference = np.asarray(reference, float)
-        self.form, self.reverse, self._solver = _detect(chain)
+        self.form, self.reverse, self._solver = detect(chain)
 
     def solve(self, X_WT, *, swivel=None, reference=None) -> Branches:
         """All branches for target poses X_WT (N, 4, 4) or (4, 4) of the chain's frame.
@@ -489,33 +187,3 @@ class AnalyticIK:
         swivel_b = None if sw is None else np.repeat(sw, 8, axis=-1)
         exact = ok & np.isfinite(q).all(-1)
         return Branches(q, exact & inside, swivel_b, exact, np.where(inside, 0.0, excess))
-
-
-def _detect(chain: Chain) -> tuple:
-    """(form, reversed, solver) of the first closed form that the chain's axes allow."""
-    if chain.n == 7:
-        S, W0 = chain.meet(0, 1, 2), chain.meet(4, 5, 6)
-        if S is not None and W0 is not None:
-            r3, k3 = chain.r[3], chain.w[3]
-            E0 = r3 + ((S - r3) @ k3) * k3
-            if min(np.linalg.norm(E0 - S), np.linalg.norm(E0 - W0)) > GEOMETRY_TOL:
-                return ClosedForm.SRS, False, _SRS(chain, S, W0)
-        given = _GivenJoint.detect(chain)
-        if given is not None:
-            return ClosedForm.GIVEN_JOINT, False, given
-    if chain.n != 6:
-        return None, False, None
-    for reverse, form in ((False, ClosedForm.SPHERICAL_WRIST), (True, ClosedForm.SPHERICAL_SHOULDER)):
-        ch = chain.reversed() if reverse else chain
-        W0 = ch.meet(3, 4, 5)
-        if W0 is None:
-            continue
-        P01 = ch.meet(0, 1)
-        if P01 is not None or (ch.parallel(1, 2) and not ch.parallel(0, 1)):
-            return form, reverse, _SphericalWrist(ch, W0, P01)
-    for reverse in (False, True):
-        ch = chain.reversed() if reverse else chain
-        P45 = ch.meet(4, 5)
-        if P45 is not None and ch.parallel(1, 2, 3) and not ch.parallel(0, 1):
-            return ClosedForm.THREE_PARALLEL, reverse, _ThreeParallel(ch, P45)
-    return None, False, None

@@ -26,7 +26,8 @@ import numpy as np
 from pydrake.geometry import Box
 
 from . import criteria
-from .analytic_ik import AnalyticIK, Chain, ClosedForm, _cross
+from .analytic_ik import AnalyticIK, Chain, ClosedForm
+from .closed_forms import _cross
 from .elbow import elevations
 from .grasp_geometry import ArmPoints, BlockedHands, Branches, DeepPostures, Grid, LinkReach, _turns
 from .grasp_hand import HandFree
