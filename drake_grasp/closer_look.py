@@ -180,6 +180,10 @@ def _best(feasible, weighted) -> float:
     return float(scores(values(feasible, weighted), weighted).min())
 
 
+#: The couples a given-joint arm's closer look searches at most, in the order of their bound.
+GIVEN_JOINT_COUPLES = 12
+
+
 def closer_look(solver, station, records: list, weighted, options, *, best_only: bool = False) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
     by its better posture, and a note for the plan (None when nothing was looked at).
@@ -187,15 +191,15 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     (its posture may be held off a better one by the object, an obstacle, the table or the
     joint limits, between the grid's rotations or pad-face points; its estimate on the grid
     does not say so). ``best_only``: that couple alone (on an open table). An arm whose
-    closed form has a given joint's angle (the Panda) has the best couple alone searched
-    always, with that angle on a coarser grid: no bound rules out a row by its elevation
-    before its IK (a swivel angle's is known), and the fine search of the dozens of couples
-    that could still win took minutes there (docs/method.md)."""
+    closed form has a given joint's angle (the Panda) has at most ``GIVEN_JOINT_COUPLES``
+    searched: no bound rules out a row by its elevation before its IK (a swivel angle's is
+    known), the least cost before the collisions bounds its score far below what the
+    collisions leave (dozens of couples could still win), and each fine search takes
+    about a second there (docs/method.md)."""
     o = options
     feasible = [r for r in records if r.feasible]
     if not _applies(solver, feasible, weighted, o):
         return records, None
-    best_only = best_only or solver.branches.given
     best = start = _best(feasible, weighted)
     leader = feasible[int(np.argmin(scores(values(feasible, weighted), weighted)))].index
     planned = [r for r in records if r.code in (Code.FEASIBLE, Code.UNVERIFIED, Code.NO_POSTURE)]
@@ -209,13 +213,19 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     none = np.flatnonzero(~np.isfinite(least) & (known < best - _tolerance(best, o.closer_look)))
     least[none] = _least_costs(solver, [_base(planned[k]) for k in none], pad_face=True)
     order = np.argsort(known + least, kind="stable")
-    fine = solver.fine_search(coarse=True)
+    fine = solver.fine_search()
     out = list(records)
     looked = found = 0
     infeasible = o.closer_look_couples
-    with _bar(o, int((known + least < best - _tolerance(best, o.closer_look)).sum()), "closer look") as bar:
+    could = int((known + least < best - _tolerance(best, o.closer_look)).sum())
+    cap = GIVEN_JOINT_COUPLES if solver.branches.given else len(order)
+    capped = False
+    with _bar(o, min(could, cap), "closer look") as bar:
         for k in order:
             if not known[k] + least[k] < best - _tolerance(best, o.closer_look):
+                break
+            if looked >= cap:
+                capped = True
                 break
             bar.update(1)
             r = out[planned[k].index]
@@ -245,6 +255,11 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
         f"closer look: {looked} couple(s) that could beat the best score by more than the tolerance "
         f"searched on the fine grid ({found} found feasible there); best score {start:.4g} -> {best:.4g}"
     )
+    if capped:
+        note += (
+            f"; {cap} at most for an arm whose closed form has a given joint's angle, of the {could} "
+            "whose bound could"
+        )
     return out, note
 
 

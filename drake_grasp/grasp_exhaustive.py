@@ -16,10 +16,12 @@ the one that ends lowest. The fast path's answer for the couple, with its second
 one more candidate, so the reference holds whatever the fast planner finds (its refinement
 and SNOPT rescue reach postures between the grid's).
 
-The hand alone is checked on the same fine grid; a rotation where it misses the margin by
-``s`` also rules out its neighbours within ``s / R`` radians (R: the farthest the hand's
-geometry reaches from the closing axis), so a hand blocked everywhere costs far fewer
-queries than the grid has poses.
+The hand alone is checked on the same fine grid, before the IK: no arm posture at a hand
+pose where the hand alone misses the margin the verification keeps can pass, and on a
+couple's fine grid many hand poses clear of the table are such, and their IK is not solved.
+A rotation where it misses the margin by ``s`` also rules out its neighbours within ``s / R``
+radians (R: the farthest the hand's geometry reaches from the closing axis), so a hand
+blocked everywhere costs far fewer queries than the grid has poses.
 
 Arms without a closed form keep the SNOPT program, from several seeds in every
 collision-free arc of the hand sweep cut into pieces of at most ``ARC_PIECE_DEG``.
@@ -38,10 +40,6 @@ SWIVEL_FINE_DEG = np.array([0.0, -5, 5, -10, 10, -20, 20, -30, 30, -45, 45])  # 
 # human-predicted elbow and its mirror
 SWIVEL_COARSE_DEG = np.arange(-180.0, 180.0, 30.0)  # all round
 GIVEN_STEP_DEG = 5.0  # a given joint's angle (ClosedForm.GIVEN_JOINT)
-# The closer look's step of it: a row of a given joint's angle is ruled out before its IK by
-# its theta_6 term alone (when it is the wrist joint), not by its elevation as a swivel
-# angle's is, so the closer look takes a coarser grid and leaves the rest to the refinement.
-CLOSER_GIVEN_STEP_DEG = 10.0
 CHUNK = 4  # pad-face points per closed-form batch (7-joint arms: 1)
 ARC_PIECE_DEG = 20.0
 SNOPT_SEEDS = 4  # per arc piece: warm start or home, then seeded random postures
@@ -52,9 +50,8 @@ class ExhaustiveBranches:
     """The exhaustive search on the closed form of one
     :class:`~drake_grasp.grasp_branches.GraspBranches`."""
 
-    def __init__(self, branches, *, given_step_deg: float = GIVEN_STEP_DEG):
+    def __init__(self, branches):
         self.B = branches
-        self.given_step_deg = given_step_deg
         gik = branches.gik
         self.gik = gik
         self.psi = np.radians(np.arange(0.0, 360.0, PSI_STEP_DEG))
@@ -73,39 +70,51 @@ class ExhaustiveBranches:
 
     # -- postures ---------------------------------------------------------------------------
     def rows(self, g, y, slides: np.ndarray, ceiling: float) -> tuple:
-        """The fine grid's hand poses at ``slides`` whose hand clears the table, as a Grid,
-        with their free angles (7-joint arms: each pose once per swivel or given joint's
-        angle, (M, 1); else None), and the hand pose each row is (for the hand check); for a
-        7-joint arm only the rows whose cost term known from that angle alone is below
-        ``ceiling``: the elevation term for a swivel (the elbow's elevation is its swivel
-        angle), the theta_6 term for a given joint that is the wrist's."""
+        """``(grid, free angles, pose, counts)``: the fine grid's hand poses at ``slides``
+        whose hand clears the table and, alone, the object and obstacles (:meth:`hand_clear`),
+        as a Grid, with their free angles (7-joint arms: each pose once per swivel or given
+        joint's angle, (M, 1); else None), the hand pose each row is, and ``(clear, checked,
+        free)``: how many poses clear the table, how many of those the hand was checked at,
+        and how many it was free at. For a 7-joint arm only the rows whose cost term known
+        from that angle alone is below ``ceiling`` are kept (the elevation term for a swivel,
+        the elbow's elevation being its swivel angle; the theta_6 term for a given joint that
+        is the wrist's), and the hand is checked only at the poses with rows left."""
         B, gik = self.B, self.gik
         grid = Grid.product((1, -1), self.psi, slides)
         R, p = B.hand_poses(g, y, grid)
         keep = B.table_gaps(R, p) >= gik.options.collision_margin
         pose = np.arange(len(grid))
+        clear = int(keep.sum())
         if not B.free:
-            return Grid(grid.sign[keep], grid.psi[keep], grid.slide[keep]), None, pose[keep]
-        if not B.srs:  # a given joint's angle: its own cost term is known when it is the wrist's
-            t = B.given_angles(self.given_step_deg)
+            k, sw = pose[keep], None
+        elif not B.srs:  # a given joint's angle: its own cost term is known when it is the wrist's
+            t = B.given_angles(GIVEN_STEP_DEG)
             ok = np.broadcast_to(keep[:, None], (len(keep), len(t)))
             if B.given_joint == B.wrist_col:
                 ok = ok & (B.w6 * t**2 < ceiling)[None]
             k, i = np.nonzero(ok)
-            return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), t[i][:, None], pose[k]
-        form = B.ik._solver
-        p_WR = R @ form.w0_T + p
-        keep &= form.sp3(np.sqrt(((p_WR - form.S) ** 2).sum(1)))[1]  # the elbow reaches the wrist
-        gamma = np.nan_to_num(gik.human.elevations(gik.X_BW.multiply(p_WR.T).T))
-        fine = np.radians(SWIVEL_FINE_DEG)
-        coarse = np.broadcast_to(np.radians(SWIVEL_COARSE_DEG), (len(gamma), len(SWIVEL_COARSE_DEG)))
-        sw = np.hstack([gamma[:, None] + fine, -gamma[:, None] + fine, coarse])
-        sw = np.angle(np.exp(1j * sw))  # into (-pi, pi]
-        ok = np.broadcast_to(keep[:, None], sw.shape)
-        if self.exact_swivel:
-            ok = ok & (B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2 < ceiling)
-        k, j = np.nonzero(ok)
-        return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[k, j][:, None], pose[k]
+            sw = t[i][:, None]
+        else:
+            form = B.ik._solver
+            p_WR = R @ form.w0_T + p
+            keep &= form.sp3(np.sqrt(((p_WR - form.S) ** 2).sum(1)))[1]  # the elbow reaches the wrist
+            gamma = np.nan_to_num(gik.human.elevations(gik.X_BW.multiply(p_WR.T).T))
+            fine = np.radians(SWIVEL_FINE_DEG)
+            coarse = np.broadcast_to(np.radians(SWIVEL_COARSE_DEG), (len(gamma), len(SWIVEL_COARSE_DEG)))
+            sw = np.hstack([gamma[:, None] + fine, -gamma[:, None] + fine, coarse])
+            sw = np.angle(np.exp(1j * sw))  # into (-pi, pi]
+            ok = np.broadcast_to(keep[:, None], sw.shape)
+            if self.exact_swivel:
+                ok = ok & (B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2 < ceiling)
+            k, j = np.nonzero(ok)
+            sw = sw[k, j][:, None]
+        todo = np.zeros(len(grid), bool)
+        todo[k] = True
+        free = self.hand_clear(g, y, slides, todo)
+        rows = free[k]
+        k = k[rows]
+        counts = (clear, int(todo.sum()), int(free.sum()))
+        return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), None if sw is None else sw[rows], k, counts
 
     def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
         """The least-cost verified posture of the couple on the fine grid, refined, as an
@@ -117,13 +126,13 @@ class ExhaustiveBranches:
         B = self.B
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
-        exact = within = clear = 0
+        exact = within = clear = checked = free = 0
         first = None
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
         best = np.inf
         for chunk in self.chunks:
-            grid, sw, pose = self.rows(g, y, self.slides[chunk], min(best, _near(ceiling)))
-            clear += len(np.unique(pose))
+            grid, sw, pose, counts = self.rows(g, y, self.slides[chunk], min(best, _near(ceiling)))
+            clear, checked, free = clear + counts[0], checked + counts[1], free + counts[2]
             if not len(grid):
                 continue
             br = B.branches(g, y, grid, sw)
@@ -159,7 +168,8 @@ class ExhaustiveBranches:
             work["batches"] += fast_sol.closed_form_batches
             work["snopt"] += fast_sol.solves
         if not seeds and not (fast_sol and fast_sol.feasible):
-            return B._solution(False, None, self._reason(first, within, exact, clear), first, 0, work)
+            reason = self._reason(first, within, exact, clear, checked and not free)
+            return B._solution(False, None, reason, first, 0, work)
         found = (np.inf, None, None, 0)
         if seeds:
             found = min(((s.cost, s.q, c, s.sign) for s, c in seeds.values()), key=lambda f: f[0])
@@ -180,7 +190,7 @@ class ExhaustiveBranches:
                 found = (cost, fast_sol.q, fast_sol.verification, fast_sol.sign)
         return B._solution(True, np.asarray(found[1]).copy(), "", found[2], found[3], work)
 
-    def _reason(self, first, within, exact, clear) -> str:
+    def _reason(self, first, within, exact, clear, hand_blocked) -> str:
         poses = 2 * len(self.psi) * len(self.slides)
         grid = f"every {PSI_STEP_DEG:g} deg about the axis, both signs, {len(self.slides)} pad-face points"
         if first is not None:
@@ -190,6 +200,11 @@ class ExhaustiveBranches:
             )
         if not clear:
             return f"no verified posture: the hand meets the table margin at all {poses} hand poses ({grid})"
+        if hand_blocked:
+            return (
+                f"no verified posture: the hand alone comes within the margin of the object or an obstacle "
+                f"at all {clear} hand poses clear of the table ({grid})"
+            )
         if within:
             return (
                 f"no verified posture: the hand comes within the table margin at every one of the {within} "
@@ -205,6 +220,51 @@ class ExhaustiveBranches:
         )
 
     # -- the hand alone -----------------------------------------------------------------------
+    def hand_clear(self, g, y, slides: np.ndarray, todo: np.ndarray) -> np.ndarray:
+        """Whether the hand alone keeps the margin (less the verification's slack, as
+        :meth:`GraspIK.verify <drake_grasp.ik.GraspIK.verify>` does) from the object and the
+        obstacles at each pose of ``Grid.product((1, -1), psi, slides)`` where ``todo``
+        (False where not checked). No arm posture at a pose where it does not can pass, so
+        this spares their IK and distance queries."""
+        basis = perpendicular_basis(y)
+        todo = todo.reshape(2, len(self.psi), len(slides))
+        out = np.zeros(todo.shape, bool)
+        for i, sign in enumerate((1, -1)):
+            for j, slide in enumerate(slides):
+                if todo[i, :, j].any():
+                    out[i, :, j] = self._scan(g, y, sign, slide, todo[i, :, j], basis)
+        return out.ravel()
+
+    def _scan(self, g, y, sign, slide, todo: np.ndarray, basis, *, first: bool = False) -> np.ndarray:
+        """The hand alone at each rotation of the fine grid where ``todo`` (npsi,), with the
+        closing axis along sign * y and the couple's line at the pad-face point ``slide``:
+        whether it keeps the margin from the object and the obstacles. A rotation where it
+        misses by ``s`` also rules out its neighbours within ``s / R`` radians (R: the
+        farthest the hand's geometry reaches from the closing axis). ``first``: up to the
+        first free rotation."""
+        gik = self.gik
+        hs = gik.hand_sweep
+        keep = gik.options.collision_margin - gik.options.verify_distance_slack
+        R, p = hs.body_poses(g, y, sign, self.psi, basis, tuple(slide))
+        n = len(self.psi)
+        free = np.zeros(n, bool)
+        k = 0
+        while k < n:
+            if not todo[k]:
+                k += 1
+                continue
+            gik.counts["hand_queries"] += 1
+            d = hs.scene_gaps(R[k : k + 1], p[k : k + 1])[0]
+            if not d < keep:
+                free[k] = True
+                if first:
+                    break
+                k += 1
+                continue
+            # Rotations nearer than (keep - d) / R are blocked by the same pair.
+            k += 1 + int(np.floor((keep - d) / (self.hand_reach * self.step) - 1e-9))
+        return free
+
     def hand_free(self, g, y) -> SweepResult:
         """Whether the hand alone is free somewhere on the fine grid: the first free pose met
         as the result's one arc, or, with none, what is in the way (the sweep's words)."""
@@ -212,28 +272,17 @@ class ExhaustiveBranches:
         hs, margin = gik.hand_sweep, gik.options.collision_margin
         g, y = np.asarray(g, float), np.asarray(y, float)
         basis = perpendicular_basis(y)
-        n = len(self.psi)
         for slide in self.slides:
             for sign in (1,) if hs.symmetric else (1, -1):
                 grid = Grid.product((sign,), self.psi, slide[None])
-                gaps = B.table_gaps(*B.hand_poses(g, y, grid))
-                k = 0
-                while k < n:
-                    if gaps[k] < margin:
-                        k += 1
-                        continue
-                    X = hs.X_WH(g, y, sign, self.psi[k], basis, tuple(slide))
-                    gik.counts["hand_queries"] += 1
-                    d = min((d for _, _, d in hs.blocking_pairs(X)), default=margin)
-                    short = margin - d
-                    if short <= 0.0:
-                        e1, e2 = basis
-                        psi = float(self.psi[k])
-                        arc = ApproachArc(int(sign), psi, self.step / 2, np.cos(psi) * e1 + np.sin(psi) * e2,
-                                          (float(slide[0]), float(slide[1])))  # fmt: skip
-                        return SweepResult((arc,), ())
-                    # Poses nearer than short / reach in psi are blocked by the same pair.
-                    k += max(1, int(np.floor(short / (self.hand_reach * self.step) - 1e-9)))
+                todo = B.table_gaps(*B.hand_poses(g, y, grid)) >= margin
+                free = np.flatnonzero(self._scan(g, y, sign, slide, todo, basis, first=True))
+                if len(free):
+                    e1, e2 = basis
+                    psi = float(self.psi[free[0]])
+                    arc = ApproachArc(int(sign), psi, self.step / 2, np.cos(psi) * e1 + np.sin(psi) * e2,
+                                      (float(slide[0]), float(slide[1])))  # fmt: skip
+                    return SweepResult((arc,), ())
         return SweepResult((), hs.blockers(g, y, ()))
 
 

@@ -179,6 +179,19 @@ class HandSweep:
             if d.distance < self.margin
         ]
 
+    def scene_gaps(self, R_WL: np.ndarray, p_WL: np.ndarray) -> np.ndarray:
+        """The hand's least distance [m] to the object and the obstacles (the table aside) at
+        each hand body pose (n, 3, 3), (n, 3); inf where every pair is beyond the margin."""
+        out = np.full(len(p_WL), np.inf)
+        for k in range(len(p_WL)):
+            out[k] = min((d.distance for d in self._blocked(R_WL[k], p_WL[k])[1]), default=np.inf)
+        return out
+
+    def body_poses(self, g, y, sign: int, psi: np.ndarray, basis=None, slide=(0.0, 0.0)) -> tuple:
+        """Rotations (n, 3, 3) and positions (n, 3) of the hand body at each rotation psi (n,)
+        about the couple (g, y) (as :meth:`X_WH`)."""
+        return self._body_poses(self._rim(g, y, sign, basis), np.asarray(psi, float), slide)
+
     def blocking(self, X_WH: RigidTransform) -> list:
         """Names of the environment geometries closer than the margin to the hand."""
         return [scene for _, scene, _ in self.blocking_pairs(X_WH)]

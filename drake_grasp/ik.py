@@ -171,7 +171,7 @@ class GraspIK:
             pad_inset=self.options.pad_inset,
         )
         self.exhaustive = None
-        self._fine = {}  # coarse -> the reference's search, or the closer look's (fine_search)
+        self._fine = None  # the reference's search for the looks (fine_search)
         self.pad_face = self.hand_sweep.pad_face
         # Frame A of the pad face: origin at the pinch point, axes closing, approach, third.
         e = np.cross(self.a_H, self.c_H)
@@ -207,20 +207,15 @@ class GraspIK:
                     pad_inset=self.options.pad_inset,
                 )
 
-    def fine_search(self, *, coarse: bool = False):
+    def fine_search(self):
         """The exhaustive reference's search of the closed form (``ExhaustiveBranches``), for
-        the last look and for proving couples infeasible, whose answers are the reference's
-        own; ``coarse``: the closer look's, a given joint's angle on its coarser step (the
-        same search for other arms). Built once; None for an arm without a closed form."""
-        if self.exhaustive is not None or self.branches is None:
-            return self.exhaustive
-        coarse = coarse and self.branches.given
-        if coarse not in self._fine:
-            from .grasp_exhaustive import CLOSER_GIVEN_STEP_DEG, GIVEN_STEP_DEG, ExhaustiveBranches
+        the closer and last looks and for proving couples infeasible, whose answers are the
+        reference's own. Built once; None for an arm without a closed form."""
+        if self.exhaustive is None and self.branches is not None and self._fine is None:
+            from .grasp_exhaustive import ExhaustiveBranches
 
-            step = CLOSER_GIVEN_STEP_DEG if coarse else GIVEN_STEP_DEG
-            self._fine[coarse] = ExhaustiveBranches(self.branches, given_step_deg=step)
-        return self._fine[coarse]
+            self._fine = ExhaustiveBranches(self.branches)
+        return self.exhaustive if self.exhaustive is not None or self.branches is None else self._fine
 
     # -- human prediction ------------------------------------------------------------------
     def human_elevation(self, p_WR: np.ndarray) -> float:

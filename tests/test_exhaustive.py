@@ -77,12 +77,13 @@ def test_the_reference_plans_every_couple_and_the_fast_planner_comes_within_it(t
 
 def test_the_fine_hand_check_agrees_with_every_pose():
     """The fine hand check skips poses a blocked neighbour rules out; its verdict is that of
-    querying every pose of the fine grid."""
+    querying every pose of the fine grid, with the margin the verification keeps."""
     dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(plan_motion=False, max_candidates=2))
     _st, gik = EVALUATOR._idle[2:4]
     E = ExhaustiveBranches(gik.branches)
     B, hs = gik.branches, gik.hand_sweep
     margin = gik.options.collision_margin
+    keep = margin - gik.options.verify_distance_slack
     rng = np.random.default_rng(5)
     y = rng.normal(size=(3, 3))
     y /= np.linalg.norm(y, axis=1, keepdims=True)
@@ -98,7 +99,7 @@ def test_the_fine_hand_check_agrees_with_every_pose():
                 gaps = B.table_gaps(R, p)
                 for k in np.flatnonzero(gaps >= margin):
                     X = hs.X_WH(g, yk, int(grid.sign[k]), grid.psi[k], slide=tuple(slide))
-                    if not [d for _, _, d in hs.blocking_pairs(X) if d < margin]:
+                    if not [d for _, _, d in hs.blocking_pairs(X) if d < keep]:
                         free = True
                         break
                 if free:
@@ -108,8 +109,36 @@ def test_the_fine_hand_check_agrees_with_every_pose():
             if lazy.arcs:
                 arc = lazy.arcs[0]
                 X = hs.X_WH(g, yk, arc.sign, arc.psi_center, slide=arc.slide)
-                assert not hs.blocking(X)
+                assert not [d for _, _, d in hs.blocking_pairs(X) if d < keep]
     assert verdicts == {True, False}  # both kinds of couple were met
+
+
+def test_the_hand_check_before_the_ik_rules_out_exactly_the_blocked_poses():
+    """``hand_clear`` skips poses a blocked neighbour rules out; its mask is that of querying
+    the hand alone at every pose, with the verification's margin, and only where asked."""
+    dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(plan_motion=False, max_candidates=2))
+    gik = EVALUATOR._idle[3]
+    E = ExhaustiveBranches(gik.branches)
+    B, hs = gik.branches, gik.hand_sweep
+    keep = gik.options.collision_margin - gik.options.verify_distance_slack
+    slides = E.slides[[0, -1]]
+    rng = np.random.default_rng(7)
+    kinds = set()
+    for g in ([0.36, 0.0, 0.05], [0.36, 0.0, 0.12]):
+        y = rng.normal(size=3)
+        y[2] *= 0.2  # across the bottle, nearly level: the hand meets it at many rotations
+        y /= np.linalg.norm(y)
+        g = np.asarray(g)
+        grid = Grid.product((1, -1), E.psi, slides)
+        todo = B.table_gaps(*B.hand_poses(g, y, grid)) >= gik.options.collision_margin
+        todo[::7] = False  # poses not asked about stay False
+        mask = E.hand_clear(g, y, slides, todo)
+        for k in range(len(grid)):
+            X = hs.X_WH(g, y, int(grid.sign[k]), grid.psi[k], slide=tuple(grid.slide[k]))
+            free = not [d for _, _, d in hs.blocking_pairs(X) if d < keep]
+            assert mask[k] == (todo[k] and free), k
+            kinds.add((bool(todo[k]), free))
+    assert {(True, True), (True, False)} <= kinds  # free and blocked poses were both met
 
 
 def test_arcs_cut_into_pieces_cover_them():
