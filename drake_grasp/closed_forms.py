@@ -262,7 +262,9 @@ class _GivenJoint:
                 return cls(chain, first, form, reverse, solver)
         return None
 
-    def solve(self, R, p, t):
+    def targets(self, R, p, t) -> tuple:
+        """The six's target rotations and positions (N*K, 3, 3), (N*K, 3) at the given angles
+        t (N, K) or (K,), in the six's own direction."""
         N = len(R)
         t = np.broadcast_to(np.asarray(t, float), (N, np.shape(t)[-1]))
         K = t.shape[-1]
@@ -280,6 +282,19 @@ class _GivenJoint:
         if self.reverse:
             R6 = _t(R6)
             p6 = -(R6 @ p6[..., None])[..., 0]
+        return R6, p6
+
+    def reaches(self, R, p, t) -> np.ndarray:
+        """Whether the six's elbow can span each target at each given angle (N, K): False
+        only where no branch can exist (a cheap test before :meth:`solve`)."""
+        N, K = len(R), np.shape(t)[-1]
+        return self.solver.reaches(*self.targets(R, p, t)).reshape(N, K)
+
+    def solve(self, R, p, t):
+        N = len(R)
+        t = np.broadcast_to(np.asarray(t, float), (N, np.shape(t)[-1]))
+        K = t.shape[-1]
+        R6, p6 = self.targets(R, p, t)
         # Only the targets the six's elbow can span are solved (about a third of a grasp's
         # rows are not).
         q6 = np.full((N * K, 8, 6), np.nan)

@@ -71,27 +71,31 @@ class ExhaustiveBranches:
     # -- postures ---------------------------------------------------------------------------
     def rows(self, g, y, slides: np.ndarray, ceiling: float) -> tuple:
         """``(grid, free angles, pose, counts)``: the fine grid's hand poses at ``slides``
-        whose hand clears the table and, alone, the object and obstacles (:meth:`hand_clear`),
-        as a Grid, with their free angles (7-joint arms: each pose once per swivel or given
+        whose hand clears the table and (7-joint arms), alone, the object and the obstacles
+        (:meth:`hand_clear`), as a Grid, with their free angles (7-joint arms: each pose once per swivel or given
         joint's angle, (M, 1); else None), the hand pose each row is, and ``(clear, checked,
         free)``: how many poses clear the table, how many of those the hand was checked at,
-        and how many it was free at. For a 7-joint arm only the rows whose cost term known
-        from that angle alone is below ``ceiling`` are kept (the elevation term for a swivel,
-        the elbow's elevation being its swivel angle; the theta_6 term for a given joint that
-        is the wrist's), and the hand is checked only at the poses with rows left."""
+        and how many it was free at. For a 7-joint arm only the rows whose elbow can span the
+        wrist and whose cost term known from that angle alone is below ``ceiling`` are kept
+        (the elevation term for a swivel, the elbow's elevation being its swivel angle; the
+        theta_6 term for a given joint that is the wrist's), and the hand is checked only at
+        the poses with rows left; a 6-joint arm's hand is checked after the IK, by the
+        verification's first distance query."""
         B, gik = self.B, self.gik
         grid = Grid.product((1, -1), self.psi, slides)
         R, p = B.hand_poses(g, y, grid)
         keep = B.table_gaps(R, p) >= gik.options.collision_margin
         pose = np.arange(len(grid))
         clear = int(keep.sum())
-        if not B.free:
-            k, sw = pose[keep], None
-        elif not B.srs:  # a given joint's angle: its own cost term is known when it is the wrist's
+        if not B.free:  # one row a pose: its IK costs less than a hand query
+            k = pose[keep]
+            return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), None, k, (clear, 0, 0)
+        if not B.srs:  # a given joint's angle: its own cost term is known when it is the wrist's
             t = B.given_angles(GIVEN_STEP_DEG)
-            ok = np.broadcast_to(keep[:, None], (len(keep), len(t)))
+            ok = np.zeros((len(keep), len(t)), bool)
+            ok[keep] = B.ik._solver.reaches(R[keep], p[keep], t)  # the elbow spans the wrist
             if B.given_joint == B.wrist_col:
-                ok = ok & (B.w6 * t**2 < ceiling)[None]
+                ok &= (B.w6 * t**2 < ceiling)[None]
             k, i = np.nonzero(ok)
             sw = t[i][:, None]
         else:
@@ -108,13 +112,14 @@ class ExhaustiveBranches:
                 ok = ok & (B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2 < ceiling)
             k, j = np.nonzero(ok)
             sw = sw[k, j][:, None]
+        # A 7-joint arm's pose has dozens of rows, whose IK costs more than a hand query.
         todo = np.zeros(len(grid), bool)
         todo[k] = True
         free = self.hand_clear(g, y, slides, todo)
         rows = free[k]
         k = k[rows]
         counts = (clear, int(todo.sum()), int(free.sum()))
-        return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), None if sw is None else sw[rows], k, counts
+        return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[rows], k, counts
 
     def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
         """The least-cost verified posture of the couple on the fine grid, refined, as an
