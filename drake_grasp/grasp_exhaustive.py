@@ -72,15 +72,15 @@ class ExhaustiveBranches:
     def rows(self, g, y, slides: np.ndarray, ceiling: float) -> tuple:
         """``(grid, free angles, pose, counts)``: the fine grid's hand poses at ``slides``
         whose hand clears the table and (7-joint arms), alone, the object and the obstacles
-        (:meth:`hand_clear`), as a Grid, with their free angles (7-joint arms: each pose once per swivel or given
-        joint's angle, (M, 1); else None), the hand pose each row is, and ``(clear, checked,
-        free)``: how many poses clear the table, how many of those the hand was checked at,
-        and how many it was free at. For a 7-joint arm only the rows whose elbow can span the
-        wrist and whose cost term known from that angle alone is below ``ceiling`` are kept
-        (the elevation term for a swivel, the elbow's elevation being its swivel angle; the
-        theta_6 term for a given joint that is the wrist's), and the hand is checked only at
-        the poses with rows left; a 6-joint arm's hand is checked after the IK, by the
-        verification's first distance query."""
+        (:meth:`hand_clear`), as a Grid, with their free angles (7-joint arms: each pose once
+        per swivel or given joint's angle, (M, 1); else None), the hand pose each row is, and
+        ``(clear, checked, free)``: how many poses clear the table, how many of those the hand
+        was checked at, and how many it was free at. For a 7-joint arm only the rows whose
+        elbow can span the wrist and whose cost term known from that angle alone is below
+        ``ceiling`` are kept (the elevation term for a swivel, the elbow's elevation being its
+        swivel angle; the theta_6 term for a given joint that is the wrist's), and the hand is
+        checked only at the poses with rows left; a 6-joint arm's hand is checked after the
+        IK, by the verification's first distance query."""
         B, gik = self.B, self.gik
         grid = Grid.product((1, -1), self.psi, slides)
         R, p = B.hand_poses(g, y, grid)
