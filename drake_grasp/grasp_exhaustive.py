@@ -234,22 +234,22 @@ class ExhaustiveBranches:
         basis = perpendicular_basis(y)
         todo = todo.reshape(2, len(self.psi), len(slides))
         out = np.zeros(todo.shape, bool)
+        keep = self.gik.options.collision_margin - self.gik.options.verify_distance_slack
         for i, sign in enumerate((1, -1)):
             for j, slide in enumerate(slides):
                 if todo[i, :, j].any():
-                    out[i, :, j] = self._scan(g, y, sign, slide, todo[i, :, j], basis)
+                    out[i, :, j] = self._scan(g, y, sign, slide, todo[i, :, j], basis, keep)
         return out.ravel()
 
-    def _scan(self, g, y, sign, slide, todo: np.ndarray, basis, *, first: bool = False) -> np.ndarray:
+    def _scan(self, g, y, sign, slide, todo, basis, keep: float, *, first: bool = False) -> np.ndarray:
         """The hand alone at each rotation of the fine grid where ``todo`` (npsi,), with the
         closing axis along sign * y and the couple's line at the pad-face point ``slide``:
-        whether it keeps the margin from the object and the obstacles. A rotation where it
+        whether it keeps ``keep`` [m] from the object and the obstacles. A rotation where it
         misses by ``s`` also rules out its neighbours within ``s / R`` radians (R: the
         farthest the hand's geometry reaches from the closing axis). ``first``: up to the
         first free rotation."""
         gik = self.gik
         hs = gik.hand_sweep
-        keep = gik.options.collision_margin - gik.options.verify_distance_slack
         R, p = hs.body_poses(g, y, sign, self.psi, basis, tuple(slide))
         n = len(self.psi)
         free = np.zeros(n, bool)
@@ -271,8 +271,9 @@ class ExhaustiveBranches:
         return free
 
     def hand_free(self, g, y) -> SweepResult:
-        """Whether the hand alone is free somewhere on the fine grid: the first free pose met
-        as the result's one arc, or, with none, what is in the way (the sweep's words)."""
+        """Whether the hand alone is free somewhere on the fine grid, with the margin the fast
+        hand sweep keeps: the first free pose met as the result's one arc, or, with none,
+        what is in the way (the sweep's words)."""
         B, gik = self.B, self.gik
         hs, margin = gik.hand_sweep, gik.options.collision_margin
         g, y = np.asarray(g, float), np.asarray(y, float)
@@ -281,7 +282,7 @@ class ExhaustiveBranches:
             for sign in (1,) if hs.symmetric else (1, -1):
                 grid = Grid.product((sign,), self.psi, slide[None])
                 todo = B.table_gaps(*B.hand_poses(g, y, grid)) >= margin
-                free = np.flatnonzero(self._scan(g, y, sign, slide, todo, basis, first=True))
+                free = np.flatnonzero(self._scan(g, y, sign, slide, todo, basis, margin, first=True))
                 if len(free):
                     e1, e2 = basis
                     psi = float(self.psi[free[0]])

@@ -77,13 +77,12 @@ def test_the_reference_plans_every_couple_and_the_fast_planner_comes_within_it(t
 
 def test_the_fine_hand_check_agrees_with_every_pose():
     """The fine hand check skips poses a blocked neighbour rules out; its verdict is that of
-    querying every pose of the fine grid, with the margin the verification keeps."""
+    querying every pose of the fine grid."""
     dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(plan_motion=False, max_candidates=2))
     _st, gik = EVALUATOR._idle[2:4]
     E = ExhaustiveBranches(gik.branches)
     B, hs = gik.branches, gik.hand_sweep
     margin = gik.options.collision_margin
-    keep = margin - gik.options.verify_distance_slack
     rng = np.random.default_rng(5)
     y = rng.normal(size=(3, 3))
     y /= np.linalg.norm(y, axis=1, keepdims=True)
@@ -99,7 +98,7 @@ def test_the_fine_hand_check_agrees_with_every_pose():
                 gaps = B.table_gaps(R, p)
                 for k in np.flatnonzero(gaps >= margin):
                     X = hs.X_WH(g, yk, int(grid.sign[k]), grid.psi[k], slide=tuple(slide))
-                    if not [d for _, _, d in hs.blocking_pairs(X) if d < keep]:
+                    if not [d for _, _, d in hs.blocking_pairs(X) if d < margin]:
                         free = True
                         break
                 if free:
@@ -109,7 +108,7 @@ def test_the_fine_hand_check_agrees_with_every_pose():
             if lazy.arcs:
                 arc = lazy.arcs[0]
                 X = hs.X_WH(g, yk, arc.sign, arc.psi_center, slide=arc.slide)
-                assert not [d for _, _, d in hs.blocking_pairs(X) if d < keep]
+                assert not hs.blocking(X)
     assert verdicts == {True, False}  # both kinds of couple were met
 
 
