@@ -152,6 +152,9 @@ class AnalyticIK:
             reference = 0.5 * (self.lower + self.upper)
         self.reference = np.asarray(reference, float)
         self.form, self.reverse, self._solver = detect(chain)
+        if self._solver is not None:
+            lo, hi = (self.lower[::-1], self.upper[::-1]) if self.reverse else (self.lower, self.upper)
+            self._solver.limit(lo, hi)
 
     def solve(self, X_WT, *, swivel=None, reference=None) -> Branches:
         """All branches for target poses X_WT (N, 4, 4) or (4, 4) of the chain's frame.

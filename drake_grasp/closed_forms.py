@@ -18,6 +18,10 @@ if TYPE_CHECKING:
 from .subproblems import SIGNS, SP2, SP3, SP4, Axis, dot, norm, rotate, rotation, sp1
 
 GEOMETRY_TOL = 1e-6  # [m] and [rad]: axes this close meet or are parallel
+# [rad] A branch whose first angles lie farther than this outside their joint limits is not
+# completed (see _Form.limit); more than any slack a caller measures a branch's excess within
+# (grasp_branches.LIMIT_SLACK).
+PRUNE_SLACK = 0.5
 DOWN_W = np.array([0.0, 0.0, -1.0])  # swivel 0: the elbow below the shoulder-wrist line
 
 
@@ -54,6 +58,12 @@ class _Euler:
         self.bc, self.bbc = b.cross(kc), b.cross(b.cross(kc))
         self.ba, self.bba = b.cross(ka), b.cross(b.cross(ka))
 
+    def solvable(self, R_a, R_c) -> np.ndarray:
+        """Whether rot(a) rot(b) rot(c) = R has a solution, from R^T a and R c alone: R_a
+        (..., 3) the first axis carried back, R_c the last carried forward (a . R c =
+        R^T a . c)."""
+        return np.abs((dot(R_a, R_c) - self.offset) / self.rho) <= 1.0 + 1e-9
+
     def angles(self, R) -> tuple:
         x = ((R * self.ac).sum((-1, -2)) - self.offset) / self.rho
         ok = np.abs(x) <= 1.0 + 1e-9
@@ -83,6 +93,26 @@ class _Form:
         """Whether a target (N,) may have a solution: False only where none can (a cheap
         test before the whole solve; default: every target)."""
         return np.ones(len(R), bool)
+
+    def limit(self, lower, upper) -> None:
+        """The joint limits in the form's own order [rad]: a form may leave a branch whose
+        first angles lie more than ``PRUNE_SLACK`` outside them uncompleted (its later angles
+        0, its exactness the whole solve's: it is outside the limits whatever they are)."""
+        self.limits = (np.asarray(lower, float), np.asarray(upper, float))
+
+    limits = None
+
+    def within(self, q, joints: slice) -> np.ndarray:
+        """Whether the angles q (..., m) of the form's ``joints`` have a turn within their
+        limits widened by ``PRUNE_SLACK`` (all, without limits)."""
+        if self.limits is None:
+            return np.ones(q.shape[:-1], bool)
+        lo, hi = (x[joints] - s for x, s in zip(self.limits, (PRUNE_SLACK, -PRUNE_SLACK), strict=True))
+        width = hi - lo
+        wide = width >= 2.0 * np.pi  # every turn (no limits: inf)
+        with np.errstate(invalid="ignore"):
+            d = np.mod(q - np.where(wide, 0.0, lo), 2.0 * np.pi)
+            return (wide | (d <= np.where(wide, 0.0, width))).all(-1)
 
 
 class _SphericalWrist(_Form):
@@ -127,14 +157,29 @@ class _SphericalWrist(_Form):
             q1 = sp1(a[1], W2 - r[1], c[:, :, None, :] - r[1])
             q0 = -t[..., None]
             ok = ok0[:, None, None] & ok2[..., None]
-        Q = np.empty((N, 2, 2, 2, 6))
-        Q[..., 0] = q0[..., None]
-        Q[..., 1] = q1[..., None]
-        Q[..., 2] = q2[..., None]
-        R012 = rotation(a[0], q0) @ rotation(a[1], q1) @ rotation(a[2], q2)  # (N,2,2,3,3)
-        R345 = _t(R012) @ (R @ self.RMT)[:, None, None]
-        Q[..., 3], Q[..., 4], Q[..., 5], oke = self.wrist.angles(R345)
-        return Q.reshape(N, 8, 6), (ok & oke)[..., None].repeat(2, -1).reshape(N, 8)
+        q012 = np.stack(np.broadcast_arrays(q0, q1, q2), -1)  # (N,2,2,3)
+        ok = np.broadcast_to(ok, (N, 2, 2))
+        # The wrist of the branches whose first three angles are within the limits (or near).
+        n, i, j = np.nonzero(ok & self.within(q012, slice(0, 3)))
+        Q = np.zeros((N, 2, 2, 2, 6))
+        Q[..., :3] = q012[:, :, :, None, :]
+        L = q012[n, i, j]
+        R012 = rotation(a[0], L[:, 0]) @ rotation(a[1], L[:, 1]) @ rotation(a[2], L[:, 2])  # (L,3,3)
+        R345 = _t(R012) @ (R @ self.RMT)[n]
+        w3, w4, w5, oke = self.wrist.angles(R345)
+        Q[n, i, j, :, 3], Q[n, i, j, :, 4], Q[n, i, j, :, 5] = w3, w4, w5
+        okw = np.ones((N, 2, 2), bool)
+        okw[n, i, j] = oke
+        # The others' wrist angles stay 0; whether the wrist could take the rest exactly, from
+        # the wrist's first axis carried through the first three (a branch outside the limits
+        # that holds the target still counts as exact).
+        n, i, j = np.nonzero(ok & ~self.within(q012, slice(0, 3)))
+        if len(n):
+            v = self.wrist.a.k
+            for k in (2, 1, 0):
+                v = rotate(a[k], q012[n, i, j, k], v)
+            okw[n, i, j] = self.wrist.solvable(v, (R @ self.RMT @ self.wrist.c.k)[n])
+        return Q.reshape(N, 8, 6), (ok & okw)[..., None].repeat(2, -1).reshape(N, 8)
 
 
 class _ThreeParallel(_Form):
@@ -249,6 +294,12 @@ class _GivenJoint:
         j = 0 if first else chain.n - 1
         self.axis, self.r_j = Axis(chain.w[j]), chain.r[j]
         self.Minv = np.linalg.inv(chain.M)
+
+    def limit(self, lower, upper) -> None:
+        """The chain's joint limits: the six's go to their form, in its own order."""
+        sub = slice(1, None) if self.first else slice(0, -1)
+        lo, hi = np.asarray(lower, float)[sub], np.asarray(upper, float)[sub]
+        self.solver.limit(*((lo[::-1], hi[::-1]) if self.reverse else (lo, hi)))
 
     @classmethod
     def detect(cls, chain) -> _GivenJoint | None:

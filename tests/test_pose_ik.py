@@ -348,3 +348,47 @@ def test_a_given_joint_leaves_six_in_closed_form(name):
         form.solver.reaches = every
     assert (b_all.exact == b.exact).all()
     assert np.allclose(b_all.q[b.exact], b.q[b.exact])
+
+
+def _without_prune(ik, X, swivel=None):
+    """``ik.solve`` with the spherical wrist's limit prune off (its form told no limits)."""
+    form = getattr(ik._solver, "solver", ik._solver)
+    limits, form.limits = form.limits, None
+    try:
+        return ik.solve(X, swivel=swivel)
+    finally:
+        form.limits = limits
+
+
+def _same_branches(b, whole):
+    assert (b.valid == whole.valid).all() and b.valid.any()
+    assert np.allclose(b.q[b.valid], whole.q[whole.valid])
+    assert (b.exact == whole.exact).all()
+    near = lambda x: x.exact & (x.excess <= 0.25)  # noqa: E731  (grasp_branches.LIMIT_SLACK)
+    assert (near(b) == near(whole)).all() and (b.excess[near(b)] == whole.excess[near(whole)]).all()
+
+
+def test_the_limit_prune_leaves_every_branch_within_or_near_the_limits(arm):
+    """Branches whose first angles lie well outside the limits are not completed; every branch
+    within them, or near them, is what the whole solve gives, and so is each one's exactness."""
+    _, station, _ = arm
+    chain = Chain.from_station(station, station.robot.hand_frame)
+    idx = station.q_index
+    ik = AnalyticIK(chain, station.q_lower[idx], station.q_upper[idx])
+    rng = np.random.default_rng(21)
+    X = np.array([x.GetAsMatrix4() for _, x in reachable(station, 200, seed=21)])
+    X[::2, :3, 3] += rng.normal(scale=0.05, size=(100, 3))  # some nearly reached, some not
+    _same_branches(ik.solve(X), _without_prune(ik, X))
+
+
+@pytest.mark.parametrize("name", sorted(_seven_joint_chains()))
+def test_the_limit_prune_on_a_given_joints_six(name):
+    chain, j = _seven_joint_chains()[name]
+    rng = np.random.default_rng(22)
+    lo = rng.uniform(-3.0, -0.5, 7)
+    hi = lo + rng.uniform(1.0, 4.0, 7)  # some narrower than a turn, some wider
+    ik = AnalyticIK(chain, lo, hi, reference=0.5 * (lo + hi))
+    q = rng.uniform(lo, hi, (200, 7))
+    X = chain.fk(q)
+    given = np.column_stack([q[:, j], rng.uniform(lo[j], hi[j], (200, 2))])
+    _same_branches(ik.solve(X, swivel=given), _without_prune(ik, X, given))
