@@ -3,6 +3,7 @@ reference's fine grid; the postures it finds are real (independent forward kinem
 independent checker), and a plan whose best nothing could beat is left as it was."""
 
 import dataclasses
+import re
 
 import pytest
 from conftest import OBJECTS, REPO, assert_best_is_real
@@ -10,6 +11,7 @@ from pydrake.geometry import Box
 from pydrake.math import RigidTransform
 
 import drake_grasp as dg
+from benchmarks.reference import installed
 from drake_grasp.candidates import Code
 from drake_grasp.scene import Obstacle
 
@@ -197,3 +199,25 @@ def test_the_looks_show_their_progress(capsys):
         assert f"{desc}:" in err, err[-500:]
     dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP, **kw)
     assert "closer look:" not in capsys.readouterr().err  # no bar unless asked
+
+
+@pytest.mark.skipif(
+    not installed("panda"), reason="example-robot-data is not installed (the dev extra installs it)"
+)
+def test_an_arm_with_a_given_joint_searches_its_lowest_bounds_up_to_the_cap(tmp_path):
+    """The Panda (its closed form with the seventh joint's angle given): of the dozens of box
+    couples whose bound could beat the best, the closer look searches the lowest 12 on the
+    reference's grid and finds a better posture among them; the best is real."""
+    from drake_grasp import closer_look
+
+    options = dg.PlanOptions(plan_motion=False, ik=dg.IKOptions(collision_margin=0.005))
+    plan = dg.plan_grasp(OBJECTS / "box.obj", robot="panda", options=options)
+    (note,) = [n for n in plan.notes if n.startswith("closer look:")]
+    looked, before, after, cap, could = re.search(
+        r"closer look: (\d+) couple.*best score ([\d.]+) -> ([\d.]+); (\d+) at most .* of the (\d+) whose",
+        note,
+    ).groups()
+    assert int(looked) == int(cap) == closer_look.GIVEN_JOINT_COUPLES < int(could)
+    assert float(after) < float(before)
+    assert plan.best.search == "reference"
+    assert_best_is_real(plan, tmp_path)
