@@ -43,6 +43,9 @@ GIVEN_STEP_DEG = 5.0  # a given joint's angle (ClosedForm.GIVEN_JOINT)
 CHUNK = 4  # pad-face points per closed-form batch (7-joint arms: 1)
 ARC_PIECE_DEG = 20.0
 SNOPT_SEEDS = 4  # per arc piece: warm start or home, then seeded random postures
+# Rows a pose needs for its hand to be checked alone before their IK: a hand query costs
+# about what the closed form of a few rows does.
+HAND_FIRST_ROWS = 8
 HULL_SLACK = 0.005  # [m] on the hand's reach: primitives are bounded by their hull points plus this
 
 
@@ -74,13 +77,14 @@ class ExhaustiveBranches:
         whose hand clears the table and (7-joint arms), alone, the object and the obstacles
         (:meth:`hand_clear`), as a Grid, with their free angles (7-joint arms: each pose once
         per swivel or given joint's angle, (M, 1); else None), the hand pose each row is, and
-        ``(clear, checked, free)``: how many poses clear the table, how many of those the hand
-        was checked at, and how many it was free at. For a 7-joint arm only the rows whose
-        elbow can span the wrist and whose cost term known from that angle alone is below
-        ``ceiling`` are kept (the elevation term for a swivel, the elbow's elevation being its
-        swivel angle; the theta_6 term for a given joint that is the wrist's), and the hand is
-        checked only at the poses with rows left; a 6-joint arm's hand is checked after the
-        IK, by the verification's first distance query."""
+        ``(clear, checked, free, unchecked)``: how many poses clear the table, how many of
+        those the hand was checked at, how many it was free at, and how many with rows it was
+        not checked at. For a 7-joint arm only the rows whose elbow can span the wrist and
+        whose cost term known from that angle alone is below ``ceiling`` are kept (the
+        elevation term for a swivel, the elbow's elevation being its swivel angle; the theta_6
+        term for a given joint that is the wrist's), and the hand is checked at the poses with
+        ``HAND_FIRST_ROWS`` rows or more left; the others' (a 6-joint arm's: one row a pose)
+        are solved and checked by the verification's first distance query."""
         B, gik = self.B, self.gik
         grid = Grid.product((1, -1), self.psi, slides)
         R, p = B.hand_poses(g, y, grid)
@@ -89,7 +93,7 @@ class ExhaustiveBranches:
         clear = int(keep.sum())
         if not B.free:  # one row a pose: its IK costs less than a hand query
             k = pose[keep]
-            return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), None, k, (clear, 0, 0)
+            return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), None, k, (clear, 0, 0, len(k))
         if not B.srs:  # a given joint's angle: its own cost term is known when it is the wrist's
             t = B.given_angles(GIVEN_STEP_DEG)
             ok = np.zeros((len(keep), len(t)), bool)
@@ -112,13 +116,15 @@ class ExhaustiveBranches:
                 ok = ok & (B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2 < ceiling)
             k, j = np.nonzero(ok)
             sw = sw[k, j][:, None]
-        # A 7-joint arm's pose has dozens of rows, whose IK costs more than a hand query.
-        todo = np.zeros(len(grid), bool)
-        todo[k] = True
-        free = self.hand_clear(g, y, slides, todo)
-        rows = free[k]
+        # A pose with many rows has its hand checked first (their IK costs more than a hand
+        # query); one with a few left (a swivel's, below the elevation bound) is solved, and
+        # its hand checked by the verification's distance query.
+        n_rows = np.bincount(k, minlength=len(grid))
+        many = n_rows >= HAND_FIRST_ROWS
+        free = self.hand_clear(g, y, slides, many)
+        rows = free[k] | ~many[k]
         k = k[rows]
-        counts = (clear, int(todo.sum()), int(free.sum()))
+        counts = (clear, int(many.sum()), int(free.sum()), int(((n_rows > 0) & ~many).sum()))
         return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[rows], k, counts
 
     def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
@@ -131,13 +137,14 @@ class ExhaustiveBranches:
         B = self.B
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
-        exact = within = clear = checked = free = 0
+        exact = within = clear = checked = free = unchecked = 0
         first = None
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
         best = np.inf
         for chunk in self.chunks:
             grid, sw, pose, counts = self.rows(g, y, self.slides[chunk], min(best, _near(ceiling)))
             clear, checked, free = clear + counts[0], checked + counts[1], free + counts[2]
+            unchecked += counts[3]
             if not len(grid):
                 continue
             br = B.branches(g, y, grid, sw)
@@ -173,7 +180,7 @@ class ExhaustiveBranches:
             work["batches"] += fast_sol.closed_form_batches
             work["snopt"] += fast_sol.solves
         if not seeds and not (fast_sol and fast_sol.feasible):
-            reason = self._reason(first, within, exact, clear, checked and not free)
+            reason = self._reason(first, within, exact, clear, checked and not (free or unchecked))
             return B._solution(False, None, reason, first, 0, work)
         found = (np.inf, None, None, 0)
         if seeds:
