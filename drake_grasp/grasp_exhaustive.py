@@ -16,9 +16,10 @@ the one that ends lowest. The fast path's answer for the couple, with its second
 one more candidate, so the reference holds whatever the fast planner finds (its refinement
 and SNOPT rescue reach postures between the grid's).
 
-The hand alone is checked on the same fine grid, before the IK: no arm posture at a hand
-pose where the hand alone misses the margin the verification keeps can pass, and on a
-couple's fine grid many hand poses clear of the table are such, and their IK is not solved.
+The hand alone is checked on the same fine grid, before the IK of a pose with
+``HAND_FIRST_ROWS`` rows or more (a 7-joint arm's free angles): no arm posture at a hand pose
+where the hand alone misses the margin the verification keeps can pass, and on a couple's
+fine grid many hand poses clear of the table are such, and their IK is not solved.
 A rotation where it misses the margin by ``s`` also rules out its neighbours within ``s / R``
 radians (R: the farthest the hand's geometry reaches from the closing axis), so a hand
 blocked everywhere costs far fewer queries than the grid has poses.
