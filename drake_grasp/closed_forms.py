@@ -160,7 +160,8 @@ class _SphericalWrist(_Form):
         q012 = np.stack(np.broadcast_arrays(q0, q1, q2), -1)  # (N,2,2,3)
         ok = np.broadcast_to(ok, (N, 2, 2))
         # The wrist of the branches whose first three angles are within the limits (or near).
-        n, i, j = np.nonzero(ok & self.within(q012, slice(0, 3)))
+        near = self.within(q012, slice(0, 3))
+        n, i, j = np.nonzero(ok & near)
         Q = np.zeros((N, 2, 2, 2, 6))
         Q[..., :3] = q012[:, :, :, None, :]
         L = q012[n, i, j]
@@ -173,7 +174,7 @@ class _SphericalWrist(_Form):
         # The others' wrist angles stay 0; whether the wrist could take the rest exactly, from
         # the wrist's first axis carried through the first three (a branch outside the limits
         # that holds the target still counts as exact).
-        n, i, j = np.nonzero(ok & ~self.within(q012, slice(0, 3)))
+        n, i, j = np.nonzero(ok & ~near)
         if len(n):
             v = self.wrist.a.k
             for k in (2, 1, 0):
