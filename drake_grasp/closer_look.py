@@ -9,8 +9,10 @@ could. Then the closer look: planned couples whose estimate could beat the best 
 least-cost postures on the grid collided), and the best couple whenever the IK's part of its
 score exceeds the tolerance, are searched again on the exhaustive reference's fine grid
 (:mod:`~drake_grasp.grasp_exhaustive`); feasible couples all, of those the grid found no
-posture for the ``closer_look_couples`` most promising (a fine search that finds nothing is
-the costly kind).
+posture for the ``closer_look_couples`` most promising, then more while the closed-form hand
+poses their searches solve stay below ``closer_look_work`` times those the planning solved
+before (a fine search that finds nothing is the costly kind; the budget grows with the plan,
+so a plan whose couples mostly fail on the fast grid searches further).
 
 Only for arms with a closed form whose collision geometry the depth bound covers, and when
 the ranking's criteria after the IK are the IK cost's own terms (the ``score`` rule, theta_6
@@ -216,7 +218,7 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     fine = solver.fine_search()
     out = list(records)
     looked = found = 0
-    infeasible = o.closer_look_couples
+    budget = _Budget(o.closer_look_couples, o.closer_look_work, solver.counts["poses"])
     could = int((known + least < best - _tolerance(best, o.closer_look)).sum())
     cap = GIVEN_JOINT_COUPLES if solver.branches.given else len(order)
     capped = False
@@ -229,16 +231,18 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
                 break
             bar.update(1)
             r = out[planned[k].index]
-            if not r.feasible:
-                if infeasible <= 0:
-                    continue
-                infeasible -= 1
+            if not (r.feasible or budget.allows()):
+                budget.left += 1
+                continue
             lifetime.check()  # a signal is not left waiting through many fine searches
             looked += 1
+            poses = solver.counts["poses"]
             # Only postures whose score could beat the best (the IK's cost is the score's part
             # after the IK).
             sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=best - known[k], fast=False)
             solver.counts["batches"] += sol.closed_form_batches
+            if not r.feasible:
+                budget.spend(solver.counts["poses"] - poses)
             if not sol.feasible:
                 continue
             cand = candidate_of(station, solver, _base(r), sol, search="reference")
@@ -255,12 +259,40 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
         f"closer look: {looked} couple(s) that could beat the best score by more than the tolerance "
         f"searched on the fine grid ({found} found feasible there); best score {start:.4g} -> {best:.4g}"
     )
+    if budget.left:
+        note += (
+            f"; {budget.left} more that the fast grid found no posture for could, not searched (of those, "
+            f"{budget.searched} were: closer_look_couples {o.closer_look_couples}, then more while their "
+            f"hand poses stayed below closer_look_work {o.closer_look_work:g} times the {budget.before} "
+            "solved before)"
+        )
     if capped:
         note += (
             f"; {cap} at most for an arm whose closed form has a given joint's angle, of the {could} "
             "whose bound could"
         )
     return out, note
+
+
+@dataclasses.dataclass
+class _Budget:
+    """The closer look's searches of couples the fast grid found no posture for: ``couples``
+    of them, then more while the closed-form hand poses they solved stay below ``factor``
+    times ``before``, the poses the planning solved before the closer look."""
+
+    couples: int
+    factor: float
+    before: int
+    searched: int = 0
+    spent: int = 0  # hand poses their searches solved
+    left: int = 0  # could beat the best, not searched
+
+    def allows(self) -> bool:
+        return self.searched < self.couples or self.spent < self.factor * self.before
+
+    def spend(self, poses: int) -> None:
+        self.searched += 1
+        self.spent += poses
 
 
 #: How many fine sweeps of a blocked hand the last look may spend per couple it searches:

@@ -45,7 +45,13 @@ class PlanOptions:
     # False: on an open table, the best couple alone is searched again (faster for the UR
     # family, whose best posture the fast grid often misses there: docs/method.md).
     full_looks: bool = True
-    closer_look_couples: int = 8  # couples the fast grid found no posture for, searched at most
+    # Couples the fast grid found no posture for, searched on the fine grid (when they could
+    # beat the best): this many, then more while their searches' closed-form hand poses stay
+    # below closer_look_work times those the planning solved before (docs/method.md). A
+    # search that finds nothing is the costly kind; the work budget lets a plan whose
+    # couples mostly fail on the fast grid search further, in proportion to its own size.
+    closer_look_couples: int = 8
+    closer_look_work: float = 4.0
     # When no couple is feasible after the looks: this many of the planned couples, the most
     # promising first, searched again on the reference's fine grid (docs/method.md, "The last
     # look"). 0: none.
@@ -87,7 +93,7 @@ class PlanOptions:
                 raise OptionsError(f"{name} must be positive, got {getattr(self, name)!r}")
         at_least = {"alternates": 1, "line_offsets": 0, "extra_axes": 0, "max_candidates": 1,
                     "block_size": 1, "motion_attempts": 1, "closer_look_couples": 0,
-                    "last_look_couples": 0}  # fmt: skip
+                    "closer_look_work": 0, "last_look_couples": 0}  # fmt: skip
         for name, low in at_least.items():
             v = getattr(self, name)
             if v is not None and v < low:

@@ -128,17 +128,34 @@ def test_its_options_are_checked():
         dg.PlanOptions(closer_look=0.0)
     with pytest.raises(dg.OptionsError, match="closer_look_couples must be at least 0"):
         dg.PlanOptions(closer_look_couples=-1)
+    for bad, why in ((-1.0, "must be at least 0"), (float("nan"), "must be a finite number")):
+        with pytest.raises(dg.OptionsError, match=f"closer_look_work {why}"):
+            dg.PlanOptions(closer_look_work=bad)
 
 
-def test_the_couples_the_grid_found_no_posture_for_are_limited():
-    # At most closer_look_couples of them get the fine search: with none, the raised bottle's
-    # narrow window stays unfound.
+def test_the_couples_the_grid_found_no_posture_for_are_searched_within_a_work_budget(tmp_path):
+    # The raised bottle beside the arm, with every check on: the couple held best by the fine
+    # grid comes after dozens of couples the fast grid found no posture for (all truly
+    # infeasible), by their estimate. The count alone (closer_look_couples, no work budget)
+    # does not reach it and the note says how many were left; the default work budget, in
+    # proportion to the plan's own closed-form work, does.
     kw = _raised(0.25, -0.10, 0.35)
-    none = dg.plan_grasp(
-        OBJECTS / "bottle.obj", options=dataclasses.replace(GRASP, closer_look_couples=0), **kw
-    )
-    assert none.best.score > 1.0
-    assert all("(0 found feasible there)" in n for n in none.notes if n.startswith("closer look:"))
+
+    def plan(**options):
+        return dg.plan_grasp(OBJECTS / "bottle.obj", options=dataclasses.replace(GRASP, **options), **kw)
+
+    count, default = plan(closer_look_work=0.0), plan()
+    assert default.best.score < count.best.score - 1.0
+    was = count.candidates[default.best_index]
+    assert was.code in (Code.UNVERIFIED, Code.NO_POSTURE) and was.search == "fast"
+    assert default.best.search == "reference"
+    left = [n for n in count.notes if n.startswith("closer look:")]
+    assert len(left) == 1 and "that the fast grid found no posture for could, not searched" in left[0]
+    assert "8 were: closer_look_couples 8" in left[0]
+    searched = [int(re.match(r"closer look: (\d+) couple", n).group(1)) for n in default.notes
+                if n.startswith("closer look:")]  # fmt: skip
+    assert searched and searched[0] > int(re.match(r"closer look: (\d+) couple", left[0]).group(1))
+    assert_best_is_real(default, tmp_path)
 
 
 def test_not_when_the_ranking_is_not_the_iks_cost():
