@@ -21,10 +21,11 @@ z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x
 from the table up to 1 mm below its base, an obstacle like any other.
 
 ``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--no-closer-look]
-[--best-couple-only]`` prints the table and writes ``out/bench/reference.json``
+[--best-couple-only] [--count-only]`` prints the table and writes ``out/bench/reference.json``
 (``--no-closer-look``: the fast planner with ``PlanOptions(closer_look=None)``, to compare with,
 written to ``reference_no_closer_look.json``; ``--best-couple-only``: with
-``full_looks=False``, to ``reference_best_couple_only.json``); ``--quick`` is a slice
+``full_looks=False``, to ``reference_best_couple_only.json``; ``--count-only``: with
+``closer_look_work=0``, to ``reference_count_only.json``); ``--quick`` is a slice
 (the bottle with the two 6-joint humanoid arms, two scenes, six grid cells).
 """
 
@@ -264,7 +265,11 @@ COLUMNS = [
 ]  # fmt: skip
 
 
-_OPTION_FILES = {"closer_look": "no_closer_look", "full_looks": "best_couple_only"}
+_OPTION_FILES = {
+    "closer_look": "no_closer_look",
+    "full_looks": "best_couple_only",
+    "closer_look_work": "count_only",
+}
 
 
 def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, fast_options=None) -> list:
@@ -309,10 +314,18 @@ def main(argv=None) -> int:
         action="store_true",
         help="the fast planner with full_looks=False (on an open table the best couple alone searched again)",
     )
+    ap.add_argument(
+        "--count-only",
+        action="store_true",
+        help="the fast planner with closer_look_work=0 (of the couples the grid found no posture for, "
+        "the closer look searches closer_look_couples alone)",
+    )
     a = ap.parse_args(argv)
     fast = {"closer_look": None} if a.no_closer_look else None
     if a.best_couple_only:
         fast = {**(fast or {}), "full_looks": False}
+    if a.count_only:
+        fast = {**(fast or {}), "closer_look_work": 0.0}
     rows = run(quick=a.quick, only=a.only, reuse=a.reuse, fast_options=fast)
     print(table([r for r in rows if "error" not in r], COLUMNS))
     for r in rows:

@@ -211,11 +211,15 @@ class GraspIK:
         """The exhaustive reference's search of the closed form (``ExhaustiveBranches``), for
         the closer and last looks and for proving couples infeasible, whose answers are the
         reference's own. Built once; None for an arm without a closed form."""
-        if self.exhaustive is None and self.branches is not None and self._fine is None:
+        if self.exhaustive is not None:  # the reference plan's own (or its SNOPT program)
+            return self.exhaustive
+        if self.branches is None:
+            return None
+        if self._fine is None:
             from .grasp_exhaustive import ExhaustiveBranches
 
             self._fine = ExhaustiveBranches(self.branches)
-        return self.exhaustive if self.exhaustive is not None or self.branches is None else self._fine
+        return self._fine
 
     # -- human prediction ------------------------------------------------------------------
     def human_elevation(self, p_WR: np.ndarray) -> float:
