@@ -261,10 +261,10 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     )
     if budget.left:
         note += (
-            f"; {budget.left} more that the fast grid found no posture for could, not searched (of those, "
-            f"{budget.searched} were: closer_look_couples {o.closer_look_couples}, then more while their "
-            f"hand poses stayed below closer_look_work {o.closer_look_work:g} times the {budget.before} "
-            "solved before)"
+            f"; of the couples the fast grid found no posture for, {budget.searched} searched and "
+            f"{budget.left} more that could left (closer_look_couples {o.closer_look_couples}, then more "
+            f"while their hand poses stayed below closer_look_work {o.closer_look_work:g} times the "
+            f"{budget.before} solved before)"
         )
     if capped:
         note += (

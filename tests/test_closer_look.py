@@ -150,8 +150,9 @@ def test_the_couples_the_grid_found_no_posture_for_are_searched_within_a_work_bu
     assert was.code in (Code.UNVERIFIED, Code.NO_POSTURE) and was.search == "fast"
     assert default.best.search == "reference"
     left = [n for n in count.notes if n.startswith("closer look:")]
-    assert len(left) == 1 and "that the fast grid found no posture for could, not searched" in left[0]
-    assert "8 were: closer_look_couples 8" in left[0]
+    assert len(left) == 1
+    said = r"no posture for, 8 searched and \d+ more that could left \(closer_look_couples 8,"
+    assert re.search(said, left[0])
     searched = [int(re.match(r"closer look: (\d+) couple", n).group(1)) for n in default.notes
                 if n.startswith("closer look:")]  # fmt: skip
     assert searched and searched[0] > int(re.match(r"closer look: (\d+) couple", left[0]).group(1))
