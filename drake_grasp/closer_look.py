@@ -9,9 +9,9 @@ could. Then the closer look: planned couples whose estimate could beat the best 
 least-cost postures on the grid collided), and the best couple whenever the IK's part of its
 score exceeds the tolerance, are searched again on the exhaustive reference's fine grid
 (:mod:`~drake_grasp.grasp_exhaustive`); feasible couples all, of those the grid found no
-posture for the ``closer_look_couples`` most promising, then more while the closed-form hand
-poses their searches solve stay below ``closer_look_work`` times those the planning solved
-before (a fine search that finds nothing is the costly kind; the budget grows with the plan,
+posture for the ``closer_look_couples`` most promising, then more while the closed-form
+solves of their searches are fewer than ``closer_look_work`` times those the plan made before
+(a fine search that finds nothing is the costly kind; the budget grows with the plan,
 so a plan whose couples mostly fail on the fast grid searches further).
 
 Only for arms with a closed form whose collision geometry the depth bound covers, and when
@@ -186,13 +186,17 @@ def _best(feasible, weighted) -> float:
 GIVEN_JOINT_COUPLES = 12
 
 
-def closer_look(solver, station, records: list, weighted, options, *, best_only: bool = False) -> tuple:
+def closer_look(
+    solver, station, records: list, weighted, options, *, best_only: bool = False, since: int = 0
+) -> tuple:
     """``(records, note)``: the records with each couple the closer look improved replaced
     by its better posture, and a note for the plan (None when nothing was looked at).
     The best couple is searched whenever the IK's part of its score exceeds the tolerance
     (its posture may be held off a better one by the object, an obstacle, the table or the
     joint limits, between the grid's rotations or pad-face points; its estimate on the grid
-    does not say so). ``best_only``: that couple alone (on an open table). An arm whose
+    does not say so). ``best_only``: that couple alone (on an open table). ``since``: the
+    solver's closed-form solves (``counts["solves"]``) when this plan's IK began; the work
+    budget is a multiple of this plan's own. An arm whose
     closed form has a given joint's angle (the Panda) has at most ``GIVEN_JOINT_COUPLES``
     searched: no bound rules out a row by its elevation before its IK (a swivel angle's is
     known), the least cost before the collisions bounds its score far below what the
@@ -218,7 +222,7 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     fine = solver.fine_search()
     out = list(records)
     looked = found = 0
-    budget = _Budget(o.closer_look_couples, o.closer_look_work, solver.counts["poses"])
+    budget = _Budget(o.closer_look_couples, o.closer_look_work, solver.counts["solves"] - since)
     could = int((known + least < best - _tolerance(best, o.closer_look)).sum())
     cap = GIVEN_JOINT_COUPLES if solver.branches.given else len(order)
     capped = False
@@ -236,13 +240,13 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
                 continue
             lifetime.check()  # a signal is not left waiting through many fine searches
             looked += 1
-            poses = solver.counts["poses"]
+            solves = solver.counts["solves"]
             # Only postures whose score could beat the best (the IK's cost is the score's part
             # after the IK).
             sol = fine.solve(r.grasp_center, r.closing_axis, ceiling=best - known[k], fast=False)
             solver.counts["batches"] += sol.closed_form_batches
             if not r.feasible:
-                budget.spend(solver.counts["poses"] - poses)
+                budget.spend(solver.counts["solves"] - solves)
             if not sol.feasible:
                 continue
             cand = candidate_of(station, solver, _base(r), sol, search="reference")
@@ -261,10 +265,8 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
     )
     if budget.left:
         note += (
-            f"; of the couples the fast grid found no posture for, {budget.searched} searched and "
-            f"{budget.left} more that could left (closer_look_couples {o.closer_look_couples}, then more "
-            f"while their hand poses stayed below closer_look_work {o.closer_look_work:g} times the "
-            f"{budget.before} solved before)"
+            f"; of the couples the fast grid found no posture for, {budget.searched} searched on the fine "
+            f"grid and {budget.left} more that could beat the best not searched ({budget.terms()})"
         )
     if capped:
         note += (
@@ -277,15 +279,26 @@ def closer_look(solver, station, records: list, weighted, options, *, best_only:
 @dataclasses.dataclass
 class _Budget:
     """The closer look's searches of couples the fast grid found no posture for: ``couples``
-    of them, then more while the closed-form hand poses they solved stay below ``factor``
-    times ``before``, the poses the planning solved before the closer look."""
+    of them, then more while the closed-form solves of their searches (a hand pose at one
+    free angle) are fewer than ``factor`` times ``before``, the solves this plan made before
+    the closer look (the search that crosses it is finished)."""
 
     couples: int
     factor: float
     before: int
     searched: int = 0
-    spent: int = 0  # hand poses their searches solved
+    spent: int = 0  # closed-form solves of their searches
     left: int = 0  # could beat the best, not searched
+
+    def terms(self) -> str:
+        """The budget, in words for the plan's note."""
+        words = f"closer_look_couples {self.couples}"
+        if self.factor > 0:
+            words += (
+                f", then closed-form solves up to closer_look_work {self.factor:g} times the "
+                f"{self.before} this plan made before the closer look"
+            )
+        return words
 
     def allows(self) -> bool:
         return self.searched < self.couples or self.spent < self.factor * self.before

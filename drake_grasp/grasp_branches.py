@@ -202,6 +202,7 @@ class GraspBranches(HandFree, BranchRefinement):
             swivel = self.given_angles(SWIVEL_STEP_DEG)
         b = self.ik.solve(X, swivel=swivel)
         gik.counts["poses"] += len(X)
+        gik.counts["solves"] += len(X) * (1 if swivel is None else np.shape(swivel)[-1])
         pose, which = np.nonzero(b.valid)
         q = b.q[pose, which]
         sw = None if b.swivel is None else np.broadcast_to(b.swivel, b.valid.shape)[pose, which]

@@ -112,6 +112,7 @@ class Refiner:
         T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, p, 1.0
         b = B.ik.solve(T, swivel=X[:, 3:4] if srs else None)
         B.gik.counts["poses"] += M
+        B.gik.counts["solves"] += M
         q = b.q[:, start.kind]
         ok = b.valid[:, start.kind] & (B.table_gaps(R, p) >= self.margin)
         r = np.full((M, 4 if self.pull else 2), np.nan)

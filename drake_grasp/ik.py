@@ -185,8 +185,10 @@ class GraspIK:
             self.solver.solver_id(), "Major iterations limit", self.options.major_iterations_limit
         )
         self.X_BW = station.pose(r.body_frame).inverse()
-        self.counts = {"verifications": 0, "batches": 0, "poses": 0, "snopt": 0, "hand_queries": 0,
-                       "distance_queries": 0, "follow_steps": 0}  # fmt: skip
+        # "solves": closed-form solves, a hand pose at one free angle (a 7-joint arm's swivel
+        # or given angle); "poses": hand poses given to the closed form.
+        self.counts = {"verifications": 0, "batches": 0, "poses": 0, "solves": 0, "snopt": 0,
+                       "hand_queries": 0, "distance_queries": 0, "follow_steps": 0}  # fmt: skip
         self.least_costs = {}  # candidate index -> IKSolution.least_cost of its last solve
         self.unrefined = {}  # candidate index -> (g, y, IKSolution.pending): refinements deferred
         self.branches = None

@@ -46,10 +46,10 @@ class PlanOptions:
     # family, whose best posture the fast grid often misses there: docs/method.md).
     full_looks: bool = True
     # Couples the fast grid found no posture for, searched on the fine grid (when they could
-    # beat the best): this many, then more while their searches' closed-form hand poses stay
-    # below closer_look_work times those the planning solved before (docs/method.md). A
-    # search that finds nothing is the costly kind; the work budget lets a plan whose
-    # couples mostly fail on the fast grid search further, in proportion to its own size.
+    # beat the best): this many, then more while their searches' closed-form solves are
+    # fewer than closer_look_work times those the plan made before (docs/method.md; both 0:
+    # none). A search that finds nothing is the costly kind; the work budget lets a plan
+    # whose couples mostly fail on the fast grid search further, in proportion to its size.
     closer_look_couples: int = 8
     closer_look_work: float = 4.0
     # When no couple is feasible after the looks: this many of the planned couples, the most

@@ -166,6 +166,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
 
         check_provable(solver, o)
         ti = time.perf_counter()
+        solves = solver.counts["solves"]  # before this plan's IK (the solver outlives a plan)
         solver.least_costs.clear()  # this plan's
         solver.unrefined.clear()
         records = _solve(station, solver, cset.items, list(cset.records), o)
@@ -198,7 +199,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if full:
             left = cset.second_look(records)
             records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
-        records, closer = closer_look(solver, station, records, weighted, o, best_only=not full)
+        records, closer = closer_look(solver, station, records, weighted, o, best_only=not full, since=solves)
         records, last = last_look(solver, station, records, weighted, o)
         records, proved = prove_infeasible(solver, station, records, o)
         timings["ik"] = time.perf_counter() - ti

@@ -138,25 +138,43 @@ def test_the_couples_the_grid_found_no_posture_for_are_searched_within_a_work_bu
     # grid comes after dozens of couples the fast grid found no posture for (all truly
     # infeasible), by their estimate. The count alone (closer_look_couples, no work budget)
     # does not reach it and the note says how many were left; the default work budget, in
-    # proportion to the plan's own closed-form work, does.
+    # proportion to the plan's own closed-form work, does, and the same again in a process
+    # that has planned before (the budget is the plan's own, not the solver's lifetime's).
     kw = _raised(0.25, -0.10, 0.35)
 
     def plan(**options):
         return dg.plan_grasp(OBJECTS / "bottle.obj", options=dataclasses.replace(GRASP, **options), **kw)
 
-    count, default = plan(closer_look_work=0.0), plan()
+    def closer(p):
+        (note,) = [n for n in p.notes if n.startswith("closer look:")]
+        return note
+
+    count, default, again = plan(closer_look_work=0.0), plan(), plan()
     assert default.best.score < count.best.score - 1.0
     was = count.candidates[default.best_index]
     assert was.code in (Code.UNVERIFIED, Code.NO_POSTURE) and was.search == "fast"
     assert default.best.search == "reference"
-    left = [n for n in count.notes if n.startswith("closer look:")]
-    assert len(left) == 1
-    said = r"no posture for, 8 searched and \d+ more that could left \(closer_look_couples 8,"
-    assert re.search(said, left[0])
-    searched = [int(re.match(r"closer look: (\d+) couple", n).group(1)) for n in default.notes
-                if n.startswith("closer look:")]  # fmt: skip
-    assert searched and searched[0] > int(re.match(r"closer look: (\d+) couple", left[0]).group(1))
+    left = re.search(r"no posture for, (\d+) searched on the fine grid and (\d+) more that could beat the "
+                     r"best not searched \(closer_look_couples 8\)", closer(count))  # fmt: skip
+    assert left and int(left.group(1)) == 8 and int(left.group(2)) > 0
+    looked = [int(re.match(r"closer look: (\d+) couple", closer(p)).group(1)) for p in (count, default)]
+    assert looked[1] > looked[0]
+    assert closer(again) == closer(default) and again.best_index == default.best_index
     assert_best_is_real(default, tmp_path)
+
+
+def test_the_work_budget_counts_and_stops():
+    from drake_grasp.closer_look import _Budget
+
+    b = _Budget(couples=2, factor=1.5, before=100)
+    b.spend(90)
+    b.spend(50)  # two by count
+    assert b.allows()  # 140 < 150
+    b.spend(20)
+    assert not b.allows() and b.searched == 3
+    assert "closer_look_work 1.5 times the 100" in b.terms()
+    off = _Budget(couples=0, factor=0.0, before=100)
+    assert not off.allows() and off.terms() == "closer_look_couples 0"
 
 
 def test_not_when_the_ranking_is_not_the_iks_cost():
