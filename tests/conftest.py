@@ -1,3 +1,4 @@
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,25 @@ def ur5e_plan():
     return dg.plan_grasp(
         OBJECTS / "bottle.obj", robot="ur5e", options=dg.PlanOptions(plan_motion=False, max_candidates=8)
     )
+
+
+def grasp_planned(robot: str = "humanoid_right", obj: str = "bottle") -> tuple:
+    """``(plan, station, grasp IK)``: a shipped object planned grasp only with the default
+    options, and the station and grasp IK it was planned on, once per session (the UR arms'
+    open-table plans take half a minute each). For tests that read them: a later plan of the
+    same setup may take the station and IK from the evaluator's cache, which is harmless to
+    what a test reads (their geometry and branches) but not to their work counts."""
+    return _grasp_planned(robot, obj)
+
+
+@functools.cache
+def _grasp_planned(robot: str, obj: str) -> tuple:
+    import drake_grasp as dg
+    from drake_grasp.evaluate import EVALUATOR
+
+    plan = dg.plan_grasp(OBJECTS / f"{obj}.obj", robot=robot, options=dg.PlanOptions(plan_motion=False))
+    station, solver = EVALUATOR._idle[2:4]
+    return plan, station, solver
 
 
 def independent_plant(plan):

@@ -3,7 +3,14 @@ Drake, its answers by an independent plant, and the SNOPT path for arms without 
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, assert_holds_the_couple, independent_plant, pads_hold, tilted_robot
+from conftest import (
+    OBJECTS,
+    assert_holds_the_couple,
+    grasp_planned,
+    independent_plant,
+    pads_hold,
+    tilted_robot,
+)
 
 import drake_grasp as dg
 from drake_grasp.elbow import elbow_elevation, elbow_on_circle, elbows_on_circle, elevations
@@ -19,7 +26,10 @@ SNOPT = dg.PlanOptions(plan_motion=False, ik=IKOptions(closed_form=False))
 
 
 def _solver(robot="humanoid_right", options=GRASP):
-    """The station and grasp IK of a bottle plan (the planner keeps the last ones)."""
+    """A bottle plan and the station and grasp IK it was planned on (the planner keeps the
+    last ones); with the default options, once per session."""
+    if options is GRASP and isinstance(robot, str):
+        return grasp_planned(robot)
     plan = dg.plan_grasp(OBJECTS / "bottle.obj", robot=robot, options=options)
     station, solver = EVALUATOR._idle[2:4]
     return plan, station, solver

@@ -8,7 +8,14 @@ import re
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, assert_best_is_real, independent_plant, pads_hold, plant_positions
+from conftest import (
+    OBJECTS,
+    assert_best_is_real,
+    grasp_planned,
+    independent_plant,
+    pads_hold,
+    plant_positions,
+)
 
 import drake_grasp as dg
 from drake_grasp import couples as C
@@ -20,6 +27,8 @@ GRASP = dg.PlanOptions(plan_motion=False)
 
 
 def _solver(robot="humanoid_right", obj="bottle", options=GRASP):
+    if options is GRASP:
+        return grasp_planned(robot, obj)  # once per session
     plan = dg.plan_grasp(OBJECTS / f"{obj}.obj", robot=robot, options=options)
     station, solver = EVALUATOR._idle[2:4]
     return plan, station, solver
@@ -86,9 +95,11 @@ def test_reach_weights_bound_how_far_the_arm_moves(robot):
     meshes (COLLADA, no hull) play no part in the distance queries."""
     from pydrake.geometry import Role
 
+    from drake_grasp.evaluate import PlanSetup, build
     from drake_grasp.hand_shape import hull_points
+    from drake_grasp.station import StationSetup
 
-    _, st, gik = _solver(robot, "ball")
+    st, gik = build(PlanSetup(StationSetup(dg.get_robot(robot)), GRASP.ik, GRASP.human))  # no plan needed
     reach = gik.branches.reach
     assert reach.ok and reach.weights
     inspector = st.scene_graph.model_inspector()

@@ -6,7 +6,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO, independent_plant, pads_hold, plant_positions
+from conftest import OBJECTS, REPO, grasp_planned, independent_plant, pads_hold, plant_positions
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
@@ -67,7 +67,7 @@ def test_ur5e_follows_the_published_dh_parameters():
 
 @pytest.mark.parametrize("name", ["humanoid_right", "humanoid_left", "humanoid7_right", "ur5e"])
 def test_each_robot_grasps_the_bottle(name):
-    plan = dg.plan_grasp(OBJECTS / "bottle.obj", robot=name, options=dg.PlanOptions(plan_motion=False))
+    plan = grasp_planned(name)[0]
     best = plan.best
     assert best is not None, name
     plant, ctx = independent_plant(plan)

@@ -5,7 +5,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import OBJECTS, REPO
+from conftest import REPO, grasp_planned
 
 import drake_grasp as dg
 from drake_grasp.candidates import Code
@@ -33,7 +33,7 @@ def test_a_poor_best_in_a_scene_has_the_left_out_couples_planned():
 def test_empty_scenes_never_take_it():
     # The UR5e's criteria are above their scales for every posture (its elbow's elevation is
     # fixed), so a score over 1 says nothing about obstacles there.
-    plan = dg.plan_grasp(OBJECTS / "bottle.obj", robot="ur5e", options=dg.PlanOptions(plan_motion=False))
+    plan = grasp_planned("ur5e")[0]
     assert plan.best.score > 1.0
     assert not any("exceeded" in n for n in plan.notes)
 
