@@ -30,6 +30,22 @@ def machine() -> dict:
     return info
 
 
+def commit() -> str | None:
+    """The repository's commit, short, with "+changes" when the work tree differs from it;
+    None outside a git checkout."""
+    import subprocess
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True,
+                              text=True, check=True).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+changes" if dirty else "")
+
+
 def stats_ms(times_s) -> dict:
     a = np.asarray(times_s, float) * 1000.0
     if a.size == 0:

@@ -21,7 +21,9 @@ z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x
 from the table up to 1 mm below its base, an obstacle like any other.
 
 ``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--no-closer-look]
-[--best-couple-only] [--count-only]`` prints the table and writes ``out/bench/reference.json``
+[--best-couple-only] [--count-only]`` prints this run's table and keeps its rows in
+``out/bench/reference.json``, each with the commit it was measured at (a case this run did
+not plan keeps the row of the run that did)
 (``--no-closer-look``: the fast planner with ``PlanOptions(closer_look=None)``, to compare with,
 written to ``reference_no_closer_look.json``; ``--best-couple-only``: with
 ``full_looks=False``, to ``reference_best_couple_only.json``; ``--count-only``: with
@@ -289,12 +291,28 @@ def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, f
                 f"({_seconds(row['proved_s'])}, reference {_seconds(row['reference_s'])})",
                 flush=True,
             )
-    out.mkdir(parents=True, exist_ok=True)
     name = "reference.json"
     if fast_options:
         name = "reference_" + "_".join(_OPTION_FILES[k] for k in sorted(fast_options)) + ".json"
-    (out / name).write_text(json.dumps(rows, indent=1, default=str))
+    keep(out / name, rows)
     return rows
+
+
+def keep(path: Path, rows: list) -> list:
+    """This run's rows into the table kept at ``path``, each with the commit it was measured
+    at; a case of an earlier run that this one did not plan keeps its row (an ``--only``
+    slice does not drop the rest). Returns the kept table, in the order of :func:`cases`."""
+    from .common import commit
+
+    at = commit()
+    kept = json.loads(path.read_text()) if path.is_file() else []
+    new = {(r["robot"], r["case"]): dict(r, commit=at) for r in rows}
+    table_rows = {(r["robot"], r["case"]): r for r in kept} | new
+    order = {(c.robot, c.name): k for k, c in enumerate(cases())}
+    out = sorted(table_rows.values(), key=lambda r: order.get((r["robot"], r["case"]), len(order)))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=1, default=str))
+    return out
 
 
 def main(argv=None) -> int:

@@ -1,5 +1,7 @@
 """The benchmark code runs (tiny sizes); its numbers are not asserted, its judgements are."""
 
+import json
+
 from benchmarks import ik
 from benchmarks.__main__ import goals
 
@@ -150,3 +152,22 @@ def test_the_grasp_ik_timer_counts_every_couples_refinement():
     assert len(timer.rows) == sum(c.search is not None for c in plan.candidates)  # each planned couple
     assert sum(r["batches"] for r in timer.rows) == solver.counts["batches"]
     assert all(r["wall"] > 0 for r in timer.rows)
+
+
+def test_a_reference_slice_keeps_the_rest_of_the_table(tmp_path, monkeypatch):
+    # An --only slice replaces its own cases' rows and keeps the others, in the cases' order,
+    # each row with the commit it was measured at.
+    from benchmarks import common, reference
+
+    path = tmp_path / "reference.json"
+    monkeypatch.setattr(common, "commit", lambda: "aaaaaaa")
+    rows = [{"robot": "humanoid_right", "case": c, "fast_score": 1.0} for c in ("mug", "bottle", "box")]
+    reference.keep(path, rows)
+    monkeypatch.setattr(common, "commit", lambda: "bbbbbbb")
+    kept = reference.keep(path, [{"robot": "humanoid_right", "case": "box", "fast_score": 0.5}])
+    assert kept == json.loads(path.read_text())
+    assert [(r["case"], r["fast_score"], r["commit"]) for r in kept] == [
+        ("bottle", 1.0, "aaaaaaa"),
+        ("box", 0.5, "bbbbbbb"),
+        ("mug", 1.0, "aaaaaaa"),
+    ]
