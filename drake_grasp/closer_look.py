@@ -281,7 +281,7 @@ class _Budget:
     """The closer look's searches of couples the fast grid found no posture for: ``couples``
     of them, then more while the closed-form solves of their searches (a hand pose at one
     free angle) are fewer than ``factor`` times ``before``, the solves this plan made before
-    the closer look (the search that crosses it is finished)."""
+    the closer look's fine searches (the search that crosses it is finished)."""
 
     couples: int
     factor: float
@@ -303,9 +303,9 @@ class _Budget:
     def allows(self) -> bool:
         return self.searched < self.couples or self.spent < self.factor * self.before
 
-    def spend(self, poses: int) -> None:
+    def spend(self, solves: int) -> None:
         self.searched += 1
-        self.spent += poses
+        self.spent += solves
 
 
 #: How many fine sweeps of a blocked hand the last look may spend per couple it searches:

@@ -145,9 +145,9 @@ class GraspIK:
     """The grasp IK of each candidate on one station: on the closed-form branches of an arm
     that has them (:mod:`~drake_grasp.grasp_branches`), else one SNOPT program per candidate.
 
-    ``counts`` adds up the work done (verifications, closed-form batches and the hand poses
-    they solved, SNOPT solves, distance queries of the hand alone and of the arm): numbers
-    that do not move with the machine's load.
+    ``counts`` adds up the work done (verifications, closed-form batches, the hand poses
+    given to them and their solves, one pose at one free angle, SNOPT solves, distance queries
+    of the hand alone and of the arm): numbers that do not move with the machine's load.
     """
 
     def __init__(self, station: Station, human: HumanReference, options: IKOptions | None = None):
