@@ -32,6 +32,7 @@ from . import criteria, lifetime
 from .candidates import BASE_FIELDS, Code, pre_ik_scores
 from .errors import OptionsError
 from .evaluate import candidate_of, solve_block
+from .progress import progress_bar
 from .ranking import scores, values
 
 CHUNK = 64  # couples per closed-form batch of their least costs (memory: ~0.1 MB per couple)
@@ -162,9 +163,7 @@ def left_out_that_could_win(solver, station, left_out: list, records: list, weig
 def _bar(o, total: int, desc: str):
     """A progress bar over at most ``total`` couples (``o.progress``; a stage may end early,
     when nothing left could beat the best)."""
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="cand", disable=not o.progress, leave=False)
+    return progress_bar(o.progress, total=total, desc=desc, unit="cand", leave=False)
 
 
 def _least_costs(solver, bases: list, *, pad_face: bool = False) -> np.ndarray:
@@ -399,12 +398,12 @@ def prove_infeasible(solver, station, records: list, options) -> tuple:
     if not todo:
         return records, None
     fine = solver.fine_search()
-    from tqdm.auto import tqdm
-
     out = list(records)
-    for r in tqdm(todo, desc="proving", unit="cand", disable=not o.progress):
-        lifetime.check()  # seconds of work: a signal is not left waiting
-        out[r.index] = _searched(solver, station, fine, r, _base(r), np.inf)[0]
+    with progress_bar(o.progress, total=len(todo), desc="proving", unit="cand") as bar:
+        for r in todo:
+            lifetime.check()  # seconds of work: a signal is not left waiting
+            out[r.index] = _searched(solver, station, fine, r, _base(r), np.inf)[0]
+            bar.update(1)
     found = sum(out[r.index].feasible for r in todo)
     note = (
         f"proved: the {len(todo)} couples the fast search declared infeasible searched as the reference "

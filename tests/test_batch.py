@@ -245,14 +245,15 @@ def _crash_or_plan(row, **kwargs):
 
 def test_a_row_that_kills_its_worker_is_recorded_and_the_batch_goes_on(batch_run, client, tmp_path):
     import cloudpickle
-    from tqdm import tqdm
+
+    from drake_grasp.progress import Hidden
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
     rows = [*make_rows({"object": str(OBJECTS / "box.obj"), "orientations": 2, "motion": False, "id": "box"}),
             *make_rows({"object": str(OBJECTS / "box.obj"), "id": "crash", "motion": False})]  # fmt: skip
     (tmp_path / "plans").mkdir()
     journal = Journal(tmp_path)
-    batch._execute(client, rows, journal, tqdm(disable=True), verify=False, checker=None, task=_crash_or_plan)
+    batch._execute(client, rows, journal, Hidden(), verify=False, checker=None, task=_crash_or_plan)
     journal.close()
     table = _table(tmp_path)
     assert table["crash"]["exit"] == 1 and table["crash"]["reason_class"] == "KilledWorker"
