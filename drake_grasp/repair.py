@@ -33,6 +33,8 @@ from .errors import MeshLoadError, OptionsError
 
 HOLE_FRACTION = 0.2  # holes at most this part of the largest extent across are filled
 TOUCH_FRACTION = 0.01  # shells within this part of the largest extent belong to one body
+FLAT_FRACTION = 1e-6  # thinner than this part of the largest extent: flat
+ZERO_VOLUME = 1e-6  # a closed mesh enclosing less than this part of its bounding box: no volume
 
 
 @dataclass(frozen=True)
@@ -107,12 +109,14 @@ def repair_mesh(
     m.remove_unreferenced_vertices()
     if len(m.faces) == 0:
         raise MeshLoadError(f"{name} is degenerate: none of its triangles has an area")
+    check_solid(m, name)
     before = m.faces.copy()
     trimesh.repair.fix_winding(m)
     flipped = int(np.count_nonzero(np.any(m.faces != before, axis=1)))
     inverted = _face_outward(m)
     filled = _fill_small_holes(m, HOLE_FRACTION * float(m.extents.max()))
     m, count, kept, others = _one_body(m, body, keep_all_bodies, name)
+    _check_volume(m, name)
     report = RepairReport(
         merged_vertices=merged,
         degenerate_faces=degenerate,
@@ -143,31 +147,33 @@ def _components(m: trimesh.Trimesh) -> list:
 def _face_outward(m: trimesh.Trimesh) -> int:
     """Turn every shell that faces the wrong way; returns how many faces were turned.
 
-    A closed shell's signed volume must be positive, or negative when it lies inside an odd
-    number of other closed shells (the wall of a cavity faces into the cavity). An open shell
-    is judged by rays from outside its bounding sphere toward its centre: the first face each
-    ray meets should face the ray; most facing away means the shell is turned inside out.
+    A closed shell's signed volume must be positive, or negative when it lies wholly inside
+    an odd number of other closed shells (the wall of a cavity faces into the cavity); shells
+    that overlap (a convex decomposition saved as one file) are each a solid, wound outward.
+    An open shell is judged by rays from outside it toward its centre: the first face each ray
+    meets should face the ray; most facing away means the shell is turned inside out. A flat
+    shell (a sheet) has no inside and is left as it is.
     """
     faces = m.faces.copy()
-    shells = [idx for idx in _components(m) if len(idx) >= 2]
-    closed = []
-    for idx in shells:
+    size = float(m.extents.max())
+    shells, closed = [], []
+    for idx in _components(m):
+        if len(idx) < 2:
+            continue
         shell = trimesh.Trimesh(m.vertices, faces[idx], process=False)
         shell.remove_unreferenced_vertices()
+        if thickness(shell) <= FLAT_FRACTION * size:
+            continue
+        shells.append(idx)
         closed.append(shell if shell.is_watertight else None)
+    depth = _nesting(closed)
     turned = 0
     for k, idx in enumerate(shells):
         shell = closed[k]
         if shell is None:
             inward = _looks_inward(trimesh.Trimesh(m.vertices, faces[idx], process=False))
         else:
-            probe = shell.vertices[:1]
-            depth = sum(
-                1
-                for j, other in enumerate(closed)
-                if j != k and other is not None and bool(other.contains(probe)[0])
-            )
-            inward = (shell.volume < 0) != (depth % 2 == 1)
+            inward = (shell.volume < 0) != (depth[k] % 2 == 1)
         if inward:
             faces[idx] = faces[idx][:, ::-1]
             turned += len(idx)
@@ -176,9 +182,33 @@ def _face_outward(m: trimesh.Trimesh) -> int:
     return turned
 
 
+def _nesting(closed: list, probes: int = 8) -> list:
+    """How many other closed shells each closed shell lies wholly inside (0 for open ones):
+    shells whose bounding box holds its box (an R-tree query) are tested at up to ``probes``
+    of its vertices, all of which must be inside."""
+    depth = [0] * len(closed)
+    have = [k for k, s in enumerate(closed) if s is not None]
+    if len(have) < 2:
+        return depth
+    bounds = np.array([closed[k].bounds.ravel() for k in have])
+    tree = trimesh.util.bounds_tree(bounds)
+    for a, k in enumerate(have):
+        lo, hi = closed[k].bounds
+        v = closed[k].vertices
+        probe = v[np.linspace(0, len(v) - 1, min(probes, len(v))).astype(int)]
+        for b in tree.intersection(bounds[a]):
+            j = have[b]
+            if j == k or np.any(closed[j].bounds[0] > lo) or np.any(closed[j].bounds[1] < hi):
+                continue
+            if bool(np.all(closed[j].contains(probe))):
+                depth[k] += 1
+    return depth
+
+
 def _looks_inward(shell: trimesh.Trimesh, rays: int = 96) -> bool:
-    centre = shell.bounding_sphere.primitive.center
-    radius = float(shell.bounding_sphere.primitive.radius) * 1.5 + 1e-9
+    lo, hi = shell.bounds
+    centre = (lo + hi) / 2
+    radius = float(np.linalg.norm(hi - lo)) * 0.75 + 1e-9
     d = np.random.default_rng(0).normal(size=(rays, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     origins = centre + radius * d
@@ -303,3 +333,44 @@ def _touching(m: trimesh.Trimesh, shells: list, tol: float) -> list:
         label = int(np.bincount(mine).argmax()) if len(mine) else -1 - k
         out.setdefault(label, []).append(s)
     return [np.concatenate(v) for v in out.values()]
+
+
+def thickness(mesh: trimesh.Trimesh) -> float:
+    """The mesh's extent [m] along its thinnest principal direction (0 for a flat mesh)."""
+    v = np.asarray(mesh.vertices, float)
+    v = v - v.mean(axis=0)
+    _, axes = np.linalg.eigh(v.T @ v)
+    proj = v @ axes[:, 0]
+    return float(proj.max() - proj.min())
+
+
+def check_solid(mesh: trimesh.Trimesh, name: str = "the mesh") -> None:
+    """Raise MeshLoadError for a mesh with no volume because of where its vertices lie: all
+    in one plane (a single triangle, a square, a sheet, a 2D drawing, a mesh of zero extent
+    along an axis) or on one line."""
+    size = float(mesh.extents.max())
+    t = thickness(mesh)
+    if t <= 1e-9 + FLAT_FRACTION * size:
+        v = np.asarray(mesh.vertices, float)
+        line = (
+            np.linalg.svd(v - v.mean(axis=0), compute_uv=False)[1]
+            <= 1e-9 + FLAT_FRACTION * size * len(v) ** 0.5
+        )
+        where = (
+            "on one line" if line else f"in one plane ({t * 1000:.3g} mm thick across {size * 1000:.3g} mm)"
+        )
+        raise MeshLoadError(
+            f"{name} has no volume: its vertices lie {where}, a surface, not a solid; give it a thickness"
+        )
+
+
+def _check_volume(m: trimesh.Trimesh, name: str) -> None:
+    """Raise MeshLoadError for a closed mesh that encloses no volume (its faces fold onto
+    each other), whatever the plane its vertices lie in."""
+    box = float(np.prod(m.extents))
+    if m.is_watertight and abs(float(m.volume)) <= ZERO_VOLUME * box:
+        size = " x ".join(f"{v * 1000:.3g}" for v in m.extents)
+        raise MeshLoadError(
+            f"{name} has no volume: its closed surface encloses {abs(m.volume) * 1e9:.3g} mm^3 in a box of "
+            f"{size} mm (its faces fold onto each other), a surface, not a solid; give it a thickness"
+        )
