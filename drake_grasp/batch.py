@@ -170,19 +170,27 @@ def base_record(row: Row) -> dict:
     return rec
 
 
-def plan_row(row: Row, *, verify: bool = False, checker: str | None = None, keep: bool = True) -> tuple:
+def plan_row(
+    row: Row, *, verify: bool = False, checker: str | None = None, keep: bool = True, max_memory=None
+) -> tuple:
     """Plan one row: ``(record, plan_json)``, the table row and the plan as JSON text (None
     when the row raised before a plan was made, or ``keep`` is False). Never raises for a
     row that fails: the record holds its exit code (as the command line's), the error and
-    its class."""
+    its class. ``max_memory``: the worker process's ceiling while it plans [bytes]
+    (:func:`drake_grasp.bounds.memory_ceiling`)."""
     from threadpoolctl import threadpool_limits
+
+    from .bounds import memory_ceiling
 
     t0, cpu0 = time.perf_counter(), time.process_time()
     rec = base_record(row)
     rec.update(worker=f"{socket.gethostname()}:{os.getpid()}", started=time.time())
     text = None
     try:
-        with threadpool_limits(1):  # one row per core: numpy's own threads only compete
+        with (
+            threadpool_limits(1),
+            memory_ceiling(max_memory),
+        ):  # one row per core: numpy's threads only compete
             p = plan(row)
     except GraspPlanningError as exc:
         rec.update(exit=EXIT_INPUT, reason_class=type(exc).__name__, error=str(exc))
@@ -313,6 +321,7 @@ def run_batch(
     retry_failed: bool = False,
     keep_plans: bool = True,
     progress: bool = False,
+    max_memory: float | None = None,
 ) -> BatchResult:
     """Plan every row not yet in ``out``'s table, on a Dask cluster; the table rows of all.
 
@@ -328,8 +337,10 @@ def run_batch(
         keep_plans: write each plan to ``plans/ROW.plan.json`` (False: the table only; a
             plan of the box is 2.5 MB, most of it the rejected candidates).
         progress: a progress bar with rate and ETA.
+        max_memory: each worker process's ceiling while it plans a row [bytes]; past it the
+            row is recorded with exit 2, naming the step (None: none).
     """
-    from tqdm.auto import tqdm
+    from .progress import progress_bar
 
     t0 = time.perf_counter()
     out = Path(out)
@@ -344,7 +355,7 @@ def run_batch(
 
     todo = [r for r in rows if not done(r)]
     checker = str(verifier()) if verify and verifier() else None
-    bar = tqdm(total=len(rows), initial=len(rows) - len(todo), unit="row", desc="plans", disable=not progress)
+    bar = progress_bar(progress, total=len(rows), initial=len(rows) - len(todo), unit="row", desc="plans")
     n_workers = 0
     try:
         if todo:
@@ -352,7 +363,8 @@ def run_batch(
                 if client is None:
                     client = stack.enter_context(cluster_client(workers=workers, scheduler=scheduler))
                 n_workers = _threads(client)
-                _execute(client, todo, journal, bar, verify=verify, checker=checker, keep=keep_plans)
+                _execute(client, todo, journal, bar, verify=verify, checker=checker, keep=keep_plans,
+                         max_memory=max_memory)  # fmt: skip
     finally:
         bar.close()
         journal.close()
@@ -366,7 +378,7 @@ def run_batch(
     )
 
 
-def _execute(client, todo, journal, bar, *, verify, checker, keep=True, task=None) -> None:
+def _execute(client, todo, journal, bar, *, verify, checker, keep=True, task=None, max_memory=None) -> None:
     """Plan every row (``task``: what a worker runs on one, :func:`plan_row`) and record each
     as it finishes, whatever order they finish in.
 
@@ -386,7 +398,8 @@ def _execute(client, todo, journal, bar, *, verify, checker, keep=True, task=Non
     def submit() -> None:
         row = next(rows, None)
         if row is not None:
-            f = client.submit(task or plan_row, row, verify=verify, checker=checker, keep=keep, pure=False,
+            f = client.submit(task or plan_row, row, verify=verify, checker=checker, keep=keep,
+                              max_memory=max_memory, pure=False,
                               key=f"plan-{row.id}-{run}")  # fmt: skip
             by_key[f.key] = (row, f)
             done.add(f)

@@ -48,6 +48,9 @@ def _run_options(p) -> None:
     p.add_argument("--retry-failed", action="store_true", help="plan again rows that failed with exit 1")
     p.add_argument("--no-plans", action="store_true", help="write the table only, no plan files")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    from .cli import memory_option
+
+    memory_option(p)
 
 
 def run_batch_command(args) -> int:
@@ -74,6 +77,7 @@ def run_sweep_command(args) -> int:
 
 def _run(args, rows, out: Path, *, sweep: bool) -> int:
     from . import batch, batch_report
+    from .cli import max_memory
 
     if args.workers is not None and args.workers < 1:
         raise batch.BatchError(f"--workers must be at least 1, got {args.workers}")
@@ -92,6 +96,7 @@ def _run(args, rows, out: Path, *, sweep: bool) -> int:
             keep_plans=not args.no_plans,
             retry_failed=args.retry_failed,
             progress=not args.quiet and sys.stderr.isatty(),
+            max_memory=max_memory(args),
         )
     except (KeyboardInterrupt, Terminated) as exc:  # the table and the cluster are closed
         what, code = ("terminated", 143) if isinstance(exc, Terminated) else ("interrupted", 130)

@@ -138,9 +138,31 @@ def _plan_options(p, default_out=None, default_plot=None):
         action="store_true",
         help="on an open table, search only the best couple again on the fine grid (faster, may miss)",
     )
+    memory_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
     _view_options(p)
+
+
+def memory_option(p) -> None:
+    p.add_argument(
+        "--max-memory",
+        type=float,
+        default=4.0,
+        metavar="GB",
+        help="the most memory a plan's process may hold; past it the plan stops with exit 2, naming "
+        "the step (default 4)",
+    )
+
+
+def max_memory(args) -> float:
+    """``--max-memory`` in bytes, checked."""
+    from .errors import OptionsError
+
+    gb = args.max_memory
+    if not (np.isfinite(gb) and gb > 0):
+        raise OptionsError(f"--max-memory must be a positive number of GB, got {gb!r}")
+    return gb * 1024**3
 
 
 def _check_outputs(outputs: list, inputs: list, force: bool) -> None:
@@ -259,7 +281,9 @@ def _summary(plan, out, plot=None) -> str:
 
 def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
     from . import IKOptions, InputError, MotionOptions, PlanOptions, RankingOptions
+    from .bounds import memory_ceiling, step
     from .planner import plan_grasp, plan_scene
+    from .robots import get_robot
 
     if (object_path is None) == (scene_path is None):
         raise InputError("give either an OBJECT mesh or --scene SCENE.yaml")
@@ -289,7 +313,6 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         progress=not args.quiet and sys.stderr.isatty(),
     )
     from .outputs import Output
-    from .robots import get_robot
 
     # Without --out the plan is written beside the caller, named after the input.
     out = Path(args.out) if args.out else Path(f"{(object_path or scene_path).stem}.plan.json")
@@ -306,36 +329,39 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         for flag, (value, key) in given.items():
             if value is not None:
                 raise InputError(f"{flag} does not apply with --scene; set target.{key} in the scene file")
-        from .scene import load_scene
+    with memory_ceiling(max_memory(args)):
+        if scene_path is not None:
+            from .scene import load_scene
 
-        scene = load_scene(scene_path)
-        if args.robot is not None:
-            scene = scene.with_robot(args.robot)
-        scene = dataclasses.replace(scene, robot=get_robot(scene.robot))
-        _check_outputs(outputs, [*inputs, *scene.files()], args.force)
-        plan = plan_scene(scene, options=options, started=args.started)
-    else:
-        spec = get_robot(args.robot)
-        _check_outputs(outputs, [*inputs, *spec.files()], args.force)
-        rpy = tuple(args.rpy) if args.rpy is not None else None
-        plan = plan_grasp(
-            object_path,
-            X_WO=None if args.xyz is None else _pose(args.xyz, rpy or (0.0, 0.0, 0.0)),
-            rpy_deg=rpy if args.xyz is None else None,
-            scale=1.0 if args.scale is None else args.scale,
-            robot=spec,
-            options=options,
-            body=args.body,
-            started=args.started,
-        )
-    if out is not None:
-        plan.to_json(out)
-    if plot is not None and plan.motion is not None:
-        from .plots import plot_elbow_response
+            scene = load_scene(scene_path)
+            if args.robot is not None:
+                scene = scene.with_robot(args.robot)
+            scene = dataclasses.replace(scene, robot=get_robot(scene.robot))
+            _check_outputs(outputs, [*inputs, *scene.files()], args.force)
+            plan = plan_scene(scene, options=options, started=args.started)
+        else:
+            spec = get_robot(args.robot)
+            _check_outputs(outputs, [*inputs, *spec.files()], args.force)
+            rpy = tuple(args.rpy) if args.rpy is not None else None
+            plan = plan_grasp(
+                object_path,
+                X_WO=None if args.xyz is None else _pose(args.xyz, rpy or (0.0, 0.0, 0.0)),
+                rpy_deg=rpy if args.xyz is None else None,
+                scale=1.0 if args.scale is None else args.scale,
+                robot=spec,
+                options=options,
+                body=args.body,
+                started=args.started,
+            )
+        with step("writing the plan"):
+            plan.to_json(out)
+        if plot is not None and plan.motion is not None:
+            from .plots import plot_elbow_response
 
-        plot_elbow_response(plan, plot)
-    else:
-        plot = None
+            with step("plotting the elbow elevation"):
+                plot_elbow_response(plan, plot)
+        else:
+            plot = None
     print(_summary(plan, out, plot))
     if args.meshcat or args.html:
         _run_view(plan, args, wait=args.meshcat)
@@ -424,6 +450,8 @@ def main(argv=None) -> int:
     except ModuleNotFoundError as exc:
         why = f"a package drake-grasp needs is not installed ({exc}); reinstall drake-grasp with pip"
         return _say("error", why, 1)
+    except MemoryError:  # outside every step of a plan (drake_grasp.bounds names those)
+        return _say("error", "out of memory (--max-memory sets the ceiling of a plan)", EXIT_INPUT)
     except KeyboardInterrupt:
         return _say("interrupted", None, 130)
     except Terminated:

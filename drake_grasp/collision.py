@@ -3,7 +3,10 @@ geometry (table, object, obstacles) every plant of a plan registers the same way
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import importlib.util
+from dataclasses import dataclass
 
 import numpy as np
 import trimesh
@@ -20,6 +23,8 @@ from pydrake.geometry import (
     Sphere,
 )
 
+from .bounds import GB, run_isolated
+from .errors import ResourceLimitError
 from .outputs import atomic_write
 from .paths import cache_dir
 
@@ -28,8 +33,18 @@ from .paths import cache_dir
 # corpus's star-shaped solids). The mesh is repaired and closed before it gets here.
 COACD = dict(threshold=0.04, seed=1, max_convex_hull=24, mcts_iterations=20, mcts_max_depth=2, resolution=500,
              preprocess_mode="off")  # fmt: skip
-COACD_SETTINGS = " ".join(f"{k}={v}" for k, v in sorted(COACD.items()))
-COLLISION_FACES = 20_000  # a larger mesh is simplified to this many faces before decomposing
+COLLISION_FACES = 20_000  # a larger shell is simplified to this many faces before decomposing
+CONVEX_FRACTION = 0.97  # a closed shell of at least this part of its hull's volume is its hull
+MAX_PIECES = 32  # more convex pieces are merged into this many hulls of neighbouring pieces
+# The decomposition's bounds (drake_grasp.bounds): measured at 0.3-0.6 s and 0.2 GB on the
+# shipped objects; a file of overlapping bodies once grew past 20 GB in it.
+DECOMPOSITION_MEMORY = 2 * GB
+DECOMPOSITION_SECONDS = 30.0
+DECOMPOSITION = "the convex decomposition"
+SETTINGS = " ".join(f"{k}={v}" for k, v in sorted(COACD.items())) + (
+    f" faces={COLLISION_FACES} convex={CONVEX_FRACTION} pieces={MAX_PIECES} "
+    f"memory={DECOMPOSITION_MEMORY} seconds={DECOMPOSITION_SECONDS} v2"
+)
 
 
 def mesh_digest(mesh: trimesh.Trimesh) -> bytes:
@@ -40,45 +55,169 @@ def mesh_digest(mesh: trimesh.Trimesh) -> bytes:
     ).digest()
 
 
-def convex_pieces(mesh: trimesh.Trimesh) -> list:
-    """Convex pieces that cover a mesh: its convex hull if it is (nearly) convex, else an
-    approximate convex decomposition (CoACD), cached on disk by the mesh's content.
+@dataclass(frozen=True)
+class CollisionPieces:
+    """The convex pieces that stand for a mesh in distance queries, and how they were made.
 
     Drake measures distance to a ``Mesh`` on its convex hull, which for a mug or a bracket
-    would fill the handle's hole or the bracket's inside corner.
+    would fill the handle's hole or the bracket's inside corner; so a mesh is split into its
+    shells (the bodies of a convex decomposition saved as one file are its pieces as they
+    are), and a closed shell that is not nearly convex is decomposed by CoACD.
     """
-    hull = mesh.convex_hull
-    if not mesh.is_watertight or mesh.volume >= 0.97 * hull.volume:
-        return [hull]
-    try:
-        import coacd
-    except ImportError:
-        return [hull]
-    key = hashlib.sha256(mesh_digest(mesh) + COACD_SETTINGS.encode()).hexdigest()[:32]
-    cache = cache_dir() / f"coacd-{key}.npz"
-    if cache.is_file():
-        with np.load(cache) as data:
-            return [trimesh.Trimesh(data[f"v{k}"], data[f"f{k}"]) for k in range(int(data["n"]))]
-    coacd.set_log_level("error")
-    v, f = mesh.vertices, mesh.faces
-    if len(f) > COLLISION_FACES:  # the decomposition's time grows with the faces; its pieces do not need them
-        import fast_simplification
 
-        v, f = fast_simplification.simplify(v, f, target_count=COLLISION_FACES)
-    parts = coacd.run_coacd(coacd.Mesh(v, f), **COACD)
-    pieces = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
-    arrays = {f"v{k}": p.vertices for k, p in enumerate(pieces)}
-    arrays.update({f"f{k}": p.faces for k, p in enumerate(pieces)})
+    pieces: tuple  # convex trimesh.Trimesh, in the mesh's frame
+    shells: int  # solid shells of the mesh (cavity walls and flat shells aside)
+    decomposed: int  # of them, decomposed by CoACD
+    note: str | None = None  # what fell back or was merged, for the plan's notes
+
+    @property
+    def method(self) -> str:
+        if self.decomposed:
+            return "CoACD decomposition" if self.shells == 1 else "its shells, decomposed where not convex"
+        return "convex hull" if self.shells == 1 else "convex shells"
+
+    def to_dict(self) -> dict:
+        return {"pieces": len(self.pieces), "method": self.method, "shells": self.shells, "note": self.note}
+
+
+def hull_pieces(mesh: trimesh.Trimesh) -> CollisionPieces:
+    """The mesh's convex hull alone."""
+    return CollisionPieces((mesh.convex_hull,), 1, 0)
+
+
+def convex_pieces(mesh: trimesh.Trimesh) -> CollisionPieces:
+    """Convex pieces that cover a mesh (see :class:`CollisionPieces`), cached on disk by the
+    mesh's content.
+
+    Each solid shell (a closed shell wound outward, or an open one) is its convex hull when
+    it is nearly convex or open, else its CoACD decomposition, run under the decomposition's
+    bounds of memory and time (:func:`drake_grasp.bounds.run_isolated`); a decomposition that
+    runs past them leaves its shells' hulls, which the note says. More than ``MAX_PIECES``
+    pieces are merged into the hulls of neighbouring groups of them.
+    """
+    key = hashlib.sha256(mesh_digest(mesh) + SETTINGS.encode()).hexdigest()[:32]
+    cache = cache_dir() / f"pieces-{key}.npz"
+    if cache.is_file():
+        with contextlib.suppress(OSError, ValueError, KeyError), np.load(cache) as data:
+            n = int(data["n"])
+            pieces = tuple(trimesh.Trimesh(data[f"v{k}"], data[f"f{k}"]) for k in range(n))
+            note = str(data["note"]) or None
+            return CollisionPieces(pieces, int(data["shells"]), int(data["decomposed"]), note)
+    found = _pieces(mesh)
+    arrays = {f"v{k}": p.vertices for k, p in enumerate(found.pieces)}
+    arrays.update({f"f{k}": p.faces for k, p in enumerate(found.pieces)})
 
     def write(tmp):
         with open(tmp, "wb") as f:
-            np.savez(f, n=len(pieces), **arrays)
+            np.savez(f, n=len(found.pieces), shells=found.shells, decomposed=found.decomposed,
+                     note=found.note or "", **arrays)  # fmt: skip
 
-    try:
+    with contextlib.suppress(OSError):  # a read-only home: decompose again next time
         atomic_write(cache, write)
-    except OSError:
-        pass  # a read-only home: decompose again next time
+    return found
+
+
+def _pieces(mesh: trimesh.Trimesh) -> CollisionPieces:
+    shells = solid_shells(mesh)
+    hulls, todo = [], []
+    for shell in shells:
+        hull = _hull(shell)
+        if hull is None:
+            continue
+        # A closed shell's volume is at most its hull's unless the shell passes through itself
+        # (its signed volume counts the overlaps twice): that one is no hull either.
+        convex = CONVEX_FRACTION * hull.volume <= shell.volume <= (1 + 1e-3) * hull.volume
+        if shell.is_watertight and not convex and _has_coacd():
+            todo.append((shell, hull))
+        else:
+            hulls.append(hull)
+    pieces, note, decomposed = list(hulls), None, 0
+    if todo:
+        try:
+            pieces += _decompose([s for s, _ in todo])
+            decomposed = len(todo)
+        except ResourceLimitError as exc:
+            pieces += [h for _, h in todo]
+            n = len(shells)
+            what = "the object is its" if n == 1 else f"{len(todo)} of its {n} shells are their"
+            note = f"{exc}; in collision checks {what} convex hull, which fills concave parts: no grasp there"
+    if not pieces:
+        pieces = [mesh.convex_hull]
+    if len(pieces) > MAX_PIECES:
+        merged = _merge(pieces, MAX_PIECES)
+        said = f"{len(pieces)} convex pieces merged into {len(merged)} hulls of neighbouring pieces"
+        note = f"{note}; {said}" if note else said
+        pieces = merged
+    return CollisionPieces(tuple(pieces), max(len(shells), 1), decomposed, note)
+
+
+def solid_shells(mesh: trimesh.Trimesh) -> list:
+    """The mesh's shells (edge-connected parts) that hold volume: closed ones wound outward
+    and open ones; the walls of cavities (closed, wound inward) and flat shells are left out,
+    as the shells around them cover them."""
+    parts = mesh.split(only_watertight=False) if len(mesh.faces) else []
+    if len(parts) <= 1:
+        return [mesh]
+    size = float(mesh.extents.max())
+    out = []
+    for part in parts:
+        if part.is_watertight and part.volume <= 0:
+            continue  # a cavity's wall
+        if len(part.vertices) < 4 or float(part.extents.min()) <= 1e-9 * size:
+            continue
+        out.append(part)
+    return out or [mesh]
+
+
+def _hull(points) -> trimesh.Trimesh | None:
+    """The convex hull of a shell or of points, or None when it has no volume (flat)."""
+    points = np.asarray(points.vertices if isinstance(points, trimesh.Trimesh) else points, float)
+    try:
+        hull = trimesh.convex.convex_hull(points)
+    except Exception:  # qhull refuses a flat or degenerate set of points
+        return None
+    size = float(np.ptp(points, axis=0).max())
+    if len(hull.faces) < 4 or not hull.volume > 1e-12 * size**3:
+        return None
+    return hull
+
+
+def _has_coacd() -> bool:
+    return importlib.util.find_spec("coacd") is not None
+
+
+def _decompose(shells: list) -> list:
+    """CoACD's pieces of each closed shell, in a child process under the decomposition's
+    bounds; raises ResourceLimitError past them."""
+    arrays = {}
+    for k, shell in enumerate(shells):
+        arrays[f"v{k}"] = np.asarray(shell.vertices, float)
+        arrays[f"f{k}"] = np.asarray(shell.faces, np.int64)
+    params = {"coacd": COACD, "max_faces": COLLISION_FACES, "shells": len(shells)}
+    out = run_isolated(DECOMPOSITION, "decompose", arrays, params, memory=DECOMPOSITION_MEMORY,
+                       seconds=DECOMPOSITION_SECONDS)  # fmt: skip
+    pieces = []
+    for k in range(len(shells)):
+        for i in range(int(out[f"n{k}"])):
+            hull = _hull(out[f"s{k}_v{i}"])
+            if hull is not None:
+                pieces.append(hull)
     return pieces
+
+
+def _merge(pieces: list, count: int) -> list:
+    """``count`` hulls, each of a group of neighbouring pieces (k-means of their centres,
+    seeded): a cover of the same points, coarser."""
+    from scipy.cluster.vq import kmeans2
+
+    centres = np.array([p.centroid for p in pieces])
+    _, label = kmeans2(centres, count, seed=0, minit="++")
+    merged = []
+    for k in np.unique(label):
+        group = np.flatnonzero(label == k)
+        hull = _hull(np.vstack([pieces[i].vertices for i in group]))
+        merged.append(hull if hull is not None else pieces[int(group[0])])
+    return merged
 
 
 def convex_shape(piece: trimesh.Trimesh, name: str) -> Convex:
@@ -92,7 +231,7 @@ def obstacle_shapes(obstacle) -> list:
     """``(name, X_WK, shape)`` of a scene obstacle: its own shape, or a mesh's convex pieces."""
     if not isinstance(obstacle.shape, Mesh):
         return [(obstacle.name, obstacle.X_WK, obstacle.shape)]
-    pieces = convex_pieces(obstacle.mesh())
+    pieces = convex_pieces(obstacle.mesh()).pieces
     return [
         (f"{obstacle.name}_piece{k}", obstacle.X_WK, convex_shape(p, f"{obstacle.name}_piece{k}"))
         for k, p in enumerate(pieces)

@@ -267,7 +267,7 @@ def robot_from_block(block: dict, *, home_q=None):
     )
 
 
-def object_block(target, shape, X_WO: RigidTransform, options, collision_pieces: int) -> dict:
+def object_block(target, shape, X_WO: RigidTransform, options, collision) -> dict:
     """The plan file's object: the mesh as read, and what the plan made of it."""
     return {
         "path": relative_to_repo(target.mesh) if target is not None else None,
@@ -279,7 +279,8 @@ def object_block(target, shape, X_WO: RigidTransform, options, collision_pieces:
         "voxels": shape.voxels.count,
         "volume": shape.volume,
         "mass": options.density * shape.volume,
-        "collision_pieces": collision_pieces,
+        "collision_pieces": len(collision.pieces),
+        "collision": collision.to_dict(),
         "body": shape.body,
         "repairs": shape.repairs.to_dict(),
         "simplification": None if shape.simplification is None else shape.simplification.to_dict(),

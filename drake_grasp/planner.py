@@ -16,6 +16,7 @@ from pydrake.math import RigidTransform
 
 from . import couples as couples_mod
 from . import lifetime
+from .bounds import step
 from .candidates import Code, prepare, search_couples
 from .closer_look import (
     check_provable,
@@ -26,12 +27,14 @@ from .closer_look import (
     refine_could_lead,
     refined_note,
 )
+from .collision import convex_pieces
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
 from .evaluate import EVALUATOR, PlanSetup, solve_block
 from .motion import MotionPlanner, MotionPlanningError
 from .options import PlanOptions
 from .plan import GraspPlan, object_block, robot_block
 from .poses import as_pose, file_path, finite_numbers, home_posture, object_pose, vector3
+from .progress import progress_bar
 from .ranking import rank_candidates
 from .reach import elevation_range
 from .robots import get_robot
@@ -130,9 +133,10 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
     timings["shape"] = time.perf_counter() - t0
 
     tc = time.perf_counter()
-    contacts, search = search_couples(
-        shape, opening_min=spec.opening_min, opening_max=spec.opening_max, options=o
-    )
+    with step("finding the contacts and couples"):
+        contacts, search = search_couples(
+            shape, opening_min=spec.opening_min, opening_max=spec.opening_max, options=o
+        )
     kept = [c for c in search.couples if c.status != couples_mod.DUPLICATE]
     _check_width(shape, contacts, spec, o)
     timings["couples"] = time.perf_counter() - tc
@@ -153,7 +157,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         o.human_forearm,
     )
     evaluator = evaluator or EVALUATOR
-    with evaluator.checkout(setup) as (station, solver):
+    with step("building the station"), evaluator.checkout(setup) as (station, solver):
         station.check_placement(home=o.plan_motion)
         if o.plan_motion:  # grasp-only planning does not need the home posture
             station.check_home(InvalidPoseError)
@@ -165,44 +169,47 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         timings["setup"] = time.perf_counter() - ts
 
         check_provable(solver, o)
-        ti = time.perf_counter()
-        solves = solver.counts["solves"]  # before this plan's IK (the solver outlives a plan)
-        solver.least_costs.clear()  # this plan's
-        solver.unrefined.clear()
-        records = _solve(station, solver, cset.items, list(cset.records), o)
-        records, refined = refine_could_lead(solver, station, records, weighted, o)
-        look = None
-        if o.second_look and not any(r.feasible for r in records):
-            look = "no planned couple was feasible"
-        elif (
-            o.wider_look_score is not None
-            # An arm without a closed form searches few rotations per couple: on an open
-            # table too, a poor best calls for the couples the first look left out.
-            and (scene.obstacles or (o.full_looks and solver.branches is None))
-            and not o.exhaustive
-            and any(r.feasible for r in records)
-        ):
-            ranked, first = rank_candidates(records, weighted, o.ranking.rule)
-            if ranked[first].score > o.wider_look_score:
-                look = f"the best score {ranked[first].score:.3g} exceeded {o.wider_look_score:g}"
-        second = cset.second_look(records) if look else []
-        if second:  # plan the rest: every line when none was feasible, else as the first look
-            records = _solve(
-                station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
+        with step("the inverse kinematics"):
+            ti = time.perf_counter()
+            solves = solver.counts["solves"]  # before this plan's IK (the solver outlives a plan)
+            solver.least_costs.clear()  # this plan's
+            solver.unrefined.clear()
+            records = _solve(station, solver, cset.items, list(cset.records), o)
+            records, refined = refine_could_lead(solver, station, records, weighted, o)
+            look = None
+            if o.second_look and not any(r.feasible for r in records):
+                look = "no planned couple was feasible"
+            elif (
+                o.wider_look_score is not None
+                # An arm without a closed form searches few rotations per couple: on an open
+                # table too, a poor best calls for the couples the first look left out.
+                and (scene.obstacles or (o.full_looks and solver.branches is None))
+                and not o.exhaustive
+                and any(r.feasible for r in records)
+            ):
+                ranked, first = rank_candidates(records, weighted, o.ranking.rule)
+                if ranked[first].score > o.wider_look_score:
+                    look = f"the best score {ranked[first].score:.3g} exceeded {o.wider_look_score:g}"
+            second = cset.second_look(records) if look else []
+            if second:  # plan the rest: every line when none was feasible, else as the first look
+                records = _solve(
+                    station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
+                )
+                records, more = refine_could_lead(solver, station, records, weighted, o)
+                refined = tuple(a + b for a, b in zip(refined, more, strict=True))
+            # What could still beat the best: the couples left out, then the planned ones on the
+            # fine grid; without full_looks on an open table, the best couple alone on the fine grid.
+            could_win = None
+            full = bool(scene.obstacles) or o.full_looks
+            if full:
+                left = cset.second_look(records)
+                records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
+            records, closer = closer_look(
+                solver, station, records, weighted, o, best_only=not full, since=solves
             )
-            records, more = refine_could_lead(solver, station, records, weighted, o)
-            refined = tuple(a + b for a, b in zip(refined, more, strict=True))
-        # What could still beat the best: the couples left out, then the planned ones on the
-        # fine grid; without full_looks on an open table, the best couple alone on the fine grid.
-        could_win = None
-        full = bool(scene.obstacles) or o.full_looks
-        if full:
-            left = cset.second_look(records)
-            records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
-        records, closer = closer_look(solver, station, records, weighted, o, best_only=not full, since=solves)
-        records, last = last_look(solver, station, records, weighted, o)
-        records, proved = prove_infeasible(solver, station, records, o)
-        timings["ik"] = time.perf_counter() - ti
+            records, last = last_look(solver, station, records, weighted, o)
+            records, proved = prove_infeasible(solver, station, records, o)
+            timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
             raise ObjectOutOfReachError(
@@ -210,22 +217,27 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
                 f"the arm reaches {station.reach:.3f} m"
             )
         tr = time.perf_counter()
-        records, best = rank_candidates(records, weighted, o.ranking.rule)
+        with step("the ranking"):
+            records, best = rank_candidates(records, weighted, o.ranking.rule)
         timings["ranking"] = time.perf_counter() - tr
         motion = motion_error = None
         if o.plan_motion and best is not None:
             tm = time.perf_counter()
-            records, best, motion, motion_error = _plan_motion(station, solver, records, best, weighted, o)
+            with step("the reaching motion"):
+                records, best, motion, motion_error = _plan_motion(
+                    station, solver, records, best, weighted, o
+                )
             timings["motion"] = time.perf_counter() - tm
         reach = None
         if o.elevation_range and best is not None:
             te = time.perf_counter()
-            reach = elevation_range(
-                station,
-                solver.human_elevation,
-                records[best],
-                margin=o.ik.collision_margin - o.ik.verify_distance_slack,
-            )
+            with step("the elbow's reach"):
+                reach = elevation_range(
+                    station,
+                    solver.human_elevation,
+                    records[best],
+                    margin=o.ik.collision_margin - o.ik.verify_distance_slack,
+                )
             timings["elevation_range"] = time.perf_counter() - te
         notes = _notes(shape, solver, station, records, best, weighted)
         if second:
@@ -233,10 +245,10 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
         notes.extend(n for n in (refined_note(refined), could_win, closer, last, proved) if n)
         notes.extend(_unproven(records, provable=solver.branches is not None))
-        pieces = len(setup.station.object.pieces_O)
+        collision = setup.station.object.collision
     timings["total"] = time.perf_counter() - start
     return GraspPlan(
-        object=object_block(t, shape, X_WO, o, pieces),
+        object=object_block(t, shape, X_WO, o, collision),
         robot={**robot_block(spec), "elevation": elevation_block(plane)},
         options={**o.to_dict(), "voxel_pitch": shape.pitch},
         candidates=tuple(records),
@@ -275,25 +287,18 @@ def _solve(station, solver, items, records, o: PlanOptions, keep_going=False) ->
     """The IK of axis groups (in blocks of ``block_size``) into ``records``, with a progress
     bar if asked."""
     blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
-    bar = None
-    if o.progress and items:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(items), desc="candidates" if not keep_going else "second look", unit="cand")
+    desc = "candidates" if not keep_going else "second look"
+    bar = progress_bar(o.progress and bool(items), total=len(items), desc=desc, unit="cand")
 
     def take(results):
         for cand in results:
             records[cand.index] = cand
-        if bar is not None:
-            bar.update(len({c.group for c in results}))
+        bar.update(len({c.group for c in results}))
 
-    try:
+    with bar:
         for block in blocks:
             lifetime.check()  # a signal dropped where it could not propagate
             take(solve_block(station, solver, block, keep_going, defer=True))
-    finally:
-        if bar is not None:
-            bar.close()
     return records
 
 
@@ -382,6 +387,12 @@ def _notes(shape, solver, station, records, best, weighted) -> list:
         )
     if shape.repairs.actions:
         notes.append("the mesh was repaired: " + ", ".join(shape.repairs.actions))
+    collision = station.setup.object.collision if station.setup.object is not None else None
+    if collision is not None and collision.note:
+        notes.append(f"collision geometry of the object: {collision.note}")
+    for ob in station.obstacles:
+        if ob.kind == "mesh" and (said := convex_pieces(ob.mesh()).note):
+            notes.append(f"collision geometry of obstacle {ob.name}: {said}")
     if not shape.watertight:
         notes.append("the mesh is not watertight: voxels may be a shell and the COM approximate")
     if best is not None:

@@ -13,8 +13,9 @@ import numpy as np
 import trimesh
 from scipy import ndimage
 
+from .bounds import GB, run_isolated, step
 from .errors import MeshLoadError, OptionsError
-from .repair import Repaired, RepairReport, repair_mesh
+from .repair import Repaired, RepairReport, repair_mesh, thickness
 
 MIN_PITCH = 0.001  # [m]
 MAX_PITCH = 0.005  # [m]
@@ -22,6 +23,10 @@ MAX_OBJECT_SIZE = 1.0  # [m] anything larger is taken for a unit mistake
 MAX_COORDINATE = 1e9  # a file's coordinates beyond this cannot be merged at trimesh's 1e-8 tolerance
 SIMPLIFY_ABOVE = 200_000  # faces: a larger mesh is simplified for repair, voxels and collision
 SIMPLIFIED_FACES = 100_000  # about as many faces as the simplified mesh keeps
+# The simplification's bounds (drake_grasp.bounds): 1.31 M faces take about 2 s and 0.5 GB.
+SIMPLIFICATION = "the simplification of the mesh"
+SIMPLIFICATION_MEMORY = 3 * GB
+SIMPLIFICATION_SECONDS = 60.0
 
 
 @dataclass(frozen=True)
@@ -105,6 +110,7 @@ class ObjectShape:
         return self.voxels.pitch
 
 
+@step("reading the mesh")
 def read_mesh(path: str | os.PathLike) -> trimesh.Trimesh:
     """The triangles of a mesh file exactly as stored (any format trimesh reads; a scene of
     several meshes is joined into one), checked before anything is merged or dropped.
@@ -157,6 +163,7 @@ class Prepared(NamedTuple):
     simplification: Simplification | None = None
 
 
+@step("repairing the mesh")
 def prepare_mesh(
     raw: trimesh.Trimesh, *, scale: float = 1.0, body: int | None = None, name: str = "the mesh"
 ) -> Prepared:
@@ -166,20 +173,19 @@ def prepare_mesh(
     if len(raw.faces) <= SIMPLIFY_ABOVE:
         mesh, report, others = repair_mesh(raw, body=body, name=name)
         _scale(scale, mesh, others)
-        check_solid(mesh, name)
         return Prepared(mesh, report, others)
-    import fast_simplification
-
     full = trimesh.Trimesh(np.asarray(raw.vertices, float), np.asarray(raw.faces, np.int64), process=False)
     full.merge_vertices(merge_tex=True, merge_norm=True)  # a triangle soup cannot be decimated
-    v, f = fast_simplification.simplify(full.vertices, full.faces, target_count=SIMPLIFIED_FACES)
+    arrays = {"v": np.asarray(full.vertices, float), "f": np.asarray(full.faces, np.int64)}
+    out = run_isolated(SIMPLIFICATION, "simplify", arrays, {"target": SIMPLIFIED_FACES},
+                       memory=SIMPLIFICATION_MEMORY, seconds=SIMPLIFICATION_SECONDS)  # fmt: skip
+    v, f = out["v"], out["f"]
     # Decimation folds the surface here and there into a pair of coincident triangles: drop
     # both, which closes the fold (a duplicate kept would leave an edge of three faces).
     _, inverse, count = np.unique(np.sort(f, axis=1), axis=0, return_inverse=True, return_counts=True)
     f = f[count[inverse.ravel()] == 1]
     mesh, report, others = repair_mesh(trimesh.Trimesh(v, f, process=False), body=body, name=name)
     _scale(scale, mesh, others)
-    check_solid(mesh, name)
     on_full = report.bodies == 1 and report.holes_filled == 0
     full.apply_scale(scale)
     simplified = Simplification(len(raw.faces), len(mesh.faces), on_full)
@@ -216,32 +222,11 @@ def load_obstacle_mesh(path: str | os.PathLike, *, scale: float = 1.0) -> trimes
 
 
 @functools.lru_cache(maxsize=64)
+@step("repairing an obstacle's mesh")
 def _obstacle_mesh(path: str, scale: float, size: int, mtime: int) -> trimesh.Trimesh:
     mesh = repair_mesh(read_mesh(path), keep_all_bodies=True, name=path).mesh
     mesh.apply_scale(scale)
-    check_solid(mesh, path)
     return mesh
-
-
-def thickness(mesh: trimesh.Trimesh) -> float:
-    """The mesh's extent [m] along its thinnest principal direction (0 for a flat mesh)."""
-    v = np.asarray(mesh.vertices, float)
-    v = v - v.mean(axis=0)
-    _, axes = np.linalg.eigh(v.T @ v)
-    proj = v @ axes[:, 0]
-    return float(proj.max() - proj.min())
-
-
-def check_solid(mesh: trimesh.Trimesh, name: str = "the mesh") -> None:
-    """Raise MeshLoadError for a mesh with no volume: all its vertices in one plane (a
-    single triangle, a flat sheet, a 2D drawing) or on one line."""
-    size = float(mesh.extents.max())
-    t = thickness(mesh)
-    if t <= 1e-9 + 1e-6 * size:
-        raise MeshLoadError(
-            f"{name} is flat: its vertices lie in one plane ({t * 1000:.3g} mm thick across "
-            f"{size * 1000:.3g} mm), so it has no volume to hold or collide with; give it a thickness"
-        )
 
 
 def _check_scale(scale) -> None:
@@ -256,14 +241,16 @@ def default_pitch(mesh: trimesh.Trimesh) -> float:
     return float(np.clip(mesh.extents.max() / 40.0, MIN_PITCH, MAX_PITCH))
 
 
+@step("voxelizing the mesh")
 def voxelize(mesh_O: trimesh.Trimesh, pitch: float, *, seed: int = 0) -> VoxelGrid:
     """The voxels whose centre is inside the mesh.
 
     A watertight mesh is scanned column by column: one ray per (i, j) column along +z, whose
-    crossings with the surface toggle inside and outside (:func:`_scan_columns`). A mesh with
-    holes cannot be scanned so; its surface is sampled at about a third of the pitch
-    (seeded, so repeatable), each sample marks its voxel, and ``binary_fill_holes`` fills
-    what the marked shell encloses (a shell with holes larger than a voxel stays a shell).
+    crossings with the surface count the winding number below each centre
+    (:func:`_scan_columns`). A mesh with holes cannot be scanned so; its surface is sampled
+    at about a third of the pitch (seeded, so repeatable), each sample marks its voxel, and
+    ``binary_fill_holes`` fills what the marked shell encloses (a shell with holes larger
+    than a voxel stays a shell).
     """
     if not (np.isfinite(pitch) and pitch > 0):
         raise OptionsError(f"voxel pitch must be positive, got {pitch!r}")
@@ -287,35 +274,129 @@ def voxelize(mesh_O: trimesh.Trimesh, pitch: float, *, seed: int = 0) -> VoxelGr
     return VoxelGrid(origin_O=lo, pitch=float(pitch), occupied=occupied)
 
 
-def _scan_columns(mesh_O: trimesh.Trimesh, lo: np.ndarray, n: np.ndarray, pitch: float) -> np.ndarray:
-    """Inside-ness of every voxel centre of a watertight mesh by crossing parity.
+# The columns' lines pass about a thousandth of a pitch beside the centres, so that a face's
+# edge on a grid line (a mesh with round coordinates) is not met edge-on. A column that meets
+# an edge all the same is counted again at the next offset.
+COLUMN_OFFSETS = ((1.234e-3, 2.345e-3), (3.171e-3, -1.913e-3), (-2.627e-3, 0.771e-3))
+TIE = 1e-9  # [pitches] a crossing this near a centre's height is at it
+SCAN_PAIRS = 1_000_000  # face-column pairs the column scan tests at once (about 100 bytes each)
 
-    All columns' rays go to the ray engine at once (Embree with ``embreex``); below a
-    column's k-th centre the number of surface crossings is odd exactly when the centre is
-    inside (up to the ray's offset below). A ray that grazes an edge can count one crossing
-    too few or too many, which shows as an odd total: such columns are decided point by
-    point by ``mesh.contains``.
+
+def _scan_columns(mesh_O: trimesh.Trimesh, lo: np.ndarray, n: np.ndarray, pitch: float) -> np.ndarray:
+    """Inside-ness of every voxel centre of a watertight mesh wound outward, by its winding
+    number.
+
+    Each (i, j) column is a vertical line through the centres; every face whose projection on
+    the xy plane holds the line crosses it once, at a height interpolated in the face
+    (:func:`_crossings`: exact, every face, however close two faces lie, where a ray engine
+    skips the second of two crossings a hair apart). Crossing a face that looks down enters
+    the solid (+1), one that looks up leaves it (-1), and a centre is inside where the
+    crossings below it sum to more than zero. So overlapping closed shells, as a convex
+    decomposition saved as one file holds, are one solid (parity would empty their overlaps),
+    and a cavity's wall, wound inward, takes the count back to zero. A column whose crossings
+    do not sum to zero met an edge: it is counted again at the next offset, and decided by the
+    generalized winding number if it never balances.
     """
-    i, j = (a.ravel() for a in np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij"))
-    # The rays pass about a thousandth of a pitch beside the centres, so that a face or edge
-    # on a grid line (a mesh with round coordinates) is not grazed; Embree intersects in
-    # single precision, so a smaller offset would still graze. A centre on the surface
-    # itself then counts on the side the offset takes it to.
-    x, y = lo[0] + (i + 0.5 + 1.234e-3) * pitch, lo[1] + (j + 0.5 + 2.345e-3) * pitch
-    origins = np.column_stack([x, y, np.full(i.size, lo[2])])
-    directions = np.broadcast_to([0.0, 0.0, 1.0], origins.shape)
-    hits, ray, _ = mesh_O.ray.intersects_location(origins, directions, multiple_hits=True)
-    # A crossing at height z toggles every centre above it: the first is ceil(k - 1/2).
-    k = np.clip(np.ceil((hits[:, 2] - lo[2]) / pitch - 0.5).astype(np.int64), 0, n[2])
-    toggles = np.zeros((n[0], n[1], n[2] + 1), np.int32)
-    np.add.at(toggles, (i[ray], j[ray], k), 1)
-    occupied = (np.cumsum(toggles, axis=2)[:, :, :-1] % 2) == 1
-    odd = np.flatnonzero(np.bincount(ray, minlength=i.size) % 2)
-    if odd.size:
-        z = lo[2] + (np.arange(n[2]) + 0.5) * pitch
-        centres = np.column_stack([np.repeat(origins[odd, :2], n[2], axis=0), np.tile(z, odd.size)])
-        occupied[i[odd], j[odd]] = mesh_O.contains(centres).reshape(odd.size, n[2])
+    occupied = np.zeros(n, bool)
+    z = lo[2] + (np.arange(n[2]) + 0.5) * pitch
+    cols = None  # every column, first
+    for offset in COLUMN_OFFSETS:
+        column, height, sign = _crossings(mesh_O, lo, n[:2], pitch, offset, cols)
+        # A crossing at height h counts for every centre above it: the first is ceil(k - 1/2).
+        # A centre on the surface itself (a face at its height) is outside: an entry there
+        # counts from the next centre up, an exit from this one.
+        t = (height - lo[2]) / pitch - 0.5 + TIE * sign
+        k = np.clip(np.ceil(t).astype(np.int64), 0, n[2])
+        ids, where = np.unique(column, return_inverse=True) if cols is None else (cols, None)
+        if cols is not None:
+            where = np.searchsorted(cols, column)
+        count = np.zeros((ids.size, n[2] + 1), np.int32)
+        np.add.at(count, (where, k), sign)
+        i, j = np.divmod(ids, n[1])
+        occupied[i, j] = np.cumsum(count, axis=1)[:, :-1] > 0
+        bad = count.sum(axis=1) != 0
+        cols = ids[bad]
+        if not cols.size:
+            return occupied
+    _decide_columns(mesh_O, occupied, cols, n, lo, pitch, z)
     return occupied
+
+
+def _crossings(mesh_O, lo, n_xy, pitch, offset, only=None) -> tuple:
+    """``(column, height, sign)`` of every crossing of a column's vertical line with a face:
+    the column's flat index ``i * n_y + j``, the height [m], and +1 where the face looks down
+    (the line enters the solid going up), -1 where it looks up. Faces seen edge-on (vertical)
+    hold no line. ``only``: these columns alone (sorted flat indices). Faces go in chunks of
+    about ``SCAN_PAIRS`` face-column pairs of their bounding boxes."""
+    tri = np.asarray(mesh_O.triangles, float)
+    u = (tri[:, :, :2] - lo[:2]) / pitch - 0.5 - np.asarray(offset)  # column units: line (i, j) at (i, j)
+    first = np.clip(np.ceil(u.min(axis=1)), 0, n_xy).astype(np.int64)
+    last = np.clip(np.floor(u.max(axis=1)), -1, n_xy - 1).astype(np.int64)
+    span = np.maximum(last - first + 1, 0)
+    pairs = span[:, 0] * span[:, 1]
+    rises = np.sign(mesh_O.face_normals[:, 2]).astype(np.int64)
+    keep = np.flatnonzero((pairs > 0) & (rises != 0))
+    out = ([], [], [])
+    total = np.cumsum(pairs[keep])
+    start = 0
+    while start < keep.size:
+        done = total[start - 1] if start else 0
+        stop = max(start + 1, int(np.searchsorted(total, done + SCAN_PAIRS, side="right")))
+        f = keep[start:stop]
+        start = stop
+        m = pairs[f]
+        face = np.repeat(f, m)
+        local = np.arange(m.sum()) - np.repeat(np.cumsum(m) - m, m)
+        ci = first[face, 0] + local // span[face, 1]
+        cj = first[face, 1] + local % span[face, 1]
+        flat = ci * n_xy[1] + cj
+        if only is not None:
+            mine = np.isin(flat, only)
+            face, ci, cj, flat = face[mine], ci[mine], cj[mine], flat[mine]
+        a, b, c = (u[face, v] for v in range(3))
+        p = np.column_stack([ci, cj]).astype(float)
+        area = _cross2(b - a, c - a)
+        wa, wb = _cross2(b - p, c - p) / area, _cross2(c - p, a - p) / area
+        inside = (wa >= 0) & (wb >= 0) & (wa + wb <= 1)
+        zf = tri[face[inside], :, 2]
+        wa, wb = wa[inside], wb[inside]
+        out[0].append(flat[inside])
+        out[1].append(wa * zf[:, 0] + wb * zf[:, 1] + (1 - wa - wb) * zf[:, 2])
+        out[2].append(-rises[face[inside]])
+    if not out[0]:
+        return np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64)
+    return tuple(np.concatenate(x) for x in out)
+
+
+def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+def _decide_columns(mesh_O, occupied, cols, n, lo, pitch, z) -> None:
+    """The columns whose crossings never balanced, centre by centre, by the generalized
+    winding number."""
+    ij = np.column_stack(np.divmod(cols, n[1]))
+    xy = lo[:2] + (ij + 0.5) * pitch
+    centres = np.column_stack([np.repeat(xy, z.size, axis=0), np.tile(z, cols.size)])
+    occupied[ij[:, 0], ij[:, 1]] = (winding_numbers(mesh_O, centres) > 0.5).reshape(cols.size, z.size)
+
+
+def winding_numbers(mesh: trimesh.Trimesh, points: np.ndarray, pairs: int = 1_000_000) -> np.ndarray:
+    """The generalized winding number of each point (n, 3): the solid angle the mesh's faces
+    subtend there over 4 pi (van Oosterom and Strackee), 1 inside a closed shell wound
+    outward, 0 outside, 2 where two overlap. Computed ``pairs`` point-face pairs at a time."""
+    tri = np.asarray(mesh.triangles, float)
+    out = np.zeros(len(points))
+    step = max(1, pairs // max(len(tri), 1))
+    for s in range(0, len(points), step):
+        p = np.asarray(points[s : s + step], float)[:, None, None, :]
+        a, b, c = np.moveaxis(tri[None] - p, 2, 0)
+        la, lb, lc = (np.linalg.norm(v, axis=-1) for v in (a, b, c))
+        det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+        dots = np.einsum("pfi,pfi->pf", a, b) * lc + np.einsum("pfi,pfi->pf", b, c) * la
+        dots += np.einsum("pfi,pfi->pf", c, a) * lb
+        out[s : s + step] = np.arctan2(det, la * lb * lc + dots).sum(axis=1) / (2 * np.pi)
+    return out
 
 
 def analyze_object(

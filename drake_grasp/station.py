@@ -18,7 +18,15 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import JointIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from .collision import convex_pieces, environment_shapes, mesh_digest, register_environment, shape_radius
+from .collision import (
+    CollisionPieces,
+    convex_pieces,
+    environment_shapes,
+    hull_pieces,
+    mesh_digest,
+    register_environment,
+    shape_radius,
+)
 from .errors import ModelError, UnknownFrameError
 from .robot import RobotSpec
 from .scene import Table
@@ -27,8 +35,9 @@ from .scene import Table
 @dataclass(frozen=True, eq=False)
 class ObjectPlacement:
     """The target object in the world: its mesh (frame O) at X_WO, and the convex pieces that
-    stand for it in distance queries (its hull; CoACD pieces when ``decompose`` and it is not
-    convex). The pieces are made when first asked for (decomposing is the slowest set-up)."""
+    stand for it in distance queries (:func:`~drake_grasp.collision.convex_pieces`; its hull
+    alone unless ``decompose``). The pieces are made when first asked for (decomposing is the
+    slowest set-up)."""
 
     name: str
     mesh_O: trimesh.Trimesh
@@ -36,8 +45,12 @@ class ObjectPlacement:
     decompose: bool = True
 
     @functools.cached_property
+    def collision(self) -> CollisionPieces:
+        return convex_pieces(self.mesh_O) if self.decompose else hull_pieces(self.mesh_O)
+
+    @property
     def pieces_O(self) -> tuple:
-        return tuple(convex_pieces(self.mesh_O) if self.decompose else [self.mesh_O.convex_hull])
+        return self.collision.pieces
 
 
 @dataclass(frozen=True, eq=False)

@@ -99,21 +99,35 @@ def test_a_closed_cavity_stays_empty():
     np.testing.assert_allclose(shape.p_OC, 0, atol=shape.pitch / 10)
 
 
-def test_a_column_with_an_odd_crossing_count_is_decided_point_by_point(monkeypatch):
+def test_a_column_whose_crossings_do_not_balance_is_counted_again(monkeypatch):
     box = trimesh.creation.box((0.05, 0.04, 0.10))
     expected = dg.shape.voxelize(box, 0.0025).occupied
-    real = type(box.ray).intersects_location
-
+    real = dg.shape._crossings
     calls = []
 
-    def drop_one_crossing(self, *args, **kwargs):  # in the column scan; not in contains()
-        hits, ray, tri = real(self, *args, **kwargs)
-        calls.append(len(ray))
+    def drop_one_crossing(*args, **kwargs):  # as an edge met edge-on would
+        column, height, sign = real(*args, **kwargs)
+        calls.append(np.unique(column).size)
         if len(calls) > 1:
-            return hits, ray, tri
-        keep = np.arange(len(ray)) != np.flatnonzero(ray == ray[len(ray) // 2])[0]
-        return hits[keep], ray[keep], tri[keep]
+            return column, height, sign
+        keep = np.arange(column.size) != column.size // 2
+        return column[keep], height[keep], sign[keep]
 
-    monkeypatch.setattr(type(box.ray), "intersects_location", drop_one_crossing)
+    monkeypatch.setattr(dg.shape, "_crossings", drop_one_crossing)
     np.testing.assert_array_equal(dg.shape.voxelize(box, 0.0025).occupied, expected)
-    assert len(calls) == 2  # the scan, then contains() for the odd column
+    assert calls[1:] == [1]  # the one column that did not balance, counted again at the next offset
+
+
+def test_a_column_that_never_balances_is_decided_by_the_winding_number(monkeypatch):
+    box = trimesh.creation.box((0.05, 0.04, 0.10))
+    expected = dg.shape.voxelize(box, 0.0025).occupied
+    real = dg.shape._crossings
+
+    def drop_the_last_crossing_of_the_first_column(*args, **kwargs):
+        column, height, sign = real(*args, **kwargs)
+        first = np.flatnonzero(column == column.min())
+        keep = np.arange(column.size) != first[np.argmax(height[first])]
+        return column[keep], height[keep], sign[keep]
+
+    monkeypatch.setattr(dg.shape, "_crossings", drop_the_last_crossing_of_the_first_column)
+    np.testing.assert_array_equal(dg.shape.voxelize(box, 0.0025).occupied, expected)
