@@ -15,6 +15,10 @@ seeded random superquadrics, each with a size and eight resting orientations.
 - **superquadrics**: convex (both exponents below 2) and star-shaped (exponents above 2 and
   dents), made by moving the vertices of an icosphere along their rays from the centre, so
   they are watertight and wound outwards.
+- **decompositions**: the convex decompositions that ``pybullet`` 3.2.7 ships as single OBJ
+  files of many convex bodies, as simulators load them for collisions (its teddy bear, duck
+  and lego brick, from ``pybullet_data``; the wheel is fetched like robosuite's). The
+  ``convex-pieces`` defect makes one of each defect parent: overlapping convex slabs.
 
 Every object gets a largest extent drawn from U[40, 120] mm and 8 orientations uniform on
 SO(3), both seeded by its name, so that adding an object changes no other's draws. Files are
@@ -24,6 +28,7 @@ corpus. ``python -m benchmarks.corpus [--list]`` builds it (and lists the items)
 
 from __future__ import annotations
 
+import itertools
 import os
 import shutil
 import subprocess
@@ -39,11 +44,19 @@ import trimesh
 
 ROBOSUITE = "robosuite==1.5.2"
 MESHES_IN_WHEEL = "robosuite/models/assets/objects/meshes/"
+PYBULLET = "pybullet==3.2.7"
+# Any platform's wheel holds the same data: the x86_64 one is fetched everywhere.
+PYBULLET_WHEEL = ("--platform", "manylinux2014_x86_64", "--python-version", "3.11")
+DECOMPOSITIONS_IN_WHEEL = {
+    "teddy": "pybullet_data/teddy2_VHACD_CHs.obj",
+    "duck": "pybullet_data/duck_vhacd.obj",
+    "lego": "pybullet_data/lego/lego_vhacd.obj",
+}
 SEED = 20_240_611
 ORIENTATIONS = 8
 EXTENT_RANGE_M = (0.040, 0.120)
 RECIPE = "v1"  # bump when a defect or a superquadric recipe changes: the cache is per recipe
-DEFECTS = ("inverted", "inconsistent", "holes", "unmerged", "duplicates", "millimetres")
+DEFECTS = ("inverted", "inconsistent", "holes", "unmerged", "duplicates", "millimetres", "convex-pieces")
 DEFECT_PARENTS = ("milk", "cereal", "bread")  # watertight, and fit the hand at their drawn size
 
 
@@ -121,27 +134,55 @@ def _write_atomic(path: Path, data: bytes) -> Path:
     return path
 
 
-def fetch_wheel() -> Path:
-    """The robosuite wheel in the cache, downloaded with pip the first time."""
+def fetch_wheel(requirement: str = ROBOSUITE, options: tuple = ()) -> Path:
+    """The wheel of ``requirement`` in the cache, downloaded with pip the first time."""
     folder = corpus_dir() / "wheels"
-    name = ROBOSUITE.replace("==", "-")
+    name = requirement.replace("==", "-")
     for found in sorted(folder.glob(f"{name}-*.whl")):
         if zipfile.is_zipfile(found):
             return found
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder, prefix=".download-") as tmp:
-        cmd = [sys.executable, "-m", "pip", "download", ROBOSUITE, "--no-deps", "--only-binary=:all:"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "pip",
+            "download",
+            requirement,
+            "--no-deps",
+            "--only-binary=:all:",
+            *options,
+        ]
         cmd += ["-d", tmp, "--quiet", "--disable-pip-version-check", "--retries", "2", "--timeout", "30"]
         res = subprocess.run(cmd, capture_output=True, text=True)
         wheels = sorted(Path(tmp).glob(f"{name}-*.whl"))
         if res.returncode != 0 or not wheels:
             last = (res.stderr.strip().splitlines() or ["pip printed nothing"])[-1]
             raise CorpusError(
-                f"cannot download {ROBOSUITE} with pip (is the package registry reachable?): {last}"
+                f"cannot download {requirement} with pip (is the package registry reachable?): {last}"
             )
         final = folder / wheels[0].name
         os.replace(wheels[0], final)
     return final
+
+
+def _extract(wheel: Path, final: Path, members: dict) -> None:
+    """``{file name: member}`` of the wheel into the folder ``final``, made atomically."""
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=".extract-"))
+    try:
+        with zipfile.ZipFile(wheel) as z:
+            for name, member in members.items():
+                (tmp / name).write_bytes(z.read(member))
+        if not any(tmp.iterdir()):
+            raise CorpusError(f"{wheel.name} has none of the meshes looked for")
+        tmp.chmod(0o755)
+        os.rename(tmp, final)  # atomic; fails if another process renamed its copy first
+    except OSError:
+        if not final.is_dir():
+            raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def robosuite_meshes() -> dict:
@@ -149,28 +190,24 @@ def robosuite_meshes() -> dict:
     final = corpus_dir() / f"{ROBOSUITE.replace('==', '-')}-meshes"
     if not final.is_dir():
         wheel = fetch_wheel()
-        final.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=".extract-"))
-        try:
-            with zipfile.ZipFile(wheel) as z:
-                for member in z.namelist():
-                    rel = member[len(MESHES_IN_WHEEL) :]
-                    if member.startswith(MESHES_IN_WHEEL) and Path(rel).suffix in (".stl", ".obj"):
-                        (tmp / Path(rel).name).write_bytes(z.read(member))
-            if not any(tmp.iterdir()):
-                raise CorpusError(f"{wheel.name} has no meshes under {MESHES_IN_WHEEL}")
-            tmp.chmod(0o755)
-            os.rename(tmp, final)  # atomic; fails if another process renamed its copy first
-        except OSError:
-            if not final.is_dir():
-                raise
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
+        with zipfile.ZipFile(wheel) as z:
+            members = {Path(m).name: m for m in z.namelist()
+                       if m.startswith(MESHES_IN_WHEEL) and Path(m).suffix in (".stl", ".obj")}  # fmt: skip
+        _extract(wheel, final, members)
     chosen = {}
     for path in sorted(final.iterdir()):
         if path.suffix == ".stl" or path.stem not in chosen:
             chosen[path.stem] = path
     return chosen
+
+
+def decomposition_meshes() -> dict:
+    """{object name: mesh file} of pybullet's convex decompositions (one OBJ of many bodies each)."""
+    final = corpus_dir() / f"{PYBULLET.replace('==', '-')}-decompositions"
+    if not final.is_dir():
+        members = {f"{name}.obj": member for name, member in DECOMPOSITIONS_IN_WHEEL.items()}
+        _extract(fetch_wheel(PYBULLET, PYBULLET_WHEEL), final, members)
+    return {name: final / f"{name}.obj" for name in DECOMPOSITIONS_IN_WHEEL}
 
 
 # -- seeded draws ----------------------------------------------------------------------------
@@ -253,7 +290,29 @@ def _defect(mesh: trimesh.Trimesh, defect: str, rng: np.random.Generator) -> tup
         return ".ply", _ply(trimesh.Trimesh(v, np.vstack([f, f[dup]]), process=False)), 1.0
     if defect == "millimetres":  # as a CAD export: planned with --scale 0.001
         return ".stl", _stl(trimesh.Trimesh(v * 1000.0, f, process=False)), 0.001
+    if defect == "convex-pieces":  # a convex decomposition saved as one file: overlapping slabs
+        return ".obj", _obj(convex_slabs(mesh, rng)), 1.0
     raise ValueError(f"unknown defect {defect!r}; defects are {', '.join(DEFECTS)}")
+
+
+def convex_slabs(mesh: trimesh.Trimesh, rng: np.random.Generator, count: int = 5) -> trimesh.Trimesh:
+    """Convex bodies that overlap and together cover the mesh, as one mesh of several bodies:
+    the hulls of ``count`` slabs across the mesh's longest principal axis, each reaching 15 %
+    into its neighbours, at cuts moved by up to a tenth of a slab (as a decomposition's)."""
+    v = np.asarray(mesh.vertices, float)
+    axis = np.linalg.eigh(np.cov((v - v.mean(axis=0)).T))[1][:, -1]
+    s = v @ axis
+    cuts = np.linspace(s.min(), s.max(), count + 1)
+    width = cuts[1] - cuts[0]
+    cuts[1:-1] += rng.uniform(-0.1, 0.1, count - 1) * width
+    samples, _ = trimesh.sample.sample_surface(mesh, 20_000, seed=int(rng.integers(1 << 31)))
+    points = np.vstack([v, samples])
+    t = points @ axis
+    bodies = []
+    for lo, hi in itertools.pairwise(cuts):
+        inside = points[(t >= lo - 0.15 * width) & (t <= hi + 0.15 * width)]
+        bodies.append(trimesh.convex.convex_hull(inside))
+    return trimesh.util.concatenate(bodies)
 
 
 def defective_copies(parent: str, source: Path, defects=DEFECTS) -> list:
@@ -335,16 +394,29 @@ def robosuite_items(names=None) -> list:
     return items
 
 
+def decomposition_items(names=None) -> list:
+    """Items: pybullet's convex decompositions as they are in the wheel, each with its --scale."""
+    items = []
+    for name, path in decomposition_meshes().items():
+        if names is not None and name not in names:
+            continue
+        mesh = trimesh.load(path, force="mesh")
+        scale = _scale_to(mesh, extent_for(name))
+        items.append(Item(name, "decomposition", "vhacd", path, scale, extent_for(name), name))
+    return items
+
+
 def build(*, quick: bool = False) -> list:
     """Every item of the benchmark: all robosuite objects, the defective copies of
-    DEFECT_PARENTS and 20 superquadrics; ``quick``: four objects, the defects of one, two
-    superquadrics."""
+    DEFECT_PARENTS, 20 superquadrics and pybullet's three decompositions; ``quick``: four
+    objects, the defects of one, two superquadrics and the teddy bear."""
     originals = robosuite_meshes()
     parents = DEFECT_PARENTS[:1] if quick else DEFECT_PARENTS
     items = robosuite_items(("milk", "bottle", "lemon", "cylinder") if quick else None)
     for parent in parents:
         items += defective_copies(parent, originals[parent])
     items += superquadrics(1, 1) if quick else superquadrics()
+    items += decomposition_items(("teddy",) if quick else None)
     return items
 
 
