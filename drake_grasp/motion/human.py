@@ -286,13 +286,17 @@ class ElbowFollower:
             out.append(q)
             prev = q
         out.append(path[-1])
-        smooth = smooth_path(np.array(out), idx / (n - 1), o.num_control_points, n)
+        smooth = smooth_path(np.array(out), idx / (n - 1), o.num_control_points, n, st.q_lower, st.q_upper)
         return smooth, {"constrained": constrained, "kept": kept, "waypoints": len(idx)}
 
 
-def smooth_path(waypoints: np.ndarray, s: np.ndarray, control_points: int, samples: int) -> np.ndarray:
+def smooth_path(
+    waypoints: np.ndarray, s: np.ndarray, control_points: int, samples: int, lower=None, upper=None
+) -> np.ndarray:
     """A least-squares cubic B-spline (clamped, ``control_points`` of them) through waypoints
-    at parameters s in [0, 1], at rest and exact at both ends, sampled at ``samples`` points.
+    at parameters s in [0, 1], at rest and exact at both ends, sampled at ``samples`` points;
+    with ``lower`` and ``upper`` (the joint limits) its control points are held within them,
+    so that the whole spline is (it lies in their convex hull), however the waypoints jump.
 
     The re-solved postures carry the IK's small scatter; the spline, of the same form as the
     trajectory optimizer's, removes it so that the timing is not slowed by it.
@@ -311,6 +315,11 @@ def smooth_path(waypoints: np.ndarray, s: np.ndarray, control_points: int, sampl
     rhs = waypoints - A @ fixed
     P = fixed.copy()
     P[free] = np.linalg.lstsq(A[:, free], rhs, rcond=None)[0]
+    if lower is not None:  # a joint whose fit leaves its limits is fitted again within them
+        from scipy.optimize import lsq_linear
+
+        for j in np.flatnonzero(np.any((P[free] < lower) | (P[free] > upper), axis=0)):
+            P[free, j] = lsq_linear(A[:, free], rhs[:, j], bounds=(lower[j], upper[j])).x
     out = matrix(np.linspace(0.0, 1.0, samples)) @ P
     out[0], out[-1] = q0, q1
     return out

@@ -127,6 +127,15 @@ class MotionPlanner:
         t = np.r_[t_a, t_b[1:]]
         q = np.vstack([q_a, q_b[1:]])
         q[-1] = q_grasp  # the spline ends there; remove round-off
+        # Every stretch stays within the limits by construction (bounded control points,
+        # shape-preserving timing); a motion that does not is not one.
+        outside = np.flatnonzero(np.any((q < st.q_lower - 1e-9) | (q > st.q_upper + 1e-9), axis=0))
+        if outside.size:
+            name = st.robot.joint_names[list(st.q_index).index(int(outside[0]))]
+            raise MotionPlanningError(
+                f"the timed path leaves the limits of {name}", MotionPlanningError.LIMITS,
+                stretch=MotionPlanningError.TRANSFER,
+            )  # fmt: skip
         return self._finish(t, q, len(t_a) - 1, q_pre, q_grasp, shortened, context)
 
     def _finish(self, t, q, pre_idx, q_pre, q_grasp, shortened, context) -> Motion:

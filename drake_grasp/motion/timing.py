@@ -11,22 +11,21 @@ from .errors import MotionPlanningError
 
 
 def time_scale(plant, waypoints: np.ndarray, v_max, a_max, o) -> tuple:
-    """``(path, s_of_t, duration)``: a cubic through the waypoints by arc length, and its
-    time-optimal parametrisation."""
+    """``(path, s_of_t, duration)``: a shape-preserving cubic through the waypoints by arc
+    length, and its time-optimal parametrisation."""
     d = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1))]
     keep = np.r_[True, np.diff(d) > 1e-9]
     d, wp = d[keep], waypoints[keep]
     if len(d) < 2:
         # Nothing to move: a constant path, and s(t) = 0.
         return PiecewisePolynomial(wp[0]), PiecewisePolynomial(np.zeros(1)), 0.0
-    if len(d) >= 4:
-        # Not-a-knot ends: a path whose derivative vanishes at an end (zero end slopes) can
-        # leave TOPPRA crawling over its last grid interval for days.
-        path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(d, wp.T, False)
-    else:
-        path = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(
-            d, wp.T, np.zeros(wp.shape[1]), np.zeros(wp.shape[1])
-        )
+    # Shape-preserving (PCHIP): between two waypoints each joint stays within their values, so
+    # a path through waypoints within the joint limits stays within them (a spline with
+    # continuous second derivatives overshoots, 37 deg past a Panda's limit). Its end slopes
+    # are not forced to zero: a path whose derivative vanishes at an end can leave TOPPRA
+    # crawling over its last grid interval for days; the motion is at rest at both ends by
+    # its timing.
+    path = PiecewisePolynomial.CubicShapePreserving(d, wp.T, False)
     grid_options = CalcGridPointsOptions()
     grid_options.max_err = o.toppra_max_error
     grid_options.max_iter = o.toppra_max_iterations
