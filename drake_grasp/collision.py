@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import importlib.util
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +26,7 @@ from .bounds import GB, run_isolated
 from .errors import ResourceLimitError
 from .outputs import atomic_write
 from .paths import cache_dir
+from .repair import ZERO_VOLUME
 
 # CoACD's search trimmed (its defaults took a minute on a dented 5,000-face solid; these take
 # a few seconds, with pieces of nearly the same volume: measured on the shipped mug and the
@@ -35,14 +35,15 @@ COACD = dict(threshold=0.04, seed=1, max_convex_hull=24, mcts_iterations=20, mct
              preprocess_mode="off")  # fmt: skip
 COLLISION_FACES = 20_000  # a larger shell is simplified to this many faces before decomposing
 CONVEX_FRACTION = 0.97  # a closed shell of at least this part of its hull's volume is its hull
+DECOMPOSE_FRACTION = 0.1  # a shell smaller than this part of the object's extent is its hull
 MAX_PIECES = 32  # more convex pieces are merged into this many hulls of neighbouring pieces
-# The decomposition's bounds (drake_grasp.bounds): measured at 0.3-0.6 s and 0.2 GB on the
-# shipped objects; a file of overlapping bodies once grew past 20 GB in it.
+# The decomposition's bounds (drake_grasp.bounds): CoACD's cost depends on the shape, not only on
+# its size; past them a shell keeps its hull.
 DECOMPOSITION_MEMORY = 2 * GB
 DECOMPOSITION_SECONDS = 30.0
 DECOMPOSITION = "the convex decomposition"
 SETTINGS = " ".join(f"{k}={v}" for k, v in sorted(COACD.items())) + (
-    f" faces={COLLISION_FACES} convex={CONVEX_FRACTION} pieces={MAX_PIECES} "
+    f" faces={COLLISION_FACES} convex={CONVEX_FRACTION} small={DECOMPOSE_FRACTION} pieces={MAX_PIECES} "
     f"memory={DECOMPOSITION_MEMORY} seconds={DECOMPOSITION_SECONDS} v2"
 )
 
@@ -90,7 +91,7 @@ def convex_pieces(mesh: trimesh.Trimesh) -> CollisionPieces:
     mesh's content.
 
     Each solid shell (a closed shell wound outward, or an open one) is its convex hull when
-    it is nearly convex or open, else its CoACD decomposition, run under the decomposition's
+    it is nearly convex, open or small, else its CoACD decomposition, run under the decomposition's
     bounds of memory and time (:func:`drake_grasp.bounds.run_isolated`); a decomposition that
     runs past them leaves its shells' hulls, which the note says. More than ``MAX_PIECES``
     pieces are merged into the hulls of neighbouring groups of them.
@@ -119,15 +120,20 @@ def convex_pieces(mesh: trimesh.Trimesh) -> CollisionPieces:
 
 def _pieces(mesh: trimesh.Trimesh) -> CollisionPieces:
     shells = solid_shells(mesh)
+    size = float(mesh.extents.max())
     hulls, todo = [], []
     for shell in shells:
         hull = _hull(shell)
         if hull is None:
             continue
         # A closed shell's volume is at most its hull's unless the shell passes through itself
-        # (its signed volume counts the overlaps twice): that one is no hull either.
-        convex = CONVEX_FRACTION * hull.volume <= shell.volume <= (1 + 1e-3) * hull.volume
-        if shell.is_watertight and not convex and _has_coacd():
+        # (its signed volume counts the overlaps twice): that one is no hull either. A shell
+        # small next to the object is its hull: it fills no concavity larger than itself.
+        if (
+            shell.is_watertight
+            and float(shell.extents.max()) >= DECOMPOSE_FRACTION * size
+            and not CONVEX_FRACTION * hull.volume <= shell.volume <= (1 + 1e-3) * hull.volume
+        ):
             todo.append((shell, hull))
         else:
             hulls.append(hull)
@@ -153,18 +159,18 @@ def _pieces(mesh: trimesh.Trimesh) -> CollisionPieces:
 
 def solid_shells(mesh: trimesh.Trimesh) -> list:
     """The mesh's shells (edge-connected parts) that hold volume: closed ones wound outward
-    and open ones; the walls of cavities (closed, wound inward) and flat shells are left out,
-    as the shells around them cover them."""
+    and open ones; the walls of cavities (closed, wound inward), flat shells and closed ones
+    that enclose nothing are left out, as the shells around them cover them."""
     parts = mesh.split(only_watertight=False) if len(mesh.faces) else []
     if len(parts) <= 1:
         return [mesh]
     size = float(mesh.extents.max())
     out = []
     for part in parts:
-        if part.is_watertight and part.volume <= 0:
-            continue  # a cavity's wall
         if len(part.vertices) < 4 or float(part.extents.min()) <= 1e-9 * size:
-            continue
+            continue  # flat
+        if part.is_watertight and part.volume <= ZERO_VOLUME * float(np.prod(part.extents)):
+            continue  # a cavity's wall, or a fold enclosing nothing (a simplification's debris)
         out.append(part)
     return out or [mesh]
 
@@ -180,10 +186,6 @@ def _hull(points) -> trimesh.Trimesh | None:
     if len(hull.faces) < 4 or not hull.volume > 1e-12 * size**3:
         return None
     return hull
-
-
-def _has_coacd() -> bool:
-    return importlib.util.find_spec("coacd") is not None
 
 
 def _decompose(shells: list) -> list:

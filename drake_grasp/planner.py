@@ -388,6 +388,11 @@ def _notes(shape, solver, station, records, best, weighted) -> list:
     if shape.repairs.actions:
         notes.append("the mesh was repaired: " + ", ".join(shape.repairs.actions))
     collision = station.setup.object.collision if station.setup.object is not None else None
+    if collision is not None and collision.shells > 1:
+        notes.append(
+            f"the object is the union of its {collision.shells} shells, which overlap or touch; in collision "
+            f"checks it is {len(collision.pieces)} convex pieces ({collision.method})"
+        )
     if collision is not None and collision.note:
         notes.append(f"collision geometry of the object: {collision.note}")
     for ob in station.obstacles:

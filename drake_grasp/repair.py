@@ -97,6 +97,9 @@ def repair_mesh(
     m = trimesh.Trimesh(
         np.asarray(mesh.vertices, float).copy(), np.asarray(mesh.faces, np.int64).copy(), process=False
     )
+    if m.is_watertight:  # closed as stored: merging coincident vertices could hide a fold
+        check_solid(m, name)
+        _check_volume(m, name)
     n_vertices = len(m.vertices)
     m.merge_vertices(merge_tex=True, merge_norm=True)
     merged = n_vertices - len(m.vertices)
@@ -368,9 +371,13 @@ def _check_volume(m: trimesh.Trimesh, name: str) -> None:
     """Raise MeshLoadError for a closed mesh that encloses no volume (its faces fold onto
     each other), whatever the plane its vertices lie in."""
     box = float(np.prod(m.extents))
-    if m.is_watertight and abs(float(m.volume)) <= ZERO_VOLUME * box:
+    if not m.is_watertight:
+        return
+    t = m.triangles
+    volume = abs(float(np.einsum("ij,ij->", t[:, 0], np.cross(t[:, 1], t[:, 2])))) / 6  # signed, summed
+    if volume <= ZERO_VOLUME * box:
         size = " x ".join(f"{v * 1000:.3g}" for v in m.extents)
         raise MeshLoadError(
-            f"{name} has no volume: its closed surface encloses {abs(m.volume) * 1e9:.3g} mm^3 in a box of "
+            f"{name} has no volume: its closed surface encloses {volume * 1e9:.3g} mm^3 in a box of "
             f"{size} mm (its faces fold onto each other), a surface, not a solid; give it a thickness"
         )
