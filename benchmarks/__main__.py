@@ -7,7 +7,7 @@ import json
 import re
 from pathlib import Path
 
-from . import batch, candidates, first_plan, grasp_ik, ik, plans, reference, wild
+from . import batch, candidates, first_plan, grasp_ik, hostile, ik, plans, reference, wild
 from .common import Probe, machine, table
 
 REPO = Path(__file__).resolve().parent.parent
@@ -198,6 +198,22 @@ def grasp_ik_part(results: dict) -> list:
     return parts
 
 
+def hostile_part(h: dict) -> str:
+    """The hostile corpus by class, and the plans of its bounds class, one by one."""
+    return "\n".join([
+        f"**The hostile corpus** (`python -m benchmarks.hostile`: {len(h['cases'])} cases in "
+        f"{h['corpus_s']:.0f} s; held: the exit a careful user should get, one line naming the problem, "
+        "no file given changed, no temporary file left, an exit-0 plan through the checker)",
+        "",
+        table(h["classes"], ["class", "tried", "held"]),
+        "",
+        "**Plans past the native steps' bounds** (each in a process of its own: its exit, wall-clock "
+        "time and peak resident memory, the kernel's accounting)",
+        "",
+        table(hostile.bounds_table(h), ["case", "faces", "exit", "wall_s", "peak_gb", "held", "outcome"]),
+    ])  # fmt: skip
+
+
 def report(results: dict) -> str:
     m = results["machine"]
     parts = [
@@ -362,10 +378,15 @@ def main(argv=None) -> int:
     if not a.no_wild:  # its own plans and checks; its goals join the table, its report follows
         print("objects in the wild", flush=True)
         results["wild"] = wild.run(quick=a.quick, out=Path(a.out))
+    print("the hostile corpus", flush=True)
+    results["hostile"] = hostile.run(quick=a.quick)
     results["goals"] = goals(results) + (wild.goal_rows(results["wild"]) if "wild" in results else [])
+    h = results["hostile"]
+    results["goals"] += [{k: g[k] for k in ("goal", "measured", "met")} | {"drift": "-"}
+                         for g in h["bounds"] + h["scale"]]  # fmt: skip
     results["goals"] += _batch_goals(results)
     results["goals"] += [dict(g, drift="-") for g in reference.goal_rows(results.get("reference", []))]
-    text = report(results)
+    text = report(results) + "\n\n" + hostile_part(results["hostile"])
     if "wild" in results:
         text += "\n\n" + wild.report(results["wild"], full=False)
     out = Path(a.out)

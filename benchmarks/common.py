@@ -46,6 +46,127 @@ def commit() -> str | None:
     return head + ("+changes" if dirty else "")
 
 
+@contextmanager
+def peak_memory():
+    """Yields a dict that holds, on exit, ``peak_bytes``: the most this process held resident
+    while inside (the kernel's high-water mark, reset on entry through /proc/self/clear_refs)
+    plus the largest isolated step it ran (drake_grasp.bounds), and ``wall_s``. Where the
+    mark cannot be reset (not Linux), the process's peak since it started."""
+    from drake_grasp import bounds
+
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+    except OSError:
+        pass
+    bounds.reset_child_peak()
+    out = {}
+    t = time.perf_counter()
+    try:
+        yield out
+    finally:
+        out["wall_s"] = time.perf_counter() - t
+        out["peak_bytes"] = _high_water() + bounds.child_peak()
+
+
+def _high_water() -> int:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import resource
+    import sys
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(peak) * (1 if sys.platform == "darwin" else 1024)
+
+
+def run_process(args, cwd, timeout: float | None = None, env: dict | None = None) -> dict:
+    """A command in a process of its own: ``exit`` (negative: the signal that ended it),
+    ``wall_s``, ``cpu_s``, ``peak_bytes`` (its resident peak, its children's included, from
+    the kernel's accounting, ``wait4``), ``stdout`` and ``stderr``; past ``timeout`` it is
+    killed and ``timed_out`` is True."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        t = time.perf_counter()
+        proc = subprocess.Popen(args, cwd=cwd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env)
+        timed_out = False
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            if timeout is not None and time.perf_counter() - t > timeout:
+                proc.kill()
+                _, status, usage = os.wait4(proc.pid, 0)
+                timed_out = True
+                break
+            time.sleep(0.02)
+        wall = time.perf_counter() - t
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        return {
+            "exit": proc.returncode,
+            "wall_s": wall,
+            "cpu_s": usage.ru_utime + usage.ru_stime,
+            "peak_bytes": int(usage.ru_maxrss) * 1024,
+            "stdout": out.read().decode(errors="replace"),
+            "stderr": err.read().decode(errors="replace"),
+            "timed_out": timed_out,
+        }
+
+
+# Every plan: of a mesh up to SMALL_FACES faces at most SMALL_GB and SMALL_S, of any mesh at most
+# ANY_GB; an exit among EXITS only (130 and 143: a signal).
+SMALL_FACES, SMALL_GB, SMALL_S, ANY_GB = 100_000, 2.0, 60.0, 4.0
+EXITS = (0, 2, 3, 4, 130, 143)
+
+
+def bound_goals(plans: list, what: str) -> list:
+    """The goals every plan is held to (``plans``: dicts with ``exit``, ``wall_s``,
+    ``peak_bytes``, ``faces`` or None, and ``checked``: None, "verified" or why not): of a mesh
+    up to ``SMALL_FACES`` faces at most ``SMALL_GB`` and ``SMALL_S``; of any mesh at most
+    ``ANY_GB``; exits among ``EXITS`` only; every exit-0 plan through the checker."""
+    small = [p for p in plans if p.get("faces") is None or p["faces"] <= SMALL_FACES]
+
+    def worst(rows, key):
+        return max(rows, key=lambda p: p[key]) if rows else None
+
+    rows = []
+    if small:
+        gb, s = worst(small, "peak_bytes"), worst(small, "wall_s")
+        over = [p for p in small if p["peak_bytes"] > SMALL_GB * 1024**3 or p["wall_s"] > SMALL_S]
+        rows.append({"goal": f"{what}: every plan of a mesh up to {SMALL_FACES // 1000} k faces at most "
+                             f"{SMALL_GB:g} GB and {SMALL_S:g} s ({len(small)} plans)",
+                     "measured": f"peak {gb['peak_bytes'] / 1024**3:.2f} GB ({gb['case']}), longest "
+                                 f"{s['wall_s']:.1f} s ({s['case']}); {len(over)} over",
+                     "met": "yes" if not over else "no"})  # fmt: skip
+    if plans:
+        gb = worst(plans, "peak_bytes")
+        rows.append({"goal": f"{what}: every plan of any mesh at most {ANY_GB:g} GB ({len(plans)} plans)",
+                     "measured": f"peak {gb['peak_bytes'] / 1024**3:.2f} GB ({gb['case']})",
+                     "met": "yes" if gb["peak_bytes"] <= ANY_GB * 1024**3 else "no"})  # fmt: skip
+    other = [p for p in plans if p["exit"] not in EXITS]
+    rows.append({"goal": f"{what}: no exit but {', '.join(map(str, EXITS))}",
+                 "measured": f"{len(other)} other" + (": " + "; ".join(f"{p['case']} exit {p['exit']}"
+                                                                      for p in other[:3]) if other else ""),
+                 "met": "yes" if not other else "no"})  # fmt: skip
+    zero = [p for p in plans if p["exit"] == 0]
+    unchecked = [p for p in zero if p.get("checked") is None]
+    failed = [p for p in zero if p.get("checked") not in (None, "verified")]
+    rows.append({"goal": f"{what}: every exit-0 plan passes the independent checker",
+                 "measured": f"{len(zero) - len(failed) - len(unchecked)} of {len(zero)} verified"
+                             + (f", {len(unchecked)} not checked (no checker)" if unchecked else "")
+                             + (f"; failed: {failed[0]['case']}" if failed else ""),
+                 "met": "yes" if not failed and not unchecked else "no"})  # fmt: skip
+    return rows
+
+
 def stats_ms(times_s) -> dict:
     a = np.asarray(times_s, float) * 1000.0
     if a.size == 0:

@@ -27,11 +27,13 @@ from pathlib import Path
 
 from drake_grasp.batch import verifier
 
+from .common import bound_goals, peak_memory, run_process
 from .common import table as _markdown
-from .hostile_cases import DELETE, OBJECTS, REPO, Case, all_cases
+from .hostile_cases import BOUNDS, DELETE, OBJECTS, REPO, Case, all_cases
 
 VERIFY = verifier()  # the independent plan checker, or None
 GOALS = {"mesh_s": 15.0, "mesh_gb": 1.5, "obstacles_s": 10.0}
+FRESH_TIMEOUT_S = 600.0  # a plan in a process of its own still running then is a hang
 
 
 # -- one case ---------------------------------------------------------------------------------------
@@ -94,24 +96,26 @@ def _verified(path: Path) -> str | None:
     return None if res.returncode == 0 else (res.stdout + res.stderr).strip().splitlines()[-1]
 
 
-def run_case(case: Case, d: Path, base: dict) -> tuple:
-    """``(held, what happened)``."""
+def run_case(case: Case, d: Path, base: dict) -> dict:
+    """What a case did: ``held``, ``outcome`` (what happened, or what was wrong), and for a
+    command, its ``exit``, ``wall_s`` and ``peak_bytes`` (:func:`measure`)."""
     if case.call is not None:
         import drake_grasp as dg
 
         try:
             case.call()
         except dg.GraspPlanningError as exc:
-            return "\n" not in str(exc), f"{type(exc).__name__}: {exc}"
+            return {"held": "\n" not in str(exc), "outcome": f"{type(exc).__name__}: {exc}"}
         except Exception as exc:
-            return False, f"{type(exc).__name__}: {exc}"
-        return False, "no error"
+            return {"held": False, "outcome": f"{type(exc).__name__}: {exc}"}
+        return {"held": False, "outcome": "no error"}
     if case.process is not None:
-        return PROCESSES[case.process](d)
+        held, what = PROCESSES[case.process](d)
+        return {"held": held, "outcome": what}
     given = _materialize(case, d, base)
     before = _digest(given)
-    code, err = _cli(case.argv, d)
-    lines = err.strip().splitlines()
+    ran = measure(case, d)
+    code, lines = ran["exit"], ran["stderr"].strip().splitlines()
     problems = []
     if code not in case.expect:
         problems.append(f"exit {code}, not {case.expect}")
@@ -132,7 +136,24 @@ def run_case(case: Case, d: Path, base: dict) -> tuple:
             if why:
                 problems.append(f"the checker: {why}")
     said = lines[-1] if lines else f"exit {code}"
-    return not problems, "; ".join(problems) or said
+    return {"held": not problems, "outcome": "; ".join(problems) or said,
+            **{k: ran[k] for k in ("exit", "wall_s", "peak_bytes")}}  # fmt: skip
+
+
+def measure(case: Case, d: Path) -> dict:
+    """The case's command: in a process of its own when ``case.fresh`` (its exit, even a
+    signal's, time and peak memory are the process's), else in this one (the peak is this
+    process's high-water mark while it ran, reset before: an upper bound of the command's). A
+    fresh process has a cache of its own, empty: its time is a first run's."""
+    argv = [a.replace("{d}", str(d)) for a in case.argv]
+    if case.fresh:  # a first run: nothing of the case's in the cache (its decomposition, say)
+        env = {**os.environ, "DRAKE_GRASP_CACHE": str(d / "cache")}
+        return run_process(
+            [sys.executable, "-m", "drake_grasp.cli", *argv], d, timeout=FRESH_TIMEOUT_S, env=env
+        )
+    with peak_memory() as used:
+        code, err = _cli(case.argv, d)
+    return {"exit": code, "stderr": err, **used}
 
 
 # -- cases in processes of their own ------------------------------------------------------------------
@@ -315,26 +336,24 @@ PROCESSES = {
 # -- scale ------------------------------------------------------------------------------------------
 def _timed(args, cwd) -> tuple:
     """Wall-clock seconds, CPU seconds and peak memory [GB] of one command's process."""
-    t = time.perf_counter()
-    proc = subprocess.Popen(args, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    out = proc.stdout.read().decode()
-    return proc.returncode, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024**2, out
+    ran = run_process(args, cwd)
+    return ran["exit"], ran["wall_s"], ran["cpu_s"], ran["peak_bytes"] / 1024**3, ran["stdout"]
 
 
-def scale(root: Path) -> list:
+def scale(root: Path) -> tuple:
+    """The two scale goals' rows, and their plans as :func:`bound_goals` reads them."""
     import numpy as np
     import trimesh
 
-    rows = []
+    rows, plans = [], []
     m = trimesh.creation.icosphere(8, radius=1.0)  # 1 310 720 faces: a superquadric "scan" with noise
     v = np.sign(m.vertices) * np.abs(m.vertices) ** 0.6 * [0.03, 0.025, 0.045]
     v += np.random.default_rng(0).normal(scale=0.0002, size=v.shape)
     trimesh.Trimesh(v, m.faces, process=False).export(root / "scan.ply")
     code, wall, cpu, gb, out = _timed([sys.executable, "-m", "drake_grasp.cli", "plan", "scan.ply", "--quiet",
                                        "--out", "scan.plan.json"], root)  # fmt: skip
+    plans.append({"case": "a 1.31 M-face scan", "exit": code, "wall_s": wall, "peak_bytes": gb * 1024**3,
+                  "faces": len(m.faces), "plan": True})  # fmt: skip
     rows.append(
         {
             "goal": f"a {len(m.faces) / 1e6:.2f} M-face mesh planned (grasp and motion) in <= "
@@ -354,6 +373,9 @@ def scale(root: Path) -> list:
     (root / "pebbles.yaml").write_text("\n".join(lines) + "\n")
     plan = ["plan", "--scene", "pebbles.yaml", "--quiet", "--out", "pebbles.plan.json"]
     code, wall, cpu, gb, out = _timed([sys.executable, "-m", "drake_grasp.cli", *plan], root)
+    plans.append(
+        {"case": "1000 pebbles", "exit": code, "wall_s": wall, "peak_bytes": gb * 1024**3, "plan": True}
+    )
     near = next((ln for ln in out.splitlines() if "beyond the robot's reach" in ln), "")
     rows.append({"goal": f"1000 obstacles (pebbles on the table) planned in <= {GOALS['obstacles_s']:g} s",
                  "measured": f"exit {code}, {wall:.1f} s ({cpu:.1f} s CPU), {gb:.2f} GB; "
@@ -364,7 +386,9 @@ def scale(root: Path) -> list:
         rows[-2 if name.startswith("scan") else -1]["checker"] = why or (
             "verified" if VERIFY is not None else "-"
         )
-    return rows
+    for plan, row in zip(plans, rows, strict=True):
+        plan["checked"] = row["checker"]
+    return rows, plans
 
 
 # -- the report -------------------------------------------------------------------------------------
@@ -380,12 +404,9 @@ def _base_plan() -> dict:
     return json.loads(json.dumps(dg.plan_grasp(OBJECTS / "box.obj").to_dict()))
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true", help="the corpus only, not the scale goals")
-    p.add_argument("--json", help="write every case's outcome here")
-    p.add_argument("--show", choices=("failed", "all"), default="failed", help="which cases to list")
-    args = p.parse_args(argv)
+def run(*, quick: bool = False) -> dict:
+    """Every case of the corpus (and, unless ``quick``, the scale goals): the cases' outcomes,
+    the table by class, the scale goals and the bounds goals."""
     results = []
     with tempfile.TemporaryDirectory(prefix="drake-grasp-hostile-") as tmp:
         root = Path(tmp)
@@ -394,25 +415,54 @@ def main(argv=None) -> int:
         for k, case in enumerate(all_cases()):
             d = root / f"case{k:03d}"
             d.mkdir()
-            held, what = run_case(case, d, base)
-            results.append({"class": case.klass, "case": case.name, "held": held, "outcome": what})
+            done = run_case(case, d, base)
+            results.append({"class": case.klass, "case": case.name, "faces": case.faces,
+                            "plan": case.argv[:1] == ("plan",), **done})  # fmt: skip
         corpus_s = time.perf_counter() - t0
-        goals = [] if args.quick else scale(root)
+        goals, scaled = ([], []) if quick else scale(root)
     classes = sorted({r["class"] for r in results})
     rows = [{"class": c, "tried": sum(r["class"] == c for r in results),
              "held": sum(r["held"] for r in results if r["class"] == c)} for c in classes]  # fmt: skip
     rows.append({"class": "all", "tried": len(results), "held": sum(r["held"] for r in results)})
-    print(f"hostile corpus: {len(results)} cases in {corpus_s:.0f} s"
+    plans = [dict(r, checked=_checked(r)) for r in results if r.get("plan") and "exit" in r] + scaled
+    return {"cases": results, "classes": rows, "scale": goals, "corpus_s": corpus_s,
+            "bounds": bound_goals(plans, "hostile corpus")}  # fmt: skip
+
+
+def _checked(r: dict) -> str | None:
+    """A case's plan as the checker saw it (its outcome names the checker when it failed)."""
+    if r["exit"] != 0 or VERIFY is None:
+        return None
+    return "the checker failed" if "the checker:" in r["outcome"] else "verified"
+
+
+def bounds_table(res: dict) -> list:
+    """The cases of the bounds class: exit, time, peak, what happened."""
+    return [{"case": r["case"], "faces": r["faces"], "exit": r.get("exit"),
+             "wall_s": round(r.get("wall_s", 0), 1), "peak_gb": round(r.get("peak_bytes", 0) / 1024**3, 2),
+             "held": "yes" if r["held"] else "NO", "outcome": r["outcome"][:100]}
+            for r in res["cases"] if r["class"] == BOUNDS]  # fmt: skip
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="the corpus only, not the scale goals")
+    p.add_argument("--json", help="write every case's outcome here")
+    p.add_argument("--show", choices=("failed", "all"), default="failed", help="which cases to list")
+    args = p.parse_args(argv)
+    res = run(quick=args.quick)
+    results = res["cases"]
+    print(f"hostile corpus: {len(results)} cases in {res['corpus_s']:.0f} s"
           + ("" if VERIFY is not None else " (no plan checker: exit-0 plans not verified)"))  # fmt: skip
-    print(table(rows))
+    print(table(res["classes"]))
     listed = [r for r in results if args.show == "all" or not r["held"]]
     if listed:
         print(table([{"held": "yes" if r["held"] else "NO", "case": r["case"], "outcome": r["outcome"][:120]}
                      for r in listed]))  # fmt: skip
-    if goals:
-        print(table(goals))
+    print(table(bounds_table(res)))
+    print(table(res["bounds"] + res["scale"]))
     if args.json:
-        Path(args.json).write_text(json.dumps({"cases": results, "classes": rows, "scale": goals}, indent=1))
+        Path(args.json).write_text(json.dumps(res, indent=1))
     return 0 if all(r["held"] for r in results) else 1
 
 

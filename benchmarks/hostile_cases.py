@@ -21,12 +21,13 @@ REPO = Path(__file__).resolve().parent.parent
 OBJECTS = REPO / "models" / "objects"
 DELETE = object()
 
-FILES, WRONG, TRACEBACK, API, CHECKS = (
+FILES, WRONG, TRACEBACK, API, CHECKS, BOUNDS = (
     "1 a user's file replaced",
     "2 a silently wrong answer",
     "3 a traceback instead of a message",
     "4 wrong types through the API",
     "5 checks that pass what they should refuse",
+    "6 a step past its bounds of memory or time",
 )
 
 
@@ -40,6 +41,8 @@ class Case:
     message: str = ""  # a part of the one stderr line (exit 2) that must be there
     call: object = None  # the API: a function of the package, that must raise GraspPlanningError
     process: str | None = None  # a case run by benchmarks.hostile in processes of its own
+    fresh: bool = False  # the command in a process of its own: its exit, time and peak memory are the plan's
+    faces: int | None = None  # of the mesh planned, where the case knows (the goals' size classes)
 
 
 def _obj(mesh: trimesh.Trimesh) -> str:
@@ -181,8 +184,8 @@ def traceback_cases() -> list:
     flat.vertices[:, 2] = 0.0
     tri = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nf 1 2 3\n"
     out = [
-        _mesh_case("a flat mesh", flat, message="is flat", klass=TRACEBACK),
-        Case(TRACEBACK, "a single triangle", ("plan", "{d}/m.obj", "--quiet"), {"m.obj": tri}, message="is flat"),
+        _mesh_case("a flat mesh", flat, message="no volume", klass=TRACEBACK),
+        Case(TRACEBACK, "a single triangle", ("plan", "{d}/m.obj", "--quiet"), {"m.obj": tri}, message="no volume"),
         Case(TRACEBACK, "a line", ("plan", "{d}/m.obj", "--quiet"), {"m.obj": "v 0 0 0\nv 0.1 0 0\nv 0.2 0 0\nf 1 2 3\n"}),
         Case(TRACEBACK, "a flat obstacle", ("plan", "--scene", "{d}/s.yaml", "--quiet"),
              {"box.obj": BOX_OBJ, "flat.obj": _obj(flat),
@@ -350,5 +353,97 @@ def checks_cases() -> list:
     return out
 
 
+def _fresh(name, mesh, *extra, scale=None, expect=(0, 3), message="") -> Case:
+    """A plan of ``mesh`` (a Trimesh, or a file's bytes and its suffix) in a process of its own."""
+    data, suffix = (_obj(mesh), ".obj") if isinstance(mesh, trimesh.Trimesh) else mesh
+    faces = len(mesh.faces) if isinstance(mesh, trimesh.Trimesh) else len(trimesh.load(
+        trimesh.util.wrap_as_stream(data), file_type=suffix[1:], force="mesh", process=False).faces)  # fmt: skip
+    argv = ("plan", f"{{d}}/m{suffix}", "--quiet", "--out", "{d}/m.plan.json", *extra)
+    if scale is not None:
+        argv += ("--scale", f"{scale:g}")
+    return Case(
+        BOUNDS, name, argv, {f"m{suffix}": data}, expect=expect, message=message, fresh=True, faces=faces
+    )
+
+
+def _sized(mesh: trimesh.Trimesh, extent: float) -> trimesh.Trimesh:
+    mesh = mesh.copy()
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    mesh.apply_scale(extent / float(mesh.extents.max()))
+    return mesh
+
+
+def bounds_cases() -> list:
+    """Meshes whose native steps took a machine down, or could: convex decompositions saved as
+    one file (pybullet's; its wheel is fetched like the wild corpus's), meshes with no volume,
+    meshes the convex decomposition cannot finish in its time (self-intersecting, spiky), many
+    bodies, many layers, a triangle soup, 100 k faces. Each is planned in a process of its own,
+    whose exit, time and peak memory are the plan's."""
+    from . import corpus
+
+    rng = np.random.default_rng(31)
+    out = []
+    for name, path in corpus.decomposition_meshes().items():
+        mesh = trimesh.load(path, force="mesh", process=False)
+        scale = (0.064 if name == "teddy" else 0.06) / float(mesh.extents.max())
+        motion = () if name == "teddy" else ("--no-motion",)
+        what = "with its motion" if not motion else "grasp only"
+        out.append(_fresh(f"pybullet's {name} (a convex decomposition as one OBJ), {what}", (path.read_bytes(), ".obj"),
+                          *motion, scale=scale, expect=(0, 3, 4)))  # fmt: skip
+    sphere = trimesh.creation.icosphere(4, 1.0)
+    crumpled = trimesh.Trimesh(
+        sphere.vertices * rng.uniform(0.4, 1.6, (len(sphere.vertices), 1)), sphere.faces
+    )
+    spikes = trimesh.creation.icosphere(3, 1.0)
+    spikes = trimesh.Trimesh(spikes.vertices * np.where(rng.random((len(spikes.vertices), 1)) < 0.3, 2.5, 1.0),
+                             spikes.faces)  # fmt: skip
+    out += [
+        _fresh("a crumpled sphere passing through itself (the decomposition's time bound)", _sized(crumpled, 0.06),
+               "--no-motion"),
+        _fresh("a sphere of spikes (the decomposition's time bound)", _sized(spikes, 0.06), "--no-motion"),
+    ]  # fmt: skip
+    star = trimesh.creation.icosphere(6, 1.0)
+    u = star.vertices
+    r = 1 + 0.25 * np.sin(5 * u[:, 0]) * np.cos(4 * u[:, 1]) + 0.002 * rng.normal(size=len(u))
+    out.append(_fresh("a dented 82 k-face solid (decomposed from a simplified copy)",
+                      _sized(trimesh.Trimesh(u * r[:, None], star.faces), 0.06), "--no-motion"))  # fmt: skip
+    cubes = [trimesh.creation.box([0.008] * 3, transform=trimesh.transformations.translation_matrix(c))
+             for c in rng.uniform(0, 0.05, (2000, 3))]  # fmt: skip
+    out.append(_fresh("2000 overlapping cubes, one body", trimesh.util.concatenate(cubes), "--no-motion"))
+    apart = [trimesh.creation.box([0.002] * 3, transform=trimesh.transformations.translation_matrix(
+             [(k % 13) * 0.006, (k // 13 % 13) * 0.006, (k // 169) * 0.006])) for k in range(2000)]  # fmt: skip
+    out.append(_fresh("2000 cubes apart", trimesh.util.concatenate(apart), "--no-motion", expect=(2,),
+                      message="separate bodies"))  # fmt: skip
+    layers = [trimesh.creation.box([0.06, 0.06, 0.002], transform=trimesh.transformations.translation_matrix(
+              [0, 0, k * 0.0002])) for k in range(300)]  # fmt: skip
+    out.append(_fresh("300 overlapping layers at a 0.25 mm pitch", trimesh.util.concatenate(layers), "--no-motion",
+                      "--pitch", "0.00025"))  # fmt: skip
+    corners = rng.uniform(0, 0.06, (20000, 1, 3)) + rng.normal(scale=0.002, size=(20000, 3, 3))
+    out.append(_fresh("a soup of 20 000 separate triangles",
+                      trimesh.Trimesh(corners.reshape(-1, 3), np.arange(60000).reshape(-1, 3), process=False),
+                      "--no-motion", expect=(2,), message="no volume"))  # fmt: skip
+    square = trimesh.Trimesh([[0, 0, 0], [0.05, 0, 0], [0.05, 0.05, 0], [0, 0.05, 0]], [[0, 1, 2], [0, 2, 3]])
+    disc = trimesh.creation.cylinder(0.03, 0.01, sections=64)
+    disc.vertices[:, 2] = 0.0
+    disc.apply_transform(trimesh.transformations.random_rotation_matrix(rng.random(3)))
+    fold = trimesh.creation.box([0.05, 0.05, 0.02]).subdivide().subdivide().subdivide()
+    v = fold.vertices.copy()
+    v[:, 2] = 0.02 * np.sin(v[:, 0] * 60) * np.cos(v[:, 1] * 40)
+    out += [
+        _fresh("a square of two triangles", square, "--no-motion", expect=(2,), message="no volume"),
+        _fresh("a flat disc, turned", disc, "--no-motion", expect=(2,), message="no volume"),
+        _fresh("a closed box folded flat onto a curved sheet", trimesh.Trimesh(v, fold.faces, process=False),
+               "--no-motion", expect=(2,), message="no volume"),
+    ]  # fmt: skip
+    return out
+
+
 def all_cases() -> list:
-    return [*files_cases(), *wrong_cases(), *traceback_cases(), *api_cases(), *checks_cases()]
+    return [
+        *files_cases(),
+        *wrong_cases(),
+        *traceback_cases(),
+        *api_cases(),
+        *checks_cases(),
+        *bounds_cases(),
+    ]

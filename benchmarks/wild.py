@@ -36,7 +36,7 @@ from drake_grasp.batch import verifier
 from drake_grasp.cli import EXIT_NONE
 
 from . import corpus
-from .common import machine, table
+from .common import bound_goals, machine, peak_memory, table
 
 REPO = Path(__file__).resolve().parent.parent
 OUT = REPO / "out" / "bench"
@@ -116,7 +116,8 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
     """Plan one placement with the command line, in this process; the row of its results."""
     out = folder / f"{p.item.name}-{p.index}.plan.json"
     out.unlink(missing_ok=True)
-    code, error, wall = _cli(p.argv(out))
+    with peak_memory() as used:
+        code, error, wall = _cli(p.argv(out))
     row = {
         "object": p.item.name,
         "group": p.item.group,
@@ -135,6 +136,8 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
         "notes": [],
         "plan_s": None,
         "wall_s": wall,
+        "peak_bytes": used["peak_bytes"],  # this process's while it planned (an upper bound of the plan's)
+        "faces": _faces(p.item.path),
         "plan": None,
         "pad_under_table": None,  # every fitting couple has a pad under the table (no pinch holds it)
         "verified": None,  # True / False once checked; None: not checked or nothing to check
@@ -156,6 +159,13 @@ def plan_one(p: corpus.Placement, folder: Path) -> dict:
             pad_under_table=pad_under_table(plan),
         )
     return row
+
+
+@functools.cache
+def _faces(path: Path) -> int:
+    import trimesh
+
+    return len(trimesh.load(path, force="mesh", process=False).faces)
 
 
 def _check(checker: Path, plan: str) -> tuple:
@@ -333,7 +343,16 @@ def goal_rows(res: dict) -> list:
             else "-",
             "met": "yes" if median is not None and median <= GOAL_MEDIAN_S else "no",
         },
+        *bound_goals([_bounded(r) for r in rows], "wild"),
     ]
+
+
+def _bounded(row: dict) -> dict:
+    """A row as :func:`benchmarks.hostile.bound_goals` reads a plan."""
+    checked = None if row["verified"] is None else "verified" if row["verified"] else row["check"]
+    return {"case": f"{row['object']}#{row['index']}", "exit": row["exit"], "wall_s": row["wall_s"],
+            "peak_bytes": row.get("peak_bytes", 0), "faces": row.get("faces"),
+            "checked": checked}  # fmt: skip
 
 
 def pinch_share(res: dict) -> str:
