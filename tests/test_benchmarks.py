@@ -109,13 +109,40 @@ def test_hostile_runner_judges_cases(tmp_path):
 
     first = files_cases()[0]  # --force --out onto the scene's own target mesh
     (tmp_path / "a").mkdir()
-    held, why = run_case(first, tmp_path / "a", {})
-    assert held and "is an input of this run" in why, why
+    done = run_case(first, tmp_path / "a", {})
+    assert done["held"] and "is an input of this run" in done["outcome"], done
+    assert done["exit"] == 2 and done["wall_s"] > 0 and done["peak_bytes"] > 0
     wrong = Case(FILES, "expects a refusal that does not come", ("robots",), expect=(2,))
     (tmp_path / "b").mkdir()
-    held, why = run_case(wrong, tmp_path / "b", {})
-    assert not held and "exit 0, not (2,)" in why
-    assert run_case(Case(API, "a plain error", call=lambda: int("x")), tmp_path, {})[0] is False
+    done = run_case(wrong, tmp_path / "b", {})
+    assert not done["held"] and "exit 0, not (2,)" in done["outcome"]
+    assert run_case(Case(API, "a plain error", call=lambda: int("x")), tmp_path, {})["held"] is False
+    fresh = Case(FILES, "in a process of its own", ("robots",), expect=(0,), fresh=True)
+    (tmp_path / "c").mkdir()
+    done = run_case(fresh, tmp_path / "c", {})
+    assert done["held"] and done["exit"] == 0 and done["peak_bytes"] > 50 * 2**20  # a Python with Drake
+
+
+def test_the_bounds_goals_judge_time_memory_exits_and_the_checker():
+    from benchmarks.common import bound_goals
+
+    def plan(case, exit=0, s=1.0, gb=0.5, faces=1000, checked="verified"):
+        return {
+            "case": case,
+            "exit": exit,
+            "wall_s": s,
+            "peak_bytes": gb * 2**30,
+            "faces": faces,
+            "checked": checked,
+        }
+
+    good = [plan("a"), plan("b", exit=2, checked=None), plan("big", s=100.0, gb=3.0, faces=10**6)]
+    assert [g["met"] for g in bound_goals(good, "x")] == ["yes", "yes", "yes", "yes"]
+    each = [(plan("slow", s=61.0), 0), (plan("fat", gb=2.1), 0), (plan("huge", gb=4.1, faces=10**6), 1),
+            (plan("killed", exit=-9, checked=None), 2), (plan("wrong", checked="FAIL: x"), 3)]  # fmt: skip
+    for bad, which in each:
+        met = [g["met"] for g in bound_goals([*good, bad], "x")]
+        assert met[which] == "no" and met.count("no") == 1, (bad["case"], met)
 
 
 def test_a_lower_score_before_whose_posture_todays_checks_reject_is_not_a_loss():

@@ -54,6 +54,7 @@ def test_a_child_past_its_bounds_raises_a_typed_error_naming_the_step(worker, jo
 
 
 def test_a_child_within_its_bounds_returns_its_arrays(worker):
+    bounds.reset_child_peak()
     out = bounds.run_isolated("doubling", "double", {"x": np.arange(5.0)}, {}, memory=2**30, seconds=60.0)
     np.testing.assert_array_equal(out["x"], 2 * np.arange(5.0))
     assert 0 < bounds.child_peak() < 2**30

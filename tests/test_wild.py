@@ -178,14 +178,14 @@ def _row(exit, fitting, verified, plan_s=0.5, kind="original"):
 def test_goals_judge_success_claims_and_time():
     nine_of_ten = [_row(0, 3, True) for _ in range(9)] + [_row(3, 3, None), _row(3, 0, None)]
     res = {"rows": nine_of_ten, "verifier": "checker.py", "seed": 1}
-    assert [g["met"] for g in wild.goal_rows(res)] == ["yes", "yes", "yes"]
+    assert [g["met"] for g in wild.goal_rows(res)[:3]] == ["yes", "yes", "yes"]
     assert wild.goal_rows(res)[0]["measured"] == "90.0 % (9 of 10)"
     res["rows"] = [*nine_of_ten[1:], _row(0, 3, False, plan_s=2.0), _row(0, 3, False, plan_s=2.0)]
     res["rows"] += [_row(3, 1, None, plan_s=2.0) for _ in range(9)]
-    assert [g["met"] for g in wild.goal_rows(res)] == ["no", "no", "no"]
+    assert [g["met"] for g in wild.goal_rows(res)[:3]] == ["no", "no", "no"]
     assert wild.goal_rows(res)[1]["measured"] == "2 of 10"
     res["verifier"] = None
-    assert [g["met"] for g in wild.goal_rows(res)] == ["not checked", "not checked", "no"]
+    assert [g["met"] for g in wild.goal_rows(res)[:3]] == ["not checked", "not checked", "no"]
     text = wild.report(res)
     assert "Checker: absent (not checked)" in text and "| original | 21 |" in text
 
