@@ -1,9 +1,9 @@
 """Bounds on memory and time: nothing a user gives may take the machine down (docs/method.md,
 "Bounds").
 
-Native code run on a user's geometry can need far more than the file's size suggests (a
-convex decomposition of a 72 kB file of overlapping bodies grew past 20 GB). Two mechanisms
-bound every plan:
+Native code run on a user's geometry can need far more memory or time than the file's size
+suggests (a convex decomposition's cost depends on the shape). Two mechanisms bound every
+plan:
 
 - **Isolated steps.** A step whose cost its input does not bound (the convex decomposition,
   the simplification of a large mesh) runs in a child process, :func:`run_isolated`, under a

@@ -23,7 +23,7 @@ MAX_OBJECT_SIZE = 1.0  # [m] anything larger is taken for a unit mistake
 MAX_COORDINATE = 1e9  # a file's coordinates beyond this cannot be merged at trimesh's 1e-8 tolerance
 SIMPLIFY_ABOVE = 200_000  # faces: a larger mesh is simplified for repair, voxels and collision
 SIMPLIFIED_FACES = 100_000  # about as many faces as the simplified mesh keeps
-# The simplification's bounds (drake_grasp.bounds): 1.31 M faces take about 2 s and 0.5 GB.
+# The simplification's bounds (drake_grasp.bounds); past them the plan stops (exit 2).
 SIMPLIFICATION = "the simplification of the mesh"
 SIMPLIFICATION_MEMORY = 3 * GB
 SIMPLIFICATION_SECONDS = 60.0
@@ -77,6 +77,15 @@ class VoxelGrid:
     @property
     def count(self) -> int:
         return int(self.occupied.sum())
+
+    def centroid_O(self) -> np.ndarray:
+        """(3,) mean of the occupied centres [m], from the grid's sums along each axis (no
+        array of the centres: a fine grid holds tens of millions)."""
+        occ = self.occupied
+        mean = [
+            np.arange(occ.shape[a]) @ occ.sum(axis=tuple(b for b in range(3) if b != a)) for a in range(3)
+        ]
+        return self.origin_O + (np.array(mean, float) / max(self.count, 1) + 0.5) * self.pitch
 
 
 @dataclass(frozen=True)
@@ -280,6 +289,7 @@ def voxelize(mesh_O: trimesh.Trimesh, pitch: float, *, seed: int = 0) -> VoxelGr
 COLUMN_OFFSETS = ((1.234e-3, 2.345e-3), (3.171e-3, -1.913e-3), (-2.627e-3, 0.771e-3))
 TIE = 1e-9  # [pitches] a crossing this near a centre's height is at it
 SCAN_PAIRS = 1_000_000  # face-column pairs the column scan tests at once (about 100 bytes each)
+COUNT_CELLS = 4_000_000  # crossing counts (4 bytes each) the column scan holds at once
 
 
 def _scan_columns(mesh_O: trimesh.Trimesh, lo: np.ndarray, n: np.ndarray, pitch: float) -> np.ndarray:
@@ -305,17 +315,25 @@ def _scan_columns(mesh_O: trimesh.Trimesh, lo: np.ndarray, n: np.ndarray, pitch:
         # A crossing at height h counts for every centre above it: the first is ceil(k - 1/2).
         # A centre on the surface itself (a face at its height) is outside: an entry there
         # counts from the next centre up, an exit from this one.
-        t = (height - lo[2]) / pitch - 0.5 + TIE * sign
-        k = np.clip(np.ceil(t).astype(np.int64), 0, n[2])
-        ids, where = np.unique(column, return_inverse=True) if cols is None else (cols, None)
-        if cols is not None:
-            where = np.searchsorted(cols, column)
-        count = np.zeros((ids.size, n[2] + 1), np.int32)
-        np.add.at(count, (where, k), sign)
-        i, j = np.divmod(ids, n[1])
-        occupied[i, j] = np.cumsum(count, axis=1)[:, :-1] > 0
-        bad = count.sum(axis=1) != 0
-        cols = ids[bad]
+        k = np.clip(np.ceil((height - lo[2]) / pitch - 0.5 + TIE * sign).astype(np.int64), 0, n[2])
+        order = np.argsort(column, kind="stable")
+        column, k, sign = column[order], k[order], sign[order]
+        ids = np.unique(column)
+        bad = []
+        step = max(1, COUNT_CELLS // (n[2] + 1))
+        for a in range(0, ids.size, step):  # the counts of a chunk of columns at a time
+            chunk = ids[a : a + step]
+            lo_, hi_ = np.searchsorted(column, [chunk[0], chunk[-1] + 1])
+            count = np.zeros((chunk.size, n[2] + 1), np.int32)
+            where = np.searchsorted(chunk, column[lo_:hi_])
+            np.add.at(count, (where, k[lo_:hi_]), sign[lo_:hi_])
+            i, j = np.divmod(chunk, n[1])
+            occupied[i, j] = np.cumsum(count, axis=1, dtype=np.int32)[:, :-1] > 0
+            bad.append(chunk[count.sum(axis=1) != 0])
+        if cols is not None:  # columns counted again and met by no face now: outside
+            missed = np.setdiff1d(cols, ids)
+            occupied[np.divmod(missed, n[1])] = False
+        cols = np.concatenate(bad) if bad else np.zeros(0, np.int64)
         if not cols.size:
             return occupied
     _decide_columns(mesh_O, occupied, cols, n, lo, pitch, z)
@@ -447,7 +465,7 @@ def analyze_object(
             f"the mesh produced no voxels at a pitch of {h * 1000:.3g} mm: it is thinner than a voxel "
             f"({thickness(mesh_O) * 1000:.3g} mm); give a smaller voxel pitch or check the scale"
         )
-    p_OC = grid.centers_O().mean(axis=0)
+    p_OC = grid.centroid_O()
     return ObjectShape(
         path=Path(path) if path is not None else None,
         scale=float(scale),
