@@ -382,28 +382,26 @@ def superquadrics(n_convex: int = 10, n_star: int = 10) -> list:
 
 
 # -- the whole corpus ------------------------------------------------------------------------
-def robosuite_items(names=None) -> list:
-    """Items: the robosuite meshes as they are in the wheel, each with its --scale."""
+def shipped_items(meshes: dict, group: str, kind: str, names=None) -> list:
+    """Items: meshes as a package ships them ({name: file}), each with its --scale."""
     items = []
-    for name, path in robosuite_meshes().items():
+    for name, path in meshes.items():
         if names is not None and name not in names:
             continue
         mesh = trimesh.load(path, force="mesh")
         scale = _scale_to(mesh, extent_for(name))
-        items.append(Item(name, "robosuite", "original", path, scale, extent_for(name), name))
+        items.append(Item(name, group, kind, path, scale, extent_for(name), name))
     return items
+
+
+def robosuite_items(names=None) -> list:
+    """Items: the robosuite meshes as they are in the wheel."""
+    return shipped_items(robosuite_meshes(), "robosuite", "original", names)
 
 
 def decomposition_items(names=None) -> list:
-    """Items: pybullet's convex decompositions as they are in the wheel, each with its --scale."""
-    items = []
-    for name, path in decomposition_meshes().items():
-        if names is not None and name not in names:
-            continue
-        mesh = trimesh.load(path, force="mesh")
-        scale = _scale_to(mesh, extent_for(name))
-        items.append(Item(name, "decomposition", "vhacd", path, scale, extent_for(name), name))
-    return items
+    """Items: pybullet's convex decompositions as they are in the wheel."""
+    return shipped_items(decomposition_meshes(), "decomposition", "vhacd", names)
 
 
 def build(*, quick: bool = False) -> list:

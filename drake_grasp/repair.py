@@ -6,9 +6,12 @@ goes through :func:`repair_mesh`, built on trimesh, which returns the mended mes
 :class:`RepairReport` of what it did; the plan records that report. In order:
 
 1. merge vertices that coincide (also those split only by texture coordinates or normals);
-2. drop degenerate faces (no area), duplicate faces and unused vertices;
+2. drop degenerate faces (no area), duplicate faces and unused vertices; a mesh with no
+   volume is refused here, before any step that needs an inside (:func:`check_solid`: its
+   vertices in one plane or on one line; closed, as stored or once repaired, around nothing);
 3. make the winding consistent across shared edges (``trimesh.repair.fix_winding``);
-4. turn every shell that faces inward outward: by its signed volume when it is closed,
+4. turn every shell that faces inward outward: by its signed volume when it is closed (a
+   shell wholly inside another is a cavity's wall; overlapping shells are each a solid),
    else by which way its faces look at rays coming from outside;
 5. fill holes whose boundary is small next to the mesh (at most ``HOLE_FRACTION`` of its
    largest extent across), with a fan around the hole's centre; a large opening (a cup's
