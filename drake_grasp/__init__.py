@@ -28,6 +28,7 @@ from .errors import (
     ObjectOutOfReachError,
     ObjectTooWideError,
     OptionsError,
+    ResourceLimitError,
     UnknownFrameError,
 )
 from .humans import HumanReference, human_model
@@ -75,6 +76,7 @@ __all__ = [
     "OptionsError",
     "PlanOptions",
     "RankingOptions",
+    "ResourceLimitError",
     "ResponseSurface",
     "RobotFileError",
     "RobotSpec",
