@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import time
@@ -70,13 +71,11 @@ def peak_memory():
 
 
 def _high_water() -> int:
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
+    from drake_grasp.bounds import resident_peak
+
+    own = resident_peak(os.getpid())
+    if own is not None:
+        return own
     import resource
     import sys
 
@@ -86,17 +85,33 @@ def _high_water() -> int:
 
 def run_process(args, cwd, timeout: float | None = None, env: dict | None = None) -> dict:
     """A command in a process of its own: ``exit`` (negative: the signal that ended it),
-    ``wall_s``, ``cpu_s``, ``peak_bytes`` (its resident peak, its children's included, from
-    the kernel's accounting, ``wait4``), ``stdout`` and ``stderr``; past ``timeout`` it is
-    killed and ``timed_out`` is True."""
+    ``wall_s``, ``cpu_s``, ``peak_bytes``, ``stdout`` and ``stderr``; past ``timeout`` it is
+    killed and ``timed_out`` is True.
+
+    ``peak_bytes`` is the most the process and its children held resident at once, watched
+    every 20 ms, and at least the process's own high-water mark: the kernel's ``ru_maxrss``
+    of a child counts the resident memory of the parent that forked it (this benchmark's)."""
     import subprocess
     import tempfile
+
+    import psutil
+
+    from drake_grasp.bounds import resident_peak
 
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         t = time.perf_counter()
         proc = subprocess.Popen(args, cwd=cwd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env)
-        timed_out = False
+        watch = psutil.Process(proc.pid)
+        timed_out, peak, own = False, 0, 0
         while True:
+            with contextlib.suppress(psutil.Error, OSError):
+                tree = [watch, *watch.children(recursive=True)]
+                held = 0
+                for p in tree:
+                    with contextlib.suppress(psutil.Error):
+                        held += p.memory_info().rss
+                peak = max(peak, held)
+                own = max(own, resident_peak(proc.pid) or 0)
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
             if pid:
                 break
@@ -114,7 +129,7 @@ def run_process(args, cwd, timeout: float | None = None, env: dict | None = None
             "exit": proc.returncode,
             "wall_s": wall,
             "cpu_s": usage.ru_utime + usage.ru_stime,
-            "peak_bytes": int(usage.ru_maxrss) * 1024,
+            "peak_bytes": max(peak, own),
             "stdout": out.read().decode(errors="replace"),
             "stderr": err.read().decode(errors="replace"),
             "timed_out": timed_out,

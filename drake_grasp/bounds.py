@@ -145,8 +145,23 @@ def current_step() -> str | None:
 
 
 # -- isolated steps ---------------------------------------------------------------------------
+def resident_peak(pid: int) -> int | None:
+    """The high-water mark of a process's resident memory since its program started [bytes]
+    (Linux; None elsewhere). Not the kernel's ``ru_maxrss`` of a child, which counts the
+    resident memory of the parent that forked it."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
 def child_peak() -> int:
-    """The largest resident size [bytes] of an isolated step since :func:`reset_child_peak`."""
+    """The largest resident size [bytes] of an isolated step since :func:`reset_child_peak`
+    (watched while it ran)."""
     return _child_peak
 
 
@@ -178,7 +193,7 @@ def run_isolated(
         cmd = [sys.executable, "-I", str(WORKER), job, str(request), str(result), str(memory), str(cpu)]
         with open(log, "wb") as err:
             proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
-        killed, reaped = None, None
+        killed, reaped, peak = None, None, 0
         deadline = time.monotonic() + seconds
         try:
             import psutil
@@ -189,7 +204,8 @@ def run_isolated(
                 if pid:
                     reaped = status, usage
                     break
-                with contextlib.suppress(psutil.Error):
+                with contextlib.suppress(psutil.Error, OSError, ValueError):
+                    peak = max(peak, resident_peak(proc.pid) or 0, watch.memory_info().rss)
                     if watch.memory_info().rss > memory:
                         killed = "memory"
                 if time.monotonic() > deadline:
@@ -203,9 +219,9 @@ def run_isolated(
             if reaped is None:  # interrupted: the child goes too
                 proc.kill()
                 reaped = os.wait4(proc.pid, 0)[1:]
-        status, usage = reaped
+        status, _ = reaped
         proc.returncode = os.waitstatus_to_exitcode(status)
-        _child_peak = max(_child_peak, int(usage.ru_maxrss) * (1 if sys.platform == "darwin" else 1024))
+        _child_peak = max(_child_peak, peak)
         code = proc.returncode
         if killed is None and code == 0 and result.is_file():
             with step(f"reading what {step_name} made"), np.load(result) as data:
