@@ -28,7 +28,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -41,7 +40,6 @@ HEADROOM = GB // 2  # the least a ceiling leaves above what the process holds (n
 WORKER = Path(__file__).with_name("native_worker.py")
 POLL_S = 0.02  # how often the parent looks at a child
 
-_local = threading.local()
 _ceiling: int | None = None  # the data-segment ceiling in force [bytes], None: none
 _child_peak = 0  # the largest resident size of a child since reset_child_peak() [bytes]
 
@@ -113,18 +111,11 @@ def memory_ceiling(limit: float | None):
             resource.setrlimit(which, saved)
 
 
-def ceiling() -> int | None:
-    """The ceiling in force [bytes], or None."""
-    return _ceiling
-
-
 @contextlib.contextmanager
 def step(name: str):
     """A step of the plan in this process, named for errors: a ``MemoryError`` inside
     becomes a :class:`ResourceLimitError` (kind ``memory``) that names it. Nested steps:
     the innermost names the error."""
-    steps = _local.__dict__.setdefault("steps", [])
-    steps.append(name)
     try:
         yield
     except MemoryError:
@@ -134,14 +125,6 @@ def step(name: str):
         else:
             why = f"{name} ran out of memory"
         raise ResourceLimitError(why, step=name, kind="memory", limit=limit) from None
-    finally:
-        steps.pop()
-
-
-def current_step() -> str | None:
-    """The innermost :func:`step` running in this thread, or None."""
-    steps = getattr(_local, "steps", None)
-    return steps[-1] if steps else None
 
 
 # -- isolated steps ---------------------------------------------------------------------------
