@@ -22,10 +22,11 @@ BEST_ONLY = dataclasses.replace(GRASP, full_looks=False)
 
 
 def test_a_better_posture_of_the_best_couple_between_the_grid_rotations(tmp_path):
-    # The box in front: the best couple's least-cost postures on the 15 deg grid collide, the
-    # fine grid finds one between them that does not.
-    off = dg.plan_scene(BOX_IN_FRONT, options=OFF)
-    on = dg.plan_scene(BOX_IN_FRONT, options=GRASP)
+    # The box in front, the fast grid at 45 deg: the best couple's least-cost posture lies
+    # between that grid's rotations, the fine grid finds it.
+    ik = dataclasses.replace(GRASP.ik, psi_step_deg=45.0)
+    off = dg.plan_scene(BOX_IN_FRONT, options=dataclasses.replace(OFF, ik=ik))
+    on = dg.plan_scene(BOX_IN_FRONT, options=dataclasses.replace(GRASP, ik=ik))
     assert on.best_index == off.best_index
     assert on.best.score < 0.99 * off.best.score
     assert any(n.startswith("closer look:") for n in on.notes)

@@ -273,16 +273,16 @@ def test_every_couple_is_refined_when_the_ik_cost_does_not_bound_the_score(monke
 
 
 def test_the_couples_that_could_lead_are_refined_from_a_second_start(monkeypatch, tmp_path):
-    # The vendor UR5 with the mug (the closer look off: its fine search takes a second start
-    # too): the refinement from the grid's posture stops against a collision with the line
-    # at the pad face's edge; from where a refinement pulled toward the pinch point ends, it
-    # goes further.
+    # The vendor UR5 with the mug turned 135 deg (the closer look off: its fine search takes a
+    # second start too): the best couple refined from where a refinement pulled toward the
+    # pinch point ends reaches a lower score than from the grid's posture alone.
     from drake_grasp import closer_look
 
     o = dataclasses.replace(GRASP, closer_look=None)
-    plan = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=o)
+    kw = dict(robot="ur5_pinch", rpy_deg=(0.0, 0.0, 135.0), options=o)
+    plan = dg.plan_grasp(OBJECTS / "mug.obj", **kw)
     monkeypatch.setattr(closer_look, "SECOND_STARTS", 0)
-    one = dg.plan_grasp(OBJECTS / "mug.obj", robot="ur5_pinch", options=o)
+    one = dg.plan_grasp(OBJECTS / "mug.obj", **kw)
     assert any(n.startswith("refinement:") and "from a second start" in n for n in plan.notes)
     assert not any("second start" in n for n in one.notes)
     assert plan.best.score < 0.99 * one.best.score

@@ -1,6 +1,7 @@
 """The mesh defects, freeform shapes and small parts of real files, each on a mesh that shows
 it: the repair says what it did, and the plan is a grasp that an independent plant checks."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -189,10 +190,16 @@ STRICT_REFERENCE = REPO / "tests" / "data" / "strict_couples.json"
 @pytest.mark.parametrize("name", ["bottle", "box", "ball", "mug"])
 def test_the_strict_rule_finds_the_papers_couples(name):
     """The couples of the strict rule are those of the paper's rule as first implemented
-    (section, ray, width and status of every couple, recorded before the antipodal rule)."""
+    (section, ray, width and status of every couple, recorded before the antipodal rule).
+
+    The rays start at the COM it was recorded with, the mean of the voxel centres: the couples
+    change at ties (the ball's equal couples, the rays through the box's edges) with a COM
+    that differs by 1e-18 m, as the COM from the grid's sums does."""
     reference = json.loads(STRICT_REFERENCE.read_text())[name]
     shape = dg.analyze_object(OBJECTS / f"{name}.obj")
-    contacts = dg.sample_contacts(shape)
+    p_OC = shape.voxels.centers_O().mean(axis=0)
+    np.testing.assert_allclose(shape.p_OC, p_OC, rtol=0, atol=1e-12)
+    contacts = dg.sample_contacts(dataclasses.replace(shape, p_OC=p_OC))
     search = dg.find_couples(contacts, max_cone_deg=5.0, opening_max=0.08)
     got = [[c.section, c.ray, round(c.width, 9), c.status] for c in search.couples]
     assert got == reference
