@@ -191,7 +191,8 @@ def _face_outward(m: trimesh.Trimesh) -> int:
 def _nesting(closed: list, probes: int = 8) -> list:
     """How many other closed shells each closed shell lies wholly inside (0 for open ones):
     shells whose bounding box holds its box (an R-tree query) are tested at up to ``probes``
-    of its vertices, all of which must be inside."""
+    of its faces' centres, all of which must be inside (not its vertices: shells that meet at
+    a vertex would put a probe on the other's surface, where the inside test is a coin toss)."""
     depth = [0] * len(closed)
     have = [k for k, s in enumerate(closed) if s is not None]
     if len(have) < 2:
@@ -200,8 +201,8 @@ def _nesting(closed: list, probes: int = 8) -> list:
     tree = trimesh.util.bounds_tree(bounds)
     for a, k in enumerate(have):
         lo, hi = closed[k].bounds
-        v = closed[k].vertices
-        probe = v[np.linspace(0, len(v) - 1, min(probes, len(v))).astype(int)]
+        c = closed[k].triangles_center
+        probe = c[np.linspace(0, len(c) - 1, min(probes, len(c))).astype(int)]
         for b in tree.intersection(bounds[a]):
             j = have[b]
             if j == k or np.any(closed[j].bounds[0] > lo) or np.any(closed[j].bounds[1] < hi):

@@ -99,6 +99,23 @@ def test_a_closed_cavity_stays_empty():
     np.testing.assert_allclose(shape.p_OC, 0, atol=shape.pitch / 10)
 
 
+def test_cavities_that_meet_the_outer_wall_at_a_corner_are_found_whatever_the_hash_seed():
+    # Eight closed tetrahedra in the corners of a box, each meeting it at the box's corner
+    # vertex alone, stored facing outward: each lies inside the box, so each is a cavity,
+    # turned to face into it. (A probe at the shared corner would lie on the box's surface,
+    # where the inside test changes with the process's hash seed.)
+    outer = trimesh.creation.box((0.06, 0.06, 0.06))
+    legs = np.array([[0.012, 0.004, 0.004], [0.004, 0.012, 0.004], [0.004, 0.004, 0.012]])
+    corners = [
+        trimesh.convex.convex_hull(np.vstack([0.03 * s, 0.03 * s - s * legs]))
+        for s in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    ]
+    hollow = 0.06**3 - sum(c.volume for c in corners)
+    shape = dg.analyze_object(mesh=trimesh.util.concatenate([outer, *corners]), pitch=0.001)
+    assert shape.repairs.inverted_faces == 8 * 4
+    assert shape.mesh_O.volume == pytest.approx(hollow, rel=1e-9)
+
+
 def test_a_column_whose_crossings_do_not_balance_is_counted_again(monkeypatch):
     box = trimesh.creation.box((0.05, 0.04, 0.10))
     expected = dg.shape.voxelize(box, 0.0025).occupied
