@@ -180,7 +180,8 @@ def grasp_ik_part(results: dict) -> list:
             "**Grasp IK per candidate** (every planned couple: the hand check and the solve; wall clock "
             "and CPU, median; the work per candidate, counts that do not drift with the machine: "
             "closed-form batches, hand poses they solved, distance queries of the arm and of the hand "
-            "alone, verifications, SNOPT solves; `before`: the best score at e5f387c, the closed form "
+            "alone, verifications, SNOPT solves; `before`: the best score of the recorded baseline "
+            "(`benchmarks/grasp_ik_baseline.json`), the closed form "
             "with its SNOPT polish; `before rejected`: today's verification rejects the posture then "
             "best, for the reason given)",
             "",

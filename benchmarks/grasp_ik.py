@@ -1,10 +1,10 @@
 """The grasp IK on every shipped object with every shipped robot and on every shipped scene:
 best score against the answers before the closed-form refinement (``grasp_ik_baseline.json``,
-measured at e5f387c, with the posture then best: a lower score before whose posture today's
-verification rejects is reported as such, not as a loss), feasible candidates, the IK's time
-per candidate (the hand check and the solve of each planned couple, wall clock and CPU) and
-its work per candidate: counts that do not drift with the machine (closed-form batches and
-the hand poses they solved, distance queries of the arm and of the hand alone,
+with the posture then best: a lower score before whose posture today's verification rejects
+is reported as such, not as a loss), feasible candidates, the IK's time per candidate (the
+hand check and the solve of each planned couple, wall clock and CPU) and its work per
+candidate: counts that do not drift with the machine (closed-form batches and the hand poses
+they solved, distance queries of the arm and of the hand alone,
 verifications, SNOPT solves); and the bottle grasp after the first plan of a process.
 
 ``python -m benchmarks.grasp_ik [--quick] [--robots NAME ...] [--snopt]`` prints the table and
@@ -280,7 +280,7 @@ def goal_rows(res: dict, drift=lambda *a: "-") -> list:
         same = len(judged) - better - len(worse) - len(gone)
         rows.append(
             {
-                "goal": "grasp IK: the same or a better best score than before (e5f387c) on every case",
+                "goal": "grasp IK: the same or a better best score than the recorded baseline on every case",
                 "measured": f"{same} same, {better} better, {len(worse)} worse"
                 + (f" ({', '.join(r['robot'] + ' ' + r['case'] for r in worse)})" if worse else "")
                 + (
