@@ -99,11 +99,12 @@ def test_a_closed_cavity_stays_empty():
     np.testing.assert_allclose(shape.p_OC, 0, atol=shape.pitch / 10)
 
 
-def test_cavities_that_meet_the_outer_wall_at_a_corner_are_found_whatever_the_hash_seed():
+def test_closed_shells_that_meet_the_outer_wall_at_a_corner_are_cavities():
     # Eight closed tetrahedra in the corners of a box, each meeting it at the box's corner
     # vertex alone, stored facing outward: each lies inside the box, so each is a cavity,
     # turned to face into it. (A probe at the shared corner would lie on the box's surface,
-    # where the inside test changes with the process's hash seed.)
+    # where trimesh's inside test is no answer: it says outside at a box's corners and changes
+    # with the hash seed at a sphere's vertices.)
     outer = trimesh.creation.box((0.06, 0.06, 0.06))
     legs = np.array([[0.012, 0.004, 0.004], [0.004, 0.012, 0.004], [0.004, 0.004, 0.012]])
     corners = [
