@@ -5,7 +5,10 @@ From the grasp, the hand is backed off along its approach axis every ``backoff_s
 ``backoff`` (the reaching motion's shortest pre-grasp). The hand alone (the hand sweep's
 floating copy) must keep the margin all the way: a palm wedged against an obstacle behind it
 cannot be reached either. The arm must follow it there too (``pregrasp_reach``): Newton
-steps from the grasp posture alone, one step at a time, within the joint limits. Only the
+steps from the grasp posture alone, one step at a time, within the joint limits; an arm
+without a free angle (six joints or fewer) must keep the margins there too, since the hand's
+pose alone fixes its posture and the motion's straight stretch passes through those very
+postures (an arm with one can turn its elbow away, as the motion's waypoints do). Only the
 grasp posture's own continuation counts, since the motion's straight stretch is that
 continuation; another branch reaching the pose would not be reached by it.
 """
@@ -44,21 +47,32 @@ class Backoff:
             gik.counts["hand_queries"] += 1
             near = [x for x in gik.hand_sweep.blocking_pairs(X) if x[2] < keep]
             if near:
-                return (mm, *min(near, key=lambda x: x[2]))
+                hand, scene, d = min(near, key=lambda x: x[2])
+                return mm, hand, scene, gik.hand_sweep.real_distance(scene, d)
         return None
 
-    def unreachable(self, q_full: np.ndarray, X_WH: RigidTransform) -> int | None:
-        """Where [mm out] the arm loses the hand (Newton steps from the last posture reached),
-        or None when it follows all the way."""
-        gik = self.gik
+    def unreachable(self, q_full: np.ndarray, X_WH: RigidTransform) -> tuple | None:
+        """``(mm out, why)`` where the arm loses the hand (Newton steps from the last posture
+        reached): out of reach or the joint limits, or (without a free angle) within the
+        margin of something; None when it follows all the way."""
+        gik, o = self.gik, self.gik.options
+        st = gik.station
         if self._follower is None:
-            self._follower = PoseIK(gik.station, gik.station.robot.hand_frame, analytic=False, library_size=0)
+            self._follower = PoseIK(st, st.robot.hand_frame, analytic=False, library_size=0)
+        keep = o.collision_margin - o.verify_distance_slack
+        fixed = len(st.q_index) <= 6  # no free angle: these postures are the motion's
         q = np.asarray(q_full, float)
         for mm, X in self.poses(X_WH):
             gik.counts["follow_steps"] += 1
             q = self._follower.follow(X, q)
             if q is None:
-                return mm
+                return mm, "out of reach or joint limits"
+            if not fixed:
+                continue
+            gik.counts["distance_queries"] += 1
+            dist, pair = st.min_distance(q, max_distance=keep)
+            if dist < keep:
+                return mm, f"{pair[0]} and {pair[1]} at {st.real_distance(dist, pair) * 1000:.1f} mm"
         return None
 
     def check(self, q_full: np.ndarray, X_WH: RigidTransform) -> tuple:
@@ -80,5 +94,5 @@ class Backoff:
             return None, None
         return (
             f"the arm cannot follow the hand backing off {o.backoff * 1000:.0f} mm along its "
-            f"approach axis: lost {lost} mm out (out of reach or joint limits)"
-        ), lost
+            f"approach axis: lost {lost[0]} mm out ({lost[1]})"
+        ), lost[0]

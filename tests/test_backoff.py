@@ -86,7 +86,7 @@ def test_a_grasp_the_arm_cannot_back_off_from_is_rejected():
             path, shortened, _ = approach_path(station, hand, gik.p_HP, gik.c_H, q, motion)
             assert shortened is None and len(path) > 1
         else:
-            assert lost is not None and lost <= 30
+            assert lost is not None and lost[0] <= 30
             with pytest.raises(MotionPlanningError, match="joint limits"):
                 approach_path(station, hand, gik.p_HP, gik.c_H, q, motion)
     assert plans[True].best.score > plans[False].best.score
