@@ -37,7 +37,7 @@ def targets(station: Station, n: int, seed: int = 0) -> list:
     out = []
     while len(out) < n:
         q = rng.uniform(station.q_lower, station.q_upper)
-        if station.min_distance(q, max_distance=0.0)[0] < 0:
+        if station.min_distance(q, max_distance=0.0, real=True)[0] < 0:
             continue
         station.set_q(q)
         out.append((q, station.pose(station.robot.hand_frame)))

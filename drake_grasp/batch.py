@@ -64,19 +64,23 @@ def verifier() -> Path | None:
 # -- in the worker ---------------------------------------------------------------------------
 def plan_options(row: Row):
     """The row's PlanOptions, as the command line makes them from the same options."""
-    from . import IKOptions, MotionOptions, PlanOptions, RankingOptions  # the package's public names
+    from . import PlanOptions, RankingOptions  # the package's public names
 
-    margins = (("collision_margin", row.margin), ("table_margin", row.table_margin))
     extra = (("friction_coefficient", row.mu), ("density", row.density))
     return PlanOptions(
         voxel_pitch=row.pitch,
-        ik=IKOptions(**{k: v for k, v in margins if v is not None}),
-        motion=MotionOptions() if row.margin is None else MotionOptions(margin=row.margin),
         ranking=RankingOptions(rule=row.rule),
         strict=row.strict,
         plan_motion=row.motion,
         **{k: v for k, v in extra if v is not None},
-    )
+    ).with_margins(row_margins(row))
+
+
+def row_margins(row: Row) -> dict:
+    """The margins the row sets, by their option names."""
+    given = (("collision_margin", row.margin), ("table_margin", row.table_margin),
+             ("object_margin", row.object_margin))  # fmt: skip
+    return {k: v for k, v in given if v is not None}
 
 
 def plan(row: Row):
@@ -94,6 +98,8 @@ def plan(row: Row):
             scene = dataclasses.replace(scene, target=_turned(scene.target, row.rpy_deg))
         if row.robot is not None:
             scene = scene.with_robot(row.robot)
+        # The row's margins replace the scene file's, as the command line's flags do.
+        scene = dataclasses.replace(scene, margins={**scene.margins, **row_margins(row)})
         return plan_scene(scene, options=options)
     return plan_grasp(
         row.object,

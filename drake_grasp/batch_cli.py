@@ -32,6 +32,7 @@ def register(sub) -> None:
     sweep.add_argument("--robot", default=None, help="shipped robot name or ROBOT.yaml")
     sweep.add_argument("--scale", type=float, default=None, help="multiplies the mesh coordinates")
     for flag, what in (("--margin", "collision margin [m]"), ("--table-margin", "table margin [m]"),
+                       ("--object-margin", "margin from the grasped object [m]"),
                        ("--pitch", "voxel pitch [m]"), ("--mu", "friction coefficient"),
                        ("--density", "object density [kg/m^3]")):  # fmt: skip
         sweep.add_argument(flag, type=float, default=None, help=what)
@@ -64,7 +65,17 @@ def run_sweep_command(args) -> int:
     from .manifest import make_rows
 
     values = {"object": args.object, "orientations": args.orientations, "seed": args.seed}
-    for key in ("robot", "scale", "margin", "table_margin", "pitch", "mu", "density", "rule"):
+    for key in (
+        "robot",
+        "scale",
+        "margin",
+        "table_margin",
+        "object_margin",
+        "pitch",
+        "mu",
+        "density",
+        "rule",
+    ):
         if getattr(args, key) is not None:
             values[key] = getattr(args, key)
     if args.strict:

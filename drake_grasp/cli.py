@@ -104,13 +104,12 @@ def _plan_options(p, default_out=None, default_plot=None):
     p.add_argument("--force", action="store_true", help="replace --out/--plot even if not ours")
     p.add_argument("--robot", default=None, help="shipped robot name or ROBOT.yaml (default: humanoid_right)")
     p.add_argument("--pitch", type=float, default=None, help="voxel pitch [m]")
-    p.add_argument("--margin", type=float, default=None, help="collision margin [m] (default 0.01)")
-    p.add_argument(
-        "--table-margin",
-        type=float,
-        default=None,
-        help="margin from the table the object rests on [m] (default 0.003)",
-    )
+    p.add_argument("--margin", type=float, default=None,
+                   help="collision margin from obstacles and the arm itself [m] (default 0.01)")  # fmt: skip
+    p.add_argument("--table-margin", type=float, default=None,
+                   help="margin from the table the object rests on [m] (default 0.003)")  # fmt: skip
+    p.add_argument("--object-margin", type=float, default=None,
+                   help="margin from the grasped object, but for the pads [m] (default 0.002)")  # fmt: skip
     p.add_argument("--strict", action="store_true",
                    help="the paper's rule: perpendicular COM rays; theta_6 and elevation only")  # fmt: skip
     p.add_argument(
@@ -280,18 +279,16 @@ def _summary(plan, out, plot=None) -> str:
 
 
 def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
-    from . import IKOptions, InputError, MotionOptions, PlanOptions, RankingOptions
+    from . import InputError, PlanOptions, RankingOptions
     from .bounds import memory_ceiling, step
     from .planner import plan_grasp, plan_scene
     from .robots import get_robot
 
     if (object_path is None) == (scene_path is None):
         raise InputError("give either an OBJECT mesh or --scene SCENE.yaml")
-    margins = {}
-    if args.margin is not None:
-        margins["collision_margin"] = args.margin
-    if args.table_margin is not None:
-        margins["table_margin"] = args.table_margin
+    given = (("collision_margin", args.margin), ("table_margin", args.table_margin),
+             ("object_margin", args.object_margin))  # fmt: skip
+    margins = {k: v for k, v in given if v is not None}
     extra = {}
     if args.mu is not None:
         extra["friction_coefficient"] = args.mu
@@ -301,8 +298,6 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         extra["human"] = args.human
     options = PlanOptions(
         voxel_pitch=args.pitch,
-        ik=IKOptions(**margins),
-        motion=MotionOptions() if args.margin is None else MotionOptions(margin=args.margin),
         ranking=RankingOptions(rule=args.rule),
         strict=args.strict,
         exhaustive=args.exhaustive,
@@ -311,7 +306,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         **extra,
         plan_motion=not args.no_motion,
         progress=not args.quiet and sys.stderr.isatty(),
-    )
+    ).with_margins(margins)
     from .outputs import Output
 
     # Without --out the plan is written beside the caller, named after the input.
@@ -336,6 +331,8 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
             scene = load_scene(scene_path)
             if args.robot is not None:
                 scene = scene.with_robot(args.robot)
+            # The flags' margins replace the scene file's (which replace the options').
+            scene = dataclasses.replace(scene, margins={**scene.margins, **margins})
             scene = dataclasses.replace(scene, robot=get_robot(scene.robot))
             _check_outputs(outputs, [*inputs, *scene.files()], args.force)
             plan = plan_scene(scene, options=options, started=args.started)

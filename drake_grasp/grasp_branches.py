@@ -468,14 +468,17 @@ class GraspBranches(HandFree, BranchRefinement):
         self.gik.station.set_q(q_full)
         self.gik.counts["distance_queries"] += 1
         port, ctx = self._query
-        pairs = port.Eval(ctx).ComputeSignedDistancePairwiseClosestPoints(keep)
-        close = [d for d in pairs if d.distance < keep]
+        st = self.gik.station
+        objects, offset = st.object_geometry_ids, st.object_offset  # the station's measure
+        pairs = port.Eval(ctx).ComputeSignedDistancePairwiseClosestPoints(keep + max(0.0, -offset))
+        close = [(d.distance + (offset if d.id_A in objects or d.id_B in objects else 0.0), d) for d in pairs]
+        close = [(dist, d) for dist, d in close if dist < keep]
         if not close:
             return 0.0, False, None
-        d = min(close, key=lambda d: d.distance)
+        dist, d = min(close, key=lambda x: x[0])
         ids = {d.id_A, d.id_B}
         hand = bool(ids & self.hand_ids and ids & self.scene_ids)
-        return keep - d.distance, hand, self.reach.pair(d.id_A, d.id_B)
+        return keep - dist, hand, self.reach.pair(d.id_A, d.id_B)
 
     def _in_table(self, q: np.ndarray) -> np.ndarray:
         """Whether some joint's axis point lies inside the table box, per posture (M,)."""

@@ -65,7 +65,7 @@ class HandFree:
         hs, margin = self.gik.hand_sweep, self.gik.options.collision_margin
         self.gik.counts["hand_queries"] += 1
         close = hs._blocked(R_WL, p_WL)[1]
-        return max(0.0, margin - min((d.distance for d in close), default=margin))
+        return max(0.0, margin - min((dist for dist, _ in close), default=margin))
 
     def _arc(self, sign, psi, slide, basis) -> SweepResult:
         e1, e2 = basis

@@ -112,6 +112,9 @@ class HandSweep:
         self._points_B = np.vstack(points)
         self._owners = owners
         self._table = None  # (lo_xy, hi_xy, top_z): checked in numpy, not by the scene graph
+        # The station's measure (see Station): the table's box is lowered, the object counts
+        # this much farther than it is.
+        self.support_offset, self.object_offset = station.support_offset, station.object_offset
         rest = []
         for name, X_WG, shape, is_obj in station.environment:
             if name == "table" and isinstance(shape, Box):
@@ -121,6 +124,8 @@ class HandSweep:
             else:
                 rest.append((name, X_WG, shape, is_obj))
         objects = register_environment(plant, rest)
+        self._object_ids = frozenset(objects)
+        self._object_names = frozenset(station.object_geometry_names)
         plant.Finalize()
         if pads and objects:
             scene_graph.collision_filter_manager().Apply(
@@ -169,22 +174,34 @@ class HandSweep:
         return M @ self._K, g + M @ k
 
     def _blocked(self, R_WL: np.ndarray, p_WL: np.ndarray):
-        """The distance pairs closer than the margin with the hand body at (R_WL, p_WL)."""
+        """``(query, [(distance, pair)])``: the pairs closer than the margin with the hand body
+        at (R_WL, p_WL), their distances in the station's measure (the object's counted
+        ``object_offset`` farther)."""
         self.plant.SetFreeBodyPose(self.plant_context, self.body, RigidTransform(RotationMatrix(R_WL), p_WL))
         query = self.scene_graph.get_query_output_port().Eval(self.sg_context)
-        return query, [
-            d
-            # Ask a millimetre beyond the margin: the broad phase may drop pairs at its cut-off.
-            for d in query.ComputeSignedDistancePairwiseClosestPoints(self.margin + 0.001)
-            if d.distance < self.margin
-        ]
+        # Ask a millimetre beyond the margin: the broad phase may drop pairs at its cut-off.
+        reach = self.margin + 0.001 + max(0.0, -self.object_offset)
+        close = []
+        for d in query.ComputeSignedDistancePairwiseClosestPoints(reach):
+            dist = d.distance + (self.object_offset if {d.id_A, d.id_B} & self._object_ids else 0.0)
+            if dist < self.margin:
+                close.append((dist, d))
+        return query, close
+
+    def real_distance(self, scene: str, distance: float) -> float:
+        """The real distance [m] to the scene geometry named ``scene`` of a distance in the
+        station's measure."""
+        if scene == "table":
+            return distance - self.support_offset
+        return distance - (self.object_offset if scene in self._object_names else 0.0)
 
     def scene_gaps(self, R_WL: np.ndarray, p_WL: np.ndarray) -> np.ndarray:
         """The hand's least distance [m] to the object and the obstacles (the table aside) at
-        each hand body pose (n, 3, 3), (n, 3); inf where every pair is beyond the margin."""
+        each hand body pose (n, 3, 3), (n, 3), in the station's measure; inf where every pair
+        is beyond the margin."""
         out = np.full(len(p_WL), np.inf)
         for k in range(len(p_WL)):
-            out[k] = min((d.distance for d in self._blocked(R_WL[k], p_WL[k])[1]), default=np.inf)
+            out[k] = min((dist for dist, _ in self._blocked(R_WL[k], p_WL[k])[1]), default=np.inf)
         return out
 
     def body_poses(self, g, y, sign: int, psi: np.ndarray, basis=None, slide=(0.0, 0.0)) -> tuple:
@@ -198,7 +215,8 @@ class HandSweep:
 
     def blocking_pairs(self, X_WH: RigidTransform) -> list:
         """``(hand geometry, scene geometry, distance [m])`` of every pair closer than the
-        margin with the hand at X_WH."""
+        margin with the hand at X_WH (distances in the station's measure: see
+        :meth:`real_distance`)."""
         X_WL = X_WH.multiply(self.X_HL)
         out = self._pairs(*self._blocked(X_WL.rotation().matrix(), X_WL.translation()))
         gap, k = self.table_gaps(X_WL.rotation().matrix()[None], X_WL.translation()[None])
@@ -211,13 +229,13 @@ class HandSweep:
         """``(hand geometry, scene geometry, distance)`` of the close pairs of a query."""
         inspector = query.inspector()
         out = []
-        for d in close:
+        for dist, d in close:
             names = {}
             for gid in (d.id_A, d.id_B):
                 key = "scene" if inspector.GetFrameId(gid) == inspector.world_frame_id() else "hand"
                 names[key] = inspector.GetName(gid).split("::")[-1]
             if "scene" in names and "hand" in names:
-                out.append((names["hand"], names["scene"], float(d.distance)))
+                out.append((names["hand"], names["scene"], float(dist)))
         return out
 
     def table_gaps(self, R_WL: np.ndarray, p_WL: np.ndarray) -> tuple:
@@ -285,7 +303,7 @@ class HandSweep:
                 if not close:
                     out[i] = (float(self._slides[0][0]), float(self._slides[0][1]))
                     continue
-                short[i] = self.margin - min(d.distance for d in close)
+                short[i] = self.margin - min(dist for dist, _ in close)
         todo = np.array([i for i in range(len(psi)) if out[i] is None and short[i] <= self._slide_reach], int)
         if not len(todo) or len(self._slides) < 2:
             return out
@@ -333,7 +351,10 @@ class HandSweep:
                 if scene not in nearest or d < nearest[scene][1]:
                     nearest[scene] = (hand, d)
         order = sorted(nearest.items(), key=lambda kv: kv[1][1])
-        return tuple(f"{hand} and {scene} at {d * 1000:.1f} mm" for scene, (hand, d) in order)
+        return tuple(
+            f"{hand} and {scene} at {self.real_distance(scene, d) * 1000:.1f} mm"
+            for scene, (hand, d) in order
+        )
 
     def _edge(self, inside: float, outside: float, rim, iterations: int = 3) -> float:
         """The last free rotation between a free one (inside) and a blocked one (outside)."""

@@ -35,8 +35,12 @@ class IKOptions:
 
     position_bound: float = 0.0005  # [m] the contact line's offset from midway between the pads
     angle_bound_deg: float = 0.5  # closing axis tolerance in the program [deg]
-    collision_margin: float = 0.01  # distance kept from the object, obstacles and self [m]
-    table_margin: float = 0.003  # distance kept from the support surface (the table) [m]
+    # The three margins (docs/method.md, "Margins") [m]: from the obstacles and the arm's
+    # own links; from the support surface the object rests on; and from the grasped object,
+    # for every geometry of the hand and arm but the two pads (which touch it).
+    collision_margin: float = 0.01
+    table_margin: float = 0.003
+    object_margin: float = 0.002
     pad_inset: float = 0.001  # [m] contacts stay this far inside the pads' edges
     # The hand alone must back off this far along its approach axis from the grasp, clear by
     # the margin (checked every backoff_step): a grasp the hand cannot leave it cannot reach
@@ -80,6 +84,7 @@ class IKOptions:
             "angle_bound_deg": 0 < self.angle_bound_deg < self.verify_angle_tol_deg,
             "collision_margin": 0 <= self.collision_margin < 0.2,
             "table_margin": 0 <= self.table_margin < 0.2,
+            "object_margin": 0 <= self.object_margin < 0.2,
             "pad_inset": 0 <= self.pad_inset < 0.02,
             "backoff": 0 <= self.backoff <= 0.5,
             "backoff_step": self.backoff_step > 0,
@@ -109,7 +114,7 @@ class Verification:
     position_error: float  # [m]
     angle_error_deg: float
     within_limits: bool
-    min_distance: float  # smallest checked distance [m] (inf when nothing is near)
+    min_distance: float  # [m] real distance of the pair nearest its margin (inf when nothing is near)
     closest_pair: tuple | None
     ok: bool
     reason: str  # empty when ok
@@ -254,7 +259,8 @@ class GraspIK:
                 self.world, arc.approach_W, self.hand, self.c_H, 0.0, arc.half_width
             )
         if collisions:
-            ik.AddMinimumDistanceLowerBoundConstraint(o.collision_margin, 0.01)
+            for c in st.distance_constraints(o.collision_margin, 0.01):
+                ik.get_mutable_prog().AddConstraint(c, q)
         prog = ik.get_mutable_prog()
         w6 = 1.0 / np.radians(o.wrist_scale_deg) ** 2
         prog.AddQuadraticCost(np.array([[2 * w6]]), np.zeros(1), [q[st.wrist_index]])
@@ -306,7 +312,7 @@ class GraspIK:
         if aerr > o.verify_angle_tol_deg:
             reasons.append(f"closing axis {aerr:.2f} deg off the couple")
         if dist < o.collision_margin - o.verify_distance_slack:
-            real = dist - (st.support_offset if "table" in pair else 0.0)
+            real = st.real_distance(dist, pair)
             kind = "collision" if real < 0 else "too close"
             reasons.append(f"{kind}: {pair[0]} and {pair[1]} at {real * 1000:.1f} mm")
         clear = not dist < o.collision_margin - o.verify_distance_slack
@@ -314,8 +320,7 @@ class GraspIK:
         if not reasons:
             why, lost = self.backoff.check(q_full, X_WH)
             reasons += [why] if why else []
-        if pair is not None and "table" in pair:
-            dist -= st.support_offset  # report the distance to the real table top
+        dist = st.real_distance(dist, pair)  # reported as it is
         return Verification(perr, aerr, within, dist, pair, not reasons, "; ".join(reasons), clear, lost)
 
     def pad_point(self, X_WH: RigidTransform, g: np.ndarray) -> np.ndarray:

@@ -38,8 +38,10 @@ from .errors import InputError
 from .yamlio import Reader
 
 KEYS = ("id", "object", "scene", "scale", "xyz", "rpy_deg", "orientations", "seed", "robot", "motion",
-        "margin", "table_margin", "pitch", "mu", "density", "rule", "strict", "body")  # fmt: skip
-NUMBERS = {"scale": True, "margin": True, "table_margin": False, "pitch": True, "mu": True, "density": True}
+        "margin", "table_margin", "object_margin", "pitch", "mu", "density", "rule", "strict",
+        "body")  # fmt: skip
+NUMBERS = {"scale": True, "margin": True, "table_margin": False, "object_margin": False, "pitch": True,
+           "mu": True, "density": True}  # fmt: skip
 RULES = ("score", "lexicographic")
 ID_CHARS = re.compile(r"[A-Za-z0-9._-]+")
 MAX_ORIENTATIONS = 100_000
@@ -64,6 +66,7 @@ class Row:
     motion: bool = True  # also plan the reaching motion
     margin: float | None = None  # [m] collision margin
     table_margin: float | None = None  # [m]
+    object_margin: float | None = None  # [m] from the grasped object (all but the pads)
     pitch: float | None = None  # [m] voxel pitch
     mu: float | None = None  # friction coefficient
     density: float | None = None  # [kg/m^3]

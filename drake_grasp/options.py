@@ -12,6 +12,9 @@ from .motion import MotionOptions
 from .ranking import RankingOptions
 from .settings import check_types
 
+# The three margins, by their names in IKOptions and the plan's options (docs/method.md).
+MARGINS = ("collision_margin", "table_margin", "object_margin")
+
 
 @dataclass(frozen=True)
 class PlanOptions:
@@ -106,6 +109,20 @@ class PlanOptions:
         d = dataclasses.asdict(self)
         d.pop("progress")
         return d
+
+    def with_margins(self, margins: dict) -> PlanOptions:
+        """These options with the margins given by name (``collision_margin``,
+        ``table_margin``, ``object_margin`` [m]; docs/method.md, "Margins") replaced; the
+        reaching motion keeps the collision margin the IK keeps."""
+        unknown = set(margins) - set(MARGINS)
+        if unknown:
+            raise OptionsError(f"unknown margins {sorted(unknown)}; margins are {', '.join(MARGINS)}")
+        if not margins:
+            return self
+        motion = self.motion
+        if "collision_margin" in margins:
+            motion = dataclasses.replace(motion, margin=margins["collision_margin"])
+        return dataclasses.replace(self, ik=dataclasses.replace(self.ik, **margins), motion=motion)
 
     @classmethod
     def from_dict(cls, d: dict) -> PlanOptions:

@@ -117,6 +117,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if not isinstance(scene, str | os.PathLike):
             raise SceneError(f"give a Scene or a scene file path, got {type(scene).__name__}: {scene!r:.60}")
         scene = load_scene(file_path(scene))
+    o = o.with_margins(scene.margins)
     spec = get_robot(scene.robot)
     if scene.home_q is not None:
         spec = dataclasses.replace(spec, home_q=home_posture(scene.home_q, spec))
@@ -150,6 +151,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
             ObjectPlacement(t.mesh.stem, shape.mesh_O, X_WO, decompose=fitting),
             scene.obstacles,
             support_offset=o.ik.collision_margin - o.ik.table_margin,
+            object_offset=o.ik.collision_margin - o.ik.object_margin,
         ),
         o.ik,
         scene.human or o.human,

@@ -12,9 +12,12 @@ A scene file (paths relative to the file)::
       - {name: can, cylinder: {radius: 0.03, length: 0.12}, xyz: [0.3, 0.15, 0.06]}
       - {name: orange, sphere: {radius: 0.04}, xyz: [0.4, -0.2, 0.04]}
       - {name: lamp, mesh: lamp.stl, scale: 0.001, xyz: [0.5, 0.3, 0.0]}
+    margins: {collision: 0.01, table: 0.003, object: 0.002}
 
-An obstacle's frame K is at the centre of a box, cylinder (along its z) or sphere, or at a
-mesh's own origin. ``target.xyz`` defaults to resting on the table at the robot's spot.
+``margins`` (each optional, metres) replace the plan options' collision, table and object
+margins for this scene; the command line's flags replace the file's. An obstacle's frame K
+is at the centre of a box, cylinder (along its z) or sphere, or at a mesh's own origin.
+``target.xyz`` defaults to resting on the table at the robot's spot.
 """
 
 from __future__ import annotations
@@ -203,6 +206,9 @@ class Scene:
     home_q: tuple | None = None  # [rad]; None: the robot's own home posture
     human: str | None = None  # a human model's name or fitted file; None: the plan options'
     source: Path | None = None
+    # Margins the scene sets [m], by option name (collision_margin, table_margin,
+    # object_margin; docs/method.md, "Margins"): they replace the plan options' own.
+    margins: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if not isinstance(self.target, Target):
@@ -221,6 +227,12 @@ class Scene:
         object.__setattr__(self, "obstacles", obstacles)
         if not isinstance(self.table, Table):
             raise SceneError(f"table must be a Table, got {type(self.table).__name__}")
+        from .options import MARGINS
+
+        if not isinstance(self.margins, dict) or set(self.margins) - set(MARGINS):
+            raise SceneError(
+                f"margins must be a dict with keys of {', '.join(MARGINS)}, got {self.margins!r:.80}"
+            )
         if self.human is not None and not isinstance(self.human, str):
             raise SceneError(
                 f"human must be a model's name or a fitted file, got {type(self.human).__name__}"
@@ -251,6 +263,7 @@ class Scene:
             "source": relative_to_repo(self.source) if self.source else None,
             "table": self.table.to_dict(),
             "obstacles": [ob.to_dict() for ob in self.obstacles],
+            "margins": dict(self.margins),
         }
 
 
@@ -310,7 +323,9 @@ def load_scene(path: str | os.PathLike) -> Scene:
         raise SceneError(f"scene file not found: {path}")
     r = _Reader(path)
     root = r.compose("the scene file")
-    top = r.mapping(root, "the scene", ("robot", "human", "table", "target", "obstacles"), ("target",))
+    top = r.mapping(
+        root, "the scene", ("robot", "human", "table", "target", "obstacles", "margins"), ("target",)
+    )
     t = r.mapping(top["target"], "target", ("mesh", "scale", "body", "xyz", "rpy_deg"), ("mesh",))
     rpy = r.vector(t["rpy_deg"], "target.rpy_deg", 3) if "rpy_deg" in t else (0.0, 0.0, 0.0)
     target = Target(
@@ -345,6 +360,13 @@ def load_scene(path: str | os.PathLike) -> Scene:
             **({"size": r.vector(tb["size"], "table.size", 3, positive=True)} if "size" in tb else {}),
             **({"center_xy": r.vector(tb["center_xy"], "table.center_xy", 2)} if "center_xy" in tb else {}),
         )
+    margins = {}
+    if "margins" in top:
+        mg = r.mapping(top["margins"], "margins", ("collision", "table", "object"))
+        for k, v in mg.items():
+            margins[f"{k}_margin"] = r.number(v, f"margins.{k}")
+            if not 0 <= margins[f"{k}_margin"] < 0.2:
+                r.fail(v, f"margins.{k} must be at least 0 and below 0.2 m, got {v.value}")
     obstacles = []
     if "obstacles" in top:
         seq = top["obstacles"]
@@ -365,6 +387,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
         home_q=home,
         human=human,
         source=path.resolve(),
+        margins=margins,
     )
 
 

@@ -56,13 +56,16 @@ class ObjectPlacement:
 @dataclass(frozen=True, eq=False)
 class StationSetup:
     """What a station is built from: the robot, the table, the object and the obstacles, and
-    how far the table's collision box is lowered (``support_offset``, see :class:`Station`)."""
+    the offsets that let one margin stand for three (see :class:`Station`): how far the
+    table's collision box is lowered (``support_offset``) and how much farther than measured
+    the object counts (``object_offset``)."""
 
     robot: RobotSpec
     table: Table = field(default_factory=Table)
     object: ObjectPlacement | None = None
     obstacles: tuple = ()
-    support_offset: float = 0.0  # [m]
+    support_offset: float = 0.0  # [m] the collision margin less the table margin
+    object_offset: float = 0.0  # [m] the collision margin less the object margin
 
     @functools.cached_property
     def key(self) -> bytes:
@@ -75,6 +78,7 @@ class StationSetup:
                                       obj.decompose),
             tuple(repr(ob.to_dict()) for ob in self.obstacles),
             self.support_offset,
+            self.object_offset,
         )  # fmt: skip
         return hashlib.sha256(pickle.dumps(parts)).digest()
 
@@ -130,11 +134,14 @@ class Station:
     The finger pads are filtered against the object (they may touch it); every other pair
     of the hand and arm against the object and the table is checked.
 
-    One margin serves the obstacles and a smaller one the table the object rests on: the
-    table's collision box sits ``support_offset`` (collision margin minus table margin) below
-    the real table top, so that keeping the collision margin from it keeps the table margin
-    from the real top. :meth:`min_distance` reports distances to that box unless asked for
-    the real ones.
+    Three margins (docs/method.md, "Margins"), one measure: every distance the station
+    reports is measured against the collision margin. The table's collision box sits
+    ``support_offset`` (collision margin less table margin) below the real table top, and a
+    pair with the object counts ``object_offset`` (collision margin less object margin)
+    farther than it is, so that keeping the collision margin keeps the table margin from
+    the real top and the object margin from the object. :meth:`min_distance` reports the
+    real distances when asked; :meth:`distance_constraints` keeps the same measure in an
+    optimization.
     """
 
     def __init__(self, setup: StationSetup, *, meshcat=None):
@@ -145,6 +152,8 @@ class Station:
         self.setup = setup
         self.robot = robot
         self.support_offset = float(setup.support_offset)
+        self.object_offset = float(setup.object_offset)
+        self._constraint_contexts = None  # (scene, object) contexts of distance_constraints
         self._labels = {}  # geometry id -> label (a geometry's label never changes)
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
@@ -332,26 +341,81 @@ class Station:
         )
 
     def min_distance(self, q_full: np.ndarray, *, max_distance: float = 0.05, real: bool = False) -> tuple:
-        """Smallest signed distance among the checked geometry pairs at q, and that pair.
+        """Smallest distance among the checked geometry pairs at q, and that pair.
 
         Returns ``(distance [m], (name_a, name_b))``; ``(inf, None)`` if no pair is within
-        ``max_distance``. Distances to the table are to its lowered collision box, unless
-        ``real``: then to the real table top (the box's distance less ``support_offset``).
+        ``max_distance``. The distance is measured against the collision margin (the table's
+        lowered box, the object ``object_offset`` farther, see :class:`Station`), unless
+        ``real``: then it is the real signed distance (negative: penetration).
         """
         self.set_q(q_full)
         query = self.scene_graph.get_query_output_port().Eval(
             self.scene_graph.GetMyContextFromRoot(self.context)
         )
         inspector = query.inspector()
+        objects = self.object_geometry_ids
         best, pair = np.inf, None
-        for d in query.ComputeSignedDistancePairwiseClosestPoints(
-            max_distance + max(0.0, self.support_offset)
-        ):
+        reach = max_distance + max(0.0, self.support_offset, -self.object_offset)
+        for d in query.ComputeSignedDistancePairwiseClosestPoints(reach):
             names = (self._geometry_label(inspector, d.id_A), self._geometry_label(inspector, d.id_B))
-            dist = d.distance - (self.support_offset if real and "table" in names else 0.0)
+            if real:
+                dist = d.distance - (self.support_offset if "table" in names else 0.0)
+            else:
+                dist = d.distance + (self.object_offset if d.id_A in objects or d.id_B in objects else 0.0)
             if dist < best and dist <= max_distance:
                 best, pair = dist, names
         return best, pair
+
+    def real_distance(self, distance: float, pair) -> float:
+        """The real distance [m] of a pair :meth:`min_distance` reported in its measure."""
+        if pair is None:
+            return distance
+        if "table" in pair:
+            return distance - self.support_offset
+        if any(n.split("/")[-1] in self.object_geometry_names for n in pair):
+            return distance - self.object_offset
+        return distance
+
+    def distance_constraints(self, bound: float, influence: float) -> list:
+        """Drake ``MinimumDistanceLowerBoundConstraint`` s on the plant's positions that keep
+        ``bound`` [m] in the measure of :meth:`min_distance`: one over every checked pair;
+        with an object offset, one over every pair but the object's and one over the object's
+        at ``bound - object_offset`` (never below zero: nothing but the pads enters the
+        object). Each evaluates on a context of its own, which the station keeps."""
+        from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint as MinDist
+
+        if self.object_offset == 0.0 or not self.object_geometry_ids:
+            return [MinDist(self.plant, bound, self.plant_context, None, influence)]
+        scene, obj = self._contexts_by_margin()
+        return [
+            MinDist(self.plant, bound, scene, None, influence),
+            MinDist(self.plant, max(0.0, bound - self.object_offset), obj, None, influence),
+        ]
+
+    def _contexts_by_margin(self) -> tuple:
+        """Two plant contexts of the diagram: one checking every pair but the robot's with the
+        object, one checking those alone (collision filters of their own contexts)."""
+        if self._constraint_contexts is None:
+            inspector = self.scene_graph.model_inspector()
+            world = inspector.world_frame_id()
+            ids = inspector.GetAllGeometryIds(Role.kProximity)
+            robot = GeometrySet([g for g in ids if inspector.GetFrameId(g) != world])
+            objects = GeometrySet(list(self.object_geometry_ids))
+            rest = GeometrySet(
+                [g for g in ids if inspector.GetFrameId(g) == world and g not in self.object_geometry_ids]
+            )
+            out = []
+            for declaration in (
+                CollisionFilterDeclaration().ExcludeBetween(robot, objects),
+                CollisionFilterDeclaration().ExcludeWithin(robot).ExcludeBetween(robot, rest),
+            ):
+                root = self.diagram.CreateDefaultContext()
+                self.scene_graph.collision_filter_manager(
+                    self.scene_graph.GetMyMutableContextFromRoot(root)
+                ).Apply(declaration)
+                out.append((root, self.plant.GetMyMutableContextFromRoot(root)))
+            self._constraint_contexts = tuple(out)
+        return tuple(plant_context for _, plant_context in self._constraint_contexts)
 
     def _geometry_label(self, inspector, gid) -> str:
         labels = self._labels

@@ -176,7 +176,7 @@ def assert_best_is_real(plan, tmp_path):
     ik = dg.PlanOptions.from_dict(plan.options).ik  # the margins the plan was made with
     plant, ctx = independent_plant(plan)
     assert_holds_the_couple(plan, plant, ctx, plan.best)
-    least = min(ik.collision_margin, ik.table_margin)
+    least = min(ik.collision_margin, ik.table_margin, ik.object_margin)
     assert plan.best.min_distance >= least - ik.verify_distance_slack
     assert_checker_passes(plan, tmp_path)
 

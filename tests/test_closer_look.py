@@ -16,7 +16,9 @@ from drake_grasp.candidates import Code
 from drake_grasp.scene import Obstacle
 
 BOX_IN_FRONT = REPO / "models" / "scenes" / "box_in_front.yaml"
-GRASP = dg.PlanOptions(plan_motion=False)
+# The witnesses below were found with the object kept at the collision margin (1 cm), as
+# every geometry but the pads once was: the stage they test is what finds their grasps there.
+GRASP = dg.PlanOptions(plan_motion=False).with_margins({"object_margin": 0.01})
 OFF = dataclasses.replace(GRASP, closer_look=None)
 BEST_ONLY = dataclasses.replace(GRASP, full_looks=False)
 

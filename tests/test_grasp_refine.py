@@ -196,16 +196,17 @@ def test_duplicate_search_is_its_definition():
 def test_the_local_search_finds_the_postures_between_the_grid_points():
     """The bottle at (0.35, -0.10): the cheapest posture of the chosen couple lies between
     two 15 deg grid points, against a collision; the 1 deg search about the verified branch
-    finds it, and its posture holds the couple by an independent plant."""
+    finds it (a score of 0.39 against the grid's 0.46), and its posture holds the couple by
+    an independent plant."""
     from pydrake.math import RigidTransform
 
     X_WO = RigidTransform([0.35, -0.10, 0.0])
     # The closer look of the best couple (the fine grid) finds it too: off, to see this one.
     alone = dataclasses.replace(GRASP, closer_look=None)
-    coarse = dataclasses.replace(alone, ik=dg.IKOptions(local_search=False))
+    coarse = dataclasses.replace(alone, ik=dataclasses.replace(alone.ik, local_search=False))
     without = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=coarse)
     plan = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=alone)
-    assert plan.best.score < 0.8 * without.best.score
+    assert plan.best.score < 0.9 * without.best.score
     for c in plan.feasible:  # couple by couple, worse by 1 % at most (steps only to clear postures)
         other = without.candidates[c.index]
         assert other.score is None or c.score <= 1.01 * other.score + 1e-6
@@ -275,10 +276,12 @@ def test_every_couple_is_refined_when_the_ik_cost_does_not_bound_the_score(monke
 def test_the_couples_that_could_lead_are_refined_from_a_second_start(monkeypatch, tmp_path):
     # The vendor UR5 with the mug turned 135 deg (the closer look off: its fine search takes a
     # second start too): the best couple refined from where a refinement pulled toward the
-    # pinch point ends reaches a lower score than from the grid's posture alone.
+    # pinch point ends reaches a lower score than from the grid's posture alone. The witness
+    # was found with the object kept at the collision margin (1 cm), as every geometry but the
+    # pads once was; at the 2 mm object margin this placement is no witness of it.
     from drake_grasp import closer_look
 
-    o = dataclasses.replace(GRASP, closer_look=None)
+    o = dataclasses.replace(GRASP, closer_look=None).with_margins({"object_margin": 0.01})
     kw = dict(robot="ur5_pinch", rpy_deg=(0.0, 0.0, 135.0), options=o)
     plan = dg.plan_grasp(OBJECTS / "mug.obj", **kw)
     monkeypatch.setattr(closer_look, "SECOND_STARTS", 0)

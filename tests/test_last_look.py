@@ -15,7 +15,9 @@ from benchmarks import corpus
 from drake_grasp import closer_look
 from drake_grasp.candidates import BASE_FIELDS, Candidate, Code
 
-GRASP = dg.PlanOptions(plan_motion=False)
+# The witnesses below were found with the object kept at the collision margin (1 cm), as
+# every geometry but the pads once was: the stage they test is what finds their grasps there.
+GRASP = dg.PlanOptions(plan_motion=False).with_margins({"object_margin": 0.01})
 # robosuite's bread (nobody here wrote it) at 74 mm, lying as the wild benchmark's eighth draw
 # puts it: nearly as wide as the hand's 80 mm opening, its clear postures lie between the fast
 # grid's rotations.

@@ -32,7 +32,9 @@ def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
         assert np.degrees(q[plant.GetJointByName("wrist_flexion").position_start()]) == pytest.approx(
             c.wrist_joint_angle_deg
         )
-        assert c.min_distance >= 0.009  # the 1 cm margin, less the verification slack
+        # The real distance of the pair nearest its margin: the object's (2 mm) at least, less
+        # the verification's slack (each pair's own margin: tests/test_margins.py).
+        assert c.min_distance >= plan.options["ik"]["object_margin"] - 0.001
 
 
 def test_best_is_the_minimum_score_and_pareto_contains_it(bottle_plan):

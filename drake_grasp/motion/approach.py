@@ -75,7 +75,8 @@ def _waypoint(st, hand, p_HP, p, X_WH, q_last, o, follower, dp_W, elbow_offset):
     held = 0
     if result.is_success() and st.min_distance(result.GetSolution(ik.q()))[0] < o.margin - o.margin_slack:
         # A redundant arm can drift into itself or the scene: keep the margin explicitly.
-        ik.AddMinimumDistanceLowerBoundConstraint(o.margin, o.influence_distance)
+        for c in st.distance_constraints(o.margin, o.influence_distance):
+            ik.get_mutable_prog().AddConstraint(c, ik.q())
         result = Solve(ik.prog(), q_last)
         held = 1
     return (result.GetSolution(ik.q()), held) if result.is_success() else None
@@ -114,6 +115,6 @@ def why_not(st, hand, p_HP, p, X_WH, q_seed, o) -> tuple:
     if pair is not None and d < o.margin:
         return (
             MotionPlanningError.COLLISION,
-            f"a collision stops it ({pair[0]} and {pair[1]} at {d * 1000:.1f} mm)",
+            f"a collision stops it ({pair[0]} and {pair[1]} at {st.real_distance(d, pair) * 1000:.1f} mm)",
         )
     return MotionPlanningError.OPTIMIZER, "the solver found no posture (near the joint limits or a collision)"

@@ -78,7 +78,7 @@ def clearance(station, q, pre_index: int, o) -> tuple:
     ``check_clearance``. Returns ``(distance, pair)``."""
     least, closest, worst = np.inf, None, 0
     for i, qi in enumerate(q):
-        dist, pair = station.min_distance(qi, max_distance=o.query_distance)
+        dist, pair = station.min_distance(qi, max_distance=o.query_distance, real=True)
         if dist < least:
             least, closest, worst = dist, pair, i
     if least < o.check_clearance:

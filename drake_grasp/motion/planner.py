@@ -53,7 +53,7 @@ class MotionPlanner:
             MotionPlanningError: with the kind and the stretch that failed.
         """
         st, o = self.station, self.options
-        d, pair = st.min_distance(q_home, max_distance=o.query_distance)
+        d, pair = st.min_distance(q_home, max_distance=o.query_distance, real=True)
         if d < o.check_clearance:
             raise MotionPlanningError(
                 f"the home posture is in collision: {pair[0]} and {pair[1]} at {d * 1000:.1f} mm",
@@ -84,12 +84,14 @@ class MotionPlanner:
         # The optimizer can only end where it keeps its margin: check the straight stretch and
         # the pre-grasp first, which is cheap, rather than let it fail slowly.
         for k, qk in enumerate(approach):
-            dist, pair = st.min_distance(qk, max_distance=o.query_distance)
+            # The pre-grasp keeps the margins; the stretch from it clears everything.
+            dist, pair = st.min_distance(qk, max_distance=o.query_distance, real=k > 0)
             need = o.margin - o.margin_slack if k == 0 else o.check_clearance
             if dist < need:
                 where = "the pre-grasp" if k == 0 else "the straight stretch"
+                real = st.real_distance(dist, pair) if k == 0 else dist
                 raise MotionPlanningError(
-                    f"{where} collides: {pair[0]} and {pair[1]} at {dist * 1000:.1f} mm",
+                    f"{where} collides: {pair[0]} and {pair[1]} at {real * 1000:.1f} mm",
                     MotionPlanningError.COLLISION,
                     stretch=MotionPlanningError.APPROACH,
                 )

@@ -6,7 +6,6 @@ short of optimal with every constraint met is kept: the path is checked densely 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
 from pydrake.planning import KinematicTrajectoryOptimization
 from pydrake.solvers import SnoptSolver, Solve, SolverOptions
 from pydrake.trajectories import BsplineTrajectory
@@ -59,11 +58,9 @@ def _solve(st, q_home, q_pre, v_max, o, samples: int, n: int) -> np.ndarray | No
         st.min_distance(q_pre, max_distance=o.query_distance)[0],
     )
     bound = max(0.0, min(o.margin, ends - o.end_slack))
-    collision = MinimumDistanceLowerBoundConstraint(
-        plant, bound, st.plant_context, None, o.influence_distance
-    )
-    for s in np.linspace(0, 1, samples):
-        trajopt.AddPathPositionConstraint(collision, s)
+    for collision in st.distance_constraints(bound, o.influence_distance):
+        for s in np.linspace(0, 1, samples):
+            trajopt.AddPathPositionConstraint(collision, s)
     options = SolverOptions()
     options.SetOption(SnoptSolver.id(), "Major iterations limit", o.major_iterations_limit)
     result = Solve(prog, solver_options=options)
