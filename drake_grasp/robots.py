@@ -317,7 +317,7 @@ class RobotReport:
     palm: float = float("inf")  # [m] from the pinch point back along the approach axis to the hand
     palm_geometry: str | None = None  # what is met there
     largest_radius: float = 0.0  # [m] of an object at the pinch point, at the margin and clearance
-    margin: float = 0.01  # [m] the collision margin the radius assumes
+    margin: float = 0.002  # [m] the object margin (palm to the grasped object) the radius assumes
     clearance: float = 0.005  # [m] kept free in the finger gap
     centre_offsets: tuple = ()  # (role, distance from its nearest joint axis [m], that joint)
     parser_warnings: str = ""
@@ -347,7 +347,7 @@ class RobotReport:
         palm = f"{self.palm * 1000:.1f} mm ({self.palm_geometry})" if np.isfinite(self.palm) else "no palm"
         out.append(
             f"         pinch point to palm {palm}; largest object radius at the pinch point "
-            f"{self.largest_radius * 1000:.1f} mm (margin {self.margin * 1000:g} mm, gap clearance "
+            f"{self.largest_radius * 1000:.1f} mm (object margin {self.margin * 1000:g} mm, gap clearance "
             f"{self.clearance * 1000:g} mm)"
         )
         if s.derived:
@@ -375,7 +375,7 @@ class RobotReport:
         return out
 
 
-def check_robot(robot, *, margin: float = 0.01, clearance: float = 0.005) -> RobotReport:
+def check_robot(robot, *, margin: float = 0.002, clearance: float = 0.005) -> RobotReport:
     """Load a robot (name, file or spec) into a station and check it against its model: what
     a station checks (names, chain, pads, the pinch point between the pads and at the pinch
     frame, the approach axis, centres on the joint axes), and a home posture within the

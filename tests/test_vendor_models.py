@@ -99,7 +99,7 @@ def test_a_pinch_point_past_the_pads_fails_the_cli_too(tmp_path, capsys):
 def test_check_robot_reports_the_hand_geometry(capsys):
     report = dg.check_robot("humanoid_right")
     # Pads 80 mm apart, the palm face 55 mm behind the pinch point: an object of radius
-    # (80 - 5) / 2 = 37.5 mm fits the gap, and 55 - 10 = 45 mm the palm at the 1 cm margin.
+    # (80 - 5) / 2 = 37.5 mm fits the gap, and 55 - 2 = 53 mm the palm at the 2 mm object margin.
     assert report.pad_gap == pytest.approx(0.080, abs=1e-9)
     assert report.palm == pytest.approx(0.055, abs=1e-6) and report.palm_geometry == "hand/palm"
     assert report.largest_radius == pytest.approx(0.0375, abs=1e-9)
@@ -271,9 +271,10 @@ def _zoo_plan(tmp_path, robot, margin):
 
 @zoo
 def test_panda_with_its_own_hand_plans_a_verified_bottle_grasp(tmp_path, capsys):
-    # check-robot: the Panda's palm is 37.7 mm behind its pinch point, so at the default 1 cm
-    # margin the largest object radius is 27.7 mm; the 32 mm bottle wants a 5 mm margin.
-    assert dg.check_robot("panda").largest_radius == pytest.approx(0.0277, abs=5e-4)
+    # check-robot: the Panda's palm is 37.7 mm behind its pinch point, so at the 2 mm object
+    # margin the largest object radius is 35.7 mm (27.7 mm at 1 cm); the 32 mm bottle fits.
+    assert dg.check_robot("panda").largest_radius == pytest.approx(0.0357, abs=5e-4)
+    assert dg.check_robot("panda", margin=0.01).largest_radius == pytest.approx(0.0277, abs=5e-4)
     out, data = _zoo_plan(tmp_path, "panda", 0.005)
     r = data["robot"]
     assert r["packages"]["example-robot-data"].endswith("cmeel.prefix/share/example-robot-data")
