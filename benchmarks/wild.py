@@ -43,7 +43,7 @@ OUT = REPO / "out" / "bench"
 VERIFIER_ENV = "DRAKE_GRASP_VERIFIER"
 CHECKS_AT_ONCE = 2
 SIZE_BINS_MM = ((40, 60), (60, 90), (90, 120))
-GOAL_SUCCESS, GOAL_MEDIAN_S = 0.90, 1.0
+GOAL_SUCCESS, GOAL_MEDIAN_S = 0.95, 0.3
 
 
 # The couple filter's reasons; every other reason comes from the hand sweep or the IK.
@@ -288,6 +288,7 @@ def summary(rows: list, key) -> list:
     out = []
     for name, rs in [*groups.items(), ("all", rows)]:
         fits = [r for r in rs if (r["fitting"] or 0) > 0]
+        pinch = pinchable(rs)
         good = [r for r in fits if r["verified"]]
         reasons = Counter()
         for r in rs:
@@ -300,7 +301,7 @@ def summary(rows: list, key) -> list:
                 "exits": _exits(rs),
                 "fit": len(fits),
                 "verified": len(good),
-                "success": f"{100 * len(good) / len(fits):.0f} %" if fits else "-",
+                "success": f"{100 * sum(bool(r['verified']) for r in pinch) / len(pinch):.0f} %" if pinch else "-",
                 "unverified": sum(r["verified"] is False for r in rs),
                 "pad under": sum(bool(r.get("pad_under_table")) for r in rs),
                 "candidates": _median(r["candidates"] for r in rs),
@@ -314,20 +315,30 @@ def summary(rows: list, key) -> list:
     return out
 
 
+def pinchable(rows: list) -> list:
+    """The placements where some couple fits the hand and not every one of them needs a pad
+    under the table: those a pinch of this hand might hold (the first goal's)."""
+    return [r for r in rows if (r["fitting"] or 0) > 0 and not r.get("pad_under_table")]
+
+
 def goal_rows(res: dict) -> list:
-    """The three goals with the measured values."""
+    """The goals with the measured values."""
     rows = res["rows"]
     checked = res["verifier"] is not None
-    fits = [r for r in rows if (r["fitting"] or 0) > 0]
+    fits = pinchable(rows)
     good = [r for r in fits if r["verified"]]
     claimed = [r for r in rows if r["verified"] is False]
     claims = sum(r["exit"] == 0 for r in rows)
     times = [r["plan_s"] for r in rows if r["plan_s"] is not None]
     share = len(good) / len(fits) if fits else 1.0
     median = _median(times)
+    failed = [r for r in rows if (r["fitting"] or 0) > 0 and not r["verified"]]
+    ran = checked and all(r.get("reference") is not None for r in failed)
+    missed = [r for r in failed if ran and r["reference"]["verified"]]
     return [
         {
-            "goal": "wild: >= 90 % of the placements where some couple fits get a verified grasp",
+            "goal": f"wild: >= {100 * GOAL_SUCCESS:.0f} % of the placements where some couple fits get a "
+            "verified grasp (those whose every fitting couple needs a pad under the table aside)",
             "measured": f"{100 * share:.1f} % ({len(good)} of {len(fits)})" if checked else "not checked",
             "met": ("yes" if share >= GOAL_SUCCESS else "no") if checked else "not checked",
         },
@@ -337,11 +348,21 @@ def goal_rows(res: dict) -> list:
             "met": ("yes" if not claimed else "no") if checked else "not checked",
         },
         {
-            "goal": "wild: median plan time <= 1 s",
+            "goal": f"wild: median plan time <= {GOAL_MEDIAN_S:g} s",
             "measured": f"{median:.2f} s (p90 {np.percentile(times, 90):.2f} s, max {max(times):.2f} s)"
             if times
             else "-",
             "met": "yes" if median is not None and median <= GOAL_MEDIAN_S else "no",
+        },
+        {
+            "goal": "wild: every placement the exhaustive reference grasps is grasped",
+            "measured": (
+                f"{len(missed)} of the {len(failed)} failures grasped by the reference"
+                + (" (" + ", ".join(f"{r['object']}#{r['index']}" for r in missed) + ")" if missed else "")
+            )
+            if ran
+            else "reference not run",
+            "met": ("yes" if not missed else "no") if ran else "not run",
         },
         *bound_goals([_bounded(r) for r in rows], "wild"),
     ]
@@ -355,19 +376,17 @@ def _bounded(row: dict) -> dict:
             "checked": checked}  # fmt: skip
 
 
-def pinch_share(res: dict) -> str:
-    """The first goal's share again without the placements where every fitting couple has a
-    pad under the table (reported beside the goal, which counts them)."""
+def pad_under_class(res: dict) -> str:
+    """The placements no pinch of this hand can hold, counted and named apart from the
+    misses: every couple that fits the hand needs a pad below the table's surface."""
     rows = [r for r in res["rows"] if (r["fitting"] or 0) > 0]
     under = [r for r in rows if r.get("pad_under_table")]
-    rest = [r for r in rows if not r.get("pad_under_table")]
-    good = sum(bool(r["verified"]) for r in rest)
-    share = f"{100 * good / len(rest):.1f} % ({good} of {len(rest)})" if rest else "-"
     held = sum(bool(r["verified"]) for r in under)
+    names = ", ".join(f"{r['object']}#{r['index']}" for r in under)
     return (
-        f"{len(under)} of the {len(rows)} placements where some couple fits have every fitting couple "
-        f"with a pad under the table (no pinch of this hand holds them; {held} verified); without "
-        f"them, {share} get a verified grasp."
+        f"**A pad under the table**: {len(under)} of the {len(rows)} placements where some couple fits "
+        f"have every fitting couple with a pad below the table's surface (no pinch of this hand holds "
+        f"them so placed; {held} verified)" + (f": {names}." if under else ".")
     )
 
 
@@ -467,7 +486,8 @@ def report(res: dict, *, full: bool = True) -> str:
         f"defective copies, superquadrics; largest extent U[40, 120] mm, orientations uniform, "
         f"seed {res['seed']}), planned by the command line with the default robot, grasp only. "
         "fit: placements where some couple fits the hand; verified: the independent checker "
-        "passes the plan; unverified: exit 0 but the checker fails; counts and times are "
+        "passes the plan; success: verified of those that fit, the pad-under ones aside; "
+        "unverified: exit 0 but the checker fails; counts and times are "
         "medians over the placements; plan_s is the plan's own total time; pad under: every "
         "fitting couple has a pad under the table. "
         f"Checker: {'present' if res['verifier'] else 'absent (not checked)'}.",
@@ -476,7 +496,7 @@ def report(res: dict, *, full: bool = True) -> str:
     if full:
         parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
         if res["verifier"] is not None:
-            parts += [pinch_share(res), ""]
+            parts += [pad_under_class(res), ""]
     if (line := reference_share(res)) is not None:
         parts += [line, ""]
     parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]

@@ -175,19 +175,31 @@ def _row(exit, fitting, verified, plan_s=0.5, kind="original"):
     }  # fmt: skip
 
 
-def test_goals_judge_success_claims_and_time():
-    nine_of_ten = [_row(0, 3, True) for _ in range(9)] + [_row(3, 3, None), _row(3, 0, None)]
-    res = {"rows": nine_of_ten, "verifier": "checker.py", "seed": 1}
-    assert [g["met"] for g in wild.goal_rows(res)[:3]] == ["yes", "yes", "yes"]
-    assert wild.goal_rows(res)[0]["measured"] == "90.0 % (9 of 10)"
-    res["rows"] = [*nine_of_ten[1:], _row(0, 3, False, plan_s=2.0), _row(0, 3, False, plan_s=2.0)]
-    res["rows"] += [_row(3, 1, None, plan_s=2.0) for _ in range(9)]
+def test_goals_judge_success_claims_time_and_the_reference():
+    # 19 of 20 that a pinch might hold, a placement with a pad under the table aside.
+    held = [_row(0, 3, True, plan_s=0.2) for _ in range(19)] + [_row(3, 3, None), _row(3, 0, None)]
+    res = {
+        "rows": [*held, {**_row(3, 2, None), "pad_under_table": True}],
+        "verifier": "checker.py",
+        "seed": 1,
+    }
+    goals = wild.goal_rows(res)
+    assert [g["met"] for g in goals[:4]] == ["yes", "yes", "yes", "not run"]
+    assert goals[0]["measured"] == "95.0 % (19 of 20)"
+    for r in res["rows"]:
+        if (r["fitting"] or 0) > 0 and not r["verified"]:
+            r["reference"] = {"exit": 3, "verified": None, "feasible": 0}
+    assert wild.goal_rows(res)[3]["met"] == "yes"
+    res["rows"][19]["reference"] = {"exit": 0, "verified": True, "feasible": 1}
+    assert wild.goal_rows(res)[3]["met"] == "no" and "(o#0)" in wild.goal_rows(res)[3]["measured"]
+    res["rows"] = [*held[1:], _row(0, 3, False, plan_s=2.0), _row(0, 3, False, plan_s=2.0)]
+    res["rows"] += [_row(3, 1, None, plan_s=2.0) for _ in range(19)]
     assert [g["met"] for g in wild.goal_rows(res)[:3]] == ["no", "no", "no"]
-    assert wild.goal_rows(res)[1]["measured"] == "2 of 10"
+    assert wild.goal_rows(res)[1]["measured"] == "2 of 20"
     res["verifier"] = None
-    assert [g["met"] for g in wild.goal_rows(res)[:3]] == ["not checked", "not checked", "no"]
+    assert [g["met"] for g in wild.goal_rows(res)[:4]] == ["not checked", "not checked", "no", "not run"]
     text = wild.report(res)
-    assert "Checker: absent (not checked)" in text and "| original | 21 |" in text
+    assert "Checker: absent (not checked)" in text and "| original | 41 |" in text
 
 
 def test_fetch_without_registry_is_a_clear_error(tmp_path, monkeypatch):
@@ -273,7 +285,7 @@ def test_a_pad_under_the_table_is_told_from_a_pinch_that_might_hold():
 def test_a_disk_lying_flat_has_only_couples_with_a_pad_under_the_table(tmp_path):
     """convex-8, a disk 74 mm thick and 119 mm across, fits the hand only across its
     thickness; lying flat (placement #5) every such couple is near vertical: a pad under the
-    table. The report gives the first goal's share without such placements beside it."""
+    table. The report counts and names such placements apart; the first goal leaves them out."""
     item = next(it for it in corpus.superquadrics() if it.name == "convex-8")
     row = wild.plan_one(corpus.placements([item])[5], tmp_path)
     assert row["exit"] == 3 and row["fitting"] > 0 and row["pad_under_table"] is True
@@ -282,8 +294,10 @@ def test_a_disk_lying_flat_has_only_couples_with_a_pad_under_the_table(tmp_path)
         {**_row(0, 3, True), "pad_under_table": False},
         {**_row(3, 3, None), "pad_under_table": False},
     ]
-    text = wild.pinch_share({"rows": rows})
-    assert text.startswith("1 of the 3 placements") and "50.0 % (1 of 2)" in text
+    text = wild.pad_under_class({"rows": rows})
+    assert "1 of the 3 placements" in text and text.endswith(": convex-8#5.")
+    res = {"rows": rows, "verifier": "checker.py", "seed": 1}
+    assert wild.goal_rows(res)[0]["measured"] == "50.0 % (1 of 2)"
 
 
 def test_reference_share_splits_the_failures_into_limits_and_misses():
