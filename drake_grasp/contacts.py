@@ -191,11 +191,22 @@ class LineContacts:
     n_minus_O: np.ndarray  # (S, H, K, 3) outward unit normal at p_minus
     hit: np.ndarray  # (S, H, K) bool: the line crosses the mesh
     pitch: float  # [m]
-    # (S, H, K, 3, 3): outward normals of the faces across the convex edges of the face met at
-    # p_plus (p_minus) that pass within ``edge_radius`` of it, one row per edge, NaN elsewhere
-    edge_n_plus_O: np.ndarray | None = None
-    edge_n_minus_O: np.ndarray | None = None
-    edge_radius: float = 0.0  # [m]
+    # (S, H, K): the mesh face met at p_plus (p_minus), -1 where the line misses
+    tri_plus: np.ndarray | None = None
+    tri_minus: np.ndarray | None = None
+    mesh_O: object = None  # the mesh crossed (the shape's contact mesh)
+    edge_radius: float = 0.0  # [m] a flat pad there may meet the convex edges this near
+
+    def edge_normals(self, index: tuple, plus: bool) -> np.ndarray:
+        """(M, PATCH_FACES, 3) the outward normals of the faces a flat pad pressed at the
+        contacts ``index`` (the arrays ``(section, ray, k)``) may meet instead, NaN rows
+        elsewhere (:func:`edge_normals`); all NaN without the mesh or with radius 0."""
+        p = (self.p_plus_O if plus else self.p_minus_O)[index]
+        if self.mesh_O is None or self.tri_plus is None:
+            return np.full((len(p), PATCH_FACES, 3), np.nan)
+        n = (self.n_plus_O if plus else self.n_minus_O)[index]
+        tri = (self.tri_plus if plus else self.tri_minus)[index]
+        return edge_normals(self.mesh_O, p, n, tri, self.edge_radius)
 
 
 def line_offsets(pitch: float, count: int = 2, step: float | None = None) -> np.ndarray:
@@ -223,10 +234,9 @@ def sample_lines(
     the contacts. On the COM's own line (offset 0) they are the contacts of the two opposite
     rays of :func:`sample_contacts`, whenever the COM lies inside the object.
 
-    A contact within ``edge_radius`` [m] (default: one voxel pitch, the method's resolution)
-    of a convex edge of the face it meets also records the normal of the face across that
-    edge (:func:`edge_normals`): a flat pad pressed there touches the edge, whose normals
-    span both faces'.
+    The faces met are kept with the mesh, so that the couple search can ask which faces a
+    flat pad pressed at a contact may meet within ``edge_radius`` [m] (default: one voxel
+    pitch, the method's resolution) across convex edges (:meth:`LineContacts.edge_normals`).
     """
     _expect(shape, ObjectShape, "shape")
     alpha, beta, d = ray_directions(alpha_step_deg, beta_step_deg)
@@ -271,8 +281,6 @@ def sample_lines(
     if len(ray_idx):
         tri_minus[ray_idx[first]] = tri_idx[first]
         tri_plus[ray_idx[last]] = tri_idx[last]
-    edges_plus = edge_normals(mesh, p_plus, n_plus, tri_plus, radius)
-    edges_minus = edge_normals(mesh, p_minus, n_minus, tri_minus, radius)
     shp = (S, H, K, 3)
     return LineContacts(
         alpha_rad=alpha,
@@ -287,8 +295,9 @@ def sample_lines(
         n_minus_O=n_minus.reshape(shp),
         hit=hit.reshape(shp[:3]),
         pitch=shape.pitch,
-        edge_n_plus_O=edges_plus.reshape(*shp[:3], 3, 3),
-        edge_n_minus_O=edges_minus.reshape(*shp[:3], 3, 3),
+        tri_plus=tri_plus.reshape(shp[:3]),
+        tri_minus=tri_minus.reshape(shp[:3]),
+        mesh_O=mesh,
         edge_radius=radius,
     )
 
@@ -306,35 +315,79 @@ def _edge_neighbours(mesh) -> np.ndarray:
     return nb
 
 
+PATCH_FACES = 12  # at most this many neighbours' normals per contact, the nearest first
+PATCH_RINGS = 8  # edges deep from the contact's face (a strip of two triangles is two)
+PATCH_VISITS = 32  # faces met per contact at most (a bound on the work)
+FLAT_COS = float(np.cos(np.radians(0.5)))  # neighbours within 0.5 deg: the same plane, crossed
+
+
 def edge_normals(mesh, points: np.ndarray, outward: np.ndarray, tri: np.ndarray, radius: float) -> np.ndarray:
     """For contacts ``points`` (M, 3) on faces ``tri`` (M,) (-1: none) with outward normals
-    ``outward`` (M, 3): the outward normal of the face across each of the face's three edges
-    (M, 3, 3) where that edge is convex and within ``radius`` [m] of the contact, else NaN.
+    ``outward`` (M, 3): the outward normals (M, PATCH_FACES, 3) of the faces a flat pad
+    pressed there may meet instead, NaN rows elsewhere.
 
-    Convexity and the neighbour's outward side are read from the geometry (each face lies
+    Those are the faces reached from the contact's face across edges that pass within
+    ``radius`` [m] of the contact, never across a concave edge, whose normal the convex edges
+    crossed have bent away from the contact's (a sharp edge: the face across it; a rounded
+    edge or rim tessellated finer than the radius: its strips, up to :data:`PATCH_RINGS`
+    edges deep, the nearest first). Neighbours within 0.5 deg of a face's plane are crossed
+    without being recorded.
+
+    Convexity and each neighbour's outward side are read from the geometry (each face lies
     behind the other's plane at a convex edge), not from the file's winding."""
-    out = np.full((len(points), 3, 3), np.nan)
+    out = np.full((len(points), PATCH_FACES, 3), np.nan)
     ok = np.flatnonzero((tri >= 0) & np.all(np.isfinite(points), axis=1))
     if radius <= 0 or not len(ok) or len(mesh.faces) < 2:
         return out
     v, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     nb = _edge_neighbours(mesh)
     centroid = np.asarray(mesh.triangles_center)
-    scale = float(np.max(mesh.extents))
-    t, p, n = tri[ok], points[ok], outward[ok]
-    for k in range(3):
-        a, b = v[faces[t, k]], v[faces[t, (k + 1) % 3]]
-        ab = b - a
-        s = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30), 0, 1)
-        near = np.linalg.norm(a + s[:, None] * ab - p, axis=1) <= radius
-        j = nb[t, k]
-        mid = 0.5 * (a + b)
-        m = np.asarray(mesh.face_normals)[np.maximum(j, 0)]
-        away = np.einsum("ij,ij->i", n, centroid[np.maximum(j, 0)] - mid)  # < 0: the neighbour bends away
-        side = np.einsum("ij,ij->i", m, centroid[t] - mid)
-        m = m * np.where(side > 0, -1.0, 1.0)[:, None]  # outward: the contact's face lies behind it
-        keep = near & (j >= 0) & (away < -1e-9 * scale) & (np.abs(side) > 1e-9 * scale)
-        out[ok[keep], k] = m[keep]
+    normals = np.asarray(mesh.face_normals)
+    tol = 1e-9 * float(np.max(mesh.extents))
+    p, n0 = points[ok], outward[ok] / np.linalg.norm(outward[ok], axis=1, keepdims=True)
+    # The ring being expanded: rows of ok, their faces and those faces' outward normals.
+    rows, face, n = np.arange(len(ok)), tri[ok], n0
+    visited = np.full((len(ok), PATCH_VISITS), -1)  # the faces met per contact, its own first
+    visited[:, 0] = face
+    count = np.ones(len(ok), int)
+    filled = np.zeros(len(ok), int)
+    for _ in range(PATCH_RINGS):
+        found = []
+        for k in range(3):
+            a, b = v[faces[face, k]], v[faces[face, (k + 1) % 3]]
+            ab = b - a
+            t = np.einsum("ij,ij->i", p[rows] - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30)
+            near = np.linalg.norm(a + np.clip(t, 0, 1)[:, None] * ab - p[rows], axis=1) <= radius
+            j = nb[face, k]
+            jj = np.maximum(j, 0)
+            mid = 0.5 * (a + b)
+            away = np.einsum("ij,ij->i", n, centroid[jj] - mid)  # < 0: the neighbour bends away
+            side = np.einsum("ij,ij->i", normals[jj], centroid[face] - mid)
+            flat = np.abs(np.einsum("ij,ij->i", normals[jj], n)) >= FLAT_COS
+            bent = ~flat & (away < -tol) & (np.abs(side) > tol)
+            m = np.where(bent[:, None], normals[jj] * np.where(side > 0, -1.0, 1.0)[:, None], n)
+            keep = near & (j >= 0) & (bent | flat)
+            found.append((rows[keep], j[keep], m[keep], bent[keep]))
+        rows, face, n, bent = (np.concatenate(x) for x in zip(*found, strict=True))
+        # Each face once per contact (the first met), and not one met before.
+        order = np.lexsort((face, rows))
+        rows, face, n, bent = rows[order], face[order], n[order], bent[order]
+        once = np.r_[True, (rows[1:] != rows[:-1]) | (face[1:] != face[:-1])]
+        once &= ~np.any(visited[rows] == face[:, None], axis=1)
+        rows, face, n, bent = rows[once], face[once], n[once], bent[once]
+        at = count[rows] + np.arange(len(rows)) - np.searchsorted(rows, rows)  # rows are sorted
+        room = at < PATCH_VISITS
+        rows, face, n, bent, at = rows[room], face[room], n[room], bent[room], at[room]
+        if not len(rows):
+            break
+        visited[rows, at] = face
+        np.add.at(count, rows, 1)
+        # Record the bent ones, in order within each contact's row, while it has room.
+        r, m = rows[bent], n[bent]
+        at = filled[r] + np.arange(len(r)) - np.searchsorted(r, r)
+        room = at < PATCH_FACES
+        out[ok[r[room]], at[room]] = m[room]
+        np.add.at(filled, r[room], 1)
     return out
 
 

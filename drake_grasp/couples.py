@@ -290,11 +290,13 @@ def find_antipodal_couples(
 
     A line's two contacts are a couple when the line between them lies inside both
     contacts' friction cones, of half-angle atan(mu) about the inward normal (Coulomb
-    friction, coefficient ``mu``): the antipodal condition, for any shape. A contact near a
-    convex edge (``lines.edge_n_plus_O``, within a pitch) has the normals of both faces and
-    every one between them: a flat pad pressed there meets the edge (a carton held across
-    its diagonal, a rounded rim), so its cone is about the nearest of them; the recorded
-    ``cone_angles_deg`` stay the faces' own, which the ranking prefers small. Couples that
+    friction, coefficient ``mu``): the antipodal condition, for any shape. A contact near
+    convex edges (:meth:`~drake_grasp.contacts.LineContacts.edge_normals`, within a pitch)
+    has the normals of the faces beyond them and every one between: a flat pad pressed there
+    meets the edge (a carton held across its diagonal, a rounded rim), so its cone is about
+    the nearest of them; the recorded ``cone_angles_deg`` stay the faces' own, which the
+    ranking prefers small. A couple wider than ``opening_max - clearance`` is TOO_WIDE, one
+    narrower than ``opening_min`` TOO_NARROW, whatever its cones; of the others, those that
     leave a cone are OUTSIDE_CONE; duplicates (same line within ``merge_angle_deg`` and
     centres within a pitch) keep the first, and the COM's own lines come first, then the
     offsets nearest the COM; of near-duplicates the one of least cone angle is kept.
@@ -315,23 +317,34 @@ def find_antipodal_couples(
     p2 = lines.p_minus_O[s_idx, r_idx, k_idx]
     width = np.linalg.norm(p2 - p1, axis=1)
     axes = (p2 - p1) / width[:, None]
-    e1 = None if lines.edge_n_plus_O is None else lines.edge_n_plus_O[s_idx, r_idx, k_idx]
-    e2 = None if lines.edge_n_minus_O is None else lines.edge_n_minus_O[s_idx, r_idx, k_idx]
     n1, n2 = lines.n_plus_O[s_idx, r_idx, k_idx], lines.n_minus_O[s_idx, r_idx, k_idx]
     cone1, cone2 = _cone_angles(axes, n1), _cone_angles(-axes, n2)
     cone = np.fmax(cone1, cone2)
-    # In the cone: within atan(mu) of the face's normal, or of a near convex edge's normals.
-    edge_cone = np.fmax(_cone_angles(axes, n1, e1), _cone_angles(-axes, n2, e2))
-    outside = ~(edge_cone <= np.degrees(np.arctan(mu)))
+    # In the cone: within atan(mu) of the face's normal, or of the normals of the faces a flat
+    # pad may meet there across near convex edges; those are asked for the couples that fit
+    # the hand only (a couple that does not fit is too wide or too narrow, whatever its cone).
+    half = np.degrees(np.arctan(mu))
+    fits = (width <= opening_max - clearance) & (width >= opening_min)
+    outside = ~(cone <= half)
+    ask = np.flatnonzero(outside & fits)
+    if len(ask):
+        at = (s_idx[ask], r_idx[ask], k_idx[ask])
+        e1, e2 = lines.edge_normals(at, plus=True), lines.edge_normals(at, plus=False)
+        edge_cone = np.fmax(_cone_angles(axes[ask], n1[ask], e1), _cone_angles(-axes[ask], n2[ask], e2))
+        outside[ask] = ~(edge_cone <= half)
     # Of near-identical couples, keep the one met most nearly head-on (then the first).
     rank = np.empty(len(cone), int)
     rank[np.lexsort((np.arange(len(cone)), np.round(np.nan_to_num(cone, nan=180.0), 6)))] = np.arange(
         len(cone)
     )
     dup = _first_of_duplicates(
-        axes, 0.5 * (p1 + p2), np.cos(np.radians(merge_angle_deg)), lines.pitch, ~outside, rank
+        axes, 0.5 * (p1 + p2), np.cos(np.radians(merge_angle_deg)), lines.pitch, fits & ~outside, rank
     )
-    status = _statuses(width, outside, OUTSIDE_CONE, dup, opening_min, opening_max, clearance)
+    status = np.select(
+        [width > opening_max - clearance, width < opening_min, outside, dup >= 0],
+        [TOO_WIDE, TOO_NARROW, OUTSIDE_CONE, DUPLICATE],
+        OK,
+    )
     alpha_deg = np.degrees(lines.alpha_rad)[s_idx].tolist()
     beta_deg = np.degrees(lines.beta_rad)[r_idx].tolist()
     offset = np.asarray(lines.offsets, float)[k_idx].tolist()

@@ -138,3 +138,39 @@ def test_edge_normals_are_the_neighbours_across_near_convex_edges():
     assert not np.isfinite(dg.contacts.edge_normals(box, p, n, tri, radius=0.0004)[0]).any()
     # Mid-face, the only edges within 1 mm are the face's own diagonal (coplanar: none).
     assert not np.isfinite(edges[1]).any()
+
+
+def _rounded_prism(corner: float, strips: int, half: float = 0.01, height: float = 0.02):
+    """A square prism 2 ``half`` across whose vertical edges are rounded with radius
+    ``corner``, each rounding tessellated into ``strips`` flat strips (the convex hull)."""
+    c = half - corner
+    xy = [
+        (sx * c + corner * np.cos(a), sy * c + corner * np.sin(a))
+        for sx, sy, a0 in ((1, 1, 0.0), (-1, 1, np.pi / 2), (-1, -1, np.pi), (1, -1, 1.5 * np.pi))
+        for a in a0 + np.linspace(0.0, np.pi / 2, strips + 1)
+    ]
+    pts = [(x, y, z) for x, y in xy for z in (-height / 2, height / 2)]
+    return trimesh.convex.convex_hull(np.array(pts))
+
+
+def test_edge_normals_span_a_rounded_edge_finer_than_the_radius():
+    # Corner radius 2 mm in six 15-degree strips, centred at (8, 8) mm; a contact on the flat
+    # face x = 10 mm, 0.5 mm short of the rounding. The edges between strips, at 0, 15, 30
+    # and 45 degrees, pass 0.50, 1.02, 1.52 and 2.00 mm from it: within 1.8 mm the first three
+    # strips (normals at 7.5, 22.5 and 37.5 degrees) are what a flat pad there may meet.
+    prism = _rounded_prism(0.002, 6)
+    p = np.array([[0.01, 0.0075, 0.0]])
+    tri = prism.nearest.on_surface(p)[2]
+    n = prism.face_normals[tri]
+    np.testing.assert_allclose(n[0], [1.0, 0.0, 0.0], atol=1e-9)
+    edges = dg.contacts.edge_normals(prism, p, n, tri, radius=0.0018)[0]
+    edges = edges[np.all(np.isfinite(edges), axis=1)]
+    angles = np.degrees(np.arctan2(edges[:, 1], edges[:, 0]))
+    np.testing.assert_allclose(np.abs(edges[:, 2]), 0.0, atol=1e-9)
+    assert sorted(set(np.round(angles, 6))) == [7.5, 22.5, 37.5]
+    # Pushing 30 degrees off the face's normal is 30 degrees outside it on the face alone and
+    # on the arc to the 37.5-degree strip with the rounding; 45 degrees is 7.5 degrees past it.
+    for deg, alone, rounded in ((30.0, 30.0, 0.0), (45.0, 45.0, 7.5)):
+        push = -np.array([[np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0]])
+        assert dg.couples._cone_angles(push, n)[0] == pytest.approx(alone)
+        assert dg.couples._cone_angles(push, n, edges[None])[0] == pytest.approx(rounded, abs=1e-6)
