@@ -30,7 +30,7 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks --update-readme
 
 bench-wild: $(STAMP)
-	$(BIN)/python -m benchmarks.wild
+	$(BIN)/python -m benchmarks.wild --update-readme
 
 format: $(STAMP)
 	$(BIN)/ruff format .

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from pathlib import Path
 
 from . import batch, candidates, first_plan, grasp_ik, hostile, ik, plans, reference, wild
-from .common import Probe, machine, table
+from .common import Probe, machine, table, update_readme
 
 REPO = Path(__file__).resolve().parent.parent
-BEGIN, END = "<!-- performance:begin -->", "<!-- performance:end -->"
 
 
 def goals(results: dict) -> list:
@@ -376,36 +374,34 @@ def main(argv=None) -> int:
     if not (a.no_reference or a.quick):  # exhaustive plans: minutes each, so a slice
         print("the fast planner against the exhaustive reference", flush=True)
         results["reference"] = reference.run(quick=True, out=Path(a.out))
-    if not a.no_wild:  # its own plans and checks; its goals join the table, its report follows
+    if not a.no_wild:  # its own plans, checks, goals and report (the README's wild section)
         print("objects in the wild", flush=True)
         results["wild"] = wild.run(quick=a.quick, out=Path(a.out))
     print("the hostile corpus", flush=True)
     results["hostile"] = hostile.run(quick=a.quick)
-    results["goals"] = goals(results) + (wild.goal_rows(results["wild"]) if "wild" in results else [])
+    results["goals"] = goals(results)  # the wild benchmark's are in its own report
     h = results["hostile"]
     results["goals"] += [{k: g[k] for k in ("goal", "measured", "met")} | {"drift": "-"}
                          for g in h["bounds"] + h["scale"]]  # fmt: skip
     results["goals"] += _batch_goals(results)
     results["goals"] += [dict(g, drift="-") for g in reference.goal_rows(results.get("reference", []))]
     text = report(results) + "\n\n" + hostile_part(results["hostile"])
-    if "wild" in results:
-        text += "\n\n" + wild.report(results["wild"], full=False)
+    wild_text = wild.report(results["wild"], full=False) if "wild" in results else None
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(results, indent=1, default=float))
-    (out / "report.md").write_text(text + "\n")
+    (out / "report.md").write_text(text + "\n" + (f"\n{wild_text}\n" if wild_text else ""))
     print()
     print(text)
+    if wild_text:
+        print()
+        print(wild_text)
     if a.update_readme:
-        readme = REPO / "README.md"
-        body = readme.read_text()
-        if BEGIN not in body:
-            raise SystemExit(f"README.md has no {BEGIN} ... {END} section to update")
-        body = re.sub(
-            re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: f"{BEGIN}\n{text}\n{END}", body, flags=re.S
-        )
-        readme.write_text(body)
+        readme = update_readme("performance", text)
         print(f"\nupdated the performance section of {readme}")
+        if wild_text:
+            update_readme("wild", wild_text)
+            print(f"updated the objects-in-the-wild section of {readme}")
     return 0
 
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 import contextlib
 import os
 import platform
+import re
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 
@@ -263,3 +265,18 @@ class SolveCount:
             yield self
         finally:
             SnoptSolver.Solve = original
+
+
+def update_readme(name: str, text: str, readme: Path | None = None) -> Path:
+    """Replace the README's ``<!-- NAME:begin -->`` ... ``<!-- NAME:end -->`` block with ``text``."""
+
+    readme = readme or Path(__file__).resolve().parents[1] / "README.md"
+    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    body = readme.read_text()
+    if begin not in body or end not in body:
+        raise SystemExit(f"{readme} has no {begin} ... {end} section to update")
+    body = re.sub(
+        re.escape(begin) + ".*?" + re.escape(end), lambda _: f"{begin}\n{text}\n{end}", body, flags=re.S
+    )
+    readme.write_text(body)
+    return readme

@@ -36,7 +36,7 @@ from drake_grasp.batch import verifier
 from drake_grasp.cli import EXIT_NONE
 
 from . import corpus
-from .common import bound_goals, machine, peak_memory, table
+from .common import bound_goals, machine, peak_memory, table, update_readme
 
 REPO = Path(__file__).resolve().parent.parent
 OUT = REPO / "out" / "bench"
@@ -301,7 +301,9 @@ def summary(rows: list, key) -> list:
                 "exits": _exits(rs),
                 "fit": len(fits),
                 "verified": len(good),
-                "success": f"{100 * sum(bool(r['verified']) for r in pinch) / len(pinch):.0f} %" if pinch else "-",
+                "success": f"{100 * sum(bool(r['verified']) for r in pinch) / len(pinch):.0f} %"
+                if pinch
+                else "-",
                 "unverified": sum(r["verified"] is False for r in rs),
                 "pad under": sum(bool(r.get("pad_under_table")) for r in rs),
                 "candidates": _median(r["candidates"] for r in rs),
@@ -459,8 +461,8 @@ def _failures(rows: list) -> tuple:
 
 
 def report(res: dict, *, full: bool = True) -> str:
-    """The markdown report; ``full``: with the goals, the table per object and the commands
-    reproducing the worst failures (the short form goes into ``make bench``'s report)."""
+    """The markdown report, goals first; ``full``: with the table per object and the commands
+    reproducing the worst failures (the short form goes into the README)."""
     rows = res["rows"]
     cols = ["name", "placements", "exits", "fit", "verified", "success", "unverified", "pad under"]
     cols += ["candidates", "fitting", "feasible", "plan_s", "wall_s", "top reasons"]
@@ -493,10 +495,9 @@ def report(res: dict, *, full: bool = True) -> str:
         f"Checker: {'present' if res['verifier'] else 'absent (not checked)'}.",
         "",
     ]
-    if full:
-        parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
-        if res["verifier"] is not None:
-            parts += [pad_under_class(res), ""]
+    parts += [table(goal_rows(res), ["goal", "measured", "met"]), ""]
+    if res["verifier"] is not None:
+        parts += [pad_under_class(res), ""]
     if (line := reference_share(res)) is not None:
         parts += [line, ""]
     parts += ["**By kind**", "", table(summary(rows, lambda r: r["kind"]), cols), ""]
@@ -550,6 +551,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--no-reference", action="store_true", help="skip the exhaustive reference of the failures (minutes)"
     )
+    ap.add_argument("--update-readme", action="store_true", help="write the short report into README.md")
     a = ap.parse_args(argv)
     out = Path(a.out)
     try:
@@ -559,6 +561,10 @@ def main(argv=None) -> int:
         return 2
     print()
     print(report(res))
+    if a.update_readme:
+        print(
+            f"\nupdated the objects-in-the-wild section of {update_readme('wild', report(res, full=False))}"
+        )
     return 0
 
 
