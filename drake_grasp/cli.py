@@ -181,6 +181,13 @@ def _plan_inputs(plan) -> list:
     return [resolve_path(p) for p in named if isinstance(p, str) and p]
 
 
+def _margins(plan) -> str:
+    """The three margins the plan kept, as its options record them."""
+    ik = (plan.options or {}).get("ik") or {}
+    kept = [(ik.get(f"{k}_margin"), k) for k in ("collision", "table", "object")]
+    return "margins " + ", ".join(f"{k} {v * 1000:g} mm" for v, k in kept if v is not None)
+
+
 def _summary(plan, out, plot=None) -> str:
     c = plan.counts
     t = plan.timings_s
@@ -205,6 +212,7 @@ def _summary(plan, out, plot=None) -> str:
             + "; ".join(
                 f"{k.replace('_', ' ')} ({n})" for k, n in sorted(reasons.items(), key=lambda kv: -kv[1])
             )
+            + f"; {_margins(plan)}"
         )
     else:
         fixed = (plan.robot.get("elevation") or {}).get("fixed", False)
@@ -221,7 +229,8 @@ def _summary(plan, out, plot=None) -> str:
         )
         centre = ", ".join(f"{v:.3f}" for v in b.grasp_center)
         lines.append(
-            f"         width {b.width * 1000:.1f} mm, centre ({centre}) m, Pareto set {len(plan.pareto)}"
+            f"         width {b.width * 1000:.1f} mm, centre ({centre}) m, Pareto set {len(plan.pareto)}; "
+            + _margins(plan)
         )
         terms = [
             f"{c['name']} {b.criteria[c['name']]:.{3 if c['unit'] == 'N m' else 1}f} {c['unit']}"

@@ -139,10 +139,12 @@ def test_a_scene_sets_its_margins_and_the_flags_replace_them(tmp_path, capsys):
     ik = json.loads(out.read_text())["options"]["ik"]
     assert (ik["object_margin"], ik["table_margin"], ik["collision_margin"]) == (0.004, 0.005, 0.01)
     argv = ["plan", "--scene", str(scene), "--no-motion", "--quiet", "--out", str(out), "--force"]
+    capsys.readouterr()
     assert main([*argv, "--object-margin", "0.003"]) == 0
     ik = json.loads(out.read_text())["options"]["ik"]
     assert (ik["object_margin"], ik["table_margin"]) == (0.003, 0.005)
-    capsys.readouterr()
+    # The summary states the margins the plan kept (the --quiet summary still prints).
+    assert "margins collision 10 mm, table 5 mm, object 3 mm" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
