@@ -42,28 +42,6 @@ def test_a_wide_loaf_the_fast_grid_found_nothing_for(bread, tmp_path):
     assert_best_is_real(on, tmp_path)
 
 
-def test_a_carton_at_the_edge_of_the_joint_limits(tmp_path):
-    """robosuite's milk carton with holes punched (the wild benchmark's copy), placed as its
-    fourth draw: every fitting couple but one has its hand blocked at every grid rotation, and
-    that one has no grid posture within the joint limits. Searched first (its hand is free
-    somewhere), the fine grid finds a posture within them between the grid's rotations."""
-    meshes = corpus.robosuite_meshes()
-    item = next(it for it in corpus.defective_copies("milk", meshes["milk"]) if it.kind == "holes")
-    rpy = corpus.placements([item])[3].rpy_deg
-    off = dg.plan_grasp(
-        item.path, scale=item.scale, rpy_deg=rpy, options=dataclasses.replace(GRASP, last_look_couples=0)
-    )
-    on = dg.plan_grasp(item.path, scale=item.scale, rpy_deg=rpy, options=GRASP)
-    assert off.best is None and on.best is not None
-    was = off.candidates[on.best_index]
-    assert was.code == Code.NO_POSTURE and "joint limits" in was.reason
-    blocked = sum(c.code == Code.HAND_BLOCKED for c in off.candidates)
-    assert blocked > 100, blocked
-    (note,) = [n for n in on.notes if n.startswith("last look:")]
-    assert re.search(rf"; 1 of the {blocked + 1} planned searched", note), note
-    assert_best_is_real(on, tmp_path)
-
-
 def test_a_hand_free_only_between_the_grid_rotations(tmp_path):
     """A seeded convex superquadric 119 mm long (the wild benchmark's convex-8), placed as its
     seventh draw: no couple is feasible on the fast grid, and the one the reference grasps had

@@ -1,6 +1,9 @@
 """The objects-in-the-wild corpus (each defect is really there, superquadrics are sound,
 draws are seeded) and a slice of the benchmark planned and checked end to end."""
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 import trimesh
@@ -227,6 +230,26 @@ def test_slice_planned_and_checked(tmp_path, meshes):
     wild.check_all(rows, checker)
     for r in rows:
         assert r["verified"] is (True if r["exit"] == 0 else None), r["check"]
+
+
+def test_a_star_held_on_the_rounded_flanks_of_its_spikes(tmp_path):
+    """A seeded star-shaped superquadric (the wild benchmark's star-5) lying as its second
+    draw: every couple the hand can reach meets faces far outside the 26.6 deg cone, but near
+    a spike's rounded flank, tessellated finer than a pitch, a flat pad meets the faces within
+    a pitch of the contact too, whose normals reach the line. Counting only the faces across
+    the contact's own face's edges, no couple is feasible; counting the flank, the command
+    line's grasp passes the independent checker."""
+    item = next(it for it in corpus.superquadrics() if it.name == "star-5")
+    row = wild.plan_one(corpus.placements([item])[1], tmp_path)
+    assert row["exit"] == 0 and row["feasible"] > 0, row["error"]
+    plan = json.loads(Path(row["plan"]).read_text())
+    best = plan["candidates"][plan["best_index"]]
+    assert max(best["friction_cone_deg"]) > np.degrees(np.arctan(0.5))  # the faces alone: outside
+    checker = verifier()
+    if checker is None:
+        pytest.skip("no plan checker (shared/tools/verify_plan.py or $DRAKE_GRASP_VERIFIER)")
+    wild.check_all([row], checker)
+    assert row["verified"], row["check"]
 
 
 def test_a_carton_balanced_on_its_edge_is_held_across_its_diagonal(meshes, tmp_path):
