@@ -52,6 +52,8 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("robots", help="list the shipped robots, one per line, name first")
     check = sub.add_parser("check-robot", help="validate a robot file and print its chain, frames and limits")
     check.add_argument("robot", help="robot file (YAML) or a shipped robot's name")
+    check.add_argument("--object-margin", type=float, default=0.002,
+                       help="object margin the largest radius assumes [m] (default 0.002)")  # fmt: skip
     plot = sub.add_parser("plot", help="write the plan's figures (PNG) to a folder")
     plot.add_argument("plan", help="plan JSON written by 'drake-grasp plan'")
     plot.add_argument("--out", required=True, help="folder for the PNGs")
@@ -493,9 +495,15 @@ def _dispatch(args) -> int:
             print(f"{name}\t{len(spec.joint_names)}-DOF {spec.side} arm\t{spec.model_file.name}")
         return EXIT_OK
     if args.command == "check-robot":
+        from .errors import OptionsError
         from .robots import check_robot
+        from .settings import MARGIN_MAX
 
-        print("\n".join(check_robot(args.robot).lines()))
+        if not 0 <= args.object_margin < MARGIN_MAX:
+            raise OptionsError(
+                f"--object-margin must be in [0, {MARGIN_MAX:g}) m, got {args.object_margin:g}"
+            )
+        print("\n".join(check_robot(args.robot, margin=args.object_margin).lines()))
         print("ok       the robot file is valid")
         return EXIT_OK
     if args.command == "fit-human":

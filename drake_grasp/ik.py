@@ -25,7 +25,7 @@ from .errors import DegenerateArmError, OptionsError
 from .grasp_backoff import Backoff
 from .hand import ApproachArc, HandSweep, SweepResult
 from .humans import HumanReference
-from .settings import check_types
+from .settings import MARGIN_MAX, check_types
 from .station import Station
 
 
@@ -79,31 +79,31 @@ class IKOptions:
 
     def __post_init__(self):
         check_types(self)
-        checks = {
-            "position_bound": 0 < self.position_bound < self.verify_position_tol,
-            "angle_bound_deg": 0 < self.angle_bound_deg < self.verify_angle_tol_deg,
-            "collision_margin": 0 <= self.collision_margin < 0.2,
-            "table_margin": 0 <= self.table_margin < 0.2,
-            "object_margin": 0 <= self.object_margin < 0.2,
-            "pad_inset": 0 <= self.pad_inset < 0.02,
-            "backoff": 0 <= self.backoff <= 0.5,
-            "backoff_step": self.backoff_step > 0,
-            "slide_scale": self.slide_scale > 0,
-            "restarts": self.restarts >= 1,
-            "max_arcs": self.max_arcs >= 1,
-            "psi_step_deg": 1.0 <= self.psi_step_deg <= 90.0,
-            "elbow_rounds": self.elbow_rounds >= 0,
-            "elbow_target_tol": self.elbow_target_tol >= 0,
-            "elbow_scale_deg": self.elbow_scale_deg > 0,
-            "wrist_scale_deg": self.wrist_scale_deg > 0,
-            "branch_checks": self.branch_checks is None or self.branch_checks >= 1,
-        }
-        bad = [k for k, ok in checks.items() if not ok]
+        margin, verify = f"in [0, {MARGIN_MAX:g}) m", "in (0, the verification's tolerance)"
+        checks = {  # name: (in range, the range)
+            "position_bound": (0 < self.position_bound < self.verify_position_tol, verify),
+            "angle_bound_deg": (0 < self.angle_bound_deg < self.verify_angle_tol_deg, verify),
+            "collision_margin": (0 <= self.collision_margin < MARGIN_MAX, margin),
+            "table_margin": (0 <= self.table_margin < MARGIN_MAX, margin),
+            "object_margin": (0 <= self.object_margin < MARGIN_MAX, margin),
+            "pad_inset": (0 <= self.pad_inset < 0.02, "in [0, 0.02) m"),
+            "backoff": (0 <= self.backoff <= 0.5, "in [0, 0.5] m"),
+            "backoff_step": (self.backoff_step > 0, "> 0"),
+            "slide_scale": (self.slide_scale > 0, "> 0"),
+            "restarts": (self.restarts >= 1, ">= 1"),
+            "max_arcs": (self.max_arcs >= 1, ">= 1"),
+            "psi_step_deg": (1.0 <= self.psi_step_deg <= 90.0, "in [1, 90] deg"),
+            "elbow_rounds": (self.elbow_rounds >= 0, ">= 0"),
+            "elbow_target_tol": (self.elbow_target_tol >= 0, ">= 0"),
+            "elbow_scale_deg": (self.elbow_scale_deg > 0, "> 0"),
+            "wrist_scale_deg": (self.wrist_scale_deg > 0, "> 0"),
+            "branch_checks": (self.branch_checks is None or self.branch_checks >= 1, "None or >= 1"),
+        }  # fmt: skip
+        bad = [k for k, (ok, _) in checks.items() if not ok]
         if bad:
             raise OptionsError(
                 "IK options out of range: "
-                + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad)
-                + " (bounds must be tighter than the verification tolerances)"
+                + ", ".join(f"{k}={getattr(self, k)!r} (must be {checks[k][1]})" for k in bad)
             )
 
 

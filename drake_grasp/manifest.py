@@ -35,6 +35,7 @@ import numpy as np
 import yaml
 
 from .errors import InputError
+from .settings import MARGIN_MAX
 from .yamlio import Reader
 
 KEYS = ("id", "object", "scene", "scale", "xyz", "rpy_deg", "orientations", "seed", "robot", "motion",
@@ -142,6 +143,8 @@ class _Fields:
 
     def number(self, key, v, *, positive=False):
         try:
+            if isinstance(v, bool):  # YAML's true and false are not 1 and 0
+                raise TypeError
             x = float(v)
         except (TypeError, ValueError):
             self.fail(key, f"must be a number, got {v!r}")
@@ -209,6 +212,9 @@ def _rows(values: dict, f: _Fields) -> list:
     for k, positive in NUMBERS.items():
         if k in v:
             kw[k] = f.number(k, v[k], positive=positive)
+    for k in ("margin", "table_margin", "object_margin"):
+        if k in kw and not kw[k] < MARGIN_MAX:
+            f.fail(k, f"must be below {MARGIN_MAX:g} m, got {v[k]!r}")
     for k in ("xyz", "rpy_deg"):
         if k in v:
             kw[k] = f.vector(k, v[k])

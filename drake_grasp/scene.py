@@ -35,6 +35,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from .errors import InputError
 from .paths import relative_to_repo, resolve_path
+from .settings import MARGIN_MAX
 from .yamlio import Reader
 
 SHAPES = ("box", "cylinder", "sphere", "mesh")
@@ -365,8 +366,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
         mg = r.mapping(top["margins"], "margins", ("collision", "table", "object"))
         for k, v in mg.items():
             margins[f"{k}_margin"] = r.number(v, f"margins.{k}")
-            if not 0 <= margins[f"{k}_margin"] < 0.2:
-                r.fail(v, f"margins.{k} must be at least 0 and below 0.2 m, got {v.value}")
+            if not 0 <= margins[f"{k}_margin"] < MARGIN_MAX:
+                r.fail(v, f"margins.{k} must be at least 0 and below {MARGIN_MAX:g} m, got {v.value}")
     obstacles = []
     if "obstacles" in top:
         seq = top["obstacles"]

@@ -10,6 +10,8 @@ import numpy as np
 
 from .errors import OptionsError
 
+MARGIN_MAX = 0.2  # [m] every margin (collision, table, object) lies in [0, MARGIN_MAX)
+
 
 def check_types(options) -> None:
     """Raise OptionsError for a field of a settings dataclass whose value is not of its

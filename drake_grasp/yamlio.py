@@ -60,7 +60,10 @@ class Reader:
         if not isinstance(node, yaml.ScalarNode):
             self.fail(node, f"{where} must be a number")
         try:
-            v = float(_SCALARS.construct_object(node))
+            value = _SCALARS.construct_object(node)
+            if isinstance(value, bool):  # YAML's true and false are not 1 and 0
+                raise TypeError
+            v = float(value)
         except (TypeError, ValueError, yaml.YAMLError):
             self.fail(node, f"{where} must be a number, got '{node.value}'")
         if not np.isfinite(v) or (positive and v <= 0):

@@ -148,7 +148,14 @@ def test_a_scene_sets_its_margins_and_the_flags_replace_them(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "margins", ["margins: {object: -0.001}", "margins: {elbow: 0.01}", "margins: {object: 0.5}", "margins: 3"]
+    "margins",
+    [
+        "margins: {object: -0.001}",
+        "margins: {elbow: 0.01}",
+        "margins: {object: 0.5}",
+        "margins: 3",
+        "margins: {object: true}",
+    ],
 )
 def test_a_bad_scene_margin_is_a_scene_error(tmp_path, margins):
     with pytest.raises(dg.SceneError):
@@ -177,3 +184,19 @@ def test_a_batch_row_sets_the_object_margin(tmp_path):
     (row,) = load_manifest(m)
     o = plan_options(row)
     assert (o.ik.object_margin, o.ik.collision_margin, o.motion.margin) == (0.004, 0.02, 0.02)
+
+
+@pytest.mark.parametrize("value", ["0.3", "0.2", "-0.001", "true", "abc"])
+def test_a_bad_batch_row_margin_is_refused_before_planning(tmp_path, value):
+    from drake_grasp.manifest import ManifestError, load_manifest
+
+    m = tmp_path / "rows.yaml"
+    m.write_text(f"- {{object: {REPO / 'models' / 'objects' / 'box.obj'}, object_margin: {value}}}\n")
+    with pytest.raises(ManifestError):
+        load_manifest(m)
+
+
+def test_an_out_of_range_margin_names_its_range():
+    with pytest.raises(dg.OptionsError) as e:
+        dg.PlanOptions().with_margins({"object_margin": 0.3})
+    assert "object_margin=0.3" in str(e.value) and f"[0, {dg.settings.MARGIN_MAX:g})" in str(e.value)

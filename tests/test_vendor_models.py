@@ -107,6 +107,11 @@ def test_check_robot_reports_the_hand_geometry(capsys):
     assert "pinch point to palm 55.0 mm (hand/palm); largest object radius at the pinch point 37.5 mm" in (
         capsys.readouterr().out
     )
+    # At a 3 cm object margin the palm, not the gap, bounds it: 55 - 30 = 25 mm.
+    assert dg.check_robot("humanoid_right", margin=0.03).largest_radius == pytest.approx(0.025, abs=1e-6)
+    assert main(["check-robot", "humanoid_right", "--object-margin", "0.03"]) == 0
+    assert "largest object radius at the pinch point 25.0 mm" in capsys.readouterr().out
+    assert main(["check-robot", "humanoid_right", "--object-margin", "-0.01"]) == 2
 
 
 # -- derived centres and hands ----------------------------------------------------------------
