@@ -256,6 +256,7 @@ def _summary(plan, out, plot=None) -> str:
             f"{k['max_joint_step_deg']:.2f} deg, max point step {k['max_point_step'] * 1000:.1f} mm), "
             + (
                 f"min clearance {k['min_clearance'] * 1000:.1f} mm"
+                + (f" ({m.closest_pair[0]} and {m.closest_pair[1]})" if m.closest_pair else "")
                 if np.isfinite(m.min_clearance)
                 else "clearance > 50 mm"
             )
