@@ -315,9 +315,9 @@ def _edge_neighbours(mesh) -> np.ndarray:
     return nb
 
 
-PATCH_FACES = 12  # at most this many neighbours' normals per contact, the nearest first
+PATCH_FACES = 12  # at most this many distinct normals per contact, in the order reached
 PATCH_RINGS = 8  # edges deep from the contact's face (a strip of two triangles is two)
-PATCH_VISITS = 32  # faces met per contact at most (a bound on the work)
+PATCH_VISITS = 64  # faces met per contact at most (a bound on the work)
 FLAT_COS = float(np.cos(np.radians(0.5)))  # neighbours within 0.5 deg: the same plane, crossed
 
 
@@ -328,10 +328,11 @@ def edge_normals(mesh, points: np.ndarray, outward: np.ndarray, tri: np.ndarray,
 
     Those are the faces reached from the contact's face across edges that pass within
     ``radius`` [m] of the contact, never across a concave edge, whose normal the convex edges
-    crossed have bent away from the contact's (a sharp edge: the face across it; a rounded
-    edge or rim tessellated finer than the radius: its strips, up to :data:`PATCH_RINGS`
-    edges deep, the nearest first). Neighbours within 0.5 deg of a face's plane are crossed
-    without being recorded.
+    crossed have bent away from the contact's, and whose plane the contact lies behind (no
+    way round a concave corner): a sharp edge gives the face across it; a rounded edge or
+    rim tessellated finer than the radius its strips, up to :data:`PATCH_RINGS` edges deep,
+    in the order reached. Neighbours within 0.5 deg of a face's plane are crossed without
+    being recorded, and a normal within 0.5 deg of one kept is not kept again.
 
     Convexity and each neighbour's outward side are read from the geometry (each face lies
     behind the other's plane at a convex edge), not from the file's winding."""
@@ -344,6 +345,7 @@ def edge_normals(mesh, points: np.ndarray, outward: np.ndarray, tri: np.ndarray,
     centroid = np.asarray(mesh.triangles_center)
     normals = np.asarray(mesh.face_normals)
     tol = 1e-9 * float(np.max(mesh.extents))
+    behind_tol = 1e-6 * float(np.max(mesh.extents))  # the contact lies on its own face's plane
     p, n0 = points[ok], outward[ok] / np.linalg.norm(outward[ok], axis=1, keepdims=True)
     # The ring being expanded: rows of ok, their faces and those faces' outward normals.
     rows, face, n = np.arange(len(ok)), tri[ok], n0
@@ -363,12 +365,21 @@ def edge_normals(mesh, points: np.ndarray, outward: np.ndarray, tri: np.ndarray,
             mid = 0.5 * (a + b)
             away = np.einsum("ij,ij->i", n, centroid[jj] - mid)  # < 0: the neighbour bends away
             side = np.einsum("ij,ij->i", normals[jj], centroid[face] - mid)
-            flat = np.abs(np.einsum("ij,ij->i", normals[jj], n)) >= FLAT_COS
+            # Flat: in the same plane and unfolded (the two faces on either side of the edge).
+            e = ab / np.maximum(np.linalg.norm(ab, axis=1, keepdims=True), 1e-30)
+            u_j, u_f = centroid[jj] - mid, centroid[face] - mid
+            across = np.einsum("ij,ij->i", u_j, u_f) - np.einsum("ij,ij->i", u_j, e) * np.einsum(
+                "ij,ij->i", u_f, e
+            )
+            flat = (np.abs(np.einsum("ij,ij->i", normals[jj], n)) >= FLAT_COS) & (across < 0)
             bent = ~flat & (away < -tol) & (np.abs(side) > tol)
             m = np.where(bent[:, None], normals[jj] * np.where(side > 0, -1.0, 1.0)[:, None], n)
-            keep = near & (j >= 0) & (bent | flat)
+            behind = np.einsum("ij,ij->i", m, p[rows] - centroid[jj]) <= behind_tol
+            keep = near & (j >= 0) & (bent | flat) & behind
             found.append((rows[keep], j[keep], m[keep], bent[keep]))
         rows, face, n, bent = (np.concatenate(x) for x in zip(*found, strict=True))
+        if not len(rows):
+            break
         # Each face once per contact (the first met), and not one met before.
         order = np.lexsort((face, rows))
         rows, face, n, bent = rows[order], face[order], n[order], bent[order]
@@ -382,12 +393,17 @@ def edge_normals(mesh, points: np.ndarray, outward: np.ndarray, tri: np.ndarray,
             break
         visited[rows, at] = face
         np.add.at(count, rows, 1)
-        # Record the bent ones, in order within each contact's row, while it has room.
+        # Record the bent ones in order within each contact's row, those not kept already.
         r, m = rows[bent], n[bent]
-        at = filled[r] + np.arange(len(r)) - np.searchsorted(r, r)
-        room = at < PATCH_FACES
-        out[ok[r[room]], at[room]] = m[room]
-        np.add.at(filled, r[room], 1)
+        rank = np.arange(len(r)) - np.searchsorted(r, r)
+        for k in range(int(rank.max()) + 1 if len(r) else 0):
+            rk, mk = r[rank == k], m[rank == k]
+            kept = np.nan_to_num(out[ok[rk]], nan=0.0)  # (·, PATCH_FACES, 3)
+            seen = np.einsum("ij,ij->i", mk, n0[rk]) >= FLAT_COS
+            seen |= np.any(np.einsum("ikj,ij->ik", kept, mk) >= FLAT_COS, axis=1)
+            room = ~seen & (filled[rk] < PATCH_FACES)
+            out[ok[rk[room]], filled[rk[room]]] = mk[room]
+            filled[rk[room]] += 1  # one per row at each rank
     return out
 
 

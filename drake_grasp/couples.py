@@ -111,7 +111,7 @@ def perpendicular_rays(contacts: ContactSet, *, eps_deg: float = 5.0) -> tuple:
 def _cone_angles(axis: np.ndarray, outward: np.ndarray, edges: np.ndarray | None = None) -> np.ndarray:
     """Angle between each pushing direction (M, 3) and the inward normal -outward [deg].
 
-    With ``edges`` (M, 3, 3), the outward normals of the faces across convex edges near each
+    With ``edges`` (M, E, 3), the outward normals of the faces across convex edges near each
     contact (NaN rows: none), the angle is to the nearest inward normal of the edge: any
     direction on the arc between the face's normal and its neighbour's (a flat pad pressed
     on an edge meets it along any of them)."""

@@ -174,3 +174,50 @@ def test_edge_normals_span_a_rounded_edge_finer_than_the_radius():
         push = -np.array([[np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0]])
         assert dg.couples._cone_angles(push, n)[0] == pytest.approx(alone)
         assert dg.couples._cone_angles(push, n, edges[None])[0] == pytest.approx(rounded, abs=1e-6)
+
+
+def test_edge_normals_never_go_round_a_concave_corner():
+    """An L-shaped prism 10 mm tall: its inner walls x = 10 mm and y = 10 mm meet at a
+    concave edge. A contact on the wall y = 10 mm, 1 mm from that edge and 0.5 mm below the
+    top, reaches the other wall's faces across the top (two convex edges) but lies in front
+    of their plane: a pad pressed there cannot meet them, only the top."""
+    poly = np.array([(0, 0), (0.03, 0), (0.03, 0.01), (0.01, 0.01), (0.01, 0.03), (0, 0.03)])
+    n, h = len(poly), 0.01
+    v = np.vstack([np.c_[poly, np.zeros(n)], np.c_[poly, np.full(n, h)]])
+    f = [(a, c, b) for a, b, c in ((0, 1, 2), (0, 2, 3), (0, 3, 5), (3, 4, 5))]
+    f += [(a + n, b + n, c + n) for a, b, c in ((0, 1, 2), (0, 2, 3), (0, 3, 5), (3, 4, 5))]
+    for i in range(n):
+        j = (i + 1) % n
+        f += [(i, j, j + n), (i, j + n, i + n)]
+    ell = trimesh.Trimesh(v, np.array(f), process=True)
+    assert ell.is_watertight and ell.volume > 0
+    p = np.array([[0.011, 0.01, 0.0095]])
+    tri = ell.nearest.on_surface(p)[2]
+    n = ell.face_normals[tri]
+    np.testing.assert_allclose(n[0], [0.0, 1.0, 0.0], atol=1e-9)
+    edges = dg.contacts.edge_normals(ell, p, n, tri, radius=0.002)[0]
+    edges = edges[np.all(np.isfinite(edges), axis=1)]
+    np.testing.assert_allclose(edges, [[0.0, 0.0, 1.0]], atol=1e-9)  # the top's alone
+
+
+def test_edge_normals_keep_each_normal_once():
+    """A 64-sided cylinder: every contact near its rim records each strip's normal once."""
+    cyl = trimesh.creation.cylinder(radius=0.02, height=0.04, sections=64)
+    angle = np.linspace(0.0, 2 * np.pi, 50, endpoint=False)
+    p = np.c_[0.0195 * np.cos(angle), 0.0195 * np.sin(angle), np.full(50, 0.02)]
+    tri = cyl.nearest.on_surface(p)[2]
+    edges = dg.contacts.edge_normals(cyl, p, cyl.face_normals[tri], tri, radius=0.005)
+    for row in edges:
+        kept = row[np.all(np.isfinite(row), axis=1)]
+        assert len(kept) >= 2
+        cos = kept @ kept.T - np.eye(len(kept))
+        assert cos.max() < np.cos(np.radians(0.5))
+
+
+def test_a_coarse_search_with_no_edge_near_any_contact():
+    """Few lines on a box (no offsets, 30 deg steps): no contact asked for its edge faces
+    has one within the radius, and the search still sorts every couple."""
+    box = dg.analyze_object(None, mesh=trimesh.creation.box((0.05, 0.05, 0.05)))
+    lines = dg.contacts.sample_lines(box, alpha_step_deg=10, beta_step_deg=30, offsets=(0.0,))
+    search = C.find_antipodal_couples(lines, opening_max=0.08)
+    assert any(c.status == C.OK for c in search.couples)
