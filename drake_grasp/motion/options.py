@@ -47,7 +47,11 @@ class MotionOptions:
     human_home_clearance: float = 0.02  # [m] the human home keeps this from everything
     human_goal_deg: float = 5.0  # an RMS difference above this is explained in the plan
     # Margins.
-    margin: float = 0.01  # kept by the optimizer and the straight stretch
+    # Kept by the optimizer and the straight stretch in the station's measure, where the object's
+    # pairs count the IK's collision margin less its object margin farther: set by
+    # PlanOptions.with_margins equal to the IK's collision margin; set lower by hand, it lowers
+    # the object's by as much (never below touching).
+    margin: float = 0.01
     margin_slack: float = 0.001  # a waypoint or the pre-grasp this far inside the margin still passes
     end_slack: float = 0.0005  # the transfer's bound stays this far below the end postures' clearance
     check_clearance: float = 0.0  # the dense check requires at least this distance
