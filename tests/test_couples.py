@@ -153,18 +153,23 @@ def _rounded_prism(corner: float, strips: int, half: float = 0.01, height: float
     return trimesh.convex.convex_hull(np.array(pts))
 
 
+def _patch(mesh, point, normal, radius):
+    """The outward normal (1, 3) of the face nearest ``point`` (asserted to be ``normal``)
+    and the normals :func:`edge_normals` keeps for a contact there (K, 3)."""
+    p = np.array([point])
+    tri = mesh.nearest.on_surface(p)[2]
+    n = mesh.face_normals[tri]
+    np.testing.assert_allclose(n[0], normal, atol=1e-9)
+    edges = dg.contacts.edge_normals(mesh, p, n, tri, radius=radius)[0]
+    return n, edges[np.all(np.isfinite(edges), axis=1)]
+
+
 def test_edge_normals_span_a_rounded_edge_finer_than_the_radius():
     # Corner radius 2 mm in six 15-degree strips, centred at (8, 8) mm; a contact on the flat
     # face x = 10 mm, 0.5 mm short of the rounding. The edges between strips, at 0, 15, 30
     # and 45 degrees, pass 0.50, 1.02, 1.52 and 2.00 mm from it: within 1.8 mm the first three
     # strips (normals at 7.5, 22.5 and 37.5 degrees) are what a flat pad there may meet.
-    prism = _rounded_prism(0.002, 6)
-    p = np.array([[0.01, 0.0075, 0.0]])
-    tri = prism.nearest.on_surface(p)[2]
-    n = prism.face_normals[tri]
-    np.testing.assert_allclose(n[0], [1.0, 0.0, 0.0], atol=1e-9)
-    edges = dg.contacts.edge_normals(prism, p, n, tri, radius=0.0018)[0]
-    edges = edges[np.all(np.isfinite(edges), axis=1)]
+    n, edges = _patch(_rounded_prism(0.002, 6), [0.01, 0.0075, 0.0], [1.0, 0.0, 0.0], 0.0018)
     angles = np.degrees(np.arctan2(edges[:, 1], edges[:, 0]))
     np.testing.assert_allclose(np.abs(edges[:, 2]), 0.0, atol=1e-9)
     assert sorted(set(np.round(angles, 6))) == [7.5, 22.5, 37.5]
@@ -191,12 +196,7 @@ def test_edge_normals_never_go_round_a_concave_corner():
         f += [(i, j, j + n), (i, j + n, i + n)]
     ell = trimesh.Trimesh(v, np.array(f), process=True)
     assert ell.is_watertight and ell.volume > 0
-    p = np.array([[0.011, 0.01, 0.0095]])
-    tri = ell.nearest.on_surface(p)[2]
-    n = ell.face_normals[tri]
-    np.testing.assert_allclose(n[0], [0.0, 1.0, 0.0], atol=1e-9)
-    edges = dg.contacts.edge_normals(ell, p, n, tri, radius=0.002)[0]
-    edges = edges[np.all(np.isfinite(edges), axis=1)]
+    _, edges = _patch(ell, [0.011, 0.01, 0.0095], [0.0, 1.0, 0.0], 0.002)
     np.testing.assert_allclose(edges, [[0.0, 0.0, 1.0]], atol=1e-9)  # the top's alone
 
 
