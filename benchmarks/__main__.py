@@ -189,7 +189,7 @@ def grasp_ik_part(results: dict) -> list:
     if r:
         parts += [
             "",
-            "**The fast planner against the exhaustive reference** (`python -m benchmarks.reference`; "
+            "**The default search against the reference** (`python -m benchmarks.reference`; "
             "this run's slice, the full table below)",
             "",
             table([x for x in r if "error" not in x], reference.COLUMNS),
@@ -371,8 +371,8 @@ def main(argv=None) -> int:
     results["batch"] = batch.run(n=10 if a.quick else 100, probe=probe)
     probe.read("end")
     results["probe"] = probe.readings
-    if not (a.no_reference or a.quick):  # exhaustive plans: minutes each, so a slice
-        print("the fast planner against the exhaustive reference", flush=True)
+    if not (a.no_reference or a.quick):  # reference plans: minutes each, so a slice
+        print("the default search against the reference", flush=True)
         results["reference"] = reference.run(quick=True, out=Path(a.out))
     if not a.no_wild:  # its own plans, checks, goals and report (the README's wild section)
         print("objects in the wild", flush=True)

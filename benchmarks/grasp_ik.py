@@ -39,20 +39,15 @@ WORK = ("batches", "poses", "distance_queries", "hand_queries", "verifications",
 
 class Timer:
     """Wall and CPU time and the work of each GraspIK.sweep + GraspIK.solve pair, per
-    planned couple (a couple whose hand is blocked everywhere: its sweep alone), with the
-    couple's deferred refinement (GraspIK.refine) when the planner makes it."""
+    couple the search solves on the fast grid (a couple whose hand is blocked everywhere:
+    its sweep alone)."""
 
     def __init__(self):
         self.rows = []
         self._open = None
-        self._of = {}  # candidate index -> its row
 
     def __enter__(self):
-        self._sweep, self._solve, self._refine = (
-            ik_module.GraspIK.sweep,
-            ik_module.GraspIK.solve,
-            ik_module.GraspIK.refine,
-        )
+        self._sweep, self._solve = ik_module.GraspIK.sweep, ik_module.GraspIK.solve
         timer = self
 
         def sweep(gik, g, y):
@@ -68,21 +63,9 @@ class Timer:
             t, c = time.perf_counter(), time.process_time()
             sol = timer._solve(gik, g, y, **kw)
             timer._close(gik, time.perf_counter() - t, time.process_time() - c, sol.feasible)
-            timer._of[kw.get("index", 0)] = timer.rows[-1]
             return sol
 
-        def refine(gik, index, **kw):
-            before = dict(gik.counts)
-            t, c = time.perf_counter(), time.process_time()
-            sol = timer._refine(gik, index, **kw)
-            row = timer._of[index]
-            row["wall"] += time.perf_counter() - t
-            row["cpu"] += time.process_time() - c
-            for k in WORK:
-                row[k] += gik.counts[k] - before.get(k, 0)
-            return sol
-
-        ik_module.GraspIK.sweep, ik_module.GraspIK.solve, ik_module.GraspIK.refine = sweep, solve, refine
+        ik_module.GraspIK.sweep, ik_module.GraspIK.solve = sweep, solve
         return self
 
     def _close(self, gik, wall, cpu, feasible) -> None:
@@ -93,11 +76,7 @@ class Timer:
         self._open = None
 
     def __exit__(self, *exc):
-        ik_module.GraspIK.sweep, ik_module.GraspIK.solve, ik_module.GraspIK.refine = (
-            self._sweep,
-            self._solve,
-            self._refine,
-        )
+        ik_module.GraspIK.sweep, ik_module.GraspIK.solve = self._sweep, self._solve
 
 
 def plan(case: tuple, ik: dg.IKOptions):

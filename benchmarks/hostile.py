@@ -159,13 +159,15 @@ def measure(case: Case, d: Path) -> dict:
 # -- cases in processes of their own ------------------------------------------------------------------
 LONG_RUN = """
 import pathlib, sys, time
-from drake_grasp import ik
-solve = ik.GraspIK.solve
-def slowed(self, *args, **kwargs):  # a run long enough to be signalled mid-IK on any machine
-    pathlib.Path("ik-started").touch()
-    time.sleep(0.1)
-    return solve(self, *args, **kwargs)
-ik.GraspIK.solve = slowed
+from drake_grasp import grasp_branches, ik
+def slowed(step):  # a run long enough to be signalled mid-IK on any machine
+    def slow(self, *args, **kwargs):
+        pathlib.Path("ik-started").touch()
+        time.sleep(2.0)
+        return step(self, *args, **kwargs)
+    return slow
+ik.GraspIK.solve = slowed(ik.GraspIK.solve)
+grasp_branches.GraspBranches.cost_bounds = slowed(grasp_branches.GraspBranches.cost_bounds)
 from drake_grasp.cli import main
 from drake_grasp.batch import verifier
 sys.exit(main())
@@ -220,7 +222,7 @@ def signal_run(d: Path, sig, *, group: bool, batch: bool) -> SignalRun:
     if batch:  # the cluster started and a row finished
         while proc.poll() is None and time.monotonic() < deadline and _rows(d / "out") < 1:
             time.sleep(0.05)
-    else:  # in the IK stage (each candidate slowed by 0.1 s: the run takes several seconds)
+    else:  # in the IK stage (each of its steps slowed by 2 s: the run takes several seconds)
         while proc.poll() is None and time.monotonic() < deadline and not (d / "ik-started").exists():
             time.sleep(0.05)
         time.sleep(0.5)

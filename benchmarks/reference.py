@@ -1,34 +1,32 @@
-"""The fast grasp IK against the exhaustive reference (``PlanOptions(exhaustive=True)``).
+"""The default search against the reference (``--exhaustive``: ``gap=0, certify=True``).
 
 For each case the default planner and the reference plan the same couples (grasp only). The
-reference plans every fitting couple on a fine grid (``drake_grasp.grasp_exhaustive``); its
-best score is the truth the fast planner is held against:
+reference searches every couple that could beat its best on the fine grid, and every couple
+the fast grid declares infeasible too (``drake_grasp.search``); its best score is the truth
+the default is held against:
 
 - the best score's gap, absolute and relative (goal: within 1 %, or 0.01, of the
-  reference's; a fast score below the reference's counts as met);
+  reference's; a default score below the reference's counts as met);
+- whether the default's certificate holds: its reported bound at most the reference's best
+  (``bound_ok``);
 - whether the best couple agrees;
-- couples the fast planner planned and declared infeasible that the reference solves (goal:
-  none), with examples: ``missed``, those it declared on the reference's own search (the
-  looks'; ``search`` "reference"); ``fast_only``, those whose infeasibility rests on the fast
-  search alone (the plan says so), and ``fast_only_solved``, how many of them the reference
-  solves; then the fast planner once more with ``prove_infeasible`` (every such couple
-  searched as the reference does): ``proved_missed`` (goal: none), its score and time (none
-  for an arm without a closed form, whose fast plan has no fine grid to prove on).
+- couples the default declared infeasible that the reference solves (goal: none), with
+  examples: ``missed``, those it declared on the fine grid (``search`` "reference");
+  ``fast_only``, those whose infeasibility rests on the fast grid alone (the plan says so),
+  and ``fast_only_solved``, how many of them the reference solves; then the default once
+  more with ``certify`` (every such couple searched on the fine grid): ``proved_missed``
+  (goal: none), its score and time (none for an arm without a closed form, which has no
+  fine grid).
 
 Cases: every shipped object with every shipped robot, every shipped scene, and a grid of 36
 bottle positions for the default arm (x 0.25, 0.35, 0.45 m; y -0.25, -0.10, 0.05, 0.20 m;
 z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x 5 cm box
 from the table up to 1 mm below its base, an obstacle like any other.
 
-``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--no-closer-look]
-[--best-couple-only] [--count-only]`` prints this run's table and keeps its rows in
-``out/bench/reference.json``, each with the commit it was measured at (a case this run did
-not plan keeps the row of the run that did)
-(``--no-closer-look``: the fast planner with ``PlanOptions(closer_look=None)``, to compare with,
-written to ``reference_no_closer_look.json``; ``--best-couple-only``: with
-``full_looks=False``, to ``reference_best_couple_only.json``; ``--count-only``: with
-``closer_look_work=0``, to ``reference_count_only.json``); ``--quick`` is a slice
-(the bottle with the two 6-joint humanoid arms, two scenes, six grid cells).
+``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse]`` prints this run's
+table and keeps its rows in ``out/bench/reference.json`` (a case this run did not plan keeps
+the row of the run that did); ``--quick`` is a slice (the bottle with the two 6-joint
+humanoid arms, two scenes, six grid cells).
 """
 
 from __future__ import annotations
@@ -134,16 +132,17 @@ def _slug(case: Case) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in f"{case.robot}-{case.name}")
 
 
-def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: dict | None = None) -> dict:
+def compare(case: Case, *, reuse: bool = False, out: Path = OUT) -> dict:
     """Plan the case fast and exhaustively and compare them. The reference plan is kept in
     ``out/reference/`` (``reuse``: taken from there when it is, as the fast planner changes
-    and the reference does not). ``fast_options``: PlanOptions fields of the fast plan."""
+    and the reference does not)."""
     import drake_grasp as dg
     from drake_grasp.evaluate import EVALUATOR
 
     row = {"robot": case.robot, "case": case.name}
     plans, seconds = {}, {}
     kept = out / "reference" / f"{_slug(case)}.plan.json"
+    settings = {"fast": {}, "proved": {"certify": True}, "reference": {"gap": 0.0, "certify": True}}
     for kind, exhaustive in (("fast", False), ("proved", False), ("reference", True)):
         if exhaustive and reuse and kept.is_file():
             plans[kind] = dg.load_plan(kept)
@@ -152,14 +151,7 @@ def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: d
         EVALUATOR._idle = None  # each plan builds its station, as a command-line run does
         t = time.perf_counter()
         try:
-            more = {} if exhaustive else dict(fast_options or {}, prove_infeasible=kind == "proved")
-            plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, exhaustive=exhaustive, **more))
-        except dg.OptionsError as exc:
-            if kind != "proved":
-                row["error"] = f"{type(exc).__name__}: {exc}"
-                return row
-            plans[kind] = seconds[kind] = None  # an arm without a closed form: nothing to prove on
-            continue
+            plans[kind] = case.plan(dg.PlanOptions(plan_motion=False, **settings[kind]))
         except dg.GraspPlanningError as exc:
             row["error"] = f"{type(exc).__name__}: {exc}"
             return row
@@ -168,6 +160,8 @@ def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: d
             kept.parent.mkdir(parents=True, exist_ok=True)
             plans[kind].to_json(kept)
     fast, proved, ref = plans["fast"], plans["proved"], plans["reference"]
+    if fast.search and fast.search["bound_kind"] == "known":  # no closed form: nothing to certify on
+        proved = None
     a = None if fast.best is None else fast.best.score
     b = None if ref.best is None else ref.best.score
 
@@ -184,6 +178,9 @@ def compare(case: Case, *, reuse: bool = False, out: Path = OUT, fast_options: d
         reference_best=ref.best_index,
         reference_score=b,
         gap=None if a is None or b is None else a - b,
+        bound=(fast.search or {}).get("bound"),
+        bound_ok=b is None or (fast.search or {}).get("bound") is None or fast.search["bound"] <= b + 1e-9,
+        nodes=sum((fast.search or {}).get("expanded", {}).values()),
         gap_rel=None if a is None or b is None or b == 0 else (a - b) / b,
         same_couple=fast.best_index == ref.best_index,
         fast_feasible=fast.counts["feasible"],
@@ -229,8 +226,7 @@ def goal_rows(rows: list) -> list:
     fast_only = [r for r in done if r.get("fast_only_solved")]
     return [
         {
-            "goal": f"fast best score within {REL:.0%} or {ABS:g} of the exhaustive reference "
-            f"({len(done)} cases)",
+            "goal": f"default best score within {REL:.0%} or {ABS:g} of the reference ({len(done)} cases)",
             "measured": f"{len(done) - len(off)} of {len(done)} within; worst {worst['robot']} "
             f"{worst['case']}: {_score(worst['fast_score'])} vs {_score(worst['reference_score'])}",
             "met": "yes" if not off else "no",
@@ -238,7 +234,7 @@ def goal_rows(rows: list) -> list:
         {
             "goal": "no couple declared infeasible that the reference solves",
             "measured": f"{sum(r['missed'] for r in done)} couples in default plans (on the reference's "
-            f"search), {sum(r.get('proved_missed') or 0 for r in done)} with prove_infeasible, in "
+            f"search), {sum(r.get('proved_missed') or 0 for r in done)} with certify, in "
             f"{len(missed)} cases; default plans leave {sum(r.get('fast_only', 0) for r in done)} "
             f"to the fast search alone, saying so, of which the reference solves "
             f"{sum(r.get('fast_only_solved', 0) for r in done)} (in {len(fast_only)} cases)"
@@ -248,6 +244,11 @@ def goal_rows(rows: list) -> list:
                 else ""
             ),
             "met": "yes" if not missed else "no",
+        },
+        {
+            "goal": "the default's reported bound at most the reference's best (a valid certificate)",
+            "measured": f"{sum(bool(r.get('bound_ok', True)) for r in done)} of {len(done)}",
+            "met": "yes" if all(r.get("bound_ok", True) for r in done) else "no",
         },
     ]
 
@@ -261,25 +262,18 @@ def _score(v) -> str:
 
 
 COLUMNS = [
-    "robot", "case", "fast_score", "reference_score", "gap", "gap_rel", "within", "same_couple",
-    "fast_feasible", "reference_feasible", "declared_infeasible", "missed", "fast_only",
-    "fast_only_solved", "proved_missed", "proved_within", "fast_s", "proved_s", "reference_s",
+    "robot", "case", "fast_score", "reference_score", "gap", "gap_rel", "within", "bound", "bound_ok",
+    "nodes", "same_couple", "fast_feasible", "reference_feasible", "declared_infeasible", "missed",
+    "fast_only", "fast_only_solved", "proved_missed", "proved_within", "fast_s", "proved_s", "reference_s",
 ]  # fmt: skip
 
 
-_OPTION_FILES = {
-    "closer_look": "no_closer_look",
-    "full_looks": "best_couple_only",
-    "closer_look_work": "count_only",
-}
-
-
-def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, fast_options=None) -> list:
+def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT) -> list:
     rows = []
     for case in cases(quick=quick):
         if only and not any(t in f"{case.robot} {case.name}" for t in only):
             continue
-        row = compare(case, reuse=reuse, out=out, fast_options=fast_options)
+        row = compare(case, reuse=reuse, out=out)
         rows.append(row)
         if "error" in row:
             print(f"  {case.robot} {case.name}: {row['error']}", flush=True)
@@ -291,10 +285,7 @@ def run(*, quick: bool = False, only=(), reuse: bool = False, out: Path = OUT, f
                 f"({_seconds(row['proved_s'])}, reference {_seconds(row['reference_s'])})",
                 flush=True,
             )
-    name = "reference.json"
-    if fast_options:
-        name = "reference_" + "_".join(_OPTION_FILES[k] for k in sorted(fast_options)) + ".json"
-    keep(out / name, rows)
+    keep(out / "reference.json", rows)
     return rows
 
 
@@ -322,29 +313,8 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--only", nargs="+", default=(), help="cases whose robot or name contains one of these")
     ap.add_argument("--reuse", action="store_true", help="reference plans kept from an earlier run")
-    ap.add_argument(
-        "--no-closer-look",
-        action="store_true",
-        help="the fast planner without the looks for what could still beat the best (closer_look=None)",
-    )
-    ap.add_argument(
-        "--best-couple-only",
-        action="store_true",
-        help="the fast planner with full_looks=False (on an open table the best couple alone searched again)",
-    )
-    ap.add_argument(
-        "--count-only",
-        action="store_true",
-        help="the fast planner with closer_look_work=0 (of the couples the grid found no posture for, "
-        "the closer look searches closer_look_couples alone)",
-    )
     a = ap.parse_args(argv)
-    fast = {"closer_look": None} if a.no_closer_look else None
-    if a.best_couple_only:
-        fast = {**(fast or {}), "full_looks": False}
-    if a.count_only:
-        fast = {**(fast or {}), "closer_look_work": 0.0}
-    rows = run(quick=a.quick, only=a.only, reuse=a.reuse, fast_options=fast)
+    rows = run(quick=a.quick, only=a.only, reuse=a.reuse)
     print(table([r for r in rows if "error" not in r], COLUMNS))
     for r in rows:
         for e in r.get("missed_examples", []):

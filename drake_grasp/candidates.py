@@ -257,32 +257,19 @@ class CandidateSet:
     groups: int  # axis groups found (planned or not)
     members: dict = None  # group -> its couples' (index, base fields), in the order they are tried
 
-    def second_look(self, records) -> list:
-        """The axis groups again with the couples left out of the first look (``extra_axes``,
-        ``alternates``, or after the group's planned couple failed), in their order; for when
-        no planned couple is feasible."""
-        out = []
-        for members in (self.members or {}).values():
-            rest = tuple(
-                (i, b)
-                for i, b in members
-                if records[i].code == Code.NOT_PLANNED and "max_candidates" not in records[i].reason
-            )
-            if rest:
-                out.append(rest)
-        return out
 
-
-def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options, weighted) -> CandidateSet:
+def prepare(
+    kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options, weighted, every: bool = False
+) -> CandidateSet:
     """World-frame fields of every kept couple (contacts, axis, friction cone, gravity torque),
     their axis groups (strict rule: each couple its own group), and which groups go to the IK.
 
     The antipodal rule plans every axis group whose best couple is met near-perpendicularly
     (within ``perpendicular_tol_deg``: the paper's couples are among them) and, of the
     others, ``extra_axes`` spread over the directions; within a group, couples are ordered
-    by the criteria known before the IK, at most ``alternates`` of them are tried. The
-    exhaustive reference (``options.exhaustive``) plans every fitting couple within reach,
-    each on its own."""
+    by the criteria known before the IK, at most ``alternates`` of them are tried. ``every``:
+    every fitting couple within reach, each its own item (the search of an arm with a closed
+    form, whose bound orders them)."""
     o = options
     mass = o.density * shape.volume
     p_WC = X_WO.multiply(shape.p_OC)
@@ -295,7 +282,7 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
     fit_index = [i for i, c in enumerate(kept) if c.fits]
     if o.strict:
         groups, left_out = [[i] for i in fit_index], []
-    elif o.exhaustive:
+    elif every:
         groups, left_out = _groups(bases, fit_index, dataclasses.replace(o, extra_axes=None), [
             w for w in weighted if w.criterion.before_ik])  # fmt: skip
     else:
@@ -320,7 +307,7 @@ def prepare(kept, shape, X_WO, *, opening_min, opening_max, p_WS, reach, options
                 )
             else:
                 planned.append((idx, bases[idx]))
-        if o.exhaustive:
+        if every:
             items.extend((p,) for p in planned)  # every couple its own item: each one solved
             continue
         for idx, _ in planned[o.alternates :]:

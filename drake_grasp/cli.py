@@ -127,22 +127,56 @@ def _plan_options(p, default_out=None, default_plot=None):
     )
     p.add_argument("--rule", choices=("score", "lexicographic"), default="score")
     p.add_argument(
-        "--exhaustive", action="store_true", help="the reference: every fitting couple, finely (minutes)"
+        "--gap",
+        type=float,
+        default=None,
+        help="stop when nothing left could beat the best score by more than this, relative and "
+        "absolute (default 0.01; 0: the best on the fine grid)",
     )
     p.add_argument(
-        "--prove-infeasible",
-        action="store_true",
-        help="search every couple the fast search declared infeasible as the reference does",
+        "--budget",
+        type=_budget,
+        default=argparse.SUPPRESS,
+        help="fine-grid searches at most, about 0.1 s each (default 32; 'none': no limit)",
     )
     p.add_argument(
-        "--best-couple-only",
+        "--certify",
         action="store_true",
-        help="on an open table, search only the best couple again on the fine grid (faster, may miss)",
+        help="search every couple the fast grid declares infeasible on the fine grid too (no budget)",
+    )
+    p.add_argument(
+        "--exhaustive",
+        action="store_true",
+        help="the reference: --gap 0 --certify (every couple that could win, on the fine grid; minutes)",
     )
     memory_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--meshcat", action="store_true", help="show the plan in meshcat and keep serving")
     _view_options(p)
+
+
+def _budget(text: str) -> int | None:
+    """``--budget``: a whole number >= 0, or 'none'."""
+    if text.lower() == "none":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number or 'none', got {text!r}") from None
+
+
+def _search_options(args) -> dict:
+    """The search's options given on the command line (``--exhaustive``: gap 0, certified)."""
+    out = {}
+    if args.gap is not None:
+        out["gap"] = args.gap
+    if "budget" in vars(args):  # given: a number or none
+        out["budget"] = args.budget
+    if args.certify or args.exhaustive:
+        out["certify"] = True
+    if args.exhaustive:
+        out["gap"] = 0.0
+    return out
 
 
 def memory_option(p) -> None:
@@ -312,9 +346,7 @@ def _run_plan(args, object_path: Path | None, scene_path: Path | None) -> int:
         voxel_pitch=args.pitch,
         ranking=RankingOptions(rule=args.rule),
         strict=args.strict,
-        exhaustive=args.exhaustive,
-        prove_infeasible=args.prove_infeasible,
-        full_looks=not args.best_couple_only,
+        **_search_options(args),
         **extra,
         plan_motion=not args.no_motion,
         progress=not args.quiet and sys.stderr.isatty(),

@@ -68,7 +68,7 @@ def build(setup: PlanSetup) -> tuple:
 
 
 # -- solving ----------------------------------------------------------------------------------
-def solve_block(station, solver: GraspIK, block, keep_going: bool = False, defer: bool = False) -> list:
+def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> list:
     """IK of a block of axis groups (lists of ``(index, base fields)``), each warm-started
     from the block's previous answer.
 
@@ -76,7 +76,6 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False, defer
     finds a free rotation); that one is solved and the group's later couples are not, unless
     ``keep_going``: then they are, until one is feasible. Warm starts never cross a block
     boundary, so the answers do not depend on how the blocks are shared among processes.
-    ``defer``: the closed form's refinements are deferred (:meth:`GraspIK.refine`).
     Returns the Candidates of every couple of the block.
     """
     out = []
@@ -90,12 +89,10 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False, defer
                     sweep.blocked_by
                 )
                 out.append(
-                    Candidate(
-                        feasible=False, reason=why, code=Code.HAND_BLOCKED, search=_search(solver), **base
-                    )
+                    Candidate(feasible=False, reason=why, code=Code.HAND_BLOCKED, search="fast", **base)
                 )
                 continue
-            cand = solve_one(station, solver, base, sweep.arcs, warm, defer)
+            cand = solve_one(station, solver, base, sweep.arcs, warm)
             out.append(cand)
             if cand.feasible:
                 warm = station.q_full(cand.q)
@@ -108,23 +105,17 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False, defer
     return out
 
 
-def solve_one(station, solver: GraspIK, base: dict, arcs, warm, defer: bool = False) -> Candidate:
+def solve_one(station, solver: GraspIK, base: dict, arcs, warm) -> Candidate:
     """One couple's IK, and the numbers of its posture."""
     g, y = base["grasp_center"], base["closing_axis"]
-    sol = solver.solve(g, y, index=base["index"], arcs=arcs, warm=warm, defer_refinement=defer)
+    sol = solver.solve(g, y, index=base["index"], arcs=arcs, warm=warm)
     return candidate_of(station, solver, base, sol)
 
 
-def _search(solver: GraspIK) -> str:
-    """The search a plan's IK runs: the reference's (``exhaustive``) or the fast one."""
-    return "reference" if solver.options.exhaustive else "fast"
-
-
-def candidate_of(station, solver: GraspIK, base: dict, sol, search: str | None = None) -> Candidate:
+def candidate_of(station, solver: GraspIK, base: dict, sol, search: str = "fast") -> Candidate:
     """The Candidate of a couple's IK answer (an IKSolution), with the numbers of its posture;
-    ``search``: the one that gave it (default: the plan's own, :func:`_search`)."""
+    ``search``: the grid that gave it ("fast", or "reference": the fine grid)."""
     g = base["grasp_center"]
-    search = search or _search(solver)
     if not sol.feasible:
         code = Code.NO_POSTURE if sol.verification is None else Code.UNVERIFIED
         return Candidate(feasible=False, reason=sol.reason, code=code, search=search, **base)

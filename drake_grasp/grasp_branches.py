@@ -20,8 +20,6 @@ approach, third axes at the pinch point), T the body frame at the shoulder.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from pydrake.geometry import Box
 
@@ -167,26 +165,61 @@ class GraspBranches(HandFree, BranchRefinement):
         near = solved[np.flatnonzero((b.exact & (b.excess <= LIMIT_SLACK)).any(-1))]
         return Branches(q, cost, solved[pose], which % 8, sw, int(b.exact.sum()), R, p, near, len(solved))
 
-    def least_costs(self, couples, *, pad_face: bool = False) -> np.ndarray:
-        """For each couple (g, y) of ``couples``, the least :meth:`cost` of any branch within
-        the joint limits at the declared pinch point, both signs, every grid rotation where
-        the hand clears the table, collisions aside (inf: none); what :meth:`solve` reports
-        as ``least_cost``, for many couples in one closed-form batch. ``pad_face``: at every
-        pad-face point of the sweep instead."""
-        grid = Grid.product((1, -1), self.psi, self.slides if pad_face else self.slides[:1])
+    def cost_bounds(self, couples) -> tuple:
+        """``(least, bound, clear, by_rotation)``: for each couple (g, y) of ``couples``, the
+        least :meth:`cost` on the grid below, a lower bound of the cost over every
+        hand pose that holds it (both signs, every rotation, the whole pad face), collisions
+        aside (inf: no posture within the joint limits anywhere near the grid): the search's
+        bound of the IK's part of the score (docs/method.md, "The search").
+
+        The cost is evaluated on a grid (both signs, every ``psi_step_deg``, the pad face's
+        3 x 3 points through the declared pinch point; poses whose hand meets the table are left
+        out); the bound is its least
+        value less the grid's error there: along each of the three axes, how far the
+        parabola through a sample and its two neighbours dips below it between them (where a
+        neighbour has no posture, the slope to the other, one step on)."""
         if not len(couples):
-            return np.zeros(0)
+            return np.zeros(0), np.zeros(0), np.zeros(0, bool), np.zeros((0, 2, len(self.psi)))
+        f = self.gik.pad_face
+        # Through the declared pinch point (the middle when it lies on an edge), so that the
+        # grid holds what the fast grid starts from.
+        a, t = (
+            np.array([lo, x if lo + 1e-6 < x < hi - 1e-6 else 0.5 * (lo + hi), hi])
+            for (lo, hi), x in zip((f.approach, f.third), self.pinch, strict=True)
+        )
+        slides = np.array([(x, z) for x in a for z in t])
+        grid = Grid.product((1, -1), self.psi, slides)
         poses = [self.hand_poses(np.asarray(g, float), np.asarray(y, float), grid) for g, y in couples]
         R = np.concatenate([r for r, _ in poses])
-        p = np.concatenate([t for _, t in poses])
-        owner = np.repeat(np.arange(len(couples)), len(grid))
-        clear = self.table_gaps(R, p) >= self.gik.options.collision_margin
-        R, p, owner = R[clear], p[clear], owner[clear]
-        slides = np.tile(grid.slide, (len(couples), 1))[clear]
-        pose, cost = self.branches_at(R, p, slides)[:2]
-        out = np.full(len(couples), np.inf)
-        np.minimum.at(out, owner[pose], cost)
-        return out
+        p = np.concatenate([v for _, v in poses])
+        clear = np.flatnonzero(self.table_gaps(R, p) >= self.gik.options.collision_margin)
+        R, p, slides = R[clear], p[clear], np.tile(grid.slide, (len(couples), 1))[clear]
+        pose, cost = self.branches_at(R, p, slides, self.fine_angles(R, p))[:2]
+        least = np.full(len(couples) * len(grid), np.inf)
+        np.minimum.at(least, clear[pose], np.where(cost < UNDEFINED, cost, np.inf))
+        c = least.reshape(len(couples), 2, len(self.psi), 3, 3)
+        drop = _dip(c, axis=2, circular=True) + _dip(c, axis=3, x=a) + _dip(c, axis=4, x=t)
+        flat = len(couples), -1
+        clear_any = np.bincount(clear // len(grid), minlength=len(couples)) > 0
+        low = np.where(np.isfinite(c), np.maximum(c - drop, 0.0), np.inf)
+        return c.reshape(flat).min(axis=1), low.reshape(flat).min(axis=1), clear_any, low.min(axis=(3, 4))
+
+    def fine_angles(self, R, p):
+        """A 7-joint arm's free angles on the fine grid at hand poses (R, p): (N, K) swivel
+        angles (about the human-predicted elbow and its mirror, finely, and all round
+        coarsely), or (K,) a given joint's angles; None for a 6-joint arm."""
+        from .grasp_exhaustive import GIVEN_STEP_DEG, SWIVEL_COARSE_DEG, SWIVEL_FINE_DEG
+
+        if not self.free:
+            return None
+        if not self.srs:
+            return self.given_angles(GIVEN_STEP_DEG)
+        gik = self.gik
+        p_WR = R @ self.ik._solver.w0_T + p
+        gamma = np.nan_to_num(gik.human.elevations(gik.X_BW.multiply(p_WR.T).T))
+        fine = np.radians(SWIVEL_FINE_DEG)
+        coarse = np.broadcast_to(np.radians(SWIVEL_COARSE_DEG), (len(gamma), len(SWIVEL_COARSE_DEG)))
+        return np.angle(np.exp(1j * np.hstack([gamma[:, None] + fine, -gamma[:, None] + fine, coarse])))
 
     def branches_at(self, R, p, slides, swivel=None) -> tuple:
         """``(pose, cost, q, which, swivel, valid)`` of every branch within the joint limits
@@ -246,11 +279,10 @@ class GraspBranches(HandFree, BranchRefinement):
         return r
 
     # -- one couple ------------------------------------------------------------------------
-    def solve(self, g, y, *, defer: bool = False, pulled: bool = False):
+    def solve(self, g, y, *, pulled: bool = False):
         """The least-cost verified branch of the couple (g, y), refined, as an
-        :class:`~drake_grasp.ik.IKSolution` (``defer``: unrefined, with what its refinement
-        starts from as ``pending``, for :meth:`refine_pending`; not with ``polish``;
-        ``pulled``: the refinement's second start too, :meth:`refine`).
+        :class:`~drake_grasp.ik.IKSolution` (``pulled``: the refinement's second start too,
+        :meth:`refine`).
 
         First the declared pinch point at every rotation and both signs (hand poses whose
         hand meets the table are not solved). The rest of the pad face follows when no branch
@@ -267,7 +299,6 @@ class GraspBranches(HandFree, BranchRefinement):
         tally = {"exact": 0, "within": 0, "clear": 0}
         pinch = Grid.product((1, -1), self.psi, self.slides[:1])
         br, found, first, miss, held = self._stage(g, y, pinch, np.inf, work, tally)
-        work["least"] = float(br.cost.min()) if len(br.cost) else np.inf
         rest = None
         if len(self.slides) > 1:
             if found is None:
@@ -297,9 +328,6 @@ class GraspBranches(HandFree, BranchRefinement):
         if found is not None:
             _, start, check = found
             q = start.q.copy()
-            if defer and o.refine and not o.polish:
-                sol = self._solution(True, q, "", check, start.sign, work)
-                return dataclasses.replace(sol, pending=(start, check))
             if o.refine:
                 q, check, _ = self.refine(g, y, start, check, work, local=o.local_search, pulled=pulled)
             if o.polish:
@@ -356,8 +384,7 @@ class GraspBranches(HandFree, BranchRefinement):
         from .ik import IKSolution
 
         fk, snopt, batches = work["fk"], work["snopt"], work["batches"]
-        least = work.get("least", np.inf)
-        return IKSolution(feasible, q, reason, check, fk, snopt, sign, fk, batches, "closed form", least)
+        return IKSolution(feasible, q, reason, check, fk, snopt, sign, fk, batches, "closed form")
 
     def _polish(self, g, y, sign: int, psi: float, q, slide, check, work: dict, *, collisions=False) -> tuple:
         """SNOPT from a branch, as the SNOPT path's elbow rounds: the grasp program with the
@@ -487,3 +514,42 @@ class GraspBranches(HandFree, BranchRefinement):
         lo, hi = self.table
         p = self.points.joints(q)[:, 1:]
         return ((p >= lo) & (p <= hi)).all(-1).any(-1)
+
+
+def _dip(c: np.ndarray, axis: int, circular: bool = False, x=None) -> np.ndarray:
+    """How far below each sample of ``c`` (couples first) the cost may dip between it and
+    its neighbours along ``axis`` (>= 0; 0 at inf samples): the parabola through the sample
+    and its two neighbours, at its least within their span. Where a neighbour has no posture
+    (inf), the couple's steepest step between neighbouring samples along the axis, one step
+    on (with none, the whole sample). At the grid's ends (not ``circular``) the span is the
+    inner neighbour's, whose parabola covers it. ``x``: the samples' coordinates along a
+    non-circular axis (default: evenly spaced); a circular one is evenly spaced."""
+    c = np.moveaxis(c, axis, -1)
+    n = c.shape[-1]
+    if circular:
+        left, right = np.roll(c, 1, -1), np.roll(c, -1, -1)
+        hl = hr = np.ones(n)
+    else:
+        x = np.arange(n, dtype=float) if x is None else np.asarray(x, float)
+        end = np.full((*c.shape[:-1], 1), np.nan)  # beyond the grid: nothing to cover
+        left = np.concatenate([end, c[..., :-1]], -1)
+        right = np.concatenate([c[..., 1:], end], -1)
+        gaps = np.maximum(np.diff(x), 1e-12)
+        hl, hr = np.concatenate([[1.0], gaps]), np.concatenate([gaps, [1.0]])
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        step = np.abs(right - c)
+        step = np.where(np.isfinite(step), step, -np.inf).reshape(len(c), -1).max(1)
+        steepest = np.where(np.isfinite(step), step, np.inf).reshape((-1,) + (1,) * (c.ndim - 1))
+        # The parabola through (-hl, left), (0, c), (hr, right): c + b u + a2 u^2.
+        s1, s2 = (c - left) / hl, (right - c) / hr
+        a2 = (s2 - s1) / (hl + hr)
+        b = s1 + a2 * hl
+        u = -b / (2 * a2)
+        vertex = np.where((a2 > 0) & (u >= -hl) & (u <= hr), b**2 / (4 * a2), 0.0)
+        fl, fr = np.isfinite(left), np.isfinite(right)
+        edge = np.isnan(left) | np.isnan(right)
+        inner = np.where(np.isnan(left), right, left)
+        dip = np.where(fl & fr, vertex, np.minimum(c, steepest))
+        dip = np.where(edge, np.where(np.isfinite(inner), 0.0, np.minimum(c, steepest)), dip)
+    dip = np.where(np.isfinite(c), np.nan_to_num(dip, nan=0.0, posinf=0.0), 0.0)
+    return np.moveaxis(dip, -1, axis)

@@ -1,20 +1,22 @@
-"""The exhaustive grasp IK: the reference the fast one is held against (docs/method.md, "IK").
+"""The fine grid: the search's deepest look at a couple (docs/method.md, "IK" and "The
+search").
 
-``PlanOptions(exhaustive=True)`` (``--exhaustive``) plans every fitting couple, each on a fine
-grid: the rotation psi about the closing axis every ``PSI_STEP_DEG``, both signs, the pad
-face's points of the hand sweep (the pinch point, its corners, edge midpoints and centre),
-every branch of the arm's closed form (a 7-joint arm's swivel angle on a fine set about the
-human-predicted elbow and its mirror, and coarsely all round; a given joint's angle every
-``GIVEN_STEP_DEG`` within its limits). Postures are taken by cost (the ranking's own terms after the IK:
+A couple is searched on a fine grid: the rotation psi about the closing axis every
+``PSI_STEP_DEG``, both signs, the pad face's points of the hand sweep (the pinch point, its
+corners, edge midpoints and centre), every branch of the arm's closed form (a 7-joint arm's
+swivel angle on a fine set about the human-predicted elbow and its mirror, and coarsely all
+round; a given joint's angle every ``GIVEN_STEP_DEG`` within its limits). Postures are taken
+by cost (the ranking's own terms after the IK:
 :meth:`~drake_grasp.grasp_branches.GraspBranches.cost`) with the same margins and
 verification as the fast path, until one passes; pad-face points are visited from the pinch
 point outward (ties go to the nearer), each only below the best verified cost so far. The
 best posture found is refined locally as the fast path's is
 (:mod:`~drake_grasp.grasp_refine`), also from the best posture of each other branch kind
 that comes near it, and from the second start (:meth:`GraspBranches.refine`, ``pulled``) for
-the one that ends lowest. The fast path's answer for the couple, with its second start, is
-one more candidate, so the reference holds whatever the fast planner finds (its refinement
-and SNOPT rescue reach postures between the grid's).
+the one that ends lowest. With ``fast``, the fast path's answer for the couple, with its
+second start, is one more candidate (its refinement and SNOPT rescue reach postures between
+the grid's). Only postures whose cost could beat a ceiling (the search's incumbent less the
+couple's known criteria) are looked at.
 
 The hand alone is checked on the same fine grid, before the IK of a pose with
 ``HAND_FIRST_ROWS`` rows or more (a 7-joint arm's free angles): no arm posture at a hand pose
@@ -23,9 +25,6 @@ fine grid many hand poses clear of the table are such, and their IK is not solve
 A rotation where it misses the margin by ``s`` also rules out its neighbours within ``s / R``
 radians (R: the farthest the hand's geometry reaches from the closing axis), so a hand
 blocked everywhere costs far fewer queries than the grid has poses.
-
-Arms without a closed form keep the SNOPT program, from several seeds in every
-collision-free arc of the hand sweep cut into pieces of at most ``ARC_PIECE_DEG``.
 """
 
 from __future__ import annotations
@@ -42,8 +41,6 @@ SWIVEL_FINE_DEG = np.array([0.0, -5, 5, -10, 10, -20, 20, -30, 30, -45, 45])  # 
 SWIVEL_COARSE_DEG = np.arange(-180.0, 180.0, 30.0)  # all round
 GIVEN_STEP_DEG = 5.0  # a given joint's angle (ClosedForm.GIVEN_JOINT)
 CHUNK = 4  # pad-face points per closed-form batch (7-joint arms: 1)
-ARC_PIECE_DEG = 20.0
-SNOPT_SEEDS = 4  # per arc piece: warm start or home, then seeded random postures
 # Rows a pose needs for its hand to be checked alone before their IK: a hand query costs
 # about what the closed form of a few rows does.
 HAND_FIRST_ROWS = 8
@@ -73,7 +70,7 @@ class ExhaustiveBranches:
         ]
 
     # -- postures ---------------------------------------------------------------------------
-    def rows(self, g, y, slides: np.ndarray, ceiling: float) -> tuple:
+    def rows(self, g, y, slides: np.ndarray, ceiling: float, psi_mask=None) -> tuple:
         """``(grid, free angles, pose, counts)``: the fine grid's hand poses at ``slides``
         whose hand clears the table and (7-joint arms), alone, the object and the obstacles
         (:meth:`hand_clear`), as a Grid, with their free angles (7-joint arms: each pose once
@@ -85,11 +82,14 @@ class ExhaustiveBranches:
         elevation term for a swivel, the elbow's elevation being its swivel angle; the theta_6
         term for a given joint that is the wrist's), and the hand is checked at the poses with
         ``HAND_FIRST_ROWS`` rows or more left; the others' (a 6-joint arm's: one row a pose)
-        are solved and checked by the verification's first distance query."""
+        are solved and checked by the verification's first distance query. ``psi_mask``
+        (2, npsi): the rotations to search at each sign (default: all)."""
         B, gik = self.B, self.gik
         grid = Grid.product((1, -1), self.psi, slides)
         R, p = B.hand_poses(g, y, grid)
-        keep = B.table_gaps(R, p) >= gik.options.collision_margin
+        keep = np.zeros(len(grid), bool)
+        on = slice(None) if psi_mask is None else np.repeat(np.asarray(psi_mask).ravel(), len(slides))
+        keep[on] = B.table_gaps(R[on], p[on]) >= gik.options.collision_margin
         pose = np.arange(len(grid))
         clear = int(keep.sum())
         if not B.free:  # one row a pose: its IK costs less than a hand query
@@ -108,10 +108,7 @@ class ExhaustiveBranches:
             p_WR = R @ form.w0_T + p
             keep &= form.sp3(np.sqrt(((p_WR - form.S) ** 2).sum(1)))[1]  # the elbow reaches the wrist
             gamma = np.nan_to_num(gik.human.elevations(gik.X_BW.multiply(p_WR.T).T))
-            fine = np.radians(SWIVEL_FINE_DEG)
-            coarse = np.broadcast_to(np.radians(SWIVEL_COARSE_DEG), (len(gamma), len(SWIVEL_COARSE_DEG)))
-            sw = np.hstack([gamma[:, None] + fine, -gamma[:, None] + fine, coarse])
-            sw = np.angle(np.exp(1j * sw))  # into (-pi, pi]
+            sw = B.fine_angles(R, p)
             ok = np.broadcast_to(keep[:, None], sw.shape)
             if self.exact_swivel:
                 ok = ok & (B.w_elbow * (np.abs(gamma)[:, None] - np.abs(sw)) ** 2 < ceiling)
@@ -128,13 +125,13 @@ class ExhaustiveBranches:
         counts = (clear, int(many.sum()), int(free.sum()), int(((n_rows > 0) & ~many).sum()))
         return Grid(grid.sign[k], grid.psi[k], grid.slide[k]), sw[rows], k, counts
 
-    def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True):
+    def solve(self, g, y, *, ceiling: float = np.inf, fast: bool = True, psi_mask=None):
         """The least-cost verified posture of the couple on the fine grid, refined, as an
         :class:`~drake_grasp.ik.IKSolution`; only grid postures whose cost (the ranking's own
         terms after the IK) could be refined below ``ceiling`` are looked at (below
         ``_near(ceiling)``: the refinement lowers a cost by up to a few tenths of it), none
         found: infeasible, with the reason. ``fast``: the fast path's answer is one more
-        candidate."""
+        candidate. ``psi_mask`` (2, npsi): only these rotations at each sign (:meth:`rows`)."""
         B = self.B
         g, y = np.asarray(g, float), np.asarray(y, float)
         work = {"batches": 0, "fk": 0, "snopt": 0, "evaluations": 0}
@@ -143,7 +140,7 @@ class ExhaustiveBranches:
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
         best = np.inf
         for chunk in self.chunks:
-            grid, sw, pose, counts = self.rows(g, y, self.slides[chunk], min(best, _near(ceiling)))
+            grid, sw, pose, counts = self.rows(g, y, self.slides[chunk], min(best, _near(ceiling)), psi_mask)
             clear, checked, free = clear + counts[0], checked + counts[1], free + counts[2]
             unchecked += counts[3]
             if not len(grid):
@@ -330,20 +327,3 @@ def _subset(br, pick):
 def _near(cost: float) -> float:
     """Costs this close to the best are worth a refinement of their own."""
     return 1.2 * cost + 0.01
-
-
-def split_arcs(arcs, y, piece_deg: float = ARC_PIECE_DEG) -> list:
-    """Collision-free arcs cut into pieces at most ``piece_deg`` wide (each keeps its sign and
-    pad-face point): the SNOPT program's approach bounds for the exhaustive search."""
-    e1, e2 = perpendicular_basis(np.asarray(y, float))
-    piece = np.radians(piece_deg)
-    out = []
-    for a in arcs:
-        width = 2.0 * a.half_width
-        m = max(1, int(np.ceil(width / piece - 1e-9)))
-        for j in range(m):
-            c = a.psi_center - a.half_width + (j + 0.5) * width / m
-            out.append(
-                ApproachArc(a.sign, float(c), width / (2 * m), np.cos(c) * e1 + np.sin(c) * e2, a.slide)
-            )
-    return out

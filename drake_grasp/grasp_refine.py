@@ -257,18 +257,6 @@ class BranchRefinement:
     ``branches``, ``_first_verified``, ``_shortfall``, ``_solution`` and the refiners
     ``_refiner`` and ``_pulled``, made on first use)."""
 
-    def refine_pending(self, g, y, pending, *, second_start: bool = False) -> object:
-        """The refinement :meth:`solve` deferred (``pending``, its ``(Start, verification)``),
-        as an :class:`~drake_grasp.ik.IKSolution` of this work alone (``second_start``:
-        :meth:`refine`'s second start alone, for a couple already refined)."""
-        start, check = pending
-        work = {"batches": 0, "fk": 0, "snopt": 0}
-        local = self.gik.options.local_search
-        q, check, _ = self.refine(
-            g, y, start, check, work, local=local, pulled=second_start, first=not second_start
-        )
-        return self._solution(True, q, "", check, start.sign, work)
-
     def start(self, br: Branches, grid: Grid, i: int):
         """Branch i of a batch as the refinement's :class:`~drake_grasp.grasp_refine.Start`."""
         k = int(br.pose[i])

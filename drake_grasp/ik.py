@@ -12,7 +12,6 @@ before it is accepted.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,8 +73,6 @@ class IKOptions:
     refine_iterations: int = 6  # Gauss-Newton iterations of the refinement, at most
     polish: bool = False  # then SNOPT from it (it may use the program's tolerances)
     rescue: bool = True  # no branch clear: SNOPT with the distance constraint from a near miss
-    # The reference (PlanOptions.exhaustive): every couple on a fine grid, every branch.
-    exhaustive: bool = False
 
     def __post_init__(self):
         check_types(self)
@@ -138,12 +135,6 @@ class IKSolution:
     fk_evaluations: int = 0  # postures checked by Drake's forward kinematics (verifications)
     closed_form_batches: int = 0  # calls of the arm's closed form (each a batch of hand poses)
     method: str = "snopt"  # or "closed form"
-    # The least cost of any posture the closed form found within the joint limits at the
-    # declared pinch point, collisions aside (what a finer search could come near; inf: none).
-    least_cost: float = float("inf")
-    # A verified closed-form branch whose refinement was deferred (``defer_refinement``):
-    # ``(Start, verification)``, for :meth:`GraspIK.refine`; None otherwise.
-    pending: tuple | None = None
 
 
 class GraspIK:
@@ -175,8 +166,7 @@ class GraspIK:
             psi_step_deg=self.options.psi_step_deg,
             pad_inset=self.options.pad_inset,
         )
-        self.exhaustive = None
-        self._fine = None  # the reference's search for the looks (fine_search)
+        self._fine = None  # the fine grid's search (fine_search)
         self.pad_face = self.hand_sweep.pad_face
         # Frame A of the pad face: origin at the pinch point, axes closing, approach, third.
         e = np.cross(self.a_H, self.c_H)
@@ -194,32 +184,15 @@ class GraspIK:
         # or given angle); "poses": hand poses given to the closed form.
         self.counts = {"verifications": 0, "batches": 0, "poses": 0, "solves": 0, "snopt": 0,
                        "hand_queries": 0, "distance_queries": 0, "follow_steps": 0}  # fmt: skip
-        self.least_costs = {}  # candidate index -> IKSolution.least_cost of its last solve
-        self.unrefined = {}  # candidate index -> (g, y, IKSolution.pending): refinements deferred
         self.branches = None
         if self.options.closed_form:
             from .grasp_branches import GraspBranches
 
             self.branches = GraspBranches.build(self)
-        if self.options.exhaustive:
-            from .grasp_exhaustive import PSI_STEP_DEG, ExhaustiveBranches
-
-            if self.branches is not None:
-                self.exhaustive = ExhaustiveBranches(self.branches)
-            else:  # the SNOPT program, in every free arc of a fine hand sweep
-                self.hand_sweep = HandSweep(
-                    station,
-                    margin=self.options.collision_margin,
-                    psi_step_deg=PSI_STEP_DEG,
-                    pad_inset=self.options.pad_inset,
-                )
 
     def fine_search(self):
-        """The exhaustive reference's search of the closed form (``ExhaustiveBranches``), for
-        the closer and last looks and for proving couples infeasible, whose answers are the
-        reference's own. Built once; None for an arm without a closed form."""
-        if self.exhaustive is not None:  # the reference plan's own (or its SNOPT program)
-            return self.exhaustive
+        """The fine grid's search of the closed form (``ExhaustiveBranches``): the search's
+        deepest expansion of a couple. Built once; None for an arm without a closed form."""
         if self.branches is None:
             return None
         if self._fine is None:
@@ -364,9 +337,7 @@ class GraspIK:
             return q, check, cost, 2, True, True
         return q, check, cost, 1, collisions, False
 
-    def solve(
-        self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None, defer_refinement=False
-    ) -> IKSolution:
+    def solve(self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None) -> IKSolution:
         """Solve the candidate with grasp centre g and closing axis y (world).
 
         An arm with a closed form searches its branches over every rotation about the
@@ -382,32 +353,19 @@ class GraspIK:
         A posture that collides is re-solved with the distance constraint, once per
         candidate in the first stage (such re-solves are slow, and when the first fails the
         others rarely succeed) and at every elbow round.
-
-        ``defer_refinement``: the closed form's verified branch is returned unrefined, its
-        refinement kept for :meth:`refine` (``index`` names it; the fast search only).
         """
         o = self.options
         g = np.asarray(g, float)
         y = np.asarray(y, float) / np.linalg.norm(y)
         if self.branches is not None:
-            defer = defer_refinement and self.exhaustive is None
-            sol = (self.exhaustive or self.branches).solve(g, y, **({"defer": True} if defer else {}))
+            sol = self.branches.solve(g, y)
             self.counts["batches"] += sol.closed_form_batches
-            self.least_costs[index] = sol.least_cost
-            self.unrefined.pop(index, None)
-            if sol.pending is not None:
-                self.unrefined[index] = (g, y, sol.pending)
             return sol
         before = self.counts["verifications"]
         if arcs is None:
             arcs = self.sweep(g, y).arcs
         arcs = self.order_arcs(g, arcs)
         max_arcs, restarts = o.max_arcs, o.restarts
-        if o.exhaustive:
-            from .grasp_exhaustive import SNOPT_SEEDS, split_arcs
-
-            arcs = split_arcs(arcs, y)
-            max_arcs, restarts = len(arcs), SNOPT_SEEDS
         solves = attempts = 0
         last = None
         best = None
@@ -447,17 +405,6 @@ class GraspIK:
             False, None, reason, last, attempts, solves, 0, self.counts["verifications"] - before
         )
 
-    def refine(self, index: int, *, second_start: bool = False) -> IKSolution:
-        """The deferred refinement of candidate ``index`` (:meth:`solve` with
-        ``defer_refinement``; kept in ``unrefined`` until the plan clears it): its refined,
-        verified posture (the unrefined one when the refinement finds nothing better that
-        passes). ``second_start``: from the second start alone, for a candidate already
-        refined (:meth:`GraspBranches.refine`; the caller keeps the better)."""
-        g, y, pending = self.unrefined[index]
-        sol = self.branches.refine_pending(g, y, pending, second_start=second_start)
-        self.counts["batches"] += sol.closed_form_batches
-        return dataclasses.replace(sol, least_cost=self.least_costs.get(index, np.inf))
-
     def elbow_round(self, q: np.ndarray, previous) -> np.ndarray | None:
         """The next elbow round's target for posture q (plant order): None when the elevation
         is undefined there or the target moved less than ``elbow_target_tol`` from
@@ -487,6 +434,5 @@ class GraspIK:
         has one arc, or none with what blocks the hand, as the full sweep would say;
         otherwise the full :meth:`HandSweep.sweep`."""
         if self.branches is not None:
-            lazy = self.exhaustive or self.branches
-            return lazy.hand_free(np.asarray(g, float), np.asarray(y, float) / np.linalg.norm(y))
+            return self.branches.hand_free(np.asarray(g, float), np.asarray(y, float) / np.linalg.norm(y))
         return self.hand_sweep.sweep(g, y)

@@ -34,35 +34,14 @@ class PlanOptions:
     line_offset_step: float | None = None  # [m] between those lines; None: two voxel pitches
     alternates: int = 4  # lines of one axis group tried when the hand cannot be placed
     extra_axes: int | None = 16  # antipodal rule: axis groups beyond the near-perpendicular ones; None: all
-    second_look: bool = True  # when no planned couple is feasible, plan every axis group and line
-    # In a scene with obstacles, when the best score exceeds this, the couples left out are
-    # planned too (as the second look): obstacles often leave only poor postures to the
-    # couples planned first. With full_looks, an arm without a closed form (whose SNOPT
-    # program tries few rotations per couple) does so on an open table too. None: off.
-    wider_look_score: float | None = 1.0
-    # After the looks, what could still beat the best score by more than this (absolute and
-    # relative): the couples left out are planned and planned couples are searched again on
-    # the reference's fine grid, the best couple among them (docs/method.md, "What could still
-    # beat the best"). None: off.
-    closer_look: float | None = 0.01
-    # False: on an open table, the best couple alone is searched again (faster for the UR
-    # family, whose best posture the fast grid often misses there: docs/method.md).
-    full_looks: bool = True
-    # Couples the fast grid found no posture for, searched on the fine grid (when they could
-    # beat the best): this many, then more while their searches' closed-form solves are
-    # fewer than closer_look_work times those the plan made before (docs/method.md; both 0:
-    # none). A search that finds nothing is the costly kind; the work budget lets a plan
-    # whose couples mostly fail on the fast grid search further, in proportion to its size.
-    closer_look_couples: int = 8
-    closer_look_work: float = 4.0
-    # When no couple is feasible after the looks: this many of the planned couples, the most
-    # promising first, searched again on the reference's fine grid (docs/method.md, "The last
-    # look"). 0: none.
-    last_look_couples: int = 16
-    # After the looks: every planned couple the fast search declared infeasible searched again
-    # as the exhaustive reference searches it, so that no infeasible couple rests on the fast
-    # grid alone (docs/method.md, "Proving infeasible"). Needs a closed form.
-    prove_infeasible: bool = False
+    # The search (docs/method.md, "The search"): a best-first branch and bound over the
+    # couples, stopped when nothing left open could beat the best score by more than gap
+    # (relative and absolute; 0: the best on the fine grid). budget: fine-grid searches at
+    # most (about 0.1 s each), None: no limit. certify: every couple the fast grid declares
+    # infeasible is searched on the fine grid too, whatever the budget.
+    gap: float = 0.01
+    budget: int | None = 32
+    certify: bool = False
     density: float = 500.0  # [kg/m^3] of the object, for its weight (gravity torque)
     human: str = "soechting-dark"  # a registered human model, or a fitted model's file
     human_upper_arm: float = 0.30  # [m]
@@ -76,27 +55,18 @@ class PlanOptions:
     elevation_range: bool = True  # report the elbow elevations the arm reaches at the chosen grasp
     progress: bool = False  # tqdm bar over candidates
     block_size: int = 8  # candidates per block: warm starts stay within a block
-    # The reference: every fitting couple planned, each on a fine grid (drake_grasp.grasp_exhaustive).
-    exhaustive: bool = False
 
     def __post_init__(self):
         check_types(self)
-        if self.exhaustive != self.ik.exhaustive:  # one switch: the couples and the IK follow it
-            both = self.exhaustive or self.ik.exhaustive
-            object.__setattr__(self, "exhaustive", both)
-            object.__setattr__(self, "ik", dataclasses.replace(self.ik, exhaustive=both))
         positive = ("alpha_step_deg", "beta_step_deg", "hand_clearance", "friction_coefficient", "density",
                     "human_upper_arm", "human_forearm")  # fmt: skip
-        if self.closer_look is not None and not self.closer_look > 0:
-            raise OptionsError(f"closer_look must be positive or None, got {self.closer_look!r}")
-        if self.wider_look_score is not None and not self.wider_look_score >= 0:
-            raise OptionsError(f"wider_look_score must be at least 0 or None, got {self.wider_look_score!r}")
+        if not 0 <= self.gap < 1:
+            raise OptionsError(f"gap must be in [0, 1), got {self.gap!r}")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise OptionsError(f"{name} must be positive, got {getattr(self, name)!r}")
         at_least = {"alternates": 1, "line_offsets": 0, "extra_axes": 0, "max_candidates": 1,
-                    "block_size": 1, "motion_attempts": 1, "closer_look_couples": 0,
-                    "closer_look_work": 0, "last_look_couples": 0}  # fmt: skip
+                    "block_size": 1, "motion_attempts": 1, "budget": 0}  # fmt: skip
         for name, low in at_least.items():
             v = getattr(self, name)
             if v is not None and v < low:

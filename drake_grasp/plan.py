@@ -43,6 +43,9 @@ class GraspPlan:
     motion_error: str | None = None  # why there is none, when the best had to be given up
     criteria: tuple = ()  # the ranking's criteria: name, unit, scale, weight, tie
     elevation_range: ElevationRange | None = None  # the elevations the arm reaches at the best grasp
+    # The search's certificate (drake_grasp.search.Certificate): the best score, the least
+    # bound of what was left open, the gap, the nodes expanded and pruned, why it stopped.
+    search: dict | None = None
 
     @property
     def best(self) -> Candidate | None:
@@ -94,6 +97,7 @@ class GraspPlan:
             "trajectory": None if self.motion is None else self.motion.to_dict(),
             "motion_error": self.motion_error,
             "elevation_range": None if self.elevation_range is None else self.elevation_range.to_dict(),
+            "search": self.search,
         }
 
     def to_json(self, path: str | os.PathLike) -> Path:
@@ -126,6 +130,7 @@ class GraspPlan:
             elevation_range=None
             if d.get("elevation_range") is None
             else ElevationRange.from_dict(d["elevation_range"]),
+            search=d.get("search"),
         )
 
 

@@ -372,6 +372,14 @@ PLAN = {
                 "home_q": ROW_OR_NULL,
             },
         },
+        "search": {
+            "type": ["object", "null"],
+            "required": ["incumbent", "bound", "gap", "expanded", "pruned", "stop"],
+            "properties": {
+                "stop": {"enum": ["gap", "exhausted", "budget"]},
+                "expanded": {"type": "object", "additionalProperties": INDEX},
+            },
+        },
         "trajectory": {**TRAJECTORY, "type": ["object", "null"]},
         "motion_error": TEXT_OR_NULL,
         "elevation_range": ELEVATION_RANGE,

@@ -15,30 +15,20 @@ import numpy as np
 from pydrake.math import RigidTransform
 
 from . import couples as couples_mod
-from . import lifetime
 from .bounds import step
 from .candidates import Code, prepare, search_couples
-from .closer_look import (
-    check_provable,
-    closer_look,
-    last_look,
-    left_out_that_could_win,
-    prove_infeasible,
-    refine_could_lead,
-    refined_note,
-)
 from .collision import convex_pieces
 from .errors import InvalidPoseError, ObjectOutOfReachError, ObjectTooWideError, OptionsError
-from .evaluate import EVALUATOR, PlanSetup, solve_block
+from .evaluate import EVALUATOR, PlanSetup
 from .motion import MotionPlanner, MotionPlanningError
 from .options import PlanOptions
 from .plan import GraspPlan, object_block, robot_block
 from .poses import as_pose, file_path, finite_numbers, home_posture, object_pose, vector3
-from .progress import progress_bar
 from .ranking import rank_candidates
 from .reach import elevation_range
 from .robots import get_robot
 from .scene import Scene, SceneError, Table, Target, check_obstacles, load_scene
+from .search import GraspSearch
 from .shape import shape_of_file
 from .station import ObjectPlacement, StationSetup
 
@@ -166,51 +156,17 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         plane = station.elbow_plane  # an arm whose geometry fixes its elbow's elevation
         weighted = o.ranking.weighted(paper_only=o.strict, elevation_fixed=plane is not None)
         p_WS = station.pose(spec.shoulder_frame).translation()
+        closed = solver.branches is not None  # every couple, ordered by its bound
         cset = prepare(kept, shape, X_WO, opening_min=spec.opening_min, opening_max=spec.opening_max,
-                       p_WS=p_WS, reach=station.reach, options=o, weighted=weighted)  # fmt: skip
+                       p_WS=p_WS, reach=station.reach, options=o, weighted=weighted,
+                       every=closed)  # fmt: skip
         timings["setup"] = time.perf_counter() - ts
 
-        check_provable(solver, o)
         with step("the inverse kinematics"):
             ti = time.perf_counter()
-            solves = solver.counts["solves"]  # before this plan's IK (the solver outlives a plan)
-            solver.least_costs.clear()  # this plan's
-            solver.unrefined.clear()
-            records = _solve(station, solver, cset.items, list(cset.records), o)
-            records, refined = refine_could_lead(solver, station, records, weighted, o)
-            look = None
-            if o.second_look and not any(r.feasible for r in records):
-                look = "no planned couple was feasible"
-            elif (
-                o.wider_look_score is not None
-                # An arm without a closed form searches few rotations per couple: on an open
-                # table too, a poor best calls for the couples the first look left out.
-                and (scene.obstacles or (o.full_looks and solver.branches is None))
-                and not o.exhaustive
-                and any(r.feasible for r in records)
-            ):
-                ranked, first = rank_candidates(records, weighted, o.ranking.rule)
-                if ranked[first].score > o.wider_look_score:
-                    look = f"the best score {ranked[first].score:.3g} exceeded {o.wider_look_score:g}"
-            second = cset.second_look(records) if look else []
-            if second:  # plan the rest: every line when none was feasible, else as the first look
-                records = _solve(
-                    station, solver, second, records, o, keep_going=not any(r.feasible for r in records)
-                )
-                records, more = refine_could_lead(solver, station, records, weighted, o)
-                refined = tuple(a + b for a, b in zip(refined, more, strict=True))
-            # What could still beat the best: the couples left out, then the planned ones on the
-            # fine grid; without full_looks on an open table, the best couple alone on the fine grid.
-            could_win = None
-            full = bool(scene.obstacles) or o.full_looks
-            if full:
-                left = cset.second_look(records)
-                records, could_win = left_out_that_could_win(solver, station, left, records, weighted, o)
-            records, closer = closer_look(
-                solver, station, records, weighted, o, best_only=not full, since=solves
-            )
-            records, last = last_look(solver, station, records, weighted, o)
-            records, proved = prove_infeasible(solver, station, records, o)
+            couples = [pair for item in cset.items for pair in item]
+            grasp_search = GraspSearch(station, solver, cset.records, couples, cset.items, weighted, o)
+            records, certificate = grasp_search.run()
             timings["ik"] = time.perf_counter() - ti
         if fitting and not cset.items:
             d = min(np.linalg.norm(r.grasp_center - p_WS) for r in records if r.code == Code.OUT_OF_REACH)
@@ -226,8 +182,8 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         if o.plan_motion and best is not None:
             tm = time.perf_counter()
             with step("the reaching motion"):
-                records, best, motion, motion_error = _plan_motion(
-                    station, solver, records, best, weighted, o
+                records, best, motion, motion_error, certificate = _plan_motion(
+                    station, solver, grasp_search, records, best, weighted, o, certificate
                 )
             timings["motion"] = time.perf_counter() - tm
         reach = None
@@ -241,12 +197,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
                     margin=o.ik.collision_margin - o.ik.verify_distance_slack,
                 )
             timings["elevation_range"] = time.perf_counter() - te
-        notes = _notes(shape, solver, station, records, best, weighted)
-        if second:
-            every = ", every line" if look.startswith("no planned") else ""
-            notes.append(f"{look}: {len(second)} axis groups were planned again{every}")
-        notes.extend(n for n in (refined_note(refined), could_win, closer, last, proved) if n)
-        notes.extend(_unproven(records, provable=solver.branches is not None))
+        notes = [certificate.line(), *_notes(shape, solver, station, records, best, weighted)]
         collision = setup.station.object.collision
     timings["total"] = time.perf_counter() - start
     return GraspPlan(
@@ -263,6 +214,7 @@ def plan_scene(scene, *, options: PlanOptions | None = None, evaluator=None, sta
         motion_error=motion_error,
         criteria=tuple(w.to_dict() for w in weighted),
         elevation_range=reach,
+        search=certificate.to_dict(),
     )
 
 
@@ -285,25 +237,6 @@ def _counts(contacts, search, kept, cset, records) -> dict:
     }
 
 
-def _solve(station, solver, items, records, o: PlanOptions, keep_going=False) -> list:
-    """The IK of axis groups (in blocks of ``block_size``) into ``records``, with a progress
-    bar if asked."""
-    blocks = [items[k : k + o.block_size] for k in range(0, len(items), o.block_size)]
-    desc = "candidates" if not keep_going else "second look"
-    bar = progress_bar(o.progress and bool(items), total=len(items), desc=desc, unit="cand")
-
-    def take(results):
-        for cand in results:
-            records[cand.index] = cand
-        bar.update(len({c.group for c in results}))
-
-    with bar:
-        for block in blocks:
-            lifetime.check()  # a signal dropped where it could not propagate
-            take(solve_block(station, solver, block, keep_going, defer=True))
-    return records
-
-
 MOTION_KINDS = {
     MotionPlanningError.REACH: "out of reach",
     MotionPlanningError.LIMITS: "joint limits",
@@ -314,10 +247,11 @@ MOTION_KINDS = {
 }
 
 
-def _plan_motion(station, solver, records, best, weighted, o: PlanOptions) -> tuple:
+def _plan_motion(station, solver, search, records, best, weighted, o: PlanOptions, certificate) -> tuple:
     """The reaching motion to the best grasp. A best grasp with no collision-free motion is
-    marked infeasible with the reason and the ranking redone, up to ``motion_attempts``; the
-    error then counts what stopped them. Returns ``(records, best, motion, error)``."""
+    marked infeasible with the reason, the search goes on without it and the ranking is
+    redone, up to ``motion_attempts``; the error then counts what stopped them. Returns
+    ``(records, best, motion, error, certificate)``."""
     planner = MotionPlanner(station, solver.human_elevation, o.motion)
     q_home = station.q_full(station.home_q)
     why = {}
@@ -326,18 +260,19 @@ def _plan_motion(station, solver, records, best, weighted, o: PlanOptions) -> tu
             break
         try:
             motion = planner.plan(q_home, station.q_full(records[best].q))
-            return records, best, motion, None
+            return records, best, motion, None, certificate
         except MotionPlanningError as exc:
             label = MOTION_KINDS.get(exc.kind, exc.kind)
             why[label] = why.get(label, 0) + 1
-            records[best] = dataclasses.replace(
+            lost = dataclasses.replace(
                 records[best], feasible=False, reason=f"no reaching motion: {exc}", code=Code.NO_MOTION,
                 score=None, pareto=False,
             )  # fmt: skip
+            records, certificate = search.exclude(lost)
             records, best = rank_candidates(records, weighted, o.ranking.rule)
     tried = sum(why.values())
     counts = ", ".join(f"{n} {k}" for k, n in sorted(why.items(), key=lambda kv: -kv[1]))
-    return records, best, None, f"no reaching motion for the {tried} best candidates ({counts})"
+    return records, best, None, f"no reaching motion for the {tried} best candidates ({counts})", certificate
 
 
 def elevation_block(plane) -> dict:
@@ -353,28 +288,8 @@ def elevation_block(plane) -> dict:
     }
 
 
-def _unproven(records, *, provable: bool) -> list:
-    """A note on the couples whose infeasibility rests on the fast search alone."""
-    fast = sum(r.code in Code.NO_IK and r.search == "fast" for r in records)
-    if not fast:
-        return []
-    how = (
-        "prove_infeasible (--prove-infeasible) searches them as the reference does"
-        if provable
-        else "this arm has no closed form: exhaustive (--exhaustive) plans every couple as the reference"
-    )
-    return [
-        f"{fast} planned couples were declared infeasible by the fast search alone (each reason says "
-        f"what it tried); {how}"
-    ]
-
-
 def _notes(shape, solver, station, records, best, weighted) -> list:
     notes = []
-    if solver.options.exhaustive:
-        notes.append(
-            "exhaustive reference: every fitting couple planned on a fine grid (drake_grasp.grasp_exhaustive)"
-        )
     if station.elbow_plane is not None:
         names = ", ".join(w.name for w in weighted)
         notes.append(

@@ -160,9 +160,9 @@ def test_a_lower_score_before_whose_posture_todays_checks_reject_is_not_a_loss()
     assert grasp_ik.rejected_today(now) is None  # today's own answer passes the same check
 
 
-def test_the_grasp_ik_timer_counts_every_couples_refinement():
-    """Per couple, the timer adds its deferred refinement and second start to its sweep and
-    solve: with the looks off, the rows' closed-form batches are the plan's own."""
+def test_the_grasp_ik_timer_counts_every_couple_of_the_fast_grid():
+    """One row per couple the search solves on the fast grid: with no fine search (budget
+    0), the rows' closed-form batches are the plan's own."""
     import dataclasses
 
     import drake_grasp as dg
@@ -170,13 +170,12 @@ def test_the_grasp_ik_timer_counts_every_couples_refinement():
     from drake_grasp.evaluate import EVALUATOR
     from drake_grasp.paths import MODELS_DIR
 
-    o = dataclasses.replace(dg.PlanOptions(plan_motion=False), closer_look=None)
+    o = dataclasses.replace(dg.PlanOptions(plan_motion=False), budget=0)
     EVALUATOR._idle = None
     with grasp_ik.Timer() as timer:
         plan = dg.plan_grasp(MODELS_DIR / "objects" / "box.obj", robot="ur5_pinch", options=o)
     solver = EVALUATOR._idle[3]
-    assert any("from a second start" in n for n in plan.notes)
-    assert len(timer.rows) == sum(c.search is not None for c in plan.candidates)  # each planned couple
+    assert len(timer.rows) == plan.search["expanded"]["grid"]  # each couple searched on the grid
     assert sum(r["batches"] for r in timer.rows) == solver.counts["batches"]
     assert all(r["wall"] > 0 for r in timer.rows)
 

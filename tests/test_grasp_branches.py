@@ -94,7 +94,7 @@ def test_the_bottle_keeps_its_best_couple_and_score():
     assert closed.best_index == snopt.best_index
     # The same to the solvers' precision (1e-4 is 0.01 deg of elevation here), or better.
     assert closed.best.score <= snopt.best.score + 1e-4
-    assert closed.counts["feasible"] >= snopt.counts["feasible"]
+    assert closed.search["bound"] <= snopt.best.score  # the certificate holds against SNOPT's best
 
 
 @pytest.mark.parametrize("robot, elbow", [("humanoid_right", "elevation_difference"), ("ur5e", "elbow_down")])
@@ -174,16 +174,25 @@ def test_solutions_count_their_work():
 
 
 @pytest.mark.parametrize("robot", ["humanoid_right", "humanoid7_right"])
-def test_least_costs_of_many_couples_at_once_are_each_solves_own(robot):
-    # The batch over couples (the looks for what could beat the best) and each couple's own
-    # solve report the same least cost of its postures, collisions aside.
+def test_the_cost_bound_is_below_every_answer_of_the_couple(robot):
+    # The search's bound of the IK's part, for many couples in one batch: at most the cost
+    # of the fast and the fine grid's answers for each, and at most its least on its grid.
     plan, _, solver = _solver(robot)
-    couples = [(c.grasp_center, c.closing_axis) for c in plan.candidates if c.code == "feasible"][:6]
-    couples += [(c.grasp_center, c.closing_axis) for c in plan.candidates if c.code == "unverified"][:2]
-    batch = solver.branches.least_costs(couples)
-    each = [solver.branches.solve(g, y).least_cost for g, y in couples]
-    assert np.isfinite(batch).sum() >= 6
-    np.testing.assert_allclose(batch, each, rtol=1e-12, atol=0)
+    B = solver.branches
+    rejected = ("too_wide", "too_narrow", "oblique", "outside_cone", "out_of_reach")
+    fitting = [c for c in plan.candidates if c.code not in rejected]
+    couples = [(c.grasp_center, c.closing_axis) for c in fitting[:: max(1, len(fitting) // 16)]]
+    least, bound, clear, by_rotation = B.cost_bounds(couples)
+    assert clear.all() and (bound <= least).all() and (bound > 0).sum() >= 3  # not a bound of 0 alone
+    np.testing.assert_array_equal(by_rotation.min(axis=(1, 2)), bound)
+    fine = solver.fine_search()
+    answered = 0
+    for (g, y), b in zip(couples, bound, strict=True):
+        for sol in (B.solve(g, y), fine.solve(g, y)):
+            if sol.feasible:
+                answered += 1
+                assert b <= B.cost(sol.q[None])[0] + 1e-9
+    assert answered >= 4
 
 
 def test_deep_postures_rule_out_what_their_depth_covers():

@@ -4,13 +4,11 @@ rule out postures near it checked against Drake's own poses, and the duplicate s
 its definition."""
 
 import dataclasses
-import re
 
 import numpy as np
 import pytest
 from conftest import (
     OBJECTS,
-    assert_best_is_real,
     grasp_planned,
     independent_plant,
     pads_hold,
@@ -201,8 +199,8 @@ def test_the_local_search_finds_the_postures_between_the_grid_points():
     from pydrake.math import RigidTransform
 
     X_WO = RigidTransform([0.35, -0.10, 0.0])
-    # The closer look of the best couple (the fine grid) finds it too: off, to see this one.
-    alone = dataclasses.replace(GRASP, closer_look=None)
+    # The fine grid finds it too: no fine search (budget 0), to see this one.
+    alone = dataclasses.replace(GRASP, budget=0)
     coarse = dataclasses.replace(alone, ik=dataclasses.replace(alone.ik, local_search=False))
     without = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=coarse)
     plan = dg.plan_grasp(OBJECTS / "bottle.obj", X_WO=X_WO, options=alone)
@@ -213,80 +211,3 @@ def test_the_local_search_finds_the_postures_between_the_grid_points():
     assert not pads_hold(plan, plan.best)
     st = EVALUATOR._idle[2]
     assert st.min_distance(st.q_full(plan.best.q), real=False)[0] >= 0.009
-
-
-def _refinements(monkeypatch) -> list:
-    """The candidate indices GraspIK.refine is called for, in order."""
-    from drake_grasp.ik import GraspIK
-
-    calls, refine = [], GraspIK.refine
-
-    def counted(self, index, **kw):
-        calls.append(index)
-        return refine(self, index, **kw)
-
-    monkeypatch.setattr(GraspIK, "refine", counted)
-    return calls
-
-
-def test_only_the_couples_that_could_lead_are_refined(monkeypatch, tmp_path):
-    # The bottle: of its feasible couples only those whose criteria known before the IK are
-    # below the best so far are refined; refining every one gives the same best, and none of
-    # the others refined beats it.
-    from drake_grasp import closer_look
-
-    calls = _refinements(monkeypatch)
-    plan = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
-    (note,) = [n for n in plan.notes if n.startswith("refinement:")]
-    refined, deferred = map(int, re.match(r"refinement: (\d+) of the (\d+) ", note).groups())
-    kept = [c for c in plan.feasible if c.index not in calls]
-    assert refined == len(set(calls)) and 0 < refined < deferred <= len(plan.feasible)
-    assert plan.best.index in calls
-    assert_best_is_real(plan, tmp_path)
-
-    monkeypatch.setattr(closer_look, "_cost_is_score", lambda *a: False)  # every one refined
-    calls.clear()
-    every = dg.plan_grasp(OBJECTS / "bottle.obj", options=GRASP)
-    assert not any(n.startswith("refinement:") for n in every.notes)
-    assert len(calls) == deferred and len(every.feasible) == len(plan.feasible)
-    assert every.best_index == plan.best_index and every.best.score == pytest.approx(
-        plan.best.score, abs=1e-9
-    )
-    for c in kept:
-        refined = every.candidates[c.index]
-        assert plan.best.score <= refined.score <= c.score + 1e-9
-
-
-def test_every_couple_is_refined_when_the_ik_cost_does_not_bound_the_score(monkeypatch):
-    from drake_grasp import planner
-
-    calls, deferred, stage = _refinements(monkeypatch), [], planner.refine_could_lead
-
-    def seen(solver, station, records, *args):
-        deferred.extend(k for k in solver.unrefined if records[k].feasible)
-        return stage(solver, station, records, *args)
-
-    monkeypatch.setattr(planner, "refine_could_lead", seen)
-    o = dataclasses.replace(GRASP, ranking=dg.RankingOptions(rule="lexicographic"))
-    plan = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
-    assert not any(n.startswith("refinement:") for n in plan.notes)
-    assert len(deferred) > 10 and sorted(calls) == sorted(deferred)
-
-
-def test_the_couples_that_could_lead_are_refined_from_a_second_start(monkeypatch, tmp_path):
-    # The vendor UR5 with the mug turned 135 deg (the closer look off: its fine search takes a
-    # second start too): the best couple refined from where a refinement pulled toward the
-    # pinch point ends reaches a lower score than from the grid's posture alone. The witness
-    # was found with the object kept at the collision margin (1 cm), as every geometry but the
-    # pads once was; at the 2 mm object margin this placement is no witness of it.
-    from drake_grasp import closer_look
-
-    o = dataclasses.replace(GRASP, closer_look=None).with_margins({"object_margin": 0.01})
-    kw = dict(robot="ur5_pinch", rpy_deg=(0.0, 0.0, 135.0), options=o)
-    plan = dg.plan_grasp(OBJECTS / "mug.obj", **kw)
-    monkeypatch.setattr(closer_look, "SECOND_STARTS", 0)
-    one = dg.plan_grasp(OBJECTS / "mug.obj", **kw)
-    assert any(n.startswith("refinement:") and "from a second start" in n for n in plan.notes)
-    assert not any("second start" in n for n in one.notes)
-    assert plan.best.score < 0.99 * one.best.score
-    assert_best_is_real(plan, tmp_path)

@@ -12,7 +12,7 @@ from drake_grasp.elbow import elbow_elevation
 
 def test_every_feasible_answer_checks_out_by_forward_kinematics(bottle_plan):
     plan = bottle_plan
-    assert plan.best is not None and len(plan.feasible) >= 5
+    assert plan.best is not None and len(plan.feasible) >= 2
     plant, ctx = independent_plant(plan)
     frames = plan.robot["frames"]
     for c in plan.feasible:
@@ -107,24 +107,17 @@ def test_infeasible_is_a_result_with_reasons():
     assert any("the hand meets" in c.reason and "table" in c.reason for c in plan.candidates)
 
 
-def test_max_candidates_spreads_over_the_axis_groups():
+def test_max_candidates_spreads_over_the_couples():
     o = dict(plan_motion=False)
     every = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(**o))
     few = dg.plan_grasp(OBJECTS / "bottle.obj", options=dg.PlanOptions(max_candidates=5, **o))
-
-    def planned_groups(plan):
-        return sorted(
-            {c.group for c in plan.candidates if c.group is not None and "extra_axes" not in c.reason}
-        )
-
-    groups = planned_groups(every)
-    assert groups == planned_groups(few)
-    skipped = {c.group for c in few.candidates if c.reason == "not planned (max_candidates)"}
-    planned = [g for g in groups if g not in skipped]
-    assert len(planned) == 5 and len(skipped) == len(groups) - 5
-    # The first and the last axis group, and three evenly between.
-    n = len(groups) - 1
-    assert planned == [groups[k] for k in np.round(np.linspace(0, n, 5)).astype(int)]
+    skipped = [c.index for c in few.candidates if c.reason == "not planned (max_candidates)"]
+    fit = ("too_wide", "too_narrow", "oblique", "outside_cone", "out_of_reach")
+    searched = [c.index for c in every.candidates if c.code not in fit]
+    kept = [i for i in searched if i not in skipped]
+    assert len(kept) == 5 and len(skipped) == len(searched) - 5
+    # Spread over the couples (in the order of their axis groups): five groups, not one.
+    assert len({few.candidates[i].group for i in kept}) == 5
 
 
 def test_stage_api_alone():
@@ -149,30 +142,6 @@ def _plan_dicts(plan):
     return json.dumps([c.to_dict() for c in plan.candidates], sort_keys=True)
 
 
-def test_a_kept_station_plans_as_a_new_one():
-    from drake_grasp.evaluate import EVALUATOR
-
-    o = dg.PlanOptions(plan_motion=False, max_candidates=12)
-    EVALUATOR._idle = None
-    fresh = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
-    station = EVALUATOR._idle[2]
-    kept = dg.plan_grasp(OBJECTS / "bottle.obj", options=o)
-    assert EVALUATOR._idle[2] is station  # served from the cache, and returned to it
-    assert _plan_dicts(kept) == _plan_dicts(fresh)
-    # Each of these changes what the station is built from: a kept station must not serve.
-    changes = [
-        dict(options=dataclasses.replace(o, ik=dg.IKOptions(collision_margin=0.02))),
-        dict(options=o, table=dg.Table(size=(1.2, 1.4, 0.04), center_xy=(0.7, 0.0))),
-        dict(options=o, home_q=(0.1, 0.2, 0.0, 2.3, 0.0, 0.0)),
-        dict(options=o, X_WO=RigidTransform([0.38, 0.02, 0.0])),
-    ]
-    for change in changes:
-        after = dg.plan_grasp(OBJECTS / "bottle.obj", **change)
-        EVALUATOR._idle = None
-        new = dg.plan_grasp(OBJECTS / "bottle.obj", **change)
-        assert _plan_dicts(after) == _plan_dicts(new), change
-
-
 def test_an_edited_model_file_is_read_again(tmp_path):
     import shutil
 
@@ -180,7 +149,8 @@ def test_an_edited_model_file_is_read_again(tmp_path):
     urdf = tmp_path / spec.model_file.name
     shutil.copy(spec.model_file, urdf)
     mine = dataclasses.replace(spec, model_file=urdf)
-    o = dg.PlanOptions(plan_motion=False)
+    # The lexicographic rule prunes nothing: every couple of the 40 is searched.
+    o = dg.PlanOptions(plan_motion=False, ranking=dg.RankingOptions(rule="lexicographic"), max_candidates=40)
     before = dg.plan_grasp(OBJECTS / "bottle.obj", robot=mine, options=o)
     assert max(abs(c.wrist_joint_angle_deg) for c in before.feasible) > 10
     text = urdf.read_text()
