@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from . import batch, candidates, first_plan, grasp_ik, hostile, ik, plans, reference, wild
+from . import search as search_bench
 from .common import Probe, machine, table, update_readme
 
 REPO = Path(__file__).resolve().parent.parent
@@ -169,7 +170,7 @@ def _batch_goals(results: dict) -> list:
 
 
 def grasp_ik_part(results: dict) -> list:
-    """The grasp IK's table (and the reference's), when they were measured."""
+    """The grasp IK's table, when it was measured (the reference's has its own block)."""
     parts = []
     g = results.get("grasp_ik")
     if g:
@@ -184,15 +185,6 @@ def grasp_ik_part(results: dict) -> list:
             "best, for the reason given)",
             "",
             table([r for r in g["rows"] if "error" not in r], grasp_ik.COLUMNS),
-        ]
-    r = results.get("reference")
-    if r:
-        parts += [
-            "",
-            "**The default search against the reference** (`python -m benchmarks.reference`; "
-            "this run's slice, the full table below)",
-            "",
-            table([x for x in r if "error" not in x], reference.COLUMNS),
         ]
     return parts
 
@@ -363,6 +355,8 @@ def main(argv=None) -> int:
     results["plans"] = plans.run_plans(repeat=1 if a.quick else 5, probe=probe)
     print("first plan of a fresh process", flush=True)
     results["first_plan"] = first_plan.run(repeat=1 if a.quick else 3, probe=probe)
+    print("the search", flush=True)
+    results["search"] = search_bench.run()
     print("scaling", flush=True)
     results["scaling"] = plans.run_scaling(
         counts=(16, 32) if a.quick else (25, 50, 100, 200, 321), repeat=1 if a.quick else 5, probe=probe
@@ -385,6 +379,7 @@ def main(argv=None) -> int:
                          for g in h["bounds"] + h["scale"]]  # fmt: skip
     results["goals"] += _batch_goals(results)
     results["goals"] += [dict(g, drift="-") for g in reference.goal_rows(results.get("reference", []))]
+    results["goals"] += [dict(g, drift="-") for g in search_bench.goals(results["search"])]
     text = report(results) + "\n\n" + hostile_part(results["hostile"])
     wild_text = wild.report(results["wild"], full=False) if "wild" in results else None
     out = Path(a.out)
@@ -399,6 +394,9 @@ def main(argv=None) -> int:
     if a.update_readme:
         readme = update_readme("performance", text)
         print(f"\nupdated the performance section of {readme}")
+        update_readme("search", search_bench.report(results["search"]))
+        if results.get("reference"):
+            update_readme("reference", reference.report(results["reference"]))
         if wild_text:
             update_readme("wild", wild_text)
             print(f"updated the objects-in-the-wild section of {readme}")

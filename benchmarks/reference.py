@@ -23,10 +23,11 @@ bottle positions for the default arm (x 0.25, 0.35, 0.45 m; y -0.25, -0.10, 0.05
 z 0, 0.175, 0.35 m). Off the table (z > 0) the bottle stands on a support, a 5 x 5 cm box
 from the table up to 1 mm below its base, an obstacle like any other.
 
-``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse]`` prints this run's
-table and keeps its rows in ``out/bench/reference.json`` (a case this run did not plan keeps
-the row of the run that did); ``--quick`` is a slice (the bottle with the two 6-joint
-humanoid arms, two scenes, six grid cells).
+``python -m benchmarks.reference [--quick] [--only TEXT ...] [--reuse] [--update-readme]``
+prints this run's table (and writes it into the README's ``reference`` block) and keeps its
+rows in ``out/bench/reference.json`` (a case this run did not plan keeps the row of the run
+that did); ``--quick`` is a slice (the bottle with the two 6-joint humanoid arms, two
+scenes, six grid cells).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import table
+from .common import table, update_readme
 
 ROBOTS = ("humanoid_right", "humanoid_left", "humanoid7_right", "ur5e", "ur5_pinch", "panda")
 OBJECTS = ("bottle", "box", "ball", "mug")
@@ -313,15 +314,23 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--only", nargs="+", default=(), help="cases whose robot or name contains one of these")
     ap.add_argument("--reuse", action="store_true", help="reference plans kept from an earlier run")
+    ap.add_argument("--update-readme", action="store_true", help="write the tables into README.md")
     a = ap.parse_args(argv)
     rows = run(quick=a.quick, only=a.only, reuse=a.reuse)
-    print(table([r for r in rows if "error" not in r], COLUMNS))
     for r in rows:
         for e in r.get("missed_examples", []):
             print(f"  missed, {r['robot']} {r['case']} {e}")
-    print()
-    print(table(goal_rows(rows), ["goal", "measured", "met"]))
+    text = report(rows)
+    print(text)
+    if a.update_readme:
+        update_readme("reference", text)
     return 0
+
+
+def report(rows: list) -> str:
+    """The goals, then the table of the cases compared (a run's own rows)."""
+    done = [r for r in rows if "error" not in r]
+    return "\n".join([table(goal_rows(rows), ["goal", "measured", "met"]), "", table(done, COLUMNS)])
 
 
 if __name__ == "__main__":

@@ -68,7 +68,7 @@ def build(setup: PlanSetup) -> tuple:
 
 
 # -- solving ----------------------------------------------------------------------------------
-def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> list:
+def solve_block(station, solver: GraspIK, block, keep_going: bool = False, ceiling: float = np.inf) -> list:
     """IK of a block of axis groups (lists of ``(index, base fields)``), each warm-started
     from the block's previous answer.
 
@@ -92,7 +92,7 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> li
                     Candidate(feasible=False, reason=why, code=Code.HAND_BLOCKED, search="fast", **base)
                 )
                 continue
-            cand = solve_one(station, solver, base, sweep.arcs, warm)
+            cand = solve_one(station, solver, base, sweep.arcs, warm, ceiling)
             out.append(cand)
             if cand.feasible:
                 warm = station.q_full(cand.q)
@@ -105,10 +105,10 @@ def solve_block(station, solver: GraspIK, block, keep_going: bool = False) -> li
     return out
 
 
-def solve_one(station, solver: GraspIK, base: dict, arcs, warm) -> Candidate:
-    """One couple's IK, and the numbers of its posture."""
+def solve_one(station, solver: GraspIK, base: dict, arcs, warm, ceiling: float = np.inf) -> Candidate:
+    """One couple's IK, and the numbers of its posture (``ceiling``: :meth:`GraspIK.solve`'s)."""
     g, y = base["grasp_center"], base["closing_axis"]
-    sol = solver.solve(g, y, index=base["index"], arcs=arcs, warm=warm)
+    sol = solver.solve(g, y, index=base["index"], arcs=arcs, warm=warm, ceiling=ceiling)
     return candidate_of(station, solver, base, sol)
 
 

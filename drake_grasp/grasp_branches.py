@@ -279,10 +279,11 @@ class GraspBranches(HandFree, BranchRefinement):
         return r
 
     # -- one couple ------------------------------------------------------------------------
-    def solve(self, g, y, *, pulled: bool = False):
+    def solve(self, g, y, *, pulled: bool = False, ceiling: float = np.inf):
         """The least-cost verified branch of the couple (g, y), refined, as an
         :class:`~drake_grasp.ik.IKSolution` (``pulled``: the refinement's second start too,
-        :meth:`refine`).
+        :meth:`refine`; ``ceiling``: only branches whose cost could be refined below it,
+        :func:`near`, are looked at: the search's incumbent less the couple's known criteria).
 
         First the declared pinch point at every rotation and both signs (hand poses whose
         hand meets the table are not solved). The rest of the pad face follows when no branch
@@ -298,7 +299,8 @@ class GraspBranches(HandFree, BranchRefinement):
         work = {"batches": 0, "fk": 0, "snopt": 0}
         tally = {"exact": 0, "within": 0, "clear": 0}
         pinch = Grid.product((1, -1), self.psi, self.slides[:1])
-        br, found, first, miss, held = self._stage(g, y, pinch, np.inf, work, tally)
+        limit = near(ceiling)
+        br, found, first, miss, held = self._stage(g, y, pinch, limit, work, tally)
         rest = None
         if len(self.slides) > 1:
             if found is None:
@@ -310,8 +312,8 @@ class GraspBranches(HandFree, BranchRefinement):
             m = len(self.slides) - 1
             grid = Grid(np.repeat(pinch.sign[rest], m), np.repeat(pinch.psi[rest], m),
                         np.tile(self.slides[1:], (len(rest), 1)))  # fmt: skip
-            ceiling = np.inf if found is None else found[0]
-            _, better, first2, miss2, held2 = self._stage(g, y, grid, ceiling, work, tally)
+            below = limit if found is None else min(limit, found[0])
+            _, better, first2, miss2, held2 = self._stage(g, y, grid, below, work, tally)
             found = better or found
             if held is None or (held2 is not None and held2[0] < held[0]):
                 held = held2
@@ -333,14 +335,17 @@ class GraspBranches(HandFree, BranchRefinement):
             if o.polish:
                 q, check = self._polish(g, y, start.sign, start.psi, q, start.slide, check, work)
             return self._solution(True, q, "", check, start.sign, work)
-        if o.rescue and miss is not None:
+        if o.rescue and miss is not None and miss[0] < limit:
             start = miss[1]
             polished = self._polish(
                 g, y, start.sign, start.psi, start.q, start.slide, None, work, collisions=True
             )
             if polished[1] is not None:
                 return self._solution(True, polished[0], "", polished[1], start.sign, work)
-        return self._solution(False, None, self._reason(first, tally, work), first, 0, work)
+        why = self._reason(first, tally, work)
+        if np.isfinite(ceiling):
+            why += "; only postures that could beat the best score were checked"
+        return self._solution(False, None, why, first, 0, work)
 
     def _stage(self, g, y, grid: Grid, ceiling: float, work: dict, tally: dict) -> tuple:
         """One grid of hand poses: ``(branches, found, first, miss, held)`` with ``found`` the
@@ -553,3 +558,9 @@ def _dip(c: np.ndarray, axis: int, circular: bool = False, x=None) -> np.ndarray
         dip = np.where(edge, np.where(np.isfinite(inner), 0.0, np.minimum(c, steepest)), dip)
     dip = np.where(np.isfinite(c), np.nan_to_num(dip, nan=0.0, posinf=0.0), 0.0)
     return np.moveaxis(dip, -1, axis)
+
+
+def near(cost: float) -> float:
+    """Costs this close to ``cost`` are worth a refinement of their own (the refinement lowers
+    a grid posture's cost by up to a few tenths of it)."""
+    return 1.2 * cost + 0.01

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grasp_branches import Grid
+from .grasp_branches import Grid, near
 from .hand import ApproachArc, SweepResult
 from .hand_shape import perpendicular_basis
 
@@ -129,7 +129,7 @@ class ExhaustiveBranches:
         """The least-cost verified posture of the couple on the fine grid, refined, as an
         :class:`~drake_grasp.ik.IKSolution`; only grid postures whose cost (the ranking's own
         terms after the IK) could be refined below ``ceiling`` are looked at (below
-        ``_near(ceiling)``: the refinement lowers a cost by up to a few tenths of it), none
+        ``near(ceiling)``: the refinement lowers a cost by up to a few tenths of it), none
         found: infeasible, with the reason. ``fast``: the fast path's answer is one more
         candidate. ``psi_mask`` (2, npsi): only these rotations at each sign (:meth:`rows`)."""
         B = self.B
@@ -140,7 +140,7 @@ class ExhaustiveBranches:
         seeds = {}  # (sign, kind) -> (start, verification): the least-cost verified of each kind
         best = np.inf
         for chunk in self.chunks:
-            grid, sw, pose, counts = self.rows(g, y, self.slides[chunk], min(best, _near(ceiling)), psi_mask)
+            grid, sw, pose, counts = self.rows(g, y, self.slides[chunk], min(best, near(ceiling)), psi_mask)
             clear, checked, free = clear + counts[0], checked + counts[1], free + counts[2]
             unchecked += counts[3]
             if not len(grid):
@@ -150,7 +150,7 @@ class ExhaustiveBranches:
             work["evaluations"] += len(grid)
             exact += br.exact
             within += len(br.q)
-            limit = min(best, _near(ceiling))
+            limit = min(best, near(ceiling))
             i, check, _, _ = B._first_verified(g, y, br, None, work, ceiling=limit, hand_id=pose[br.pose])
             first = first or check
             if i is None:
@@ -163,7 +163,7 @@ class ExhaustiveBranches:
                 if (sign, kind) in seeds:
                     continue
                 pick = np.flatnonzero(
-                    (br.kind == kind) & (grid.sign[br.pose] == sign) & (br.cost < _near(best))
+                    (br.kind == kind) & (grid.sign[br.pose] == sign) & (br.cost < near(best))
                 )
                 if len(pick):
                     j, check_j, _, _ = B._first_verified(
@@ -187,7 +187,7 @@ class ExhaustiveBranches:
             # The seed whose refinement ends lowest takes the second start too.
             lead = min(seeds.values(), key=lambda seed: seed[0].cost)
             for start, check in seeds.values():
-                if start.cost < _near(found[0]):
+                if start.cost < near(found[0]):
                     q, check1, cost = B.refine(g, y, start, check, work, local=False)
                     if cost < found[0]:
                         found, lead = (cost, q, check1, start.sign), (start, check)
@@ -322,8 +322,3 @@ def _subset(br, pick):
 
     sw = None if br.swivel is None else br.swivel[pick]
     return replace(br, q=br.q[pick], cost=br.cost[pick], pose=br.pose[pick], kind=br.kind[pick], swivel=sw)
-
-
-def _near(cost: float) -> float:
-    """Costs this close to the best are worth a refinement of their own."""
-    return 1.2 * cost + 0.01

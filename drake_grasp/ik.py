@@ -337,7 +337,9 @@ class GraspIK:
             return q, check, cost, 2, True, True
         return q, check, cost, 1, collisions, False
 
-    def solve(self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None) -> IKSolution:
+    def solve(
+        self, g: np.ndarray, y: np.ndarray, *, index: int = 0, arcs=None, warm=None, ceiling: float = np.inf
+    ) -> IKSolution:
         """Solve the candidate with grasp centre g and closing axis y (world).
 
         An arm with a closed form searches its branches over every rotation about the
@@ -358,7 +360,7 @@ class GraspIK:
         g = np.asarray(g, float)
         y = np.asarray(y, float) / np.linalg.norm(y)
         if self.branches is not None:
-            sol = self.branches.solve(g, y)
+            sol = self.branches.solve(g, y, ceiling=ceiling)
             self.counts["batches"] += sol.closed_form_batches
             return sol
         before = self.counts["verifications"]

@@ -10,19 +10,23 @@ reach:
   that holds the couple, collisions aside (:meth:`GraspBranches.cost_bounds`, a closed-form
   batch and no collision query), and pushes the ``grid`` node.
 - ``grid``: the fast search of the couple (the hand sweep, then the closed form's branches
-  on the grid, best first, verified, refined: :mod:`~drake_grasp.grasp_branches`). A
-  feasible answer becomes the incumbent when it is the best; unless it already lies within
-  the gap of the couple's bound, the ``fine`` node follows with the same bound.
+  on the grid, best first, verified, refined: :mod:`~drake_grasp.grasp_branches`), only
+  among postures that could beat the incumbent. A feasible answer becomes the incumbent when
+  it is the best; unless it already lies within the gap of the couple's bound, the ``fine``
+  node follows with the same bound; so does a couple the grid finds infeasible.
 - ``fine``: the same on the fine grid (:mod:`~drake_grasp.grasp_exhaustive`), only
-  postures that could beat the incumbent; the couple is then closed.
+  postures that could beat the incumbent, at the rotations whose bound could; the couple is
+  then closed.
 
 A node is pruned when its bound could not beat the incumbent by more than the gap
 (``gap``: relative and absolute). The search stops when the least open bound is within the
-gap of the incumbent (``gap``), when nothing is left (``exhausted``), or when it has made
-``budget`` fine searches (``budget``). A couple the fast grid finds infeasible is searched
-on the fine grid only while it could beat the incumbent, or, with no incumbent, in the
-budget; with ``certify`` every one is, so that no couple is declared infeasible on the fast
-grid alone.
+gap of the incumbent (``gap``) or when nothing is left (``exhausted``); ``budget`` fine
+searches at most are made (``budget`` when that left a node open that could win). While
+nothing is feasible, the couples the fast grid finds infeasible wait for the fine grid until
+every other node is expanded, and are then taken nearest misses first. With ``certify``
+every one of them is searched on the fine grid, whatever the budget and the gap, so that no
+couple is declared infeasible on the fast grid alone. :meth:`GraspSearch.exclude` withdraws
+a grasp (the reaching motion cannot reach it) and searches on.
 
 An arm without a closed form has no bound of the IK's part: its axis groups are searched by
 the SNOPT program in the order of their known part, which bounds the score alone (a weak
@@ -136,7 +140,8 @@ class GraspSearch:
         self.pruned = 0
         self.over = []  # (bound, node): fine nodes left open because the budget was spent
         self.beaten = []  # (bound, level, node): nodes left with certify, which cannot win
-        self.fine_done = 0  # fine searches made (of the IK)
+        self.under = []  # (bound, node): grid searches that looked only below the incumbent
+        self.fine_done = 0.0  # fine searches made (a hand swept and found blocked: half of one)
         self.failed_fast = set()  # nodes whose grid search found nothing
         self.waiting = []  # ((priority), bound, node): fine nodes waiting for an incumbent
 
@@ -175,8 +180,8 @@ class GraspSearch:
                 elif level == GRID:
                     self._grid(k, bound)
                     bar.update(1)
-                else:  # a hand the fine sweep still finds blocked costs no IK: not counted
-                    self.fine_done += self._fine(k)
+                else:  # a hand the fine sweep finds blocked costs no IK: half a search
+                    self.fine_done += 1.0 if self._fine(k) else 0.5
                 self.seconds[LEVELS[level]] += time.perf_counter() - t0
         over += [(b, k) for _, b, k in self.waiting]
         self.waiting = []
@@ -217,7 +222,9 @@ class GraspSearch:
         self.best, self.best_index = min(feasible) if feasible else (np.inf, None)
         self.queue = [(b, level, t, k, b) for _, level, t, k, b in self.queue]
         self.queue += [(b, level, next(self.tie), k, b) for b, level, k in self.beaten]
-        self.beaten = []
+        # What was searched only below the withdrawn incumbent may hold the next best.
+        self.queue += [(b, GRID, next(self.tie), k, b) for b, k in self.under]
+        self.beaten, self.under = [], []
         heapq.heapify(self.queue)
         return self.run()
 
@@ -260,11 +267,22 @@ class GraspSearch:
             if self.o.certify:  # nothing on the grid: the fine grid may differ
                 self._push(float(self.known[k]), FINE, k)
 
+    def _ceiling(self, k: int) -> float:
+        """What node k's IK cost must stay below to beat the incumbent (inf: anything)."""
+        return self.best - float(self.known[k]) if (self.bounded and np.isfinite(self.best)) else np.inf
+
     def _grid(self, k: int, bound: float) -> None:
         self.expanded["grid"] += 1
+        ceiling = self._ceiling(k)
         cands = solve_block(
-            self.station, self.solver, [self.nodes[k]], keep_going=self.solver.branches is None
+            self.station,
+            self.solver,
+            [self.nodes[k]],
+            keep_going=self.solver.branches is None,
+            ceiling=ceiling,
         )
+        if np.isfinite(ceiling) and not any(c.feasible for c in cands):
+            self.under.append((bound, k))  # reopened if the incumbent is withdrawn (exclude)
         for cand in cands:
             self.records[cand.index] = cand
         good = [c for c in cands if c.feasible]
@@ -292,8 +310,7 @@ class GraspSearch:
         i, base = self.nodes[k][0]
         r = self.records[i]
         g, y = base["grasp_center"], base["closing_axis"]
-        known = float(self.known[k])
-        ceiling = self.best - known if (self.bounded and np.isfinite(self.best)) else np.inf
+        ceiling = self._ceiling(k)
         if r.code == Code.HAND_BLOCKED and not (sweep := self.fine.hand_free(g, y)).arcs:
             why = "the hand meets the scene at every rotation about the closing axis, 1 deg apart: "
             self.records[i] = dataclasses.replace(
