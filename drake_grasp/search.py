@@ -141,6 +141,7 @@ class GraspSearch:
         self.over = []  # (bound, node): fine nodes left open because the budget was spent
         self.beaten = []  # (bound, level, node): nodes left with certify, which cannot win
         self.under = []  # (bound, node): grid searches that looked only below the incumbent
+        self.settled = []  # bounds of couples left at their grid answer, within the gap of them
         self.fine_done = 0.0  # fine searches made (a hand swept and found blocked: half of one)
         self.failed_fast = set()  # nodes whose grid search found nothing
         self.waiting = []  # ((priority), bound, node): fine nodes waiting for an incumbent
@@ -193,7 +194,7 @@ class GraspSearch:
         self.pruned = len(left)
         for b, level, k in left:
             self._left(k, b, level)
-        least = min(open_bounds, default=self.best)
+        least = min([*open_bounds, *self.settled], default=self.best)
         least = min(least, self.best)
         infeasible_fast = sum(
             1 for k in self.failed_fast if not self.records[self.nodes[k][0][0]].feasible
@@ -291,6 +292,8 @@ class GraspSearch:
             self._offer(good[0].index, s)
             if self.bounded and s - bound > tolerance(s, self.o.gap):
                 self._push(bound, FINE, k)
+            elif self.bounded:  # within the gap of its bound: settled, its bound still counts
+                self.settled.append(bound)
         elif self.fine is not None:
             self.failed_fast.add(k)
             if self.bounded or self.o.certify:
@@ -360,8 +363,9 @@ class GraspSearch:
 
     def _rotations(self, k: int, ceiling: float):
         """(2, npsi) the fine grid's rotations that could beat ``ceiling``: those within a
-        fast-grid step of a rotation whose bound is below it (None: every rotation, with no
-        ceiling, with ``certify``, or when the couple has no bound by rotation)."""
+        fast-grid step of a rotation whose bound is below it or that has no posture on the
+        grid (None: every rotation, with no ceiling, with ``certify``, or when the couple has
+        no bound by rotation)."""
         low = self.by_rotation.get(k)
         if low is None or self.o.certify or not np.isfinite(ceiling):
             return None
@@ -369,7 +373,9 @@ class GraspSearch:
         step = self.solver.branches.step
         d = np.abs(np.angle(np.exp(1j * (fine[:, None] - fast[None, :]))))  # (nfine, nfast)
         near = d <= step + 1e-9
-        return ((low < ceiling)[:, None, :] & near[None]).any(-1)
+        # A rotation with no posture on the grid may hold a narrow window of them: searched.
+        could = (low < ceiling) | ~np.isfinite(low)
+        return (could[:, None, :] & near[None]).any(-1)
 
     def _offer(self, i: int, s: float) -> None:
         if s < self.best:
