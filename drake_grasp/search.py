@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import criteria, lifetime
-from .candidates import BASE_FIELDS, Candidate, Code, pre_ik_scores
+from .candidates import Candidate, Code, pre_ik_scores
 from .evaluate import candidate_of, solve_block
 from .progress import progress_bar
 from .ranking import scores, values
@@ -130,8 +130,8 @@ class GraspSearch:
         self.tie = itertools.count()
         for k in np.argsort(known, kind="stable"):
             self._push(float(known[k]), COUPLE if self.bounded else GRID, int(k))
-        self.bounds = np.full(len(self.nodes), np.nan)  # IK part's bound, once computed
         self.least = np.full(len(self.nodes), np.inf)  # IK part's least on the bound's grid
+        self._near = None  # fine rotations within a fast-grid step of each fast one (_rotations)
         self.by_rotation = {}  # node -> (2, npsi) IK part's bound within a grid step of each rotation
         self.best = np.inf
         self.best_index = None
@@ -249,7 +249,6 @@ class GraspSearch:
             self.by_rotation[k] = low
         poses = 2 * len(self.solver.branches.psi) * 9
         for k, b, free in zip(ks, lb, clear, strict=True):
-            self.bounds[k] = b
             if np.isfinite(b):
                 self._push(float(self.known[k] + b), GRID, k)
                 continue
@@ -369,10 +368,11 @@ class GraspSearch:
         low = self.by_rotation.get(k)
         if low is None or self.o.certify or not np.isfinite(ceiling):
             return None
-        fast, fine = self.solver.branches.psi, self.fine.psi
-        step = self.solver.branches.step
-        d = np.abs(np.angle(np.exp(1j * (fine[:, None] - fast[None, :]))))  # (nfine, nfast)
-        near = d <= step + 1e-9
+        if self._near is None:  # (nfine, nfast): which fast rotations lie within a step of each fine one
+            fast, fine = self.solver.branches.psi, self.fine.psi
+            d = np.abs(np.angle(np.exp(1j * (fine[:, None] - fast[None, :]))))
+            self._near = d <= self.solver.branches.step + 1e-9
+        near = self._near
         # A rotation with no posture on the grid may hold a narrow window of them: searched.
         could = (low < ceiling) | ~np.isfinite(low)
         return (could[:, None, :] & near[None]).any(-1)
@@ -411,8 +411,3 @@ def cost_is_score(weighted, ik) -> bool:
     if names not in ({"theta_6", "elevation_difference"}, {"theta_6", "elbow_down"}):
         return False
     return all(w.weight == 1.0 and w.scale == scale[w.name] for w in after)
-
-
-def base_of(record) -> dict:
-    """A record's couple fields (what the IK stage starts from)."""
-    return {k: getattr(record, k) for k in BASE_FIELDS}
